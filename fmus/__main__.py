@@ -1,0 +1,47 @@
+"""`python -m fmus build`: export the Modelica package's models as FMI 2.0 Co-Simulation FMUs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from .build import OUT_DIR, PACKAGE_DIR, BuildError, build
+from .frontend import ModelicaError, model_classes, parse_package
+from .layout import DEFAULT_SUBSTEPS
+
+app = typer.Typer(add_completion=False, help="Build FMUs from the project's Modelica package.")
+
+
+@app.command("build")
+def build_cmd(
+    models: Optional[list[str]] = typer.Argument(None, help="Model names (default: every model of the package)."),
+    out: Path = typer.Option(OUT_DIR, "--out", help="Folder for the .fmu files."),
+    package: Path = typer.Option(PACKAGE_DIR, "--package", help="Modelica package folder (package.mo inside)."),
+    substeps: int = typer.Option(DEFAULT_SUBSTEPS, min=1, help="Default RK4 sub-steps per communication step (the FMU's n_substeps)."),
+) -> None:
+    """Export models to FMUs (pymoca front end, CasADi C code, the shared FMI 2.0 layer)."""
+    try:
+        results = build(models or None, out, package, substeps)
+    except (ModelicaError, BuildError) as err:
+        typer.secho(f"error: {err}", fg=typer.colors.RED, err=True)
+        raise typer.Exit(2)
+    for r in results:
+        typer.echo(f"{r.model:<18} {r.path}  ({r.seconds:.2f} s)")
+
+
+@app.command("list")
+def list_cmd(package: Path = typer.Option(PACKAGE_DIR, "--package", help="Modelica package folder.")) -> None:
+    """List the models the package provides."""
+    try:
+        tree = parse_package(package)
+    except ModelicaError as err:
+        typer.secho(f"error: {err}", fg=typer.colors.RED, err=True)
+        raise typer.Exit(2)
+    for name in model_classes(tree, package.name):
+        typer.echo(name)
+
+
+if __name__ == "__main__":
+    app()

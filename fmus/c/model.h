@@ -1,0 +1,48 @@
+/* The contract between the shared FMI 2.0 layer (fmi2_layer.c) and one generated model (model.c).
+ *
+ * Like the Modelica Association's Reference-FMUs, the FMI functions are written once and every
+ * model only describes itself. All Real variables live in one array whose index is the value
+ * reference, laid out by kind:
+ *
+ *   [ free parameters | calculated parameters | states | inputs | algebraic variables ]
+ *
+ * so that the CasADi-generated functions read and write contiguous slices of it directly.
+ */
+#ifndef ACROBOT_COSIM_MODEL_H
+#define ACROBOT_COSIM_MODEL_H
+
+typedef long long casadi_int_t;
+
+/* Signature of a CasADi-generated function (casadi_int is long long, casadi_real is double). */
+typedef int (*casadi_fn)(const double **arg, double **res, casadi_int_t *iw, double *w, int mem);
+typedef int (*casadi_work_fn)(casadi_int_t *sz_arg, casadi_int_t *sz_res, casadi_int_t *sz_iw, casadi_int_t *sz_w);
+
+typedef struct {
+    const char *name;
+    double min;
+    double max;
+} VariableInfo;
+
+typedef struct {
+    const char *model_name;
+    const char *guid;
+    int n_free;  /* free parameters: settable before initialization and tunable after */
+    int n_calc;  /* calculated parameters: bound to expressions of the free ones */
+    int n_x;     /* continuous states */
+    int n_u;     /* inputs */
+    int n_z;     /* algebraic variables */
+    const VariableInfo *variables; /* n_free + n_calc + n_x + n_u + n_z entries, by value reference */
+    const double *start;           /* start values, same indexing */
+    const char *calculated_states; /* one char per state: 1 if set by initial equations */
+    int default_substeps;
+
+    casadi_fn calc_params;  /* p_free -> p_calc */
+    casadi_fn ode;          /* (x, u, p) -> der(x) */
+    casadi_fn alg;          /* (x, u, p) -> z */
+    casadi_fn init;         /* (x_start, u, p) -> x */
+    casadi_work_fn work[4]; /* work sizes of the four functions above */
+} ModelInfo;
+
+extern const ModelInfo MODEL_INFO;
+
+#endif

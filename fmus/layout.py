@@ -1,0 +1,56 @@
+"""The FMU's variables: value references, causality, variability and initial, decided in one place.
+
+The C layer (fmus/c/model.h) indexes one Real array by value reference in the order
+free parameters | calculated parameters | states | inputs | algebraics; the modelDescription
+and the generated model.c both read this layout so they cannot disagree.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .explicit_ode import ExplicitModel
+from .frontend import Variable
+
+DEFAULT_SUBSTEPS = 4
+
+
+@dataclass(frozen=True)
+class FmuVariable:
+    """A Real variable as the FMU presents it."""
+
+    vr: int
+    source: Variable
+    causality: str  # parameter, calculatedParameter, input, output, local
+    variability: str  # tunable, continuous
+    initial: str | None  # exact, calculated, or None (inputs)
+    exposed: bool  # listed in modelDescription.xml
+    start: float  # value the C layer starts from
+
+    @property
+    def name(self) -> str:
+        return self.source.name
+
+
+def layout(model: ExplicitModel) -> list[FmuVariable]:
+    """Every Real variable of the model in value-reference order."""
+    result: list[FmuVariable] = []
+
+    def add(var: Variable, causality: str, variability: str, initial: str | None, exposed: bool) -> None:
+        start = var.start if isinstance(var.start, float) else 0.0
+        result.append(FmuVariable(len(result), var, causality, variability, initial, exposed, start))
+
+    for p in model.free_params:
+        add(p, "parameter", "tunable", "exact", p.public)
+    for p in model.calc_params:
+        add(p, "calculatedParameter", "tunable", "calculated", p.public)
+    for x in model.states:
+        settable = x.name not in model.calculated_states and not isinstance(x.start, ca.MX)
+        add(x, "output" if x.is_output else "local", "continuous", "exact" if settable else "calculated", x.public)
+    for u in model.inputs:
+        add(u, "input", "continuous", None, True)
+    for z in model.algebraics:
+        add(z, "output" if z.is_output else "local", "continuous", "calculated", z.public)
+    return result

@@ -1,0 +1,115 @@
+"""modelDescription.xml for an FMI 2.0 Co-Simulation FMU, from the variable layout."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from datetime import datetime, timezone
+
+from .explicit_ode import ExplicitModel
+from .layout import FmuVariable
+from .units import base_exponents
+
+STEP_SIZE = 0.002  # the bench's 500 Hz loop
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+def model_description(
+    model: ExplicitModel, variables: list[FmuVariable], guid: str, substeps: int, tool: str
+) -> str:
+    """The XML text; only exposed variables are listed, each with unit and description."""
+    name = model.flat.name
+    root = ET.Element(
+        "fmiModelDescription",
+        {
+            "fmiVersion": "2.0",
+            "modelName": name,
+            "guid": guid,
+            "description": model.flat.description,
+            "generationTool": tool,
+            "generationDateAndTime": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+            "variableNamingConvention": "flat",
+            "numberOfEventIndicators": "0",
+        },
+    )
+    ET.SubElement(
+        root,
+        "CoSimulation",
+        {
+            "modelIdentifier": name,
+            "canHandleVariableCommunicationStepSize": "true",
+            "canInterpolateInputs": "false",
+            "maxOutputDerivativeOrder": "0",
+            "canGetAndSetFMUstate": "true",
+            "canSerializeFMUstate": "true",
+            "providesDirectionalDerivative": "false",
+        },
+    )
+    exposed = [v for v in variables if v.exposed]
+    units = sorted({v.source.unit for v in exposed if v.source.unit})
+    if units:
+        unit_defs = ET.SubElement(root, "UnitDefinitions")
+        for unit in units:
+            u = ET.SubElement(unit_defs, "Unit", {"name": unit})
+            exps = base_exponents(unit)
+            if exps:
+                ET.SubElement(u, "BaseUnit", {k: str(v) for k, v in exps.items()})
+    categories = ET.SubElement(root, "LogCategories")
+    ET.SubElement(categories, "Category", {"name": "logStatusError", "description": "Errors, always logged"})
+    ET.SubElement(
+        root,
+        "DefaultExperiment",
+        {"startTime": "0.0", "stopTime": "10.0", "stepSize": _fmt(STEP_SIZE)},
+    )
+    mv = ET.SubElement(root, "ModelVariables")
+    index: dict[str, int] = {}
+    for v in exposed:
+        attrs = {
+            "name": v.name,
+            "valueReference": str(v.vr),
+            "description": v.source.description,
+            "causality": v.causality,
+            "variability": v.variability,
+        }
+        if v.initial:
+            attrs["initial"] = v.initial
+        sv = ET.SubElement(mv, "ScalarVariable", attrs)
+        real = {}
+        if v.source.unit:
+            real["unit"] = v.source.unit
+        if v.source.min != -float("inf"):
+            real["min"] = _fmt(v.source.min)
+        if v.source.max != float("inf"):
+            real["max"] = _fmt(v.source.max)
+        if v.initial != "calculated":
+            real["start"] = _fmt(v.start)
+        ET.SubElement(sv, "Real", real)
+        index[v.name] = len(index) + 1
+    sv = ET.SubElement(
+        mv,
+        "ScalarVariable",
+        {
+            "name": "n_substeps",
+            "valueReference": "0",
+            "description": "RK4 sub-steps per communication step (the integrator inside the FMU)",
+            "causality": "parameter",
+            "variability": "fixed",
+            "initial": "exact",
+        },
+    )
+    ET.SubElement(sv, "Integer", {"start": str(substeps), "min": "1"})
+    structure = ET.SubElement(root, "ModelStructure")
+    outputs = [v for v in exposed if v.causality == "output"]
+    if outputs:
+        out_el = ET.SubElement(structure, "Outputs")
+        for v in outputs:
+            ET.SubElement(out_el, "Unknown", {"index": str(index[v.name])})
+    initial_unknowns = [v for v in exposed if v.causality in ("output", "calculatedParameter") and v.initial == "calculated"]
+    if initial_unknowns:
+        iu = ET.SubElement(structure, "InitialUnknowns")
+        for v in sorted(initial_unknowns, key=lambda v: index[v.name]):
+            ET.SubElement(iu, "Unknown", {"index": str(index[v.name])})
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"

@@ -1,0 +1,74 @@
+"""Shared fixtures: FMUs freshly built from modelica/ once per test session, and an fmpy slave opener."""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import fmpy
+import pytest
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+from fmpy.fmi2 import calloc, free  # noqa: F401  (the C allocators fmpy passes to FMUs)
+
+from fmus.build import build
+
+ROOT = Path(__file__).resolve().parent.parent
+FMU_DIR = ROOT / "build" / "fmus"
+
+
+@pytest.fixture(scope="session")
+def fmu_dir() -> Path:
+    """Build every model into build/fmus so the tests always exercise the current sources."""
+    build(out_dir=FMU_DIR)
+    return FMU_DIR
+
+
+@dataclass
+class Slave:
+    """An instantiated FMU with its log messages collected (fmpy's own FMU2Slave underneath)."""
+
+    fmu: FMU2Slave
+    vr: dict[str, int]
+    logs: list[str] = field(default_factory=list)
+
+    def set(self, **values: float) -> None:
+        self.fmu.setReal([self.vr[k] for k in values], list(values.values()))
+
+    def get(self, *names: str) -> list[float]:
+        return self.fmu.getReal([self.vr[n] for n in names])
+
+
+@pytest.fixture
+def open_slave(fmu_dir, tmp_path):
+    """Factory: open_slave("Acrobot") -> Slave, instantiated (not yet initialized)."""
+    opened: list[Slave] = []
+
+    def _open(model: str) -> Slave:
+        path = fmu_dir / f"{model}.fmu"
+        md = fmpy.read_model_description(path)
+        unzip = fmpy.extract(path, unzipdir=tmp_path / f"{model}-{len(opened)}")
+        slave = Slave(
+            FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=model),
+            {v.name: v.valueReference for v in md.modelVariables if v.type == "Real"},
+        )
+
+        def logger(env, name, status, category, message):
+            slave.logs.append(message.decode())
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        slave._callbacks = callbacks  # keep the ctypes callbacks alive as long as the instance
+        slave.fmu.instantiate(callbacks=callbacks)
+        opened.append(slave)
+        return slave
+
+    yield _open
+    for s in opened:
+        try:
+            s.fmu.freeInstance()
+        except Exception:
+            pass
+        shutil.rmtree(s.fmu.unzipDirectory, ignore_errors=True)
