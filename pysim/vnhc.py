@@ -1,0 +1,210 @@
+"""VNHC controller block: enforces h = q_a - qbar_a*atan(I p_u) (paper eq. 17).
+
+Two modes, because the paper uses two very different actuators:
+
+* ``"torque"`` (Sec. V simulations): the output-linearizing law (14),
+  tau = -H^-1 (E + kp e + kd de), derived here for the *general* acrobot.
+* ``"setpoint"`` (Sec. VI bench): the Dynamixel servo only accepts a position
+  setpoint, so the block outputs q_a_ref^k = qbar_a*atan(I p_u^{k-1}), using the
+  momentum estimate of the *previous* sample as the MCU does, saturated at the
+  servo's mechanical range.
+
+Where I comes from (one rule, chosen so a missing wire can never silently
+mean I = 0): the block always has an input port ``I``.  Parameter
+``I_source`` selects how it is used:
+
+* ``"auto"`` (default): the port value is used when it is finite; a NaN on the
+  port falls back to the fixed parameter ``I`` (default 10, Sec. V).  The
+  master refuses unconnected block inputs, so a run without supervisor wires
+  a constant: ``[components.ctrl.inputs] I = 10`` (or ``I = nan`` to use the
+  parameter).
+* ``"port"``: the port must carry a finite value (wire the supervisor or a
+  constant); NaN raises.
+* ``"param"``: the port is ignored and parameter ``I`` is always used.
+
+Derivation for the torque mode (general acrobot, M = M(q_a) only), with
+f(p_u) = qbar*atan(I p_u), f' = qbar I/(1+I^2 p_u^2), f'' = -2 qbar I^3 p_u/(1+I^2 p_u^2)^2::
+
+    e    = q_a - f(p_u)
+    de   = dq_a - f' dp_u,           dq = M^-1 p,  dp_u = -dV/dq_u
+    dde  = d/dt (M^-1 p)_a - f'' dp_u^2 - f' d/dt(dp_u)
+    d/dt (M^-1 p)_a = (dM^-1/dq_a p)_a dq_a + (M^-1)_{au} dp_u + (M^-1)_{aa} dp_a
+    dp_a = 1/2 dq^T dM/dq_a dq - dV/dq_a + tau
+    d/dt(dp_u) = -(V_uu dq_u + V_ua dq_a)          (tau-free)
+    =>  dde = E(q, p) + H(q) tau,   H = (M^-1)_{aa} = m11/det(M) > 0
+
+so the VNHC is regular everywhere (H never vanishes).  The controller models
+no friction: the paper designs (14) on the frictionless model and friction in
+the plant acts as an unmodelled disturbance, which is exactly what we want to
+study.  Default gains kp = 400, kd = 40 place both error poles at -20 rad/s
+(critically damped, no overshoot that would kick the legs): 2 % settling in
+~0.3 s, an order of magnitude faster than the ~1.2 s pendulum period so the
+constrained dynamics (18) are what the torso sees, yet 25 samples per time
+constant at 500 Hz so the zero-order-hold loop stays well inside its
+stability margin (a discrete loop needs roughly |pole| h << 1; here 0.04).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+import numpy as np
+
+from pysim.acrobot_dynamics import AcrobotParams, INERTIAL_ROLES
+
+#: Servo range on the bench: 308 Dynamixel counts at 300 deg / 1023 counts.
+SERVO_LIMIT_RAD: float = math.radians(308.0 * 300.0 / 1023.0)
+
+
+def constraint_terms(P: AcrobotParams, qbar: float, I: float, q_u: float, q_a: float,
+                     p_u: float, p_a: float) -> tuple[float, float, float, float]:
+    """(e, de, E, H) of the constraint output so that dde = E + H*tau.
+
+    Exposed as a function (not only inside the block) so tests can check the
+    analytic derivation against finite differences of an independent plant.
+    """
+    k1 = P.k1
+    c_a = math.cos(q_a)
+    s_a = math.sin(q_a)
+    m11 = P.k0 + 2.0 * k1 * c_a
+    m12 = P.k2 + k1 * c_a
+    m22 = P.k2
+    det = m11 * m22 - m12 * m12
+    i11, i12, i22 = m22 / det, -m12 / det, m11 / det
+    dq_u = i11 * p_u + i12 * p_a
+    dq_a = i12 * p_u + i22 * p_a
+    dm11 = -2.0 * k1 * s_a
+    dm12 = -k1 * s_a
+    q_ua = q_u + q_a
+    s_ua, c_ua = math.sin(q_ua), math.cos(q_ua)
+    V_u = P.gu * math.sin(q_u) + P.ga * s_ua
+    V_a = P.ga * s_ua
+    V_uu = P.gu * math.cos(q_u) + P.ga * c_ua
+    V_ua = P.ga * c_ua
+    dp_u = -V_u
+    F_a = 0.5 * (dm11 * dq_u * dq_u + 2.0 * dm12 * dq_u * dq_a) - V_a  # dp_a - tau
+    # (dM^-1/dq_a p)_a = -(M^-1 dM dq)_a ; dm22 = 0
+    dMdq_u = dm11 * dq_u + dm12 * dq_a
+    dMdq_a = dm12 * dq_u
+    ddq_a_free = -(i12 * dMdq_u + i22 * dMdq_a) * dq_a + i12 * dp_u + i22 * F_a
+    x = I * p_u
+    den = 1.0 + x * x
+    f = qbar * math.atan(x)
+    f1 = qbar * I / den
+    f2 = -2.0 * qbar * I * I * I * p_u / (den * den)
+    e = q_a - f
+    de = dq_a - f1 * dp_u
+    E = ddq_a_free - f2 * dp_u * dp_u + f1 * (V_uu * dq_u + V_ua * dq_a)
+    return e, de, E, i22
+
+
+class VNHCController:
+    """Co-simulation block (contract protocol) enforcing the acrobot VNHC (17).
+
+    Inputs (both modes): q_u, q_a [rad], dq_u, dq_a [rad/s], I [1].  In setpoint
+    mode dq is expected to be the washout estimate, as on the bench.
+    Outputs: torque mode (tau, p_u, h); setpoint mode (q_a_ref, p_u, h), where h
+    is the constraint error q_a - qbar*atan(I p_u) at the current sample.
+    """
+
+    inputs: tuple[str, ...] = ("q_u", "q_a", "dq_u", "dq_a", "I")
+    outputs: tuple[str, ...] = ("tau", "p_u", "h")  # per instance: q_a_ref first in setpoint mode
+    model_parameters: tuple[str, ...] = INERTIAL_ROLES
+
+    def __init__(self, mode: str = "torque", I: float = 10.0, I_source: str = "auto",
+                 qbar_a: float = 1.0, kp: float = 400.0, kd: float = 40.0,
+                 tau_max: float | None = None, q_a_limit: float = SERVO_LIMIT_RAD,
+                 model: Mapping[str, float] | None = None) -> None:
+        if mode not in ("torque", "setpoint"):
+            raise ValueError(f"VNHCController mode={mode!r}; use 'torque' (eq. 14) or 'setpoint' (bench servo)")
+        if I_source not in ("auto", "port", "param"):
+            raise ValueError(f"I_source={I_source!r}; use 'auto', 'port' or 'param'")
+        if not math.isfinite(float(I)):
+            raise ValueError(f"parameter I={I!r} must be finite")
+        if not qbar_a > 0.0:
+            raise ValueError(f"qbar_a={qbar_a!r} must be > 0 (paper: qbar_a in ]0, 2Q_a/pi])")
+        if mode == "torque" and not (kp > 0.0 and kd > 0.0):
+            raise ValueError(f"kp={kp!r}, kd={kd!r} must both be > 0 for a stable error (eq. 14)")
+        if tau_max is not None and not tau_max > 0.0:
+            raise ValueError(f"tau_max={tau_max!r} must be > 0 or None (no saturation)")
+        if not q_a_limit > 0.0:
+            raise ValueError(f"q_a_limit={q_a_limit!r} must be > 0")
+        if model is None:
+            raise ValueError("VNHCController needs the plant parameters: pass model=dict(role->value) "
+                             "(the master does this via `model_from`), e.g. AcrobotParams.table_one().as_dict()")
+        self.params = AcrobotParams.from_mapping(model)
+        self.mode = mode
+        self.I = float(I)
+        self.I_source = I_source
+        self.qbar_a = float(qbar_a)
+        self.kp = float(kp)
+        self.kd = float(kd)
+        self.tau_max = math.inf if tau_max is None else float(tau_max)
+        self.q_a_limit = float(q_a_limit)
+        self.outputs: tuple[str, ...] = (("tau" if mode == "torque" else "q_a_ref"), "p_u", "h")
+        self.units: dict[str, str] = {
+            "q_u": "rad", "q_a": "rad", "dq_u": "rad/s", "dq_a": "rad/s", "I": "1",
+            self.outputs[0]: "N.m" if mode == "torque" else "rad", "p_u": "kg.m2/s", "h": "rad",
+        }
+        self._p_u_prev = 0.0
+        self._t_last = -math.inf
+        self._p_u_last = 0.0
+
+    # -- helpers --------------------------------------------------------
+    def _select_I(self, port_value: float) -> float:
+        """Apply the documented I_source rule."""
+        if self.I_source == "param":
+            return self.I
+        if math.isfinite(port_value):
+            return port_value
+        if self.I_source == "port":
+            raise ValueError("VNHCController I_source='port' but input I is not finite; "
+                             "wire a supervisor/constant to I or use I_source='auto'")
+        return self.I
+
+    # -- block protocol -------------------------------------------------
+    def reset(self, t0: float, u: np.ndarray) -> None:
+        """Seed the one-sample memory of setpoint mode with the initial momentum."""
+        p_u, _ = self._momenta(u)
+        self._p_u_prev = p_u
+        self._p_u_last = p_u
+        self._t_last = -math.inf
+
+    def _momenta(self, u: np.ndarray) -> tuple[float, float]:
+        P = self.params
+        c = P.k1 * math.cos(float(u[1]))
+        dq_u, dq_a = float(u[2]), float(u[3])
+        return (P.k0 + 2.0 * c) * dq_u + (P.k2 + c) * dq_a, (P.k2 + c) * dq_u + P.k2 * dq_a
+
+    def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        """Compute the actuator command for sample t (no allocation)."""
+        q_u, q_a = float(u[0]), float(u[1])
+        I = self._select_I(float(u[4]))
+        p_u, p_a = self._momenta(u)
+        if self.mode == "torque":
+            e, de, E, H = constraint_terms(self.params, self.qbar_a, I, q_u, q_a, p_u, p_a)
+            tau = -(E + self.kp * e + self.kd * de) / H
+            if tau > self.tau_max:
+                tau = self.tau_max
+            elif tau < -self.tau_max:
+                tau = -self.tau_max
+            y[0] = tau
+            y[1] = p_u
+            y[2] = e
+            return
+        # setpoint: use p_u of the previous sample; repeated calls at the same t
+        # (e.g. master initialisation passes) must not shift the memory.
+        if t > self._t_last:
+            if self._t_last != -math.inf:
+                self._p_u_prev = self._p_u_last
+            self._t_last = t
+        self._p_u_last = p_u
+        ref = self.qbar_a * math.atan(I * self._p_u_prev)
+        if ref > self.q_a_limit:
+            ref = self.q_a_limit
+        elif ref < -self.q_a_limit:
+            ref = -self.q_a_limit
+        y[0] = ref
+        y[1] = p_u
+        y[2] = q_a - self.qbar_a * math.atan(I * p_u)
