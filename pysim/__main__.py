@@ -1,0 +1,5 @@
+"""``python -m pysim``: see :mod:`pysim.cli`."""
+
+from pysim.cli import main
+
+main()
