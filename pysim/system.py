@@ -414,15 +414,31 @@ class _Builder:
     # -------------------------------------------------------------- overrides
     def _apply_overrides(self, overrides: Sequence[str]) -> None:
         comps = self.data["components"]
+        parsed = []
         for text in overrides:
             try:
-                comp, key, value = parse_override(text)
+                parsed.append((text, *parse_override(text)))
             except SystemFileError as exc:
                 self.problems += exc.problems
+        # "comp.fmu=path" swaps the FMU (plant swapping); it goes first so that the other
+        # overrides of that component are checked against the new FMU.
+        for text, comp, key, value in sorted(parsed, key=lambda o: o[2] != "fmu"):
+            if comp == "initial":  # "initial.I=20": the [initial] table is overridable too
+                initial = self.data.get("initial")
+                if not isinstance(initial, dict):
+                    self.problems.append(f"override '{text}': the system has no [initial] table")
+                else:
+                    initial[key] = value
                 continue
             table = comps.get(comp)
             if table is None:
                 self.problems.append(f"override '{text}': no component '{comp}'; components: {_listing(list(comps))}")
+                continue
+            if key == "fmu":
+                if "fmu" not in table or not isinstance(value, str):
+                    self.problems.append(f"override '{text}': only an FMU component takes fmu = \"path.fmu\"")
+                else:
+                    table["fmu"] = value
                 continue
             if "fmu" in table:
                 md = self._model_description(comp, table)

@@ -339,3 +339,16 @@ def test_washout_starts_at_rest_on_a_constant_angle(open_slave):
     assert s.get("dq_u", "dq_a") == [0.0, 0.0]
     s.fmu.doStep(0.0, H)
     assert s.get("dq_u", "dq_a") == [0.0, 0.0]
+
+
+def test_outputs_are_consistent_during_initialization(open_slave):
+    """A master initializing connected components reads outputs in initialization mode:
+    the momenta and energy must already follow from the start values set."""
+    s = open_slave("Acrobot")
+    s.fmu.setupExperiment(startTime=0.0)
+    s.set(q_u=0.5, q_a=0.2, dq_u=1.0, dq_a=-1.0)
+    s.fmu.enterInitializationMode()
+    during = s.get("p_u", "p_a", "E")
+    s.fmu.exitInitializationMode()
+    after = s.get("p_u", "p_a", "E")
+    assert during == after and during[0] != 0.0

@@ -221,26 +221,30 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
     return fmi2OK;
 }
 
+/* Parameters, initial equations and algebraic variables from the values set so far. Run when
+ * initialization mode ends and on every fmi2GetReal inside it, so that a master reading the
+ * outputs during initialization (to initialize the components connected to them) sees
+ * consistent values, e.g. the plant's momenta. */
+static fmi2Status initial_values(Instance *c) {
+    int i;
+    if (update_parameters(c, "initialization") != fmi2OK) return fmi2Error;
+    for (i = OFF_X; i < OFF_Z; i++) {
+        if (!isfinite(c->v[i])) return fail(c, "initialization: %s = %g is not finite", var_name(i), c->v[i]);
+    }
+    if (M.n_x) {
+        memcpy(c->xt, c->v + OFF_X, sizeof(double) * (size_t)M.n_x);
+        if (call(c, M.init, c->xt, c->v + OFF_U, c->v, c->v + OFF_X))
+            return fail(c, "initialization: solving the initial equations failed");
+    }
+    return update_algebraics(c, "initialization");
+}
+
 fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     Instance *c = (Instance *)comp;
     int i;
     if (!c) return fmi2Error;
     if (c->state != S_INIT) return fail(c, "fmi2ExitInitializationMode called outside initialization mode");
-    if (update_parameters(c, "initialization") != fmi2OK) { c->state = S_ERROR; return fmi2Error; }
-    for (i = OFF_X; i < OFF_Z; i++) {
-        if (!isfinite(c->v[i])) {
-            c->state = S_ERROR;
-            return fail(c, "initialization: %s = %g is not finite", var_name(i), c->v[i]);
-        }
-    }
-    if (M.n_x) {
-        memcpy(c->xt, c->v + OFF_X, sizeof(double) * (size_t)M.n_x);
-        if (call(c, M.init, c->xt, c->v + OFF_U, c->v, c->v + OFF_X)) {
-            c->state = S_ERROR;
-            return fail(c, "initialization: solving the initial equations failed");
-        }
-    }
-    if (update_algebraics(c, "initialization") != fmi2OK) { c->state = S_ERROR; return fmi2Error; }
+    if (initial_values(c) != fmi2OK) { c->state = S_ERROR; return fmi2Error; }
     if (M.n_x && ode(c, c->v + OFF_X, c->k1) == fmi2OK) {
         for (i = 0; i < M.n_x; i++) {
             if (!isfinite(c->k1[i])) {
@@ -279,13 +283,12 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     size_t i;
     if (!c) return fmi2Error;
     if (nvr && (!vr || !value)) return fail(c, "fmi2GetReal: NULL argument");
-    if (c->params_dirty && c->state != S_ERROR) {
-        /* Before initialization the start values may be inconsistent; report, don't fail. */
-        if (c->state == S_STEP) {
-            if (update_parameters(c, "fmi2GetReal") != fmi2OK) { c->state = S_ERROR; return fmi2Error; }
-            if (update_algebraics(c, "fmi2GetReal") != fmi2OK) { c->state = S_ERROR; return fmi2Error; }
-        } else if (M.n_calc) {
-            call(c, M.calc_params, c->v, NULL, NULL, c->v + OFF_CALC);
+    if (c->state == S_INIT) {
+        if (initial_values(c) != fmi2OK) return fmi2Error;
+    } else if (c->params_dirty && c->state == S_STEP) {
+        if (update_parameters(c, "fmi2GetReal") != fmi2OK || update_algebraics(c, "fmi2GetReal") != fmi2OK) {
+            c->state = S_ERROR;
+            return fmi2Error;
         }
     }
     for (i = 0; i < nvr; i++) {
