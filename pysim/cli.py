@@ -37,22 +37,41 @@ SetOpt = Annotated[
     Optional[list[str]],
     typer.Option("--set", "-s", help="Override before validation, e.g. --set plant.b_u=0.001 (repeatable)."),
 ]
+FmuOpt = Annotated[
+    Optional[list[str]],
+    typer.Option("--fmu", help="Put another FMU in a component's place, e.g. --fmu plant=my_acrobot.fmu "
+                 "(map differing variable names with roles in the system file).", metavar="COMPONENT=PATH"),
+]
 StopOpt = Annotated[Optional[float], typer.Option("--stop-time", help="Override the stop_time of the simulation table (s).")]
 StepOpt = Annotated[Optional[float], typer.Option("--step", help="Override the step of the simulation table (s).")]
 
 
-def _load(scenario: Path, set_: list[str] | None, stop_time: float | None, step: float | None) -> SystemDescription:
+def _fmu_overrides(fmu: list[str] | None) -> list[str]:
+    """--fmu plant=path -> the override "plant.fmu=<absolute path>" (paths relative to the shell's folder)."""
+    out = []
+    for item in fmu or []:
+        comp, sep, path = item.partition("=")
+        if not sep or not comp or not path:
+            err.print(f"[bold red]error:[/] --fmu {item!r}: write COMPONENT=PATH, e.g. --fmu plant=my_acrobot.fmu")
+            raise typer.Exit(EXIT_INVALID)
+        out.append(f"{comp}.fmu={json.dumps(str(Path(path).resolve()))}")
+    return out
+
+
+def _load(scenario: Path, set_: list[str] | None, stop_time: float | None, step: float | None,
+          fmu: list[str] | None = None) -> SystemDescription:
     try:
-        return load_system(scenario, overrides=set_ or [], step=step, stop_time=stop_time)
+        return load_system(scenario, overrides=_fmu_overrides(fmu) + list(set_ or []), step=step, stop_time=stop_time)
     except SystemFileError as exc:
         err.print(f"[bold red]error:[/] {exc}", markup=True, highlight=False, soft_wrap=True)
         raise typer.Exit(EXIT_INVALID) from None
 
 
 @app.command()
-def check(scenario: ScenarioArg, set_: SetOpt = None, stop_time: StopOpt = None, step: StepOpt = None) -> None:
+def check(scenario: ScenarioArg, set_: SetOpt = None, fmu: FmuOpt = None, stop_time: StopOpt = None,
+          step: StepOpt = None) -> None:
     """Load and validate a system description, print its wiring, run nothing."""
-    system = _load(scenario, set_, stop_time, step)
+    system = _load(scenario, set_, stop_time, step, fmu)
     out.print(system.wiring(), highlight=False)
     out.print("[green]ok[/]")
 
@@ -62,6 +81,7 @@ def run(
     scenario: ScenarioArg,
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="Output folder (created; files are overwritten).")],
     set_: SetOpt = None,
+    fmu: FmuOpt = None,
     stop_time: StopOpt = None,
     step: StepOpt = None,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")] = False,
@@ -69,7 +89,7 @@ def run(
     """Simulate a system and write trace.csv, system.toml, run.json, summary.json and plots into --out."""
     from pysim.master import Master
 
-    system = _load(scenario, set_, stop_time, step)
+    system = _load(scenario, set_, stop_time, step, fmu)
     bar = _progress_bar(system)
     try:
         result = Master(system).run(out_dir, progress=bar.update_to if bar else None,
@@ -147,8 +167,14 @@ def _post_process(system: SystemDescription, result: Any, out_dir: Path, plots: 
         from pysim.plots import phase_portrait, time_plots
 
         if system.analysis:
+            # regulation target for the desired orbit and hysteresis band: the first block with
+            # q_des (oscillation supervisor) or p_des (rotation supervisor) plus delta
+            target = next(({k: float(b.parameters[k]) for k in (des, "delta")}
+                           for b in system.blocks.values() for des in ("q_des", "p_des")
+                           if des in b.parameters and "delta" in b.parameters), None)
             phase_portrait(out_dir / "phase_portrait.png", result.time, result.signal(system.analysis["q_u"].label),
-                           result.signal(system.analysis["p_u"].label), params, decisions=result.events, title=title)
+                           result.signal(system.analysis["p_u"].label), params, decisions=result.events,
+                           target=target, title=title)
             labels = [ep.label for ep in system.analysis.values()]
         else:
             labels = []

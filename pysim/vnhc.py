@@ -9,18 +9,11 @@ Two modes, because the paper uses two very different actuators:
   momentum estimate of the *previous* sample as the MCU does, saturated at the
   servo's mechanical range.
 
-Where I comes from (one rule, chosen so a missing wire can never silently
-mean I = 0): the block always has an input port ``I``.  Parameter
-``I_source`` selects how it is used:
-
-* ``"auto"`` (default): the port value is used when it is finite; a NaN on the
-  port falls back to the fixed parameter ``I`` (default 10, Sec. V).  The
-  master refuses unconnected block inputs, so a run without supervisor wires
-  a constant: ``[components.ctrl.inputs] I = 10`` (or ``I = nan`` to use the
-  parameter).
-* ``"port"``: the port must carry a finite value (wire the supervisor or a
-  constant); NaN raises.
-* ``"param"``: the port is ignored and parameter ``I`` is always used.
+Where I comes from (one way only): the input port ``I``.  Wire the
+supervisor's output ``I`` to it, or, for a run without supervisor, give it a
+constant in the system file: ``[components.ctrl.inputs] I = 10`` (Sec. V uses
+I = 10).  The master refuses unconnected block inputs, so a missing wire can
+never silently mean I = 0; a non-finite value on the port raises.
 
 Derivation for the torque mode (general acrobot, M = M(q_a) only), with
 f(p_u) = qbar*atan(I p_u), f' = qbar I/(1+I^2 p_u^2), f'' = -2 qbar I^3 p_u/(1+I^2 p_u^2)^2::
@@ -112,16 +105,11 @@ class VNHCController:
     outputs: tuple[str, ...] = ("tau", "p_u", "h")  # per instance: q_a_ref first in setpoint mode
     model_parameters: tuple[str, ...] = INERTIAL_ROLES
 
-    def __init__(self, mode: str = "torque", I: float = 10.0, I_source: str = "auto",
-                 qbar_a: float = 1.0, kp: float = 400.0, kd: float = 40.0,
+    def __init__(self, mode: str = "torque", qbar_a: float = 1.0, kp: float = 400.0, kd: float = 40.0,
                  tau_max: float | None = None, q_a_limit: float = SERVO_LIMIT_RAD,
                  model: Mapping[str, float] | None = None) -> None:
         if mode not in ("torque", "setpoint"):
             raise ValueError(f"VNHCController mode={mode!r}; use 'torque' (eq. 14) or 'setpoint' (bench servo)")
-        if I_source not in ("auto", "port", "param"):
-            raise ValueError(f"I_source={I_source!r}; use 'auto', 'port' or 'param'")
-        if not math.isfinite(float(I)):
-            raise ValueError(f"parameter I={I!r} must be finite")
         if not qbar_a > 0.0:
             raise ValueError(f"qbar_a={qbar_a!r} must be > 0 (paper: qbar_a in ]0, 2Q_a/pi])")
         if mode == "torque" and not (kp > 0.0 and kd > 0.0):
@@ -135,8 +123,6 @@ class VNHCController:
                              "(the master does this via `model_from`), e.g. AcrobotParams.table_one().as_dict()")
         self.params = AcrobotParams.from_mapping(model)
         self.mode = mode
-        self.I = float(I)
-        self.I_source = I_source
         self.qbar_a = float(qbar_a)
         self.kp = float(kp)
         self.kd = float(kd)
@@ -150,18 +136,6 @@ class VNHCController:
         self._p_u_prev = 0.0
         self._t_last = -math.inf
         self._p_u_last = 0.0
-
-    # -- helpers --------------------------------------------------------
-    def _select_I(self, port_value: float) -> float:
-        """Apply the documented I_source rule."""
-        if self.I_source == "param":
-            return self.I
-        if math.isfinite(port_value):
-            return port_value
-        if self.I_source == "port":
-            raise ValueError("VNHCController I_source='port' but input I is not finite; "
-                             "wire a supervisor/constant to I or use I_source='auto'")
-        return self.I
 
     # -- block protocol -------------------------------------------------
     def reset(self, t0: float, u: np.ndarray) -> None:
@@ -180,7 +154,10 @@ class VNHCController:
     def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         """Compute the actuator command for sample t (no allocation)."""
         q_u, q_a = float(u[0]), float(u[1])
-        I = self._select_I(float(u[4]))
+        I = float(u[4])
+        if not math.isfinite(I):
+            raise ValueError(f"VNHCController input I={I!r} is not finite; wire the supervisor's I "
+                             "or a constant input (e.g. inputs = { I = 10.0 }) to it")
         p_u, p_a = self._momenta(u)
         if self.mode == "torque":
             e, de, E, H = constraint_terms(self.params, self.qbar_a, I, q_u, q_a, p_u, p_a)

@@ -157,7 +157,7 @@ def _plant(x, tau):
 
 
 def run_supervised(sup, q0, T, h=0.002, sub=2):
-    ctrl = VNHCController(mode="torque", I_source="port", model=D)
+    ctrl = VNHCController(mode="torque", model=D)
     x = np.array([q0, 0.0, 0.0, 0.0])
     n = int(round(T / h))
     ts, qs, qas, ps, Is = (np.empty(n) for _ in range(5))

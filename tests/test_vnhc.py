@@ -56,10 +56,11 @@ def on_manifold(qu: float, pu: float, I: float) -> list[float]:
     return [qu, qa, dqu, dqa]
 
 
-def closed_loop(ctrl: VNHCController, x0, T: float, dt_out: float = 0.002):
+def closed_loop(ctrl: VNHCController, I: float, x0, T: float, dt_out: float = 0.002):
+    """Closed loop with a constant gain I on the controller's input port."""
     u = np.zeros(5)
     y = np.zeros(3)
-    u[4] = np.nan
+    u[4] = I
 
     def rhs(t, x):
         u[:4] = x
@@ -79,8 +80,8 @@ def closed_loop(ctrl: VNHCController, x0, T: float, dt_out: float = 0.002):
     return sol.t, X, pu, taus, hs
 
 
-def torque_ctrl(I: float, **kw) -> VNHCController:
-    return VNHCController(mode="torque", I=I, I_source="param", model=D, **kw)
+def torque_ctrl(**kw) -> VNHCController:
+    return VNHCController(mode="torque", model=D, **kw)
 
 
 def test_E_H_match_finite_differences_of_independent_plant():
@@ -111,9 +112,9 @@ def test_E_H_match_finite_differences_of_independent_plant():
 
 
 def test_torque_mode_converges_from_off_manifold():
-    ctrl = torque_ctrl(10.0)
+    ctrl = torque_ctrl()
     x0 = [0.5, -0.6, 1.0, 2.0]  # h(0) ~ -0.6 - atan(...) : far off the constraint
-    t, X, pu, taus, hs = closed_loop(ctrl, x0, 2.0)
+    t, X, pu, taus, hs = closed_loop(ctrl, 10.0, x0, 2.0)
     assert abs(hs[0]) > 0.3
     late = t >= 1.0
     print("max |h| after 1 s:", np.max(np.abs(hs[late])))
@@ -122,8 +123,8 @@ def test_torque_mode_converges_from_off_manifold():
 
 def test_fig5_injection_rotates_with_pu_near_016():
     """Paper Fig. 5: Table I, I = 10, start on the manifold at (pi/32, 0)."""
-    ctrl = torque_ctrl(10.0)
-    t, X, pu, taus, hs = closed_loop(ctrl, on_manifold(math.pi / 32, 0.0, 10.0), 30.0)
+    ctrl = torque_ctrl()
+    t, X, pu, taus, hs = closed_loop(ctrl, 10.0, on_manifold(math.pi / 32, 0.0, 10.0), 30.0)
     s = summarize(t, X[0], X[1], pu, taus, D)
     print("Fig5: onset", s["rotation_onset_s"], "pu_at_onset", s["pu_at_onset"], "first_exit",
           s["first_exit_s"], "final_departure", s["final_departure_s"], "max|tau|", s["max_abs_tau"],
@@ -136,8 +137,8 @@ def test_fig5_injection_rotates_with_pu_near_016():
 
 def test_dissipation_from_rotation_stops_rotating():
     """Paper Fig. 7: I = -10 from (0, 0.18) on the manifold: slows down, stops rotating, decays."""
-    ctrl = torque_ctrl(-10.0)
-    t, X, pu, taus, hs = closed_loop(ctrl, on_manifold(0.0, 0.18, -10.0), 30.0)
+    ctrl = torque_ctrl()
+    t, X, pu, taus, hs = closed_loop(ctrl, -10.0, on_manifold(0.0, 0.18, -10.0), 30.0)
     s = summarize(t, X[0], X[1], pu, taus, D)
     qu = np.unwrap(X[0])
     turns = np.floor((qu + math.pi) / (2 * math.pi))
@@ -151,49 +152,47 @@ def test_dissipation_from_rotation_stops_rotating():
 
 
 def test_tau_saturation():
-    ctrl = torque_ctrl(10.0, tau_max=0.01)
-    u = np.array([0.5, -0.6, 1.0, 2.0, np.nan])
+    ctrl = torque_ctrl(tau_max=0.01)
+    u = np.array([0.5, -0.6, 1.0, 2.0, 10.0])
     y = np.zeros(3)
     ctrl.step(0.0, u, y)
     assert abs(y[0]) == pytest.approx(0.01)
-    free = torque_ctrl(10.0)
+    free = torque_ctrl()
     y2 = np.zeros(3)
     free.step(0.0, u, y2)
     assert abs(y2[0]) > 0.01 and np.sign(y2[0]) == np.sign(y[0])
 
 
-def test_I_source_rules():
-    u = np.array([0.2, 0.1, 1.0, 0.5, np.nan])
+def test_I_comes_from_the_input_port_only():
+    u = np.array([0.2, 0.1, 1.0, 0.5, 10.0])
     y = np.zeros(3)
-    auto = VNHCController(mode="torque", I=10.0, model=D)
-    auto.step(0.0, u, y)
-    h_param = y[2]
-    ref = torque_ctrl(10.0)
-    y_ref = np.zeros(3)
-    ref.step(0.0, u, y_ref)
-    assert h_param == pytest.approx(y_ref[2])  # NaN port -> parameter I
+    ctrl = torque_ctrl()
+    ctrl.step(0.0, u, y)
+    assert y[2] == pytest.approx(0.1 - math.atan(10.0 * y[1]))
+    tau_10 = y[0]
     u[4] = -3.0
-    auto.step(0.002, u, y)
-    assert y[2] == pytest.approx(0.1 - math.atan(-3.0 * y[1]))  # finite port wins
-    ref.step(0.002, u, y_ref)
-    assert y_ref[2] == pytest.approx(0.1 - math.atan(10.0 * y_ref[1]))  # 'param' ignores the port
-    strict = VNHCController(mode="torque", I_source="port", model=D)
+    ctrl.step(0.002, u, y)
+    assert y[2] == pytest.approx(0.1 - math.atan(-3.0 * y[1]))  # the port value is what counts
+    assert y[0] != pytest.approx(tau_10)
     u[4] = np.nan
     with pytest.raises(ValueError, match="I"):
-        strict.step(0.0, u, y)
+        ctrl.step(0.004, u, y)
+    for removed in ({"I": 10.0}, {"I_source": "param"}):  # no second way to set I
+        with pytest.raises(TypeError):
+            VNHCController(mode="torque", model=D, **removed)
 
 
 def test_setpoint_uses_previous_momentum_and_saturates():
-    c = VNHCController(mode="setpoint", I=10.0, I_source="param", model=D)
+    c = VNHCController(mode="setpoint", model=D)
     assert c.outputs == ("q_a_ref", "p_u", "h")
     assert SERVO_LIMIT_RAD == pytest.approx(math.radians(308 * 300 / 1023))
     assert SERVO_LIMIT_RAD == pytest.approx(1.5764, abs=1e-4)
     y = np.zeros(3)
-    u0 = np.array([0.0, 0.0, 0.0, 0.0, np.nan])
+    u0 = np.array([0.0, 0.0, 0.0, 0.0, 10.0])
     c.reset(0.0, u0)
     c.step(0.0, u0, y)
     assert y[0] == 0.0
-    u1 = np.array([0.1, 0.0, 5.0, 0.0, np.nan])
+    u1 = np.array([0.1, 0.0, 5.0, 0.0, 10.0])
     pu1 = M_of(0.0)[0] * 5.0
     c.step(0.002, u1, y)
     assert y[0] == 0.0  # still the previous sample's p_u (= 0)
@@ -202,8 +201,8 @@ def test_setpoint_uses_previous_momentum_and_saturates():
     assert y[0] == 0.0
     c.step(0.004, u1, y)
     assert y[0] == pytest.approx(math.atan(10.0 * pu1))
-    big = np.array([0.1, 0.0, 1e4, 0.0, np.nan])
-    lim = VNHCController(mode="setpoint", I=1e3, I_source="param", q_a_limit=0.5, model=D)
+    big = np.array([0.1, 0.0, 1e4, 0.0, 1e3])
+    lim = VNHCController(mode="setpoint", q_a_limit=0.5, model=D)
     lim.reset(0.0, big)
     lim.step(0.0, big, y)
     assert y[0] == pytest.approx(0.5)
