@@ -10,9 +10,7 @@ same FMU as the reference point.  Cases:
   (b)  fmpy.simulate_fmu(Acrobot.fmu, step 2 ms, output every 2 ms)
   (c)  our master on the three-FMU bench chain (Acrobot + ServoPID + WashoutFilter + Python blocks)
 
-If a scenario file does not exist yet, a built-in stand-in is used (Acrobot +
-a sine torque block; the chain driven by a sine setpoint block) and the table
-says so.  Run: ``python benchmarks/bench_loops.py [--fig5 PATH] [--bench PATH]``.
+Run: ``python benchmarks/bench_loops.py [--fig5 PATH] [--bench PATH]``.
 """
 
 from __future__ import annotations
@@ -33,47 +31,13 @@ from pysim.system import SystemDescription, build_system, default_fmu_dir, load_
 STEP, STOP = 0.002, 30.0
 
 
-def torque_stand_in() -> dict:
-    return {
-        "simulation": {"step": STEP, "stop_time": STOP},
-        "components": {
-            "plant": {"fmu": "${FMU_DIR}/Acrobot.fmu", "start": {"q_u": 0.3}},
-            "torque": {"block": "pysim.blocks:SineBlock",
-                       "parameters": {"amplitude": 0.05, "frequency": 1.0, "unit": "N.m"}},
-        },
-        "connections": [{"from": "torque.y", "to": "plant.tau"}],
-    }
-
-
-def chain_stand_in() -> dict:
-    return {
-        "simulation": {"step": STEP, "stop_time": STOP},
-        "components": {
-            "plant": {"fmu": "${FMU_DIR}/Acrobot.fmu", "start": {"q_u": 0.3}},
-            "servo": {"fmu": "${FMU_DIR}/ServoPID.fmu"},
-            "washout": {"fmu": "${FMU_DIR}/WashoutFilter.fmu"},
-            "setpoint": {"block": "pysim.blocks:SineBlock",
-                         "parameters": {"amplitude": 0.5, "frequency": 1.0, "unit": "rad"}},
-        },
-        "connections": [
-            {"from": "setpoint.y", "to": "servo.q_ref"},
-            {"from": "plant.q_a", "to": "servo.q_meas"},
-            {"from": "servo.tau", "to": "plant.tau"},
-            {"from": "plant.q_u", "to": "washout.q_u"},
-            {"from": "plant.q_a", "to": "washout.q_a"},
-        ],
-    }
-
-
 def alone() -> dict:
     return {"simulation": {"step": STEP, "stop_time": STOP},
             "components": {"plant": {"fmu": "${FMU_DIR}/Acrobot.fmu", "start": {"q_u": 0.3}}}}
 
 
-def system_for(path: Path, fallback: Callable[[], dict]) -> tuple[SystemDescription, str]:
-    if path.is_file():
-        return load_system(path, stop_time=STOP, step=STEP), str(path.relative_to(REPO) if path.is_relative_to(REPO) else path)
-    return build_system(fallback(), REPO), f"built-in stand-in ({path.name} not found)"
+def system_for(path: Path) -> tuple[SystemDescription, str]:
+    return load_system(path, stop_time=STOP, step=STEP), str(path.relative_to(REPO) if path.is_relative_to(REPO) else path)
 
 
 def best_of(repeat: int, fn: Callable[[], object]) -> float:
@@ -105,8 +69,8 @@ def main(
     if not fmu.is_file():
         raise SystemExit(f"{fmu} not found: build the FMUs first (python -m fmus build)")
     n = round(STOP / STEP)
-    sys_a, label_a = system_for(fig5, torque_stand_in)
-    sys_c, label_c = system_for(bench, chain_stand_in)
+    sys_a, label_a = system_for(fig5)
+    sys_c, label_c = system_for(bench)
     rows = [
         ("(a)  our master, injection scenario", label_a, time_master(sys_a, repeat)),
         ("(a0) our master, Acrobot FMU alone", "no blocks", time_master(build_system(alone(), REPO), repeat)),

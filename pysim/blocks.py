@@ -80,29 +80,6 @@ def check_block_instance(block: Any) -> list[str]:
     return problems
 
 
-class ConstantBlock:
-    """Outputs fixed values: ``ConstantBlock(values={"I": 10.0}, units={"I": "1"})``.
-
-    Useful to drive an FMU input with a value that should show up in the
-    trace as a signal of its own (a ``start`` value on the FMU does not).
-    """
-
-    inputs: tuple[str, ...] = ()
-
-    def __init__(self, values: dict[str, float], units: dict[str, str] | None = None) -> None:
-        if not values:
-            raise ValueError("ConstantBlock needs at least one entry in 'values'")
-        self.outputs = tuple(values)
-        self._values = np.array([float(v) for v in values.values()])
-        self.units = dict(units or {})
-
-    def reset(self, t0: float, u: np.ndarray) -> None:
-        pass
-
-    def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        y[:] = self._values
-
-
 class StepBlock:
     """One output ``y`` = ``initial`` for t < ``t_step``, ``final`` afterwards.
 
