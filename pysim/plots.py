@@ -134,7 +134,7 @@ def phase_portrait(path: str | Path, t: Sequence[float], q_u: Sequence[float], p
             E_des, E_lo, E_hi = target_levels(nom, target)
             # drawn over the (wider) red contour so that both stay visible where they coincide
             ax.plot(*level_curve(nom, E_des), "k-", lw=1.0, zorder=4, label="desired orbit")
-            ax.plot(*level_curve(nom, E_lo), "k--", lw=0.8, zorder=4, label=rf"hysteresis $\pm\delta$")
+            ax.plot(*level_curve(nom, E_lo), "k--", lw=0.8, zorder=4, label=r"hysteresis $\pm\delta$")
             ax.plot(*level_curve(nom, E_hi), "k--", lw=0.8, zorder=4)
         m = mode_mask(t, log) if regulated_mask is None else np.asarray(regulated_mask, dtype=bool)
         if np.any(m):

@@ -731,16 +731,24 @@ class _Builder:
         return list(order)
 
     # -------------------------------------------------------------- connections
-    def _endpoint(self, text: Any, where: str, direction: str) -> Endpoint | None:
-        """Parse and check one side of a connection (direction 'from' or 'to')."""
+    def _component_ref(self, text: Any, where: str, what: str) -> tuple[str, str, FMUSpec | BlockSpec] | None:
+        """``"component.variable"`` -> (component, variable, its spec), or a problem noted."""
         if not isinstance(text, str) or "." not in text:
-            self.problems.append(f"{where}: '{direction}' must be \"component.variable\", got {text!r}")
+            self.problems.append(f"{where}: {what} \"component.variable\", got {text!r}")
             return None
         comp, _, name = text.partition(".")
         spec = self.components.get(comp)
         if spec is None:
             self.problems.append(f"{where}: no component '{comp}'; components: {_listing(list(self.components))}")
             return None
+        return comp, name, spec
+
+    def _endpoint(self, text: Any, where: str, direction: str) -> Endpoint | None:
+        """Parse and check one side of a connection (direction 'from' or 'to')."""
+        ref = self._component_ref(text, where, f"'{direction}' must be")
+        if ref is None:
+            return None
+        comp, name, spec = ref
         wanted = "output" if direction == "from" else "input"
         if isinstance(spec, BlockSpec):
             ports = spec.outputs if direction == "from" else spec.inputs
@@ -834,14 +842,10 @@ class _Builder:
 
     # -------------------------------------------------------------- recording / analysis
     def _signal(self, text: Any, where: str) -> Endpoint | None:
-        if not isinstance(text, str) or "." not in text:
-            self.problems.append(f"{where}: signals are \"component.variable\", got {text!r}")
+        ref = self._component_ref(text, where, "signals are")
+        if ref is None:
             return None
-        comp, _, name = text.partition(".")
-        spec = self.components.get(comp)
-        if spec is None:
-            self.problems.append(f"{where}: no component '{comp}'; components: {_listing(list(self.components))}")
-            return None
+        comp, name, spec = ref
         if isinstance(spec, BlockSpec):
             if name in spec.inputs or name in spec.outputs:
                 return Endpoint(comp, name, name)

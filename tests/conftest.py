@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import shutil
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -12,16 +14,24 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, 
 from fmpy.fmi2 import calloc, free  # noqa: F401  (the C allocators fmpy passes to FMUs)
 
 from fmus.build import build
+from pysim.system import FMU_DIR_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = ROOT / "build" / "fmus"
 
 
 @pytest.fixture(scope="session")
-def fmu_dir() -> Path:
-    """Build every model into build/fmus so the tests always exercise the current sources."""
+def fmu_dir() -> Iterator[Path]:
+    """Every model built into build/fmus, so the tests always exercise the current sources,
+    and named as ``${FMU_DIR}`` for the system files (PYSIM_FMU_DIR)."""
     build(out_dir=FMU_DIR)
-    return FMU_DIR
+    previous = os.environ.get(FMU_DIR_ENV)
+    os.environ[FMU_DIR_ENV] = str(FMU_DIR)
+    yield FMU_DIR
+    if previous is None:
+        os.environ.pop(FMU_DIR_ENV, None)
+    else:
+        os.environ[FMU_DIR_ENV] = previous
 
 
 @dataclass

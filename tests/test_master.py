@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -23,32 +21,9 @@ from pysim import toml_writer
 from pysim.cli import app
 from pysim.fmu_component import ComponentError
 from pysim.master import BlockError, Master
-from pysim.system import FMU_DIR_ENV, build_system, default_fmu_dir
+from pysim.system import build_system
 
-MODELS = ("Acrobot", "PointMassAcrobot", "ServoPID", "WashoutFilter")
 H = 0.002
-
-
-@pytest.fixture(scope="session")
-def fmu_dir(fmu_dir: Path) -> Iterator[Path]:
-    """The project's built FMUs, as ``${FMU_DIR}`` for the system files.
-
-    Extends conftest's ``fmu_dir`` (which builds them from modelica/).  A
-    missing FMU is a failure, never a skip: these tests are the only check of
-    the master against the real FMUs.
-    """
-    folder = Path(fmu_dir)
-    missing = [m for m in MODELS if not (folder / f"{m}.fmu").is_file()]
-    if missing:
-        pytest.fail(f"FMUs {missing} not found in {folder}: run python -m fmus build", pytrace=False)
-    previous = os.environ.get(FMU_DIR_ENV)
-    os.environ[FMU_DIR_ENV] = str(folder)
-    assert default_fmu_dir() == folder
-    yield folder
-    if previous is None:
-        os.environ.pop(FMU_DIR_ENV, None)
-    else:
-        os.environ[FMU_DIR_ENV] = previous
 
 
 # Test blocks, referenced from system dicts as "test_master:<Class>" (pytest puts tests/ on sys.path).

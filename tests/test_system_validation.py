@@ -9,40 +9,15 @@ that it is caught and that the message is useful.
 from __future__ import annotations
 
 import copy
-import os
 import re
 import zipfile
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from pysim import toml_writer
-from pysim.system import FMU_DIR_ENV, SystemFileError, build_system, default_fmu_dir, load_system, parse_override
+from pysim.system import SystemFileError, build_system, load_system, parse_override
 
-MODELS = ("Acrobot", "PointMassAcrobot", "ServoPID", "WashoutFilter")
-
-
-@pytest.fixture(scope="session")
-def fmu_dir(fmu_dir: Path) -> Iterator[Path]:
-    """The project's built FMUs, as ``${FMU_DIR}`` for the system files.
-
-    Extends conftest's ``fmu_dir`` (which builds them from modelica/).  A
-    missing FMU is a failure, never a skip: these tests are the only check of
-    the master against the real FMUs.
-    """
-    folder = Path(fmu_dir)
-    missing = [m for m in MODELS if not (folder / f"{m}.fmu").is_file()]
-    if missing:
-        pytest.fail(f"FMUs {missing} not found in {folder}: run python -m fmus build", pytrace=False)
-    previous = os.environ.get(FMU_DIR_ENV)
-    os.environ[FMU_DIR_ENV] = str(folder)
-    assert default_fmu_dir() == folder
-    yield folder
-    if previous is None:
-        os.environ.pop(FMU_DIR_ENV, None)
-    else:
-        os.environ[FMU_DIR_ENV] = previous
 
 
 def base() -> dict:
