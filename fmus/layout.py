@@ -1,8 +1,8 @@
 """The FMU's variables: value references, causality, variability and initial, decided in one place.
 
 The C layer (fmus/c/model.h) indexes one Real array by value reference in the order
-free parameters | calculated parameters | states | inputs | algebraics; the modelDescription
-and the generated model.c both read this layout so they cannot disagree.
+free parameters | calculated parameters | states | inputs | algebraics | state derivatives;
+the modelDescription and the generated model.c both read this layout so they cannot disagree.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import casadi as ca
 
 from .explicit_ode import ExplicitModel
 from .frontend import Variable
+from .units import per_second
 
 DEFAULT_SUBSTEPS = 4
 
@@ -28,6 +29,7 @@ class FmuVariable:
     initial: str | None  # exact, calculated, or None (inputs)
     exposed: bool  # listed in modelDescription.xml
     start: float  # value the C layer starts from
+    derivative_of: str | None = None  # for der(x): the state's name
 
     @property
     def name(self) -> str:
@@ -38,19 +40,25 @@ def layout(model: ExplicitModel) -> list[FmuVariable]:
     """Every Real variable of the model in value-reference order."""
     result: list[FmuVariable] = []
 
-    def add(var: Variable, causality: str, variability: str, initial: str | None, exposed: bool) -> None:
+    def add(var: Variable, causality: str, variability: str, initial: str | None, exposed: bool,
+            derivative_of: str | None = None) -> None:
         start = var.start if isinstance(var.start, float) else 0.0
-        result.append(FmuVariable(len(result), var, causality, variability, initial, exposed, start))
+        result.append(FmuVariable(len(result), var, causality, variability, initial, exposed, start, derivative_of))
 
     for p in model.free_params:
         add(p, "parameter", "tunable", "exact", p.public)
     for p in model.calc_params:
         add(p, "calculatedParameter", "tunable", "calculated", p.public)
+    # Every state is listed, protected ones too: Model Exchange hands them to the importer's solver.
     for x in model.states:
         settable = x.name not in model.calculated_states and not isinstance(x.start, ca.MX)
-        add(x, "output" if x.is_output else "local", "continuous", "exact" if settable else "calculated", x.public)
+        add(x, "output" if x.is_output else "local", "continuous", "exact" if settable else "calculated", True)
     for u in model.inputs:
         add(u, "input", "continuous", None, True)
     for z in model.algebraics:
         add(z, "output" if z.is_output else "local", "continuous", "calculated", z.public)
+    for x in model.states:
+        der = Variable(name=f"der({x.name})", kind="derivative", symbol=x.symbol, unit=per_second(x.unit) if x.unit else "",
+                       description=f"time derivative of {x.name}")
+        add(der, "local", "continuous", "calculated", True, derivative_of=x.name)
     return result

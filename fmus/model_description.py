@@ -1,4 +1,4 @@
-"""modelDescription.xml for an FMI 2.0 Co-Simulation FMU, from the variable layout."""
+"""modelDescription.xml for an FMI 2.0 FMU (Co-Simulation and Model Exchange), from the variable layout."""
 
 from __future__ import annotations
 
@@ -36,6 +36,16 @@ def model_description(
     )
     ET.SubElement(
         root,
+        "ModelExchange",
+        {
+            "modelIdentifier": name,
+            "canGetAndSetFMUstate": "true",
+            "canSerializeFMUstate": "true",
+            "providesDirectionalDerivative": "false",
+        },
+    )
+    ET.SubElement(
+        root,
         "CoSimulation",
         {
             "modelIdentifier": name,
@@ -64,7 +74,8 @@ def model_description(
         {"startTime": "0.0", "stopTime": "10.0", "stepSize": _fmt(STEP_SIZE)},
     )
     mv = ET.SubElement(root, "ModelVariables")
-    index: dict[str, int] = {}
+    # ModelStructure and `derivative` refer to variables by their 1-based position in this list.
+    position = {v.name: i + 1 for i, v in enumerate(exposed)}
     for v in exposed:
         attrs = {
             "name": v.name,
@@ -83,10 +94,11 @@ def model_description(
             real["min"] = _fmt(v.source.min)
         if v.source.max != float("inf"):
             real["max"] = _fmt(v.source.max)
+        if v.derivative_of is not None:
+            real["derivative"] = str(position[v.derivative_of])
         if v.initial != "calculated":
             real["start"] = _fmt(v.start)
         ET.SubElement(sv, "Real", real)
-        index[v.name] = len(index) + 1
     sv = ET.SubElement(
         mv,
         "ScalarVariable",
@@ -105,11 +117,22 @@ def model_description(
     if outputs:
         out_el = ET.SubElement(structure, "Outputs")
         for v in outputs:
-            ET.SubElement(out_el, "Unknown", {"index": str(index[v.name])})
-    initial_unknowns = [v for v in exposed if v.causality in ("output", "calculatedParameter") and v.initial == "calculated"]
+            ET.SubElement(out_el, "Unknown", {"index": str(position[v.name])})
+    derivatives = [v for v in exposed if v.derivative_of is not None]
+    if derivatives:
+        der_el = ET.SubElement(structure, "Derivatives")
+        for v in derivatives:
+            ET.SubElement(der_el, "Unknown", {"index": str(position[v.name])})
+    # FMI 2.0 (p. 60): outputs, calculated parameters, states and derivatives that are calculated.
+    state_names = {v.derivative_of for v in derivatives}
+    initial_unknowns = [
+        v for v in exposed
+        if v.initial == "calculated"
+        and (v.causality in ("output", "calculatedParameter") or v.name in state_names or v.derivative_of is not None)
+    ]
     if initial_unknowns:
         iu = ET.SubElement(structure, "InitialUnknowns")
-        for v in sorted(initial_unknowns, key=lambda v: index[v.name]):
-            ET.SubElement(iu, "Unknown", {"index": str(index[v.name])})
+        for v in sorted(initial_unknowns, key=lambda v: position[v.name]):
+            ET.SubElement(iu, "Unknown", {"index": str(position[v.name])})
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"

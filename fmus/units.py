@@ -60,3 +60,12 @@ def _parse(text: str, unit: str) -> dict[str, int]:
 def base_exponents(unit: str) -> dict[str, int]:
     """Exponents of the SI base units (plus rad) of a Modelica unit string, zeros dropped."""
     return {k: v for k, v in _parse(unit, unit).items() if v}
+
+
+def per_second(unit: str) -> str:
+    """The unit of a time derivative, written from base exponents ("rad" -> "rad/s", "rad/s" -> "rad/s2")."""
+    exps = base_exponents(unit)
+    exps["s"] = exps.get("s", 0) - 1
+    num = ".".join(k if v == 1 else f"{k}{v}" for k, v in exps.items() if v > 0) or "1"
+    den = ".".join(k if v == -1 else f"{k}{-v}" for k, v in exps.items() if v < 0)
+    return f"{num}/{den}" if den else num

@@ -107,7 +107,10 @@ def test_model_description_has_units_descriptions_and_default_experiment(fmu_dir
     assert by_name["q_u"].causality == "output" and by_name["q_u"].initial == "exact"
     assert by_name["E"].causality == "output" and by_name["E"].unit == "J"
     assert all(v.description for v in md.modelVariables), "every variable documents itself"
-    assert md.coSimulation is not None and md.modelExchange is None
+    assert md.coSimulation is not None and md.modelExchange is not None
+    assert md.numberOfContinuousStates == 4
+    assert [d.variable.name for d in md.derivatives] == ["der(q_u)", "der(q_a)", "der(dq_u)", "der(dq_a)"]
+    assert by_name["der(dq_u)"].unit == "rad/s2" and by_name["der(dq_u)"].derivative.name == "dq_u"
 
 
 def test_simulate_fmu_runs_the_acrobot(fmu_dir):
@@ -352,3 +355,20 @@ def test_outputs_are_consistent_during_initialization(open_slave):
     s.fmu.exitInitializationMode()
     after = s.get("p_u", "p_a", "E")
     assert during == after and during[0] != 0.0
+
+
+def test_model_exchange_matches_co_simulation(fmu_dir):
+    """The same FMU as Model Exchange, integrated by fmpy's CVode, follows the same free swing."""
+    cs = fmpy.simulate_fmu(fmu_dir / "Acrobot.fmu", start_values={"q_u": 0.5}, stop_time=10.0, output=["q_u", "E"])
+    me = fmpy.simulate_fmu(fmu_dir / "Acrobot.fmu", fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10,
+                           output_interval=H, start_values={"q_u": 0.5}, stop_time=10.0, output=["q_u", "E"])
+    err = np.max(np.abs(np.interp(cs["time"], me["time"], me["q_u"]) - cs["q_u"]))
+    print(f"Model Exchange (CVode, rtol 1e-10) vs Co-Simulation: max |q_u error| = {err:.2e} rad")
+    assert err < 1e-5
+    assert np.max(np.abs(me["E"] - me["E"][0])) < 1e-6 * me["E"][0]
+
+
+def test_model_exchange_solves_the_initial_equations(fmu_dir):
+    w = fmpy.simulate_fmu(fmu_dir / "WashoutFilter.fmu", fmi_type="ModelExchange", start_values={"q_u": 0.3},
+                          stop_time=0.1, output=["x_u", "dq_u"])
+    assert np.all(w["x_u"] == 0.3) and np.all(w["dq_u"] == 0.0)

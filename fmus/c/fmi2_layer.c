@@ -1,10 +1,11 @@
-/* The shared FMI 2.0 Co-Simulation layer of every acrobot-cosim FMU.
+/* The shared FMI 2.0 layer of every acrobot-cosim FMU: Co-Simulation and Model Exchange.
  *
  * One file for all models, in the style of the Modelica Association's Reference-FMUs: the model
  * describes itself through MODEL_INFO (model.h) and this layer does the FMI bookkeeping, the
  * argument checks, the error reporting and a fixed-step RK4 integrator with `n_substeps`
  * sub-steps per communication step (inputs held constant over the step, as in any
- * fixed-step co-simulation master).
+ * fixed-step co-simulation master). As Model Exchange it hands states and derivatives to the
+ * importer's solver; the models have no events.
  *
  * Errors never crash and never let NaN spread: non-finite inputs, parameters outside their
  * Modelica min/max and non-finite results return fmi2Error with a log message that names the
@@ -28,10 +29,12 @@ typedef struct {
     char *name;
     fmi2CallbackFunctions cb;
     fmi2Boolean logging_on;
-    State state;
+    State state;                  /* S_STEP: initialized (step mode, or event/continuous-time mode in ME) */
+    int model_exchange;
     double time;
     int substeps;
     int params_dirty;
+    int values_dirty;             /* inputs or states changed since the algebraics were computed */
     double *v;                    /* all Real variables, indexed by value reference */
     double *x0, *k1, *k2, *k3, *k4, *xt;
     const double **arg;           /* CasADi uses arg/res beyond its inputs as scratch space */
@@ -48,11 +51,12 @@ typedef struct {
 } Snapshot;
 
 #define M MODEL_INFO
-#define N_REAL (M.n_free + M.n_calc + M.n_x + M.n_u + M.n_z)
+#define N_REAL (M.n_free + M.n_calc + M.n_x + M.n_u + M.n_z + M.n_x)
 #define OFF_CALC (M.n_free)
 #define OFF_X (M.n_free + M.n_calc)
 #define OFF_U (OFF_X + M.n_x)
 #define OFF_Z (OFF_U + M.n_u)
+#define OFF_DX (OFF_Z + M.n_z)
 
 /* The message goes out already formatted, with '%' doubled: many masters (fmpy among them)
  * print the logger's message argument without reading variadic arguments. */
@@ -112,11 +116,15 @@ static fmi2Status update_parameters(Instance *c, const char *when) {
     return fmi2OK;
 }
 
-/* Algebraic variables (outputs such as the momenta and the energy) from states and inputs. */
+/* Algebraic variables (outputs such as the momenta and the energy) and the state derivatives,
+ * from states and inputs. */
 static fmi2Status update_algebraics(Instance *c, const char *when) {
     int i;
     if (call(c, M.alg, c->v + OFF_X, c->v + OFF_U, c->v, c->v + OFF_Z))
         return fail(c, "%s: evaluating the algebraic equations failed", when);
+    if (M.n_x && call(c, M.ode, c->v + OFF_X, c->v + OFF_U, c->v, c->v + OFF_DX))
+        return fail(c, "%s: evaluating the derivatives failed", when);
+    c->values_dirty = 0;
     for (i = OFF_X; i < N_REAL; i++) {
         if (!isfinite(c->v[i]))
             return fail(c, "%s at t = %.9g: %s became %g; the model left its valid region "
@@ -152,8 +160,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     char msg[256];
     (void)resourceLocation; (void)visible;
     if (!functions || !functions->logger) return NULL;
-    if (fmuType != fmi2CoSimulation) {
-        snprintf(msg, sizeof msg, "%s supports only fmi2CoSimulation", M.model_name);
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
+        snprintf(msg, sizeof msg, "%s: unknown fmuType %d", M.model_name, (int)fmuType);
         functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "logStatusError", msg);
         return NULL;
     }
@@ -171,6 +179,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     c->cb = *functions;
     c->logging_on = loggingOn;
+    c->model_exchange = fmuType == fmi2ModelExchange;
     c->substeps = M.default_substeps;
     for (i = 0; i < 4; i++) {
         M.work[i](&a, &r, &iw, &w);
@@ -285,8 +294,9 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     if (nvr && (!vr || !value)) return fail(c, "fmi2GetReal: NULL argument");
     if (c->state == S_INIT) {
         if (initial_values(c) != fmi2OK) return fmi2Error;
-    } else if (c->params_dirty && c->state == S_STEP) {
-        if (update_parameters(c, "fmi2GetReal") != fmi2OK || update_algebraics(c, "fmi2GetReal") != fmi2OK) {
+    } else if (c->state == S_STEP && (c->params_dirty || c->values_dirty)) {
+        if ((c->params_dirty && update_parameters(c, "fmi2GetReal") != fmi2OK) ||
+            update_algebraics(c, "fmi2GetReal") != fmi2OK) {
             c->state = S_ERROR;
             return fmi2Error;
         }
@@ -327,9 +337,8 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
         }
         c->v[r] = value[i];
     }
-    /* Outputs with direct feedthrough (e.g. the servo torque) reflect new inputs immediately. */
-    if (inputs_changed && c->state == S_STEP && !c->params_dirty)
-        if (update_algebraics(c, "fmi2SetReal") != fmi2OK) { c->state = S_ERROR; return fmi2Error; }
+    /* Outputs with direct feedthrough (e.g. the servo torque) reflect new inputs at the next read. */
+    if (inputs_changed) c->values_dirty = 1;
     return fmi2OK;
 }
 
@@ -396,6 +405,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate) {
     c->time = s->time; c->substeps = s->substeps; c->state = s->state;
     memcpy(c->v, s->v, sizeof(double) * (size_t)N_REAL);
     c->params_dirty = 0;
+    c->values_dirty = 1;
     return fmi2OK;
 }
 
@@ -455,6 +465,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
     int s, i, n = M.n_x;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!c) return fmi2Error;
+    if (c->model_exchange) return fail(c, "fmi2DoStep: this instance is Model Exchange; instantiate it as fmi2CoSimulation");
     if (c->state != S_STEP)
         return fail(c, c->state == S_ERROR ? "fmi2DoStep: the instance failed earlier and cannot step"
                                            : "fmi2DoStep: call fmi2ExitInitializationMode first");
@@ -514,17 +525,92 @@ fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2S
     return fail((Instance *)comp, "fmi2GetStringStatus: no string status is provided");
 }
 
-/* ---------------------------------------------------------------- model exchange: not provided */
+/* ---------------------------------------------------------------- model exchange (no events) */
 
-fmi2Status fmi2EnterEventMode(fmi2Component c) { return fail((Instance *)c, "Model Exchange is not provided"); }
-fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *e) { (void)e; return fail((Instance *)c, "Model Exchange is not provided"); }
-fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { return fail((Instance *)c, "Model Exchange is not provided"); }
-fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean a, fmi2Boolean *b, fmi2Boolean *d) {
-    (void)a; (void)b; (void)d; return fail((Instance *)c, "Model Exchange is not provided");
+static fmi2Status me_ready(Instance *c, const char *fn) {
+    if (!c) return fmi2Error;
+    if (!c->model_exchange) return fail(c, "%s: this instance is Co-Simulation; instantiate it as fmi2ModelExchange", fn);
+    if (c->state != S_STEP) return fail(c, "%s: call fmi2ExitInitializationMode first (state %d)", fn, (int)c->state);
+    return fmi2OK;
 }
-fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) { (void)t; return fail((Instance *)c, "Model Exchange is not provided"); }
-fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n) { (void)x; (void)n; return fail((Instance *)c, "Model Exchange is not provided"); }
-fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real d[], size_t n) { (void)d; (void)n; return fail((Instance *)c, "Model Exchange is not provided"); }
-fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real e[], size_t n) { (void)e; (void)n; return fail((Instance *)c, "Model Exchange is not provided"); }
-fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t n) { (void)x; (void)n; return fail((Instance *)c, "Model Exchange is not provided"); }
-fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size_t n) { (void)x; (void)n; return fail((Instance *)c, "Model Exchange is not provided"); }
+
+fmi2Status fmi2EnterEventMode(fmi2Component comp) { return me_ready((Instance *)comp, "fmi2EnterEventMode"); }
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *e) {
+    if (me_ready((Instance *)comp, "fmi2NewDiscreteStates") != fmi2OK) return fmi2Error;
+    e->newDiscreteStatesNeeded = fmi2False;
+    e->terminateSimulation = fmi2False;
+    e->nominalsOfContinuousStatesChanged = fmi2False;
+    e->valuesOfContinuousStatesChanged = fmi2False;
+    e->nextEventTimeDefined = fmi2False;
+    e->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp) { return me_ready((Instance *)comp, "fmi2EnterContinuousTimeMode"); }
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (me_ready((Instance *)comp, "fmi2CompletedIntegratorStep") != fmi2OK) return fmi2Error;
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real t) {
+    Instance *c = (Instance *)comp;
+    if (!c) return fmi2Error;
+    if (!c->model_exchange) return fail(c, "fmi2SetTime: this instance is Co-Simulation");
+    c->time = t;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t n) {
+    Instance *c = (Instance *)comp;
+    size_t i;
+    if (me_ready(c, "fmi2SetContinuousStates") != fmi2OK) return fmi2Error;
+    if (n != (size_t)M.n_x) return fail(c, "fmi2SetContinuousStates: %zu states given, the model has %d", n, M.n_x);
+    for (i = 0; i < n; i++) {
+        if (!isfinite(x[i]))
+            return fail(c, "fmi2SetContinuousStates at t = %.9g: %s = %g is not finite", c->time, var_name(OFF_X + i), x[i]);
+    }
+    memcpy(c->v + OFF_X, x, sizeof(double) * n);
+    c->values_dirty = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t n) {
+    Instance *c = (Instance *)comp;
+    if (!c) return fmi2Error;
+    if (n != (size_t)M.n_x) return fail(c, "fmi2GetContinuousStates: %zu states asked, the model has %d", n, M.n_x);
+    memcpy(x, c->v + OFF_X, sizeof(double) * n);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real dx[], size_t n) {
+    Instance *c = (Instance *)comp;
+    if (me_ready(c, "fmi2GetDerivatives") != fmi2OK) return fmi2Error;
+    if (n != (size_t)M.n_x) return fail(c, "fmi2GetDerivatives: %zu derivatives asked, the model has %d", n, M.n_x);
+    if (c->params_dirty || c->values_dirty) {
+        if ((c->params_dirty && update_parameters(c, "fmi2GetDerivatives") != fmi2OK) ||
+            update_algebraics(c, "fmi2GetDerivatives") != fmi2OK) {
+            c->state = S_ERROR;
+            return fmi2Error;
+        }
+    }
+    memcpy(dx, c->v + OFF_DX, sizeof(double) * n);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real e[], size_t n) {
+    (void)e;
+    return n ? fail((Instance *)comp, "fmi2GetEventIndicators: the model has no event indicators") : fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x[], size_t n) {
+    size_t i;
+    (void)comp;
+    for (i = 0; i < n; i++) x[i] = 1.0;
+    return fmi2OK;
+}

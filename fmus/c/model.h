@@ -4,7 +4,7 @@
  * model only describes itself. All Real variables live in one array whose index is the value
  * reference, laid out by kind:
  *
- *   [ free parameters | calculated parameters | states | inputs | algebraic variables ]
+ *   [ free parameters | calculated parameters | states | inputs | algebraic variables | der(states) ]
  *
  * so that the CasADi-generated functions read and write contiguous slices of it directly.
  */
@@ -31,7 +31,7 @@ typedef struct {
     int n_x;     /* continuous states */
     int n_u;     /* inputs */
     int n_z;     /* algebraic variables */
-    const VariableInfo *variables; /* n_free + n_calc + n_x + n_u + n_z entries, by value reference */
+    const VariableInfo *variables; /* n_free + n_calc + n_x + n_u + n_z + n_x entries, by value reference */
     const double *start;           /* start values, same indexing */
     const char *calculated_states; /* one char per state: 1 if set by initial equations */
     int default_substeps;
