@@ -90,10 +90,17 @@ class _Supervisor:
         self._q = 0.0  # unwrapped q_u
         self._p = 0.0
 
-    # subclass hooks -------------------------------------------------------
-    def _rule(self, value: float) -> str:
-        raise NotImplementedError
+    target: float  # q_des or p_des: the value the rule compares against
 
+    def _rule(self, value: float) -> str:
+        """Section IV-A: inject below the band, dissipate above it, legs straight inside."""
+        if value < (1.0 - self.delta) * self.target:
+            return "inject"
+        if value > (1.0 + self.delta) * self.target:
+            return "dissipate"
+        return "straight"
+
+    # subclass hooks -------------------------------------------------------
     def _initial_value(self, q_u: float, p_u: float) -> float:
         raise NotImplementedError
 
@@ -163,14 +170,7 @@ class OscillationSupervisor(_Supervisor):
                 f"(1+delta)*q_des = {(1.0 + self.delta) * q_des:.4f} must be < pi, otherwise a rotating "
                 "acrobot is never told to dissipate; reduce delta or q_des "
                 f"(delta < {math.pi / q_des - 1.0:.4f} for this q_des)")
-        self.q_des = float(q_des)
-
-    def _rule(self, q_abs: float) -> str:
-        if q_abs < (1.0 - self.delta) * self.q_des:
-            return "inject"
-        if q_abs > (1.0 + self.delta) * self.q_des:
-            return "dissipate"
-        return "straight"
+        self.q_des = self.target = float(q_des)
 
     def _initial_value(self, q_u: float, p_u: float) -> float:
         if self.params is None:
@@ -206,14 +206,7 @@ class RotationSupervisor(_Supervisor):
             raise ValueError(f"p_des={p_des!r} kg.m2/s must be > 0 (the rule compares |p_u|); "
                              "use e.g. p_des=0.19 as in the paper's Fig. 9")
         super().__init__(delta, I_inject, I_dissipate, I_straight, model)
-        self.p_des = float(p_des)
-
-    def _rule(self, p_abs: float) -> str:
-        if p_abs < (1.0 - self.delta) * self.p_des:
-            return "inject"
-        if p_abs > (1.0 + self.delta) * self.p_des:
-            return "dissipate"
-        return "straight"
+        self.p_des = self.target = float(p_des)
 
     def _initial_value(self, q_u: float, p_u: float) -> float:
         if self.params is None:
