@@ -1,7 +1,7 @@
 """Command line: ``python -m pysim run|check``.
 
-Why a thin layer: everything a run does lives in :mod:`pysim.system` (load +
-validate) and :mod:`pysim.master` (simulate + write trace/run.json); the CLI
+Why a thin layer: everything a run does lives in :mod:`pysim.cosim.system` (load +
+validate) and :mod:`pysim.cosim.master` (simulate + write trace/run.json); the CLI
 only adds what a person at a terminal needs: overrides, a progress bar,
 summary.json and the plots, readable errors and meaningful exit codes
 (0 ok, 1 run failed, 2 invalid system description, 130 interrupted).
@@ -17,7 +17,7 @@ from typing import Annotated, Any, Optional
 import typer
 from rich.console import Console
 
-from pysim.system import SystemDescription, SystemFileError, load_system
+from pysim.cosim.system import SystemDescription, SystemFileError, load_system
 
 app = typer.Typer(
     name="pysim",
@@ -87,7 +87,7 @@ def run(
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")] = False,
 ) -> None:
     """Simulate a system and write trace.csv, system.toml, run.json, summary.json and plots into --out."""
-    from pysim.master import Master
+    from pysim.cosim.master import Master
 
     system = _load(scenario, set_, stop_time, step, fmu)
     bar = _progress_bar(system)
@@ -153,7 +153,7 @@ def _post_process(system: SystemDescription, result: Any, out_dir: Path, plots: 
         params = result.model_parameters.get(plant, {}) if plant else {}
         sig = {k: result.signal(ep.label) for k, ep in system.analysis.items()}
         try:
-            from pysim.analysis import summarize
+            from pysim.analysis.summary import summarize
 
             summary = summarize(result.time, sig["q_u"], sig["q_a"], sig["p_u"], sig.get("tau"), params,
                                 decisions=result.events)
@@ -164,7 +164,7 @@ def _post_process(system: SystemDescription, result: Any, out_dir: Path, plots: 
     if not plots:
         return
     try:
-        from pysim.plots import phase_portrait, time_plots
+        from pysim.analysis.plots import phase_portrait, time_plots
 
         if system.analysis:
             # regulation target for the desired orbit and hysteresis band: the first block with

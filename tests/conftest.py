@@ -14,7 +14,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, 
 from fmpy.fmi2 import calloc, free  # noqa: F401  (the C allocators fmpy passes to FMUs)
 
 from fmus.build import build
-from pysim.system import FMU_DIR_ENV
+from pysim.cosim.system import FMU_DIR_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = ROOT / "build" / "fmus"

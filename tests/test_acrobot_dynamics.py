@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pysim import acrobot_dynamics as ad
-from pysim.acrobot_dynamics import AcrobotParams
+from pysim.acrobot import dynamics as ad
+from pysim.acrobot.dynamics import AcrobotParams
 
 TABLE_I = dict(m_u=0.2112, m_a=0.1979, l_u=0.148, l_a=0.145, l_cu=0.073, l_ca=0.083,
                J_u=0.00129, J_a=0.00075, g=9.81)

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from pysim.analysis import crossings, nominal_energy, summarize, wrap
-from pysim.acrobot_dynamics import AcrobotParams
-from pysim.plots import phase_portrait, time_plots
+from pysim.analysis.summary import crossings, nominal_energy, summarize, wrap
+from pysim.acrobot.dynamics import AcrobotParams
+from pysim.analysis.plots import phase_portrait, time_plots
 
 D = AcrobotParams.table_one().as_dict()
 
@@ -28,7 +28,7 @@ def test_nominal_energy_coefficients_table_one():
 
 
 def test_nominal_energy_is_true_energy_with_straight_legs():
-    from pysim import acrobot_dynamics as ad
+    from pysim.acrobot import dynamics as ad
     P = AcrobotParams.table_one()
     nom = nominal_energy(P)
     for qu, dqu in ((0.4, 2.0), (2.9, -1.0)):

@@ -17,11 +17,11 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from pysim import toml_writer
+from pysim.cosim import toml_writer
 from pysim.cli import app
-from pysim.fmu_component import ComponentError
-from pysim.master import BlockError, Master
-from pysim.system import build_system
+from pysim.cosim.fmu_component import ComponentError
+from pysim.cosim.master import BlockError, Master
+from pysim.cosim.system import build_system
 
 H = 0.002
 
@@ -73,7 +73,7 @@ def plant_only(stop: float = 30.0, **start: float) -> dict:
 
 def nan_at_one_second() -> dict:
     data = plant_only(3.0, q_u=0.5)
-    data["components"]["fault"] = {"block": "pysim.blocks:StepBlock",
+    data["components"]["fault"] = {"block": "pysim.cosim.blocks:StepBlock",
                                    "parameters": {"t_step": 1.0, "final": math.nan, "unit": "N.m"}}
     data["connections"] = [{"from": "fault.y", "to": "plant.tau"}]
     return data
@@ -179,7 +179,7 @@ def test_delay_gives_previous_tick_and_zero_at_start(fmu_dir: Path) -> None:
     data = plant_only(0.1)
     data["order"] = ["echo", "echo_now", "src"]
     data["components"] |= {
-        "src": {"block": "pysim.blocks:SineBlock", "parameters": {"amplitude": 1.0, "frequency": 2.0, "offset": 0.5}},
+        "src": {"block": "pysim.cosim.blocks:SineBlock", "parameters": {"amplitude": 1.0, "frequency": 2.0, "offset": 0.5}},
         "echo": {"block": "test_master:Echo"},
         "echo_now": {"block": "test_master:Echo"},
     }
@@ -211,7 +211,7 @@ def test_servo_chain_runs(fmu_dir: Path) -> None:
     data = plant_only(2.0, q_u=0.3)
     data["components"] |= {
         "servo": {"fmu": "${FMU_DIR}/ServoPID.fmu"},
-        "setpoint": {"block": "pysim.blocks:SineBlock", "parameters": {"amplitude": 0.5, "unit": "rad"}},
+        "setpoint": {"block": "pysim.cosim.blocks:SineBlock", "parameters": {"amplitude": 0.5, "unit": "rad"}},
     }
     data["connections"] = [{"from": "setpoint.y", "to": "servo.q_ref"}, {"from": "plant.q_a", "to": "servo.q_meas"},
                            {"from": "servo.tau", "to": "plant.tau"}]
@@ -225,7 +225,7 @@ def test_block_gets_model_parameters_read_from_the_fmu(fmu_dir: Path) -> None:
     data = plant_only(0.1)
     data["components"]["plant"]["fmu"] = "${FMU_DIR}/PointMassAcrobot.fmu"
     data["components"]["plant"]["parameters"] = {"m": 0.3, "l": 0.2}
-    data["components"]["controller"] = {"block": "pysim.vnhc:VNHCController", "model_from": "plant",
+    data["components"]["controller"] = {"block": "pysim.acrobot.vnhc:VNHCController", "model_from": "plant",
                                         "inputs": {"I": 10.0}}
     data["connections"] = [{"from": f"plant.{v}", "to": f"controller.{v}"} for v in ("q_u", "q_a", "dq_u", "dq_a")]
     master = Master(build_system(data, Path(".")))

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from pysim.acrobot_dynamics import AcrobotParams
-from pysim.analysis import nominal_energy
-from pysim.plots import decision_log, level_curve, mode_mask, phase_portrait, target_levels
+from pysim.acrobot.dynamics import AcrobotParams
+from pysim.analysis.summary import nominal_energy
+from pysim.analysis.plots import decision_log, level_curve, mode_mask, phase_portrait, target_levels
 
 PARAMS = AcrobotParams.table_one()
 NOM = nominal_energy(PARAMS)

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from pysim.analysis import summarize
-from pysim.supervisor import OscillationSupervisor, RotationSupervisor, wrap_angle
-from pysim.vnhc import VNHCController
+from pysim.analysis.summary import summarize
+from pysim.acrobot.supervisor import OscillationSupervisor, RotationSupervisor, wrap_angle
+from pysim.acrobot.vnhc import VNHCController
 
 D = dict(m_u=0.2112, m_a=0.1979, l_u=0.148, l_a=0.145, l_cu=0.073, l_ca=0.083,
          J_u=0.00129, J_a=0.00075, g=9.81)

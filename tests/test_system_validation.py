@@ -1,6 +1,6 @@
 """Load-time validation of system descriptions, against the real built FMUs.
 
-Why these tests: every check in pysim.system exists so that a mistake in a
+Why these tests: every check in pysim.cosim.system exists so that a mistake in a
 scenario fails before anything runs, with a message that names the problem
 and lists what is available.  Each test makes one mistake and checks both
 that it is caught and that the message is useful.
@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from pysim import toml_writer
-from pysim.system import SystemFileError, build_system, load_system, parse_override
+from pysim.cosim import toml_writer
+from pysim.cosim.system import SystemFileError, build_system, load_system, parse_override
 
 
 
@@ -30,9 +30,9 @@ def base() -> dict:
         "simulation": {"step": 0.002, "stop_time": 1.0},
         "components": {
             "plant": {"fmu": "${FMU_DIR}/Acrobot.fmu", "start": {"q_u": 0.1}},
-            "supervisor": {"block": "pysim.supervisor:OscillationSupervisor",
+            "supervisor": {"block": "pysim.acrobot.supervisor:OscillationSupervisor",
                            "parameters": {"q_des": 1.0, "delta": 0.1}, "model_from": "plant"},
-            "controller": {"block": "pysim.vnhc:VNHCController", "parameters": {"mode": "torque"},
+            "controller": {"block": "pysim.acrobot.vnhc:VNHCController", "parameters": {"mode": "torque"},
                            "model_from": "plant"},
         },
         "connections": [{"from": a, "to": b} for a, b in conns],
@@ -268,8 +268,8 @@ def test_order_problems(fmu_dir: Path) -> None:
 
 def test_block_import_errors(fmu_dir: Path) -> None:
     data = base()
-    data["components"]["controller"]["block"] = "pysim.vnhc:NoSuchController"
-    assert "module 'pysim.vnhc' has no 'NoSuchController'" in (msg := problems(data)) and "VNHCController" in msg
+    data["components"]["controller"]["block"] = "pysim.acrobot.vnhc:NoSuchController"
+    assert "module 'pysim.acrobot.vnhc' has no 'NoSuchController'" in (msg := problems(data)) and "VNHCController" in msg
     data["components"]["controller"]["block"] = "pysim.nothere:X"
     assert "cannot import module 'pysim.nothere'" in problems(data)
 
@@ -277,7 +277,7 @@ def test_block_import_errors(fmu_dir: Path) -> None:
 def test_block_constructor_error_is_reported(fmu_dir: Path) -> None:
     data = base()
     data["components"]["controller"]["parameters"] = {"mode": "wobble"}
-    assert "pysim.vnhc:VNHCController(**parameters) failed: ValueError" in problems(data)
+    assert "pysim.acrobot.vnhc:VNHCController(**parameters) failed: ValueError" in problems(data)
 
 
 def test_overrides(fmu_dir: Path) -> None:

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pysim.analysis import summarize
-from pysim.vnhc import SERVO_LIMIT_RAD, VNHCController, constraint_terms
-from pysim.acrobot_dynamics import AcrobotParams
+from pysim.analysis.summary import summarize
+from pysim.acrobot.vnhc import SERVO_LIMIT_RAD, VNHCController, constraint_terms
+from pysim.acrobot.dynamics import AcrobotParams
 
 D = dict(m_u=0.2112, m_a=0.1979, l_u=0.148, l_a=0.145, l_cu=0.073, l_ca=0.083,
          J_u=0.00129, J_a=0.00075, g=9.81)

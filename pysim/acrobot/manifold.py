@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from typing import Mapping
 
-from pysim.acrobot_dynamics import AcrobotParams, mass_matrix, potential_gradient
+from pysim.acrobot.dynamics import AcrobotParams, mass_matrix, potential_gradient
 
 
 def on_manifold(model: Mapping[str, float], q_u: float, p_u: float, I: float, qbar_a: float = 1.0) -> dict[str, float]:

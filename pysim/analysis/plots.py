@@ -14,8 +14,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from pysim.acrobot_dynamics import AcrobotParams  # noqa: E402
-from pysim.analysis import NominalEnergy, crossings, nominal_energy, wrap  # noqa: E402
+from pysim.acrobot.dynamics import AcrobotParams  # noqa: E402
+from pysim.analysis.summary import NominalEnergy, crossings, nominal_energy, wrap  # noqa: E402
 
 
 def _break_wraps(q: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -39,7 +39,7 @@ def mode_mask(t: Sequence[float], decisions: Sequence[Mapping[str, Any]], mode: 
     A decision at time t_d applies to every sample with t_d <= t < t_next
     (samples before the first decision are False).  This is the rule the
     supervisor follows up to its one-sample causality delay (see
-    :mod:`pysim.supervisor`), which is invisible at plot scale.
+    :mod:`pysim.acrobot.supervisor`), which is invisible at plot scale.
     """
     t = np.asarray(t, dtype=float)
     log = decision_log(decisions)

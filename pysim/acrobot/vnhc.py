@@ -44,7 +44,7 @@ from typing import Mapping
 
 import numpy as np
 
-from pysim.acrobot_dynamics import AcrobotParams, INERTIAL_ROLES
+from pysim.acrobot.dynamics import AcrobotParams, INERTIAL_ROLES
 
 #: Servo range on the bench: 308 Dynamixel counts at 300 deg / 1023 counts.
 SERVO_LIMIT_RAD: float = math.radians(308.0 * 300.0 / 1023.0)

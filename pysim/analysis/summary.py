@@ -15,7 +15,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from pysim.acrobot_dynamics import AcrobotParams
+from pysim.acrobot.dynamics import AcrobotParams
 
 
 @dataclass(frozen=True)

@@ -53,8 +53,8 @@ from typing import Any
 
 import numpy as np
 
-from pysim.fmu_component import ComponentError, FMUComponent
-from pysim.system import Endpoint, SystemDescription
+from pysim.cosim.fmu_component import ComponentError, FMUComponent
+from pysim.cosim.system import Endpoint, SystemDescription
 
 TRACE_FILE = "trace.csv"
 RUN_FILE = "run.json"

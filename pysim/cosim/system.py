@@ -21,8 +21,8 @@ Format (see also docs/system-format.md)::
     start = { q_u = 0.1 }                   # start values (states with initial="exact", inputs)
     roles = { q_u = "phi1" }                # role name -> this FMU's variable name (plant swapping)
 
-    [components.controller]                 # a Python block (see pysim.blocks)
-    block = "pysim.vnhc:VNHCController"     # "module:Class" import path
+    [components.controller]                 # a Python block (see pysim.cosim.blocks)
+    block = "pysim.acrobot.vnhc:VNHCController"     # "module:Class" import path
     parameters = { mode = "torque" }        # keyword arguments of the constructor
     model_from = "plant"                    # the block gets model=dict(role -> value) read from this FMU
     inputs = { I = 10.0 }                   # constant inputs (instead of a connection)
@@ -84,11 +84,11 @@ from typing import Any, Sequence
 
 from fmpy.model_description import ModelDescription, ModelVariable, read_model_description
 
-from pysim import toml_writer
-from pysim.blocks import check_block_instance
-from pysim.fmu_component import variable_unit
+from pysim.cosim import toml_writer
+from pysim.cosim.blocks import check_block_instance
+from pysim.cosim.fmu_component import variable_unit
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 FMU_DIR_PLACEHOLDER = "${FMU_DIR}"
 FMU_DIR_ENV = "PYSIM_FMU_DIR"
 
@@ -570,8 +570,8 @@ class _Builder:
         The plant's states follow from its own parameters (read from the FMU, overrides applied),
         so a scenario stays right when the plant is swapped or re-parameterized.
         """
-        from pysim.acrobot_dynamics import INERTIAL_ROLES
-        from pysim.manifold import on_manifold
+        from pysim.acrobot.dynamics import INERTIAL_ROLES
+        from pysim.acrobot.manifold import on_manifold
 
         if not isinstance(table, dict):
             self.problems.append("[initial] must be a table: component, q_u, p_u, I (and qbar_a)")
@@ -959,7 +959,7 @@ def read_model_values(plant: FMUSpec, roles: Sequence[str]) -> dict[str, float]:
     Used at load time only for parameters the modelDescription gives no value
     for (e.g. calculated parameters of a derived model).
     """
-    from pysim.fmu_component import FMUComponent
+    from pysim.cosim.fmu_component import FMUComponent
 
     comp = FMUComponent(plant.name, plant.path, plant.md)
     comp.instantiate()
