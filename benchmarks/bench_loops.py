@@ -26,7 +26,8 @@ sys.path.insert(0, str(REPO))
 import typer  # noqa: E402
 
 from pysim.cosim.master import Master  # noqa: E402
-from pysim.cosim.system import SystemDescription, build_system, default_fmu_dir, load_system  # noqa: E402
+from pysim.cosim.spec import SystemDescription  # noqa: E402
+from pysim.cosim.system import build_system, default_fmu_dir, load_system  # noqa: E402
 
 STEP, STOP = 0.002, 30.0
 

@@ -17,7 +17,8 @@ from typing import Annotated, Any, Optional
 import typer
 from rich.console import Console
 
-from pysim.cosim.system import SystemDescription, SystemFileError, load_system
+from pysim.cosim.spec import SystemDescription
+from pysim.cosim.system import SystemFileError, load_system
 
 app = typer.Typer(
     name="pysim",

@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from pysim.cosim.fmu_component import ComponentError, FMUComponent
-from pysim.cosim.system import Endpoint, SystemDescription
+from pysim.cosim.spec import Endpoint, SystemDescription
 
 TRACE_FILE = "trace.csv"
 RUN_FILE = "run.json"
