@@ -184,8 +184,14 @@ def _post_process(system: SystemDescription, result: Any, out_dir: Path, plots: 
                    and ep.label not in labels]
         if not labels:
             labels = [ep.label for ep in system.recording]
-        labels = labels[:8]
-        time_plots(out_dir / "time_plots.png", result.time, {lab: result.signal(lab) for lab in labels}, title=title)
+        # A block output wired straight into the plant (controller.tau -> plant.tau), or equal
+        # to a plant output (p_u in torque mode), would only repeat a panel.
+        signals: dict[str, Any] = {}
+        for lab in labels:
+            y = result.signal(lab)
+            if not any(y.shape == other.shape and (y == other).all() for other in signals.values()):
+                signals[lab] = y
+        time_plots(out_dir / "time_plots.png", result.time, dict(list(signals.items())[:8]), title=title)
     except Exception as exc:
         err.print(f"[yellow]plots not written[/]: {type(exc).__name__}: {exc}")
 

@@ -196,7 +196,7 @@ def test_point_mass_preset_matches_the_simplified_acrobot(open_slave):
 
 # ------------------------------------------------------------------ ServoPID
 
-SERVO = dict(k_p=8.0, k_i=20.0, k_d=0.12, T_d=0.004, T_t=0.05, tau_max=2.6)
+SERVO = dict(k_p=5.0, k_i=20.0, k_d=0.1, T_d=0.004, T_t=0.05, tau_max=2.6)
 
 
 def run_servo(open_slave, q_ref, q_meas, seconds):
@@ -226,13 +226,13 @@ def test_servo_step_response_matches_the_closed_form_pid(open_slave):
 
 
 def test_servo_saturates_and_the_integrator_does_not_wind_up(open_slave):
-    """A 0.5 rad error for 1 s saturates at tau_max, then the error vanishes.
+    """A 0.8 rad error for 1 s saturates at tau_max, then the error vanishes.
 
     Reference: the PID with back-calculation written out here and integrated by scipy. Without
-    anti-windup the integrator would reach k_i e t = 10 N.m and hold the torque at +tau_max
+    anti-windup the integrator would reach k_i e t = 16 N.m and hold the torque at +tau_max
     long after the error vanished.
     """
-    e0, t_switch, t_end = 0.5, 1.0, 1.2
+    e0, t_switch, t_end = 0.8, 1.0, 1.2  # k_p e0 = 4 N.m: saturated throughout
     p = SERVO
     s = open_slave("ServoPID")
     s.fmu.setupExperiment(startTime=0.0)

@@ -96,6 +96,12 @@ def test_bench_servo_chain_gains_energy_and_rotates(fmu_dir, tmp_path):
     early = trace["time"] < 10.0
     err = np.abs(trace["plant.q_a"][early] - trace["controller.q_a_ref"][early])
     assert np.percentile(err, 95) < 0.15
+    # the servo loop stays well damped across the 2 ms co-simulation coupling: no ringing of the
+    # torque after the start (the earlier k_p = 8 tuning rang at 25 Hz with 0.05 N.m for 0.3 s)
+    start = ((trace["time"] > 0.1) & (trace["time"] < 0.6)).to_numpy()
+    tau = trace["plant.tau"].to_numpy()[start]
+    ripple = tau - np.convolve(tau, np.ones(20) / 20, "same")
+    assert np.std(ripple[20:-20]) < 0.01
 
 
 def test_cli_override_changes_the_physics(fmu_dir, tmp_path):

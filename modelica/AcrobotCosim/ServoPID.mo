@@ -1,8 +1,8 @@
 within AcrobotCosim;
 model ServoPID "Position servo like the Dynamixel RX-24F: PID on the hip angle, filtered derivative, back-calculation anti-windup, torque saturation"
-  parameter Real k_p(unit="N.m/rad", min=0) = 8.0 "Proportional gain";
+  parameter Real k_p(unit="N.m/rad", min=0) = 5.0 "Proportional gain";
   parameter Real k_i(unit="N.m/(rad.s)", min=0) = 20.0 "Integral gain";
-  parameter Real k_d(unit="N.m.s/rad", min=0) = 0.12 "Derivative gain";
+  parameter Real k_d(unit="N.m.s/rad", min=0) = 0.1 "Derivative gain";
   parameter Real T_d(unit="s", min=1e-6) = 0.004 "Time constant of the first-order filter on the derivative";
   parameter Real T_t(unit="s", min=1e-6) = 0.05 "Anti-windup tracking time constant (back-calculation)";
   parameter Real tau_max(unit="N.m", min=0) = 2.6 "Torque limit (RX-24F stall torque at 12 V)";
