@@ -453,7 +453,7 @@ class _Builder:
         name = table.get("component", "plant")
         spec = self.components.get(name)
         if not isinstance(spec, FMUSpec):
-            self.problems.append(f"[initial] component '{name}' is not an FMU component; FMUs: {_listing(list(self.fmus_so_far()))}")
+            self.problems.append(f"[initial] component '{name}' is not an FMU component; FMUs: {_listing(self._fmu_names())}")
             return
         for role in PLANT_STATES:
             var = spec.variables.get(spec.resolve(role))
@@ -472,7 +472,8 @@ class _Builder:
         for role, value in state.items():
             spec.start[spec.resolve(role)] = value
 
-    def fmus_so_far(self) -> list[str]:
+    def _fmu_names(self) -> list[str]:
+        """The FMU components validated so far (for error messages)."""
         return [k for k, v in self.components.items() if isinstance(v, FMUSpec)]
 
     def _block_component(self, name: str, table: dict[str, Any]) -> None:
@@ -542,7 +543,7 @@ class _Builder:
         src = spec.model_from
         plant = self.components.get(src) if isinstance(src, str) else None
         if not isinstance(plant, FMUSpec):
-            fmus = [k for k, v in self.components.items() if isinstance(v, FMUSpec)]
+            fmus = self._fmu_names()
             self.problems.append(
                 f"component '{name}': {spec.target} needs plant parameters {list(spec.model_parameters)}; "
                 f"set model_from to one of the FMU components: {_listing(fmus)}"
@@ -753,7 +754,7 @@ class _Builder:
         for key, value in ana_table.items():
             if key == "plant":
                 if not isinstance(self.components.get(value), FMUSpec):
-                    fmus = [k for k, v in self.components.items() if isinstance(v, FMUSpec)]
+                    fmus = self._fmu_names()
                     self.problems.append(f"[analysis] plant = {value!r} must name an FMU component: {_listing(fmus)}")
                 else:
                     plant = value
