@@ -1,0 +1,189 @@
+"""The virtual bench's main loop: device clock, physics, sensors, link and faults tied together.
+
+Per tick k (deadline t_k): the physics advances over [t_(k-1), t_k] in inner steps, each with the
+goal that was in force at its start (a command takes effect at the inner step after it arrived);
+the sensors are quantized; the watchdog is checked; telemetry k is sent. Between ticks the loop
+waits on the pty, handling host frames as they arrive (replies go out at once, as the firmware's
+receive loop does).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import random
+import signal
+import time
+from pathlib import Path
+
+from hil.protocol import SERVO_CENTER, SERVO_DEG_PER_COUNT, SERVO_MAX_COUNT, Decoder, encode, rad_to_encoder_counts, servo_counts_to_rad
+
+from .config import BenchConfig
+from .device import Device
+from .link import PtyLink
+from .pacing import Pacer
+from .plant import BenchPhysics
+
+log = logging.getLogger("virtual_bench")
+
+DXL_SPEED_UNIT = 0.111 * 2 * math.pi / 60  # rad/s per Present Speed unit (0.111 rpm)
+SERVO_TAU_MAX = 2.6  # ServoPID's default torque limit [N m]: Present Load 1023
+
+
+class VirtualBench:
+    def __init__(self, cfg: BenchConfig, link: Path | None = None) -> None:
+        self.cfg = cfg
+        self.rng = random.Random(cfg.seed)
+        self.physics = BenchPhysics(
+            inner_step=cfg.inner_step, start=cfg.start, dead_time=cfg.servo_dead_time,
+            plant_parameters={"b_u": cfg.pivot_viscous, "c_u": cfg.pivot_coulomb},
+        )
+        self.link = PtyLink(cfg.faults, self.rng, link)
+        self.decoder = Decoder(version=cfg.faults.version)
+        self.device = self._boot(time.monotonic())
+        self.armed_once: float | None = None
+        self.running = True
+        self.fault_done: set[str] = set()
+        self.exit_reason = "stopped"
+
+    @property
+    def path(self) -> str:
+        return self.link.path
+
+    def _boot(self, now: float) -> Device:
+        dev = Device(now, self.cfg.period, self.cfg.encoder_cpr, self.cfg.watchdog_ticks, self.cfg.torque_off_delay, self.cfg.faults.version, self.rng)
+        dev.last_raw_encoder = self._sensors(False)[0]  # the firmware reads the encoder from power-up
+        log.info("BOOT boot_id=%08x protocol version %d", dev.boot_id, dev.version)
+        return dev
+
+    def _send(self, msg, now: float) -> None:
+        self.link.send(encode(msg), now)
+
+    # ------------------------------------------------------------------ host bytes
+    def _idle(self, timeout: float) -> None:
+        nxt = self.link.flush_due(time.monotonic())
+        if nxt is not None:
+            timeout = min(timeout, max(0.0, nxt - time.monotonic()))
+        data, now = self.link.receive(timeout)
+        if not data:
+            return
+        rejected_version = self.decoder.rejected["version"]
+        for msg in self.decoder.feed(data):
+            was_armed = self.device.armed
+            for reply in self.device.handle(msg, now):
+                self._send(reply, now)
+            if self.device.armed and not was_armed and self.armed_once is None:
+                self.armed_once = now
+        if self.decoder.rejected["version"] > rejected_version:
+            log.info("VERSION_MISMATCH: host frame of version %s, device speaks %d", self.decoder.last_foreign_version, self.device.version)
+            self._send(self.device.version_mismatch(self.decoder.last_foreign_version or 0, now), now)
+
+    # ------------------------------------------------------------------ one tick
+    def _goals(self, t0: float) -> list[float]:
+        """The servo goal [rad] for each inner step of the tick that started at t0: a goal change
+        applies from the first inner step starting at or after its arrival (those of the last
+        inner step carry over to the next tick)."""
+        n = round(self.cfg.period / self.cfg.inner_step)
+        changes = self.device.goal_changes
+        out = []
+        for i in range(n):
+            while changes and changes[0][0] <= t0 + i * self.cfg.inner_step:
+                self._goal_now = changes.pop(0)[1]
+            out.append(servo_counts_to_rad(self._goal_now))
+        return out
+
+    def _sensors(self, bad_servo: bool) -> tuple[int, int, int, int]:
+        s = self.physics.state
+        c = self.cfg
+        q_u = s.q_u + (self.rng.gauss(0.0, c.encoder_noise) * 2 * math.pi / c.encoder_cpr if c.encoder_noise else 0.0)
+        raw = rad_to_encoder_counts(q_u, c.encoder_cpr, c.encoder_offset)
+        pos = SERVO_CENTER + math.degrees(s.q_a) / SERVO_DEG_PER_COUNT + (self.rng.gauss(0.0, c.servo_noise) if c.servo_noise else 0.0)
+        pos = max(0, min(SERVO_MAX_COUNT, round(pos)))
+        if bad_servo:
+            pos = 0x0FFF
+        speed = max(-1023, min(1023, round(s.dq_a / DXL_SPEED_UNIT)))
+        load = max(-1023, min(1023, round(s.tau / SERVO_TAU_MAX * 1023)))
+        return raw, pos, speed, load
+
+    def _faults(self, now: float) -> bool:
+        """Applies the timed faults; False when the bench must exit (disconnect)."""
+        f = self.cfg.faults
+        if self.armed_once is None:
+            return True
+        t = now - self.armed_once
+        if f.stall_after is not None and t >= f.stall_after and "stall" not in self.fault_done:
+            self.fault_done.add("stall")
+            self.link.sending = False
+            log.info("FAULT stall: the device stops sending (it keeps running)")
+        if f.reboot_after is not None and t >= f.reboot_after and "reboot" not in self.fault_done:
+            self.fault_done.add("reboot")
+            log.info("FAULT reboot")
+            self.device = self._boot(now)
+            self._goal_now = self.device.goal
+            self._send(self.device.info(now), now)
+        if f.disconnect_after is not None and t >= f.disconnect_after:
+            log.info("FAULT disconnect: closing the pty")
+            self.exit_reason = "disconnect fault"
+            return False
+        return True
+
+    # ------------------------------------------------------------------ main loop
+    def run(self) -> dict:
+        cfg = self.cfg
+        self._goal_now = self.device.goal
+        pacer = Pacer(cfg.period, cfg.spin)
+        t_prev = time.monotonic()
+        self._send(self.device.info(t_prev), t_prev)  # unsolicited at boot, as after a reboot
+        started = t_prev
+        physics_us: list[float] = []
+        try:
+            while self.running:
+                now = pacer.wait(self._idle)
+                if cfg.duration is not None and now - started >= cfg.duration:
+                    self.exit_reason = "duration reached"
+                    break
+                if not self._faults(now):
+                    break
+                c0 = time.perf_counter()
+                goals = self._goals(t_prev)
+                self.physics.step(goals, self.device.torque_on, hold=cfg.hold_until_arm and self.armed_once is None)
+                physics_us.append((time.perf_counter() - c0) * 1e6)
+                t_prev = now
+                self.device.check_watchdog(now)
+                bad = self.cfg.faults.bad_servo_after is not None and self.armed_once is not None and now - self.armed_once >= self.cfg.faults.bad_servo_after
+                raw, pos, speed, load = self._sensors(bad)
+                self._send(self.device.telemetry(now, raw, pos, speed, load, servo_range=bad), now)
+        finally:
+            stats = {"exit": self.exit_reason, "period_error": pacer.stats(), "link": self.link.counts,
+                     "rx": {"frames_ok": self.decoder.frames_ok, "rejected": dict(self.decoder.rejected)},
+                     "physics_us_max": max(physics_us, default=0.0)}
+            log.info("STATS %s", json.dumps(stats))
+            self.link.close()
+            self.physics.close()
+        return stats
+
+    def stop(self, *_args) -> None:
+        self.running = False
+
+
+def use_realtime_priority(priority: int) -> None:
+    """SCHED_FIFO for the bench's process, if permitted: a device has a CPU of its own, and on a
+    shared 2-core machine the 2 ms clock otherwise slips by several ms under load (measured: p99
+    5.9 ms, 31 overruns in 1 s at load 2.6). Linux's RT throttling (95% by default) keeps the
+    machine usable even if the loop misbehaved. Logged either way."""
+    if priority <= 0:
+        log.info("realtime priority off")
+        return
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        log.info("realtime priority SCHED_FIFO %d", priority)
+    except (PermissionError, OSError, AttributeError) as e:
+        log.info("realtime priority not available (%s): period errors will follow the machine's load", e)
+
+
+def install_signal_handlers(bench: VirtualBench) -> None:
+    """SIGTERM and SIGINT end the loop cleanly (stats logged, pty closed, link removed)."""
+    signal.signal(signal.SIGTERM, bench.stop)
+    signal.signal(signal.SIGINT, bench.stop)
