@@ -1,0 +1,233 @@
+"""The virtual bench over a real pseudo-terminal, with the real FMUs, driven by a host client on
+pyserial: handshake, encoder zero, arm, setpoint tracking, the watchdog and each fault's outcome.
+
+Timing in these tests is read from the device's own tick counter and timestamps, never from
+assertions on the test machine's speed; the bench runs SCHED_FIFO where permitted."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import serial
+
+from hil.client import BenchClient, LinkTimeout, ProtocolVersionError
+from hil.protocol import (
+    PROTOCOL_VERSION,
+    Ack,
+    Error,
+    ErrorCode,
+    Info,
+    Mode,
+    ModeCommand,
+    Setpoint,
+    Status,
+    Telemetry,
+    rad_to_encoder_counts,
+)
+from hil.virtual_bench import spawn
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture
+def bench_factory(fmu_dir, tmp_path):
+    started = []
+
+    def _start(**options):
+        b = spawn(log_path=tmp_path / f"bench{len(started)}.log", **options)
+        started.append(b)
+        return b
+
+    yield _start
+    for b in started:
+        b.stop()
+
+
+def answer(client: BenchClient, seconds: float, goal) -> list[Telemetry]:
+    """The host loop: answer every telemetry with a setpoint (``goal(t) -> counts``)."""
+    out = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < seconds:
+        _, tel = client.telemetry(0.5)
+        out.append(tel)
+        client.send(Setpoint(goal_position=goal(time.monotonic() - t0), answers_tick=tel.tick))
+    return out
+
+
+def test_handshake_zero_arm_track_watchdog_and_recover(bench_factory):
+    q_u0 = 0.3
+    b = bench_factory(q_u=q_u0, torque_off_delay=0.3)
+    c = BenchClient(b.path)
+    info = c.handshake()
+    assert (info.version, info.encoder_cpr, info.servo_model, info.servo_center, info.servo_min, info.servo_max, info.tick_us, info.watchdog_ticks, info.torque_off_ms) == (
+        PROTOCOL_VERSION, 4096, 24, 512, 204, 820, 2000, 5, 300)
+    # before arming: torque off, the bar held at its start; encoder zero moves the count to 0
+    _, tel = c.telemetry()
+    assert tel.encoder == rad_to_encoder_counts(q_u0, 4096) and not tel.status & Status.TORQUE_ENABLED
+    assert isinstance(c.mode(Mode.SET_ENCODER_ZERO), Ack)
+    _, tel = c.telemetry()
+    assert tel.encoder == 0 and tel.status & Status.ENCODER_ZEROED
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    # 2 s of setpoints: legs straight for 0.3 s, then a step of +150 counts (44 deg)
+    tels = answer(c, 2.0, lambda t: 512 if t < 0.3 else 662)
+    ticks = [t.tick for t in tels]
+    assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), "telemetry skipped or repeated a tick"
+    assert len(tels) >= 900  # every 2 ms for 2 s, less the ~0.1 s before the first
+    dt = [(b2.timestamp_us - a.timestamp_us) for a, b2 in zip(tels, tels[1:])]
+    assert sum(dt) / len(dt) == pytest.approx(2000, abs=20)  # the device's own clock
+    assert all(t.status & Status.ARMED and not t.status & Status.WATCHDOG for t in tels)
+    assert all(t.last_cmd_age_us < 10_000 for t in tels[5:])
+    step = next(i for i, t in enumerate(tels) if t.goal_position == 662)
+    assert abs(tels[step - 1].servo_position - 512) <= 2
+    after_1s = [t for t in tels[step:] if t.tick - tels[step].tick >= 500]
+    assert after_1s and all(abs(t.servo_position - 662) <= 5 for t in after_1s), [t.servo_position for t in after_1s[:5]]
+    # the bar swings in reaction to the leg: plausible, bounded angles
+    q = [2 * math.pi * t.encoder / 4096 for t in tels]
+    assert max(q) - min(q) > 0.05 and max(abs(x + q_u0) for x in q) < math.pi
+    # stop commanding: the watchdog trips after 5 missed periods, then torque off after 0.3 s
+    last = tels[-1]
+    _, trip = c.wait_for(lambda m: isinstance(m, Telemetry) and m.status & Status.WATCHDOG, 1.0)
+    assert last.tick < trip.tick <= last.tick + 6
+    assert trip.status & Status.SAFE and trip.goal_position == 512 and trip.status & Status.TORQUE_ENABLED
+    _, off = c.wait_for(lambda m: isinstance(m, Telemetry) and not m.status & Status.TORQUE_ENABLED, 2.0)
+    assert 0.3e6 <= off.timestamp_us - trip.timestamp_us <= 0.3e6 + 2 * 2000
+    # setpoints are refused now; ARM recovers
+    c.send(Setpoint(goal_position=600, answers_tick=off.tick))
+    _, err = c.wait_for(lambda m: isinstance(m, Error), 0.5)
+    assert err.code == ErrorCode.NOT_ARMED
+    assert isinstance(c.mode(Mode.SET_ENCODER_ZERO), Ack)  # allowed while not armed
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    _, tel = c.telemetry()
+    assert tel.status & Status.ARMED and tel.status & Status.TORQUE_ENABLED and not tel.status & Status.WATCHDOG
+    err = c.mode(Mode.SET_ENCODER_ZERO)
+    assert isinstance(err, Error) and err.code == ErrorCode.BAD_STATE
+    assert isinstance(c.mode(Mode.SAFE), Ack) and isinstance(c.mode(Mode.TORQUE_OFF), Ack)
+    c.close()
+    assert b.stop() == 0
+    log = b.log_text()
+    for line in ("MODE SET_ENCODER_ZERO", "MODE ARM", "WATCHDOG tripped", "MODE SAFE (watchdog)", "MODE TORQUE_OFF (no host frame", "MODE SAFE (command)", "MODE TORQUE_OFF (command)", "SET_ENCODER_ZERO refused", "STATS"):
+        assert line in log, line
+    assert log.index("WATCHDOG tripped") < log.index("MODE TORQUE_OFF (no host frame")
+
+
+def test_drops_and_corruption_are_counted_not_accepted(bench_factory):
+    b = bench_factory(drop=0.05, corrupt=0.05, seed=3)
+    c = BenchClient(b.path)
+    c.handshake()
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    tels = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 1.5:
+        try:
+            _, tel = c.telemetry(0.05)
+        except LinkTimeout:
+            continue
+        tels.append(tel)
+        c.send(Setpoint(goal_position=512, answers_tick=tel.tick))
+    span = tels[-1].tick - tels[0].tick + 1
+    missing = span - len(tels)
+    assert [t.tick for t in tels] == sorted({t.tick for t in tels})  # no duplicates, in order
+    assert 0.04 * span < missing < 0.18 * span, (missing, span)  # ~10% lost: 5% dropped + 5% corrupted
+    rejected = c.decoder.rejected_total
+    assert 0.02 * span < rejected < 0.15 * span, dict(c.decoder.rejected)
+    assert c.decoder.rejected["crc"] + c.decoder.rejected["cobs"] + c.decoder.rejected["length"] == rejected
+    assert all(t.servo_position <= 1023 for t in tels)
+
+
+def test_disconnect_closes_the_pty_and_removes_the_link(bench_factory, tmp_path):
+    link = tmp_path / "ttyBENCH"
+    b = bench_factory(link=link, disconnect_after=0.3)
+    assert link.is_symlink() and os.readlink(link) == b.path
+    c = BenchClient(str(link))
+    c.handshake()
+    c.mode(Mode.ARM)
+    with pytest.raises(serial.SerialException):
+        answer(c, 3.0, lambda t: 512)
+    b.proc.wait(5)
+    assert b.proc.returncode == 0 and not link.exists()
+    assert "FAULT disconnect" in b.log_text()
+
+
+def test_reboot_sends_a_new_info_and_comes_up_limp(bench_factory):
+    b = bench_factory(reboot_after=0.3)
+    c = BenchClient(b.path)
+    first = c.handshake()
+    c.mode(Mode.ARM)
+    t0 = time.monotonic()
+    new = None
+    while time.monotonic() - t0 < 2.0 and new is None:
+        for _, m in c.poll(0.1):
+            if isinstance(m, Info):
+                new = m
+            elif isinstance(m, Telemetry) and new is None:
+                c.send(Setpoint(goal_position=512, answers_tick=m.tick))
+    assert new is not None and new.boot_id != first.boot_id
+    _, tel = c.telemetry()
+    assert tel.tick < 10 and not tel.status & (Status.TORQUE_ENABLED | Status.ARMED)
+    assert "FAULT reboot" in b.log_text()
+
+
+def test_stall_stops_telemetry_and_the_device_watchdog_trips(bench_factory):
+    b = bench_factory(stall_after=0.3)
+    c = BenchClient(b.path)
+    c.handshake()
+    c.mode(Mode.ARM)
+    with pytest.raises(LinkTimeout):
+        answer(c, 3.0, lambda t: 512)
+    time.sleep(0.05)
+    log = b.log_text()
+    assert log.index("FAULT stall") < log.index("WATCHDOG tripped")
+    ms = float(log.split("no valid command for ")[1].split(" ms")[0])
+    assert 10.0 < ms <= 12.0 + 0.5  # 5 periods, seen at the next tick
+
+
+def test_out_of_range_servo_reply_is_flagged(bench_factory):
+    b = bench_factory(bad_servo_after=0.2)
+    c = BenchClient(b.path)
+    c.handshake()
+    c.mode(Mode.ARM)
+    tels = answer(c, 0.5, lambda t: 512)
+    bad = [t for t in tels if t.status & Status.SERVO_RANGE]
+    assert bad and all(t.servo_position > 1023 for t in bad)
+    assert all(t.servo_position <= 1023 for t in tels if not t.status & Status.SERVO_RANGE)
+
+
+def test_latency_fault_delays_replies(bench_factory):
+    def rtt(client):
+        """Round trips of MODE TORQUE_OFF -> its ACK (matched by seq, so no stale reply counts)."""
+        t = []
+        for _ in range(5):
+            cmd = ModeCommand(mode=Mode.TORQUE_OFF)
+            sent = client.send(cmd)
+            arrived, _ = client.wait_for(lambda m: isinstance(m, Ack) and m.acked_seq == cmd.seq, 1.0)
+            t.append(arrived - sent)
+        return min(t)
+
+    plain = bench_factory()
+    slow = bench_factory(latency=0.004, jitter=0.002)
+    c1, c2 = BenchClient(plain.path), BenchClient(slow.path)
+    r1, r2 = rtt(c1), rtt(c2)
+    assert r2 >= 0.004 and r2 - r1 > 0.003, (r1, r2)
+
+
+def test_version_mismatch_is_refused_at_handshake(bench_factory):
+    b = bench_factory(protocol_version=PROTOCOL_VERSION + 1)
+    c = BenchClient(b.path)
+    with pytest.raises(ProtocolVersionError, match=f"version {PROTOCOL_VERSION + 1}, this host {PROTOCOL_VERSION}"):
+        c.handshake()
+    assert c.decoder.frames_ok == 0 and c.decoder.rejected["version"] > 0
+    time.sleep(0.05)
+    assert "VERSION_MISMATCH" in b.log_text()
+
+
+def test_bad_options_are_named():
+    out = subprocess.run([sys.executable, "-m", "hil.virtual_bench", "--drop", "2", "--period", "0.002", "--inner-step", "0.0007"],
+                         capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=30)
+    assert out.returncode != 0
+    assert "--drop must be <= 1, got 2.0" in out.stderr and "--period 0.002 must be a whole multiple of --inner-step 0.0007" in out.stderr
