@@ -1,0 +1,29 @@
+"""The HIL benchmark scripts keep working (short runs; no timing is asserted)."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _run(*args: str) -> str:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run([sys.executable, *args], capture_output=True, text=True, cwd=ROOT, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
+
+
+def test_fuzz_script_prints_counts():
+    out = _run("benchmarks/fuzz_protocol.py", "-n", "1400")
+    assert "crashes 0, resync failures 0" in out
+    assert len(re.findall(r"^  (flip1|flip2|flip3|truncate|insert|delete|garbage)\s+200\s+0$", out, re.M)) == 14  # both CRCs
+
+
+def test_virtual_bench_benchmark_prints_timing(fmu_dir):
+    out = _run("benchmarks/bench_virtual_bench.py", "-n", "0.5")
+    assert out.count("device period error [us]") == 2 and out.count("round trip [us, device]") == 2
