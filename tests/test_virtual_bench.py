@@ -60,13 +60,15 @@ def answer(client: BenchClient, seconds: float, goal) -> list[Telemetry]:
     return out
 
 
-def test_handshake_zero_arm_track_watchdog_and_recover(bench_factory):
+def test_handshake_zero_arm_and_track_a_step(bench_factory):
+    """The watchdog is relaxed to 50 periods here: the host is this test process at normal
+    priority on a shared machine, and this test is about tracking, not about its deadlines."""
     q_u0 = 0.3
-    b = bench_factory(q_u=q_u0, torque_off_delay=0.3)
+    b = bench_factory(q_u=q_u0, watchdog_ticks=50)
     c = BenchClient(b.path)
     info = c.handshake()
     assert (info.version, info.encoder_cpr, info.servo_model, info.servo_center, info.servo_min, info.servo_max, info.tick_us, info.watchdog_ticks, info.torque_off_ms) == (
-        PROTOCOL_VERSION, 4096, 24, 512, 204, 820, 2000, 5, 300)
+        PROTOCOL_VERSION, 4096, 24, 512, 204, 820, 2000, 50, 1000)
     # before arming: torque off, the bar held at its start; encoder zero moves the count to 0
     _, tel = c.telemetry()
     assert tel.encoder == rad_to_encoder_counts(q_u0, 4096) and not tel.status & Status.TORQUE_ENABLED
@@ -81,8 +83,7 @@ def test_handshake_zero_arm_track_watchdog_and_recover(bench_factory):
     assert len(tels) >= 900  # every 2 ms for 2 s, less the ~0.1 s before the first
     dt = [(b2.timestamp_us - a.timestamp_us) for a, b2 in zip(tels, tels[1:])]
     assert sum(dt) / len(dt) == pytest.approx(2000, abs=20)  # the device's own clock
-    assert all(t.status & Status.ARMED and not t.status & Status.WATCHDOG for t in tels)
-    assert all(t.last_cmd_age_us < 10_000 for t in tels[5:])
+    assert all(t.status & Status.ARMED and t.status & Status.TORQUE_ENABLED and not t.status & Status.WATCHDOG for t in tels)
     step = next(i for i, t in enumerate(tels) if t.goal_position == 662)
     assert abs(tels[step - 1].servo_position - 512) <= 2
     after_1s = [t for t in tels[step:] if t.tick - tels[step].tick >= 500]
@@ -90,30 +91,52 @@ def test_handshake_zero_arm_track_watchdog_and_recover(bench_factory):
     # the bar swings in reaction to the leg: plausible, bounded angles
     q = [2 * math.pi * t.encoder / 4096 for t in tels]
     assert max(q) - min(q) > 0.05 and max(abs(x + q_u0) for x in q) < math.pi
-    # stop commanding: the watchdog trips after 5 missed periods, then torque off after 0.3 s
-    last = tels[-1]
-    _, trip = c.wait_for(lambda m: isinstance(m, Telemetry) and m.status & Status.WATCHDOG, 1.0)
-    assert last.tick < trip.tick <= last.tick + 6
-    assert trip.status & Status.SAFE and trip.goal_position == 512 and trip.status & Status.TORQUE_ENABLED
-    _, off = c.wait_for(lambda m: isinstance(m, Telemetry) and not m.status & Status.TORQUE_ENABLED, 2.0)
-    assert 0.3e6 <= off.timestamp_us - trip.timestamp_us <= 0.3e6 + 2 * 2000
-    # setpoints are refused now; ARM recovers
-    c.send(Setpoint(goal_position=600, answers_tick=off.tick))
-    _, err = c.wait_for(lambda m: isinstance(m, Error), 0.5)
-    assert err.code == ErrorCode.NOT_ARMED
-    assert isinstance(c.mode(Mode.SET_ENCODER_ZERO), Ack)  # allowed while not armed
-    assert isinstance(c.mode(Mode.ARM), Ack)
-    _, tel = c.telemetry()
-    assert tel.status & Status.ARMED and tel.status & Status.TORQUE_ENABLED and not tel.status & Status.WATCHDOG
     err = c.mode(Mode.SET_ENCODER_ZERO)
     assert isinstance(err, Error) and err.code == ErrorCode.BAD_STATE
-    assert isinstance(c.mode(Mode.SAFE), Ack) and isinstance(c.mode(Mode.TORQUE_OFF), Ack)
+    assert isinstance(c.mode(Mode.SAFE), Ack)
+    _, tel = c.telemetry()
+    assert tel.status & Status.SAFE and tel.goal_position == 512 and not tel.status & Status.ARMED
+    c.send(Setpoint(goal_position=600, answers_tick=tel.tick))
+    _, err = c.wait_for(lambda m: isinstance(m, Error), 0.5)
+    assert err.code == ErrorCode.NOT_ARMED
+    assert isinstance(c.mode(Mode.TORQUE_OFF), Ack)
+    _, tel = c.telemetry()
+    assert not tel.status & (Status.TORQUE_ENABLED | Status.SAFE | Status.ARMED)
     c.close()
     assert b.stop() == 0
     log = b.log_text()
-    for line in ("MODE SET_ENCODER_ZERO", "MODE ARM", "WATCHDOG tripped", "MODE SAFE (watchdog)", "MODE TORQUE_OFF (no host frame", "MODE SAFE (command)", "MODE TORQUE_OFF (command)", "SET_ENCODER_ZERO refused", "STATS"):
+    for line in ("MODE SET_ENCODER_ZERO (raw count 196 reads 0)", "MODE ARM", "SET_ENCODER_ZERO refused", "MODE SAFE (command)", "MODE TORQUE_OFF (command)", "STATS"):
         assert line in log, line
-    assert log.index("WATCHDOG tripped") < log.index("MODE TORQUE_OFF (no host frame")
+
+
+def test_watchdog_trips_after_5_periods_then_torque_off_and_arm_recovers(bench_factory):
+    b = bench_factory(torque_off_delay=0.3)
+    c = BenchClient(b.path)
+    c.handshake()
+    for attempt in range(3):  # a host starved > 10 ms while commanding trips the watchdog early: retry
+        assert isinstance(c.mode(Mode.ARM), Ack)
+        tels = answer(c, 0.2, lambda t: 512)
+        last_seq = (c.seq - 1) & 0xFFFF  # the last setpoint sent
+        _, trip = c.wait_for(lambda m: isinstance(m, Telemetry) and m.status & Status.WATCHDOG, 1.0)
+        if trip.last_cmd_seq == last_seq and not any(t.status & Status.WATCHDOG for t in tels):
+            break
+    else:
+        pytest.fail("the host could not keep the watchdog fed for 0.2 s in 3 attempts")
+    # the device's own account: the trip came at the first tick more than 5 periods after the
+    # last setpoint arrived (ticks are 2 ms apart, hence up to 12 ms; 0.5 ms for period error)
+    assert 10_000 < trip.last_cmd_age_us <= 12_500, trip
+    assert trip.status & Status.SAFE and trip.goal_position == 512 and trip.status & Status.TORQUE_ENABLED
+    _, off = c.wait_for(lambda m: isinstance(m, Telemetry) and not m.status & Status.TORQUE_ENABLED, 2.0)
+    assert 0.3e6 <= off.timestamp_us - trip.timestamp_us <= 0.3e6 + 2 * 2000
+    assert off.status & Status.WATCHDOG  # stays set until the next ARM
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    _, tel = c.telemetry()
+    assert tel.status & Status.ARMED and tel.status & Status.TORQUE_ENABLED and not tel.status & Status.WATCHDOG
+    c.close()
+    b.stop()
+    log = b.log_text()
+    assert log.index("WATCHDOG tripped") < log.index("MODE SAFE (watchdog)") < log.index("MODE TORQUE_OFF (no host frame for 0.3 s in SAFE)")
+    assert log.count("MODE ARM") == attempt + 2
 
 
 def test_drops_and_corruption_are_counted_not_accepted(bench_factory):
