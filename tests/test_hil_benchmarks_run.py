@@ -27,3 +27,14 @@ def test_fuzz_script_prints_counts():
 def test_virtual_bench_benchmark_prints_timing(fmu_dir):
     out = _run("benchmarks/bench_virtual_bench.py", "-n", "0.5")
     assert out.count("device period error [us]") == 2 and out.count("round trip [us, device]") == 2
+
+
+def test_avr_cycle_benchmark_runs():
+    import shutil
+
+    import pytest
+
+    if shutil.which("avr-gcc") is None or shutil.which("simavr") is None:
+        pytest.skip("needs avr-gcc, avr-libc and simavr: apt-get install gcc-avr avr-libc simavr")
+    out = _run("benchmarks/bench_protocol_avr.py")
+    assert re.search(r"TELEMETRY\s+38\s+\d+ cy", out) and re.search(r"SETPOINT\s+21\s+\d+ cy", out), out

@@ -86,5 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     install_signal_handlers(bench)
     use_realtime_priority(cfg.realtime_priority)
     print(bench.path, flush=True)
-    stats = bench.run()
+    try:
+        stats = bench.run()
+    except Exception as e:  # an FMU error, a pty error: say so; STATS were logged by run()
+        logging.getLogger("virtual_bench").exception("FAILED: %s", e)
+        return 1
     return 0 if stats["exit"] in ("stopped", "duration reached", "disconnect fault") else 1

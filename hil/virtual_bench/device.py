@@ -112,6 +112,9 @@ class Device:
             return [self._mode(msg, now)]
         if isinstance(msg, Hello):
             return [self.info(now)]
+        if isinstance(msg, Error):  # the host refused something of ours: log it, never answer (no ping-pong)
+            log.info("tick=%d host ERROR code %d (ref type %d seq %d, detail %d)", self.tick, msg.code, msg.ref_type, msg.ref_seq, msg.detail)
+            return []
         return [self.stamp(Error(code=ErrorCode.BAD_ARGUMENT, ref_type=msg.TYPE, ref_seq=msg.seq, detail=msg.TYPE), now)]
 
     def version_mismatch(self, their_version: int, now: float) -> Message:
