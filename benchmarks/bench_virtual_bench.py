@@ -67,7 +67,7 @@ def session(seconds: float, priority: int) -> dict:
         bench.stop()
     stats = json.loads(bench.log_text().split("STATS ", 1)[1].splitlines()[0])
     os.unlink(bench.log_path)
-    return {"period": stats["period_error"], "rtt": rtt, "compute": compute, "misses": misses, "late": late, "physics_max": stats["physics_us_max"]}
+    return {"period": stats["period_error"], "rtt": rtt, "compute": compute, "misses": misses, "late": late, "physics": stats["physics"], "work": stats["tick_work"]}
 
 
 def main() -> None:
@@ -78,8 +78,10 @@ def main() -> None:
     for label, prio in (("SCHED_FIFO 10", 10), ("normal priority (baseline)", 0)):
         r = session(args.n, prio)
         p = r["period"]
-        print(f"\n{label}: {p['ticks']} ticks, {p['overruns']} overruns, {r['misses']} telemetry timeouts (100 ms), {r['late']} setpoints not applied by the next tick, physics max {r['physics_max']:.0f} us")
+        print(f"\n{label}: {p['ticks']} ticks, {p['overruns']} overruns, {r['misses']} telemetry timeouts (100 ms), {r['late']} setpoints not applied by the next tick")
         print(f"  device period error [us]   p50 {p.get('p50_us', 0):7.1f}  p99 {p.get('p99_us', 0):7.1f}  p99.9 {p.get('p999_us', 0):7.1f}  max {p.get('max_us', 0):7.1f}")
+        w, ph = r["work"], r["physics"]
+        print(f"  tick to telemetry sent [us] p50 {w.get('p50_us', 0):6.1f}  p99 {w.get('p99_us', 0):7.1f}  p99.9 {w.get('p999_us', 0):7.1f}  max {w.get('max_us', 0):7.1f}  (physics p50 {ph.get('p50_us', 0):.0f}, max {ph.get('max_us', 0):.0f})")
         print(f"  round trip [us, device]    {pct(r['rtt'])}  ({len(r['rtt'])} samples)")
         print(f"  host compute [us]          {pct(r['compute'])}")
 

@@ -15,6 +15,7 @@ come from it (hil/protocol/vectors.py) and the tests check both against it.
 
 from __future__ import annotations
 
+import struct
 import zlib
 
 from cobs import cobs
@@ -29,15 +30,20 @@ def crc32(data: bytes) -> int:
 
 
 def frame_body(msg: Message) -> bytes:
-    """The unstuffed frame: header, payload, CRC-32 little-endian over both."""
+    """The unstuffed frame: header, payload, CRC-32 little-endian over both. Sequence numbers and
+    timestamps wrap (the sender's counters run on); a payload field that does not fit is the
+    sender's bug and raises ValueError naming it, never silently wrapped."""
     body = HEADER.pack(msg.version & 0xFF, msg.TYPE, msg.seq & 0xFFFF, msg.timestamp_us & 0xFFFFFFFF)
-    body += msg.LAYOUT.pack(*msg.payload_values())
+    try:
+        body += msg.LAYOUT.pack(*msg.payload_values())
+    except (struct.error, TypeError, ValueError):
+        raise ValueError("; ".join(msg.out_of_range()) or f"cannot encode {msg!r}") from None
     return body + crc32(body).to_bytes(CRC_SIZE, "little")
 
 
 def encode(msg: Message) -> bytes:
-    """The bytes to put on the wire for ``msg``: 0x00 + COBS(frame) + 0x00. Raises struct.error
-    if a field does not fit its type (the sender's bug, never silently wrapped).
+    """The bytes to put on the wire for ``msg``: 0x00 + COBS(frame) + 0x00 (ValueError if a
+    payload field does not fit its type).
 
     Why a delimiter in front too: it ends whatever garbage came before, so no good frame is ever
     lost to line noise preceding it (one byte, 10 us at 1 Mbaud); the receiver ignores the empty

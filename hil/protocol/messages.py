@@ -82,8 +82,24 @@ class Message:
     def payload_values(self) -> tuple[int, ...]:
         return tuple(int(getattr(self, name)) for name in self.payload_names())
 
+    @classmethod
+    def field_ranges(cls) -> dict[str, tuple[str, int, int]]:
+        """Every field (header included) -> (C type, min, max), from the struct codes."""
+        codes = dict(zip(HEADER_FIELDS_WIRE, "HI"))
+        codes.update(zip(cls.payload_names(), cls.LAYOUT.format.lstrip("<")))
+        return {name: _CODE_RANGES[code] for name, code in codes.items()}
+
+    def out_of_range(self) -> list[str]:
+        """Each field that does not fit its wire type, named with its value and range."""
+        return [f"{type(self).__name__}.{name} = {getattr(self, name)!r} does not fit {ctype} ({lo}..{hi})"
+                for name, (ctype, lo, hi) in self.field_ranges().items()
+                if not (isinstance(getattr(self, name), int) and lo <= getattr(self, name) <= hi)]
+
 
 HEADER_FIELDS = ("seq", "timestamp_us", "version")
+HEADER_FIELDS_WIRE = ("seq", "timestamp_us")  # range-checked; version is a byte the sender sets
+_CODE_RANGES = {"B": ("uint8", 0, 0xFF), "H": ("uint16", 0, 0xFFFF), "I": ("uint32", 0, 0xFFFFFFFF),
+                "h": ("int16", -0x8000, 0x7FFF), "i": ("int32", -0x80000000, 0x7FFFFFFF)}
 
 
 @dataclass(kw_only=True)

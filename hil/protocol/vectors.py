@@ -22,13 +22,10 @@ from .messages import HEADER, MESSAGE_CLASSES, PROTOCOL_VERSION, Message
 PATH = Path(__file__).with_name("vectors.json")
 _CRC32 = crc.Calculator(crc.Crc32.CRC32, optimized=True)
 
-_LIMITS = {"B": (0, 0xFF), "H": (0, 0xFFFF), "I": (0, 0xFFFFFFFF), "h": (-0x8000, 0x7FFF), "i": (-0x80000000, 0x7FFFFFFF)}
-
-
 def field_ranges(cls: type[Message]) -> dict[str, tuple[int, int]]:
-    """Each payload field's (min, max), from its struct code."""
-    codes = cls.LAYOUT.format.lstrip("<")
-    return {name: _LIMITS[code] for name, code in zip(cls.payload_names(), codes)}
+    """Each payload field's (min, max)."""
+    ranges = cls.field_ranges()
+    return {name: ranges[name][1:] for name in cls.payload_names()}
 
 
 def random_message(cls: type[Message], rng: random.Random, version: int = PROTOCOL_VERSION) -> Message:

@@ -23,7 +23,7 @@ from hil.protocol import SERVO_CENTER, SERVO_DEG_PER_COUNT, SERVO_MAX_COUNT, Dec
 from .config import BenchConfig
 from .device import Device
 from .link import PtyLink
-from .pacing import Pacer
+from .pacing import Pacer, summary_us
 from .plant import BenchPhysics
 
 log = logging.getLogger("virtual_bench")
@@ -137,7 +137,8 @@ class VirtualBench:
         t_prev = time.monotonic()
         self._send(self.device.info(t_prev), t_prev)  # unsolicited at boot, as after a reboot
         started = t_prev
-        physics_us: list[float] = []
+        physics: list[float] = []
+        work: list[float] = []  # deadline -> telemetry written: what the host sees as the device's send delay
         try:
             while self.running:
                 now = pacer.wait(self._idle)
@@ -146,19 +147,19 @@ class VirtualBench:
                     break
                 if not self._faults(now):
                     break
-                c0 = time.perf_counter()
                 goals = self._goals(t_prev)
                 self.physics.step(goals, self.device.torque_on, hold=cfg.hold_until_arm and self.armed_once is None)
-                physics_us.append((time.perf_counter() - c0) * 1e6)
+                physics.append(time.monotonic() - now)
                 t_prev = now
                 self.device.check_watchdog(now)
                 bad = self.cfg.faults.bad_servo_after is not None and self.armed_once is not None and now - self.armed_once >= self.cfg.faults.bad_servo_after
                 raw, pos, speed, load = self._sensors(bad)
                 self._send(self.device.telemetry(now, raw, pos, speed, load, servo_range=bad), now)
+                work.append(time.monotonic() - now)
         finally:
             stats = {"exit": self.exit_reason, "period_error": pacer.stats(), "link": self.link.counts,
                      "rx": {"frames_ok": self.decoder.frames_ok, "rejected": dict(self.decoder.rejected)},
-                     "physics_us_max": max(physics_us, default=0.0)}
+                     "physics": summary_us(physics), "tick_work": summary_us(work)}
             log.info("STATS %s", json.dumps(stats))
             self.link.close()
             self.physics.close()

@@ -44,8 +44,13 @@ class Pacer:
 
     def stats(self) -> dict[str, float]:
         """Period error in microseconds (p50, p99, p99.9, max) and counts."""
-        e = np.asarray(self.errors) * 1e6
-        if e.size == 0:
-            return {"ticks": 0, "overruns": self.overruns}
-        p = np.percentile(e, [50, 99, 99.9])
-        return {"ticks": int(e.size), "p50_us": float(p[0]), "p99_us": float(p[1]), "p999_us": float(p[2]), "max_us": float(e.max()), "overruns": self.overruns}
+        return {**summary_us(self.errors), "overruns": self.overruns}
+
+
+def summary_us(seconds: list[float]) -> dict[str, float]:
+    """Count, p50, p99, p99.9 and max of durations given in seconds, in microseconds."""
+    e = np.asarray(seconds) * 1e6
+    if e.size == 0:
+        return {"ticks": 0}
+    p = np.percentile(e, [50, 99, 99.9])
+    return {"ticks": int(e.size), "p50_us": float(p[0]), "p99_us": float(p[1]), "p999_us": float(p[2]), "max_us": float(e.max())}
