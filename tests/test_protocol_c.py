@@ -1,4 +1,4 @@
-"""hil/firmware/protocol.c compiled on the host agrees with hil.protocol (Python) on every shared
+"""hil/firmware/protocol.c compiled on the host (with AddressSanitizer and UBSan) agrees with hil.protocol (Python) on every shared
 vector and on fuzzed streams, both ways: C encodes what Python decodes and vice versa, and both
 decoders return the same frames and the same reject counts for the same mutated bytes."""
 
@@ -27,11 +27,13 @@ def harness(tmp_path_factory):
     if cc is None:
         pytest.fail("no C compiler: install gcc (apt-get install gcc)")
     exe = tmp_path_factory.mktemp("c") / "protocol_harness"
-    subprocess.run(
-        [cc, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2", f"-I{FIRMWARE}",
-         str(ROOT / "tests" / "c" / "protocol_harness.c"), str(FIRMWARE / "protocol.c"), "-o", str(exe)],
-        check=True,
-    )
+    sources = [f"-I{FIRMWARE}", str(ROOT / "tests" / "c" / "protocol_harness.c"), str(FIRMWARE / "protocol.c"), "-o", str(exe)]
+    warnings = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror"]
+    # AddressSanitizer + UBSan: the fuzzed streams then also check the C decoder's memory safety
+    # (any out-of-bounds access or undefined behaviour aborts the harness and fails the test)
+    sanitized = subprocess.run([cc, *warnings, "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", *sources], capture_output=True, text=True)
+    if sanitized.returncode != 0:
+        pytest.fail(f"compiling the harness with sanitizers failed (install libasan/libubsan with gcc):\n{sanitized.stderr}")
     return Harness(exe)
 
 

@@ -254,3 +254,9 @@ def test_bad_options_are_named():
                          capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=30)
     assert out.returncode != 0
     assert "--drop must be <= 1, got 2.0" in out.stderr and "--period 0.002 must be a whole multiple of --inner-step 0.0007" in out.stderr
+
+
+def test_missing_fmus_fail_the_start_with_the_fix(tmp_path, monkeypatch):
+    monkeypatch.setenv("PYSIM_FMU_DIR", str(tmp_path))
+    with pytest.raises(RuntimeError, match=r"did not start \(exit 2\)[\s\S]*no FMU .*Acrobot.fmu \(build the project's FMUs with: python -m fmus build"):
+        spawn(log_path=tmp_path / "bench.log")
