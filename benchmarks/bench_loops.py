@@ -52,8 +52,9 @@ def best_of(repeat: int, fn: Callable[[], object]) -> float:
 
 def time_master(system: SystemDescription, repeat: int) -> float:
     def once() -> None:
-        result = Master(system).run(None)
-        result.raise_for_status()
+        trace = Master(system).run(None)
+        if trace.exception is not None:
+            raise trace.exception
 
     return best_of(repeat, once)
 

@@ -1,2 +1,16 @@
-"""acrobot-cosim's Python side: the 500 Hz co-simulation master, the VNHC controller and
-supervisors, and the analysis of the paper's results."""
+"""acrobot-cosim's Python side: the co-simulation engine (pysim.cosim), plant families
+(pysim.acrobot, ...), and the API a script or a batch worker uses::
+
+    import pysim
+    system = pysim.load("scenarios/fig5_injection.toml", overrides={"plant.b_u": 1e-4})
+    result = pysim.simulate(system)            # out=None: nothing written
+    result.status, result.summary, result.signal("plant.q_u"), result.to_pandas()
+"""
+
+from pysim.api import Result, System, load, simulate
+from pysim.cosim.errors import (BlockError, ComponentError, RunFolderError, RunInterrupted,
+                                SystemFileError)
+from pysim.cosim.run_folder import folder_status
+
+__all__ = ["load", "simulate", "Result", "System", "folder_status", "SystemFileError", "ComponentError",
+           "BlockError", "RunFolderError", "RunInterrupted"]

@@ -1,119 +1,168 @@
-"""Command line: ``python -m pysim run|check``.
+"""Command line: ``python -m pysim run|check|status``.
 
-Why a thin layer: everything a run does lives in :mod:`pysim.cosim.system` (load +
-validate) and :mod:`pysim.cosim.master` (simulate + write trace/run.json); the CLI
-only adds what a person at a terminal needs: overrides, a progress bar,
-summary.json and the plots, readable errors and meaningful exit codes
-(0 ok, 1 run failed, 2 invalid system description, 130 interrupted).
+Why a thin layer: everything a run does lives in :mod:`pysim.api` (load, simulate, the run
+folder); the CLI only adds what a person at a terminal needs: string overrides, a progress
+bar, readable errors and meaningful exit codes (0 ok, 1 run failed or the output folder cannot
+take it, 2 invalid system description, 128 + signal number when interrupted: 130 Ctrl-C,
+143 SIGTERM, 129 SIGHUP).  Messages are printed without terminal markup, so a table name such
+as ``[simulation]`` survives.
 """
 
 from __future__ import annotations
 
 import json
+import signal
 import sys
+import traceback
 from pathlib import Path
 from typing import Annotated, Any, Optional
 
 import typer
 from rich.console import Console
 
+from pysim.api import load, simulate
+from pysim.cosim.errors import RunFolderError, RunInterrupted, SystemFileError
+from pysim.cosim.run_folder import folder_status
 from pysim.cosim.spec import SystemDescription
-from pysim.cosim.system import SystemFileError, load_system
+from pysim.cosim.system import parse_override
 
 app = typer.Typer(
     name="pysim",
-    help="Fixed-step FMI 2.0 co-simulation of the acrobot with Python controller blocks.\n\n"
-    "A run is described by a system TOML file (FMUs, Python blocks, connections; see docs/system-format.md).",
+    help="Fixed-step FMI 2.0 co-simulation of FMUs, Python blocks and devices.\n\n"
+    "A run is described by a system TOML file (components, connections; see docs/system-format.md).",
     no_args_is_help=True,
     add_completion=False,
+    pretty_exceptions_enable=False,
 )
-err = Console(stderr=True)
-out = Console()
+err = Console(stderr=True, highlight=False)
+out = Console(highlight=False)
 
-EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 1, 2, 130
+EXIT_FAILED, EXIT_INVALID = 1, 2
 PROGRESS_MIN_TICKS = 2500  # ~5 s of simulated time at 2 ms: below that a bar is just noise
 
 ScenarioArg = Annotated[Path, typer.Argument(help="System description (TOML), e.g. scenarios/fig5_injection.toml.")]
 SetOpt = Annotated[
     Optional[list[str]],
-    typer.Option("--set", "-s", help="Override before validation, e.g. --set plant.b_u=0.001 (repeatable)."),
-]
+    typer.Option("--set", "-s", help="Override before validation, e.g. --set plant.b_u=0.001 (repeatable; "
+                 "values are TOML literals: 0.1, true, \"text\").")]
 FmuOpt = Annotated[
     Optional[list[str]],
     typer.Option("--fmu", help="Put another FMU in a component's place, e.g. --fmu plant=my_acrobot.fmu "
-                 "(map differing variable names with roles in the system file).", metavar="COMPONENT=PATH"),
-]
+                 "(map differing variable names with roles in the system file).", metavar="COMPONENT=PATH")]
 StopOpt = Annotated[Optional[float], typer.Option("--stop-time", help="Override the stop_time of the simulation table (s).")]
 StepOpt = Annotated[Optional[float], typer.Option("--step", help="Override the step of the simulation table (s).")]
+DebugOpt = Annotated[bool, typer.Option("--debug", help="Show Python tracebacks of unexpected errors.")]
 
 
-def _fmu_overrides(fmu: list[str] | None) -> list[str]:
-    """--fmu plant=path -> the override "plant.fmu=<absolute path>" (paths relative to the shell's folder)."""
-    out = []
+def _error(text: str) -> None:
+    err.print("error: " + text, markup=False, soft_wrap=True)
+
+
+def _overrides(set_: list[str] | None, fmu: list[str] | None) -> dict[str, Any]:
+    """--fmu plant=path and --set a.b=v as one typed overrides dict (paths relative to the shell)."""
+    result: dict[str, Any] = {}
     for item in fmu or []:
         comp, sep, path = item.partition("=")
         if not sep or not comp or not path:
-            err.print(f"[bold red]error:[/] --fmu {item!r}: write COMPONENT=PATH, e.g. --fmu plant=my_acrobot.fmu")
+            _error(f"--fmu {item!r}: write COMPONENT=PATH, e.g. --fmu plant=my_acrobot.fmu")
             raise typer.Exit(EXIT_INVALID)
-        out.append(f"{comp}.fmu={json.dumps(str(Path(path).resolve()))}")
-    return out
+        result[f"{comp}.fmu"] = str(Path(path).resolve())
+    for text in set_ or []:
+        try:
+            key, value = parse_override(text)
+        except SystemFileError as exc:
+            _error(str(exc))
+            raise typer.Exit(EXIT_INVALID) from None
+        result[key] = value
+    return result
 
 
 def _load(scenario: Path, set_: list[str] | None, stop_time: float | None, step: float | None,
-          fmu: list[str] | None = None) -> SystemDescription:
+          fmu: list[str] | None) -> SystemDescription:
     try:
-        return load_system(scenario, overrides=_fmu_overrides(fmu) + list(set_ or []), step=step, stop_time=stop_time)
+        system = load(scenario, _overrides(set_, fmu), step=step, stop_time=stop_time)
     except SystemFileError as exc:
-        err.print(f"[bold red]error:[/] {exc}", markup=True, highlight=False, soft_wrap=True)
+        _error(str(exc))
         raise typer.Exit(EXIT_INVALID) from None
+    for w in system.warnings:
+        err.print("warning: " + w, markup=False, soft_wrap=True)
+    return system
 
 
 @app.command()
 def check(scenario: ScenarioArg, set_: SetOpt = None, fmu: FmuOpt = None, stop_time: StopOpt = None,
           step: StepOpt = None) -> None:
-    """Load and validate a system description, print its wiring, run nothing."""
+    """Load and validate a system description, print its wiring, run nothing (no port is opened)."""
     system = _load(scenario, set_, stop_time, step, fmu)
-    out.print(system.wiring(), highlight=False)
-    out.print("[green]ok[/]")
+    out.print(system.wiring(), markup=False)
+    out.print("ok", style="green")
 
 
 @app.command()
 def run(
     scenario: ScenarioArg,
-    out_dir: Annotated[Path, typer.Option("--out", "-o", help="Output folder (created; files are overwritten).")],
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="Output folder (created if missing; must not hold "
+                                          "another run unless --overwrite).")],
     set_: SetOpt = None,
     fmu: FmuOpt = None,
     stop_time: StopOpt = None,
     step: StepOpt = None,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")] = False,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace the run already in --out (never one that "
+                                            "is still running).")] = False,
+    debug: DebugOpt = False,
 ) -> None:
-    """Simulate a system and write trace.csv, system.toml, run.json, summary.json and plots into --out."""
-    from pysim.cosim.master import Master
-
+    """Simulate a system; write trace.csv, system.toml, run.json, events.json, summary.json and plots into --out."""
     system = _load(scenario, set_, stop_time, step, fmu)
-    bar = _progress_bar(system)
+    bar = _Bar(system.n_ticks) if system.n_ticks >= PROGRESS_MIN_TICKS else None
     try:
-        result = Master(system).run(out_dir, progress=bar.update_to if bar else None,
-                                    progress_every=max(1, system.n_ticks // 200))
-    except KeyboardInterrupt:
+        result = simulate(system, out_dir, overwrite=overwrite, plots=not no_plots, title=scenario.stem,
+                          progress=bar.update_to if bar else None)
+    except RunFolderError as exc:
         if bar:
             bar.close()
-        err.print(f"[yellow]interrupted[/]: partial results in {out_dir} (trace.csv, run.json)")
-        raise typer.Exit(EXIT_INTERRUPTED) from None
+        _error(str(exc))
+        raise typer.Exit(EXIT_FAILED) from None
+    except (KeyboardInterrupt, RunInterrupted) as exc:
+        if bar:
+            bar.close()
+        name = exc.signal_name if isinstance(exc, RunInterrupted) else "SIGINT"
+        err.print(f"interrupted by {name}: partial results in {out_dir} (trace.csv, run.json, events.json, "
+                  "summary.json where it could be computed)", markup=False)
+        raise typer.Exit(128 + int(getattr(signal, name, signal.SIGINT))) from None
+    except Exception:
+        if bar:
+            bar.close()
+        if debug:
+            raise
+        _error(f"unexpected {traceback.format_exc(limit=0).strip()} (rerun with --debug for the traceback)")
+        raise typer.Exit(EXIT_FAILED) from None
     if bar:
         bar.close()
+    for w in result.warnings[len(system.warnings):]:
+        err.print("warning: " + w, markup=False, soft_wrap=True)
     if result.status != "completed":
-        err.print(f"[bold red]run failed[/] after {result.ticks} of {system.n_ticks} steps "
-                  f"(trace up to t={result.time[-1] if result.rows else 0:.6g} s in {out_dir}/trace.csv):",
-                  highlight=False)
-        err.print(result.error, markup=False, highlight=False, soft_wrap=True)
-    _write_events(out_dir, result.events)
-    if result.rows > 1:
-        _post_process(system, result, out_dir, plots=not no_plots, scenario=scenario)
+        t_last = result.time[-1] if result.rows else 0.0
+        err.print(f"run failed after {result.ticks} of {system.n_ticks} steps (trace up to t={t_last:.6g} s "
+                  f"in {out_dir}/trace.csv):", markup=False)
+        err.print(result.error or "", markup=False, soft_wrap=True)
     rtf = result.ticks * system.step / result.wall_time if result.wall_time else float("nan")
     out.print(f"{result.status}: {result.ticks} steps, {result.wall_time:.3g} s wall, "
-              f"{rtf:.1f}x real time -> {out_dir}", highlight=False)
+              f"{rtf:.1f}x real time -> {out_dir}", markup=False)
     if result.status != "completed":
+        raise typer.Exit(EXIT_FAILED)
+
+
+@app.command()
+def status(folder: Annotated[Path, typer.Argument(help="A run folder (the --out of a run).")]) -> None:
+    """Say what a run folder holds: running, completed, failed, interrupted, or crashed (its process died)."""
+    info = folder_status(folder)
+    if info is None:
+        _error(f"{folder} holds no run (no run.json)")
+        raise typer.Exit(EXIT_FAILED)
+    keys = ("status", "error", "system", "started", "pid", "host", "ticks_done", "ticks_planned", "t_last_recorded")
+    out.print(json.dumps({k: info.get(k) for k in keys if k in info}, indent=2), markup=False)
+    if info["status"] not in ("completed", "running"):
         raise typer.Exit(EXIT_FAILED)
 
 
@@ -133,67 +182,6 @@ class _Bar:
 
     def close(self) -> None:
         self._bar.close()
-
-
-def _progress_bar(system: SystemDescription) -> _Bar | None:
-    return _Bar(system.n_ticks) if system.n_ticks >= PROGRESS_MIN_TICKS else None
-
-
-def _write_events(out_dir: Path, events: list[dict]) -> None:
-    (out_dir / "events.json").write_text(json.dumps(events, indent=2, default=float) + "\n")
-
-
-def _post_process(system: SystemDescription, result: Any, out_dir: Path, plots: bool, scenario: Path) -> None:
-    """summary.json and figures; a failure here is reported but never hides the trace."""
-    title = scenario.stem
-    if not system.analysis:
-        err.print("no [analysis] table: summary.json and the phase portrait are skipped", markup=False)
-        params = None
-    else:
-        plant = system.analysis_plant
-        params = result.model_parameters.get(plant, {}) if plant else {}
-        sig = {k: result.signal(ep.label) for k, ep in system.analysis.items()}
-        try:
-            from pysim.analysis.summary import summarize
-
-            summary = summarize(result.time, sig["q_u"], sig["q_a"], sig["p_u"], sig.get("tau"), params,
-                                decisions=result.events)
-            summary = {"status": result.status, **summary}
-            (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        except Exception as exc:  # physics code missing or choking on a failed run's data
-            err.print(f"[yellow]summary.json not written[/]: {type(exc).__name__}: {exc}")
-    if not plots:
-        return
-    try:
-        from pysim.analysis.plots import phase_portrait, time_plots
-
-        if system.analysis:
-            # regulation target for the desired orbit and hysteresis band: the first block with
-            # q_des (oscillation supervisor) or p_des (rotation supervisor) plus delta
-            target = next(({k: float(b.parameters[k]) for k in (des, "delta")}
-                           for b in system.blocks.values() for des in ("q_des", "p_des")
-                           if des in b.parameters and "delta" in b.parameters), None)
-            phase_portrait(out_dir / "phase_portrait.png", result.time, result.signal(system.analysis["q_u"].label),
-                           result.signal(system.analysis["p_u"].label), params, decisions=result.events,
-                           target=target, title=title)
-            labels = [ep.label for ep in system.analysis.values()]
-        else:
-            labels = []
-        labels += [ep.label for ep in system.recording
-                   if ep.component in system.blocks and ep.name in system.blocks[ep.component].outputs
-                   and ep.label not in labels]
-        if not labels:
-            labels = [ep.label for ep in system.recording]
-        # A block output wired straight into the plant (controller.tau -> plant.tau), or equal
-        # to a plant output (p_u in torque mode), would only repeat a panel.
-        signals: dict[str, Any] = {}
-        for lab in labels:
-            y = result.signal(lab)
-            if not any(y.shape == other.shape and (y == other).all() for other in signals.values()):
-                signals[lab] = y
-        time_plots(out_dir / "time_plots.png", result.time, dict(list(signals.items())[:8]), title=title)
-    except Exception as exc:
-        err.print(f"[yellow]plots not written[/]: {type(exc).__name__}: {exc}")
 
 
 def main() -> None:

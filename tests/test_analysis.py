@@ -8,9 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from pysim.analysis.summary import crossings, nominal_energy, summarize, wrap
+from pysim.acrobot.energy import nominal_energy
+from pysim.acrobot.summary import summarize
+from pysim.analysis.signals import crossings, wrap
 from pysim.acrobot.dynamics import AcrobotParams
-from pysim.analysis.plots import phase_portrait, time_plots
+from pysim.acrobot.plots import phase_portrait
+from pysim.analysis.plots import time_plots
 
 D = AcrobotParams.table_one().as_dict()
 

@@ -30,7 +30,8 @@ def fig5() -> dict:
     conns = [(f"plant.{v}", f"controller.{v}") for v in ("q_u", "q_a", "dq_u", "dq_a")] + [("controller.tau", "plant.tau")]
     return {
         "simulation": {"step": 0.002, "stop_time": 0.1},
-        "initial": {"component": "plant", "q_u": 0.0, "p_u": 0.18, "I": -10.0},
+        "initial": {"provider": "pysim.acrobot.manifold:ManifoldStart", "component": "plant",
+                    "q_u": 0.0, "p_u": 0.18, "I": -10.0},
         "components": {
             "plant": {"fmu": "${FMU_DIR}/Acrobot.fmu", "parameters": {"m_a": 0.25}},
             "controller": {"block": "pysim.acrobot.vnhc:VNHCController", "parameters": {"mode": "torque"},
@@ -48,9 +49,11 @@ def test_initial_table_sets_the_plant_start_from_its_own_parameters(fmu_dir):
 
 @pytest.mark.parametrize("edit, message", [
     (lambda d: d["initial"].pop("p_u"), r"\[initial\] needs p_u"),
-    (lambda d: d["initial"].update(component="controller"), r"component 'controller' is not an FMU component"),
+    (lambda d: d["initial"].update(component="controller"), r"component 'controller' is not an FMU or Python component"),
     (lambda d: d["initial"].update(speed=1.0), r"unknown keys in \[initial\]: \['speed'\]"),
     (lambda d: d["initial"].update(q_u="up"), r"\[initial\]\.q_u must be a number"),
+    (lambda d: d["initial"].pop("provider"), r"\[initial\] needs provider = "),
+    (lambda d: d["initial"].update(provider="pysim.acrobot.manifold:Nope"), r"has no 'Nope'; its classes: .*ManifoldStart"),
 ])
 def test_initial_table_errors_name_the_problem(fmu_dir, edit, message):
     data = fig5()

@@ -19,8 +19,9 @@ from typer.testing import CliRunner
 
 from pysim.cosim import toml_writer
 from pysim.cli import app
-from pysim.cosim.fmu_component import ComponentError
-from pysim.cosim.master import BlockError, Master
+import pysim
+from pysim.cosim.errors import BlockError, ComponentError
+from pysim.cosim.master import Master
 from pysim.cosim.system import build_system
 
 H = 0.002
@@ -80,7 +81,7 @@ def nan_at_one_second() -> dict:
 
 
 def run(data: dict, out: Path | None = None, **kwargs):
-    return Master(build_system(data, Path("."), **kwargs)).run(out)
+    return pysim.simulate(pysim.load(data, **kwargs), out)
 
 
 def test_tick_exact_time(fmu_dir: Path) -> None:
@@ -147,7 +148,7 @@ def test_trace_is_flushed_during_the_run(fmu_dir: Path, tmp_path: Path) -> None:
     def progress(k: int, n: int) -> None:
         seen.append(len((tmp_path / "trace.csv").read_text().splitlines()) - 1)
 
-    result = Master(build_system(data, Path("."))).run(tmp_path, progress=progress, progress_every=250)
+    result = pysim.simulate(pysim.load(data), tmp_path, progress=progress, progress_every=250)
     assert result.status == "failed" and result.rows == 1750
     assert seen == [0, 501, 501, 1001, 1001, 1501]  # whole seconds on disk while running (flush every 1 s)
     assert len(pd.read_csv(tmp_path / "trace.csv")) == 1750  # and everything after the failure
@@ -168,8 +169,9 @@ def test_keyboard_interrupt_writes_partial_results(fmu_dir: Path, tmp_path: Path
     data = plant_only(2.0)
     data["components"]["probe"] = {"block": "test_master:Raiser",
                                    "parameters": {"t_fail": 0.5, "error": "KeyboardInterrupt"}}
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt) as info:
         run(data, tmp_path)
+    assert info.value.result.status == "interrupted" and info.value.result.rows == 250
     info = json.loads((tmp_path / "run.json").read_text())
     assert info["status"] == "interrupted" and info["rows_recorded"] == 250
     assert len(pd.read_csv(tmp_path / "trace.csv")) == 250
@@ -231,7 +233,7 @@ def test_block_gets_model_parameters_read_from_the_fmu(fmu_dir: Path) -> None:
     master = Master(build_system(data, Path(".")))
     result = master.run(None)
     assert result.status == "completed"
-    params = master.blocks["controller"].params
+    params = master.blocks["controller"].block.params
     assert (params.m_u, params.l_ca, params.J_u) == (0.3, 0.2, 0.0)
     assert result.model_parameters["plant"]["m_a"] == 0.3
 
@@ -247,7 +249,10 @@ def test_cli_run_and_check(fmu_dir: Path, tmp_path: Path) -> None:
     failed = runner.invoke(app, ["run", str(scenario), "--out", str(out), "--no-plots"])
     assert failed.exit_code == 1
     assert (out / "trace.csv").is_file() and json.loads((out / "run.json").read_text())["status"] == "failed"
-    ok = runner.invoke(app, ["run", str(scenario), "--out", str(out), "--no-plots", "--set", "fault.t_step=10"])
+    again = runner.invoke(app, ["run", str(scenario), "--out", str(out), "--no-plots", "--set", "fault.t_step=10"])
+    assert again.exit_code == 1 and "--overwrite" in again.output  # never mixes two runs in one folder
+    ok = runner.invoke(app, ["run", str(scenario), "--out", str(out), "--no-plots", "--set", "fault.t_step=10",
+                             "--overwrite"])
     assert ok.exit_code == 0, ok.output
     assert json.loads((out / "run.json").read_text())["status"] == "completed"
     bad = runner.invoke(app, ["check", str(scenario), "--set", "plant.nope=1"])

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from pysim.acrobot.dynamics import AcrobotParams
-from pysim.analysis.summary import nominal_energy
-from pysim.analysis.plots import decision_log, level_curve, mode_mask, phase_portrait, target_levels
+from pysim.acrobot.energy import nominal_energy
+from pysim.acrobot.plots import decision_log, level_curve, mode_mask, phase_portrait, target_levels
 
 PARAMS = AcrobotParams.table_one()
 NOM = nominal_energy(PARAMS)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from pysim.analysis.summary import summarize
+from pysim.acrobot.summary import summarize
 from pysim.acrobot.supervisor import OscillationSupervisor, RotationSupervisor, wrap_angle
 from pysim.acrobot.vnhc import VNHCController
 

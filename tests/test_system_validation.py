@@ -36,7 +36,8 @@ def base() -> dict:
                            "model_from": "plant"},
         },
         "connections": [{"from": a, "to": b} for a, b in conns],
-        "analysis": {"q_u": "plant.q_u", "q_a": "plant.q_a", "p_u": "plant.p_u", "tau": "plant.tau"},
+        "analysis": {"processor": "pysim.acrobot.analysis:VNHCAnalysis",
+                     "signals": {"q_u": "plant.q_u", "q_a": "plant.q_a", "p_u": "plant.p_u", "tau": "plant.tau"}},
     }
 
 
@@ -57,12 +58,12 @@ def test_valid_system_loads(fmu_dir: Path) -> None:
     assert system.order == ["supervisor", "controller"]
     assert system.blocks["controller"].outputs == ("tau", "p_u", "h")
     assert "controller.tau -> plant.tau" in system.wiring()
-    assert system.analysis_plant == "plant"
+    assert system.analysis.plant == "plant"
     assert {"plant.q_u", "plant.tau", "controller.tau", "supervisor.I"} <= {ep.label for ep in system.recording}
 
 
 def test_resolved_toml_reloads_to_the_same_system(fmu_dir: Path, tmp_path: Path) -> None:
-    first = build_system(base(), Path("."), overrides=["plant.b_u=0.001"])
+    first = build_system(base(), Path("."), overrides={"plant.b_u": 0.001})
     path = tmp_path / "system.toml"
     path.write_text(first.to_toml())
     second = load_system(path)
@@ -263,7 +264,7 @@ def test_order_problems(fmu_dir: Path) -> None:
     data = base()
     data["order"] = ["controller", "plant", "ghost"]
     msg = problems(data)
-    assert "'plant' is an FMU" in msg and "no component 'ghost'" in msg and "does not list the blocks ['supervisor']" in msg
+    assert "'plant' is not a block" in msg and "no component 'ghost'" in msg and "does not list the blocks ['supervisor']" in msg
 
 
 def test_block_import_errors(fmu_dir: Path) -> None:
@@ -284,8 +285,8 @@ def test_overrides(fmu_dir: Path) -> None:
     data = base()
     del data["connections"][2]
     data["components"]["controller"]["inputs"] = {"I": 10.0}
-    system = build_system(data, Path("."), overrides=[
-        "plant.b_u=0.001", "plant.q_u=0.3", "controller.I=5", "controller.kp=100", "supervisor.q_des=1.2"])
+    system = build_system(data, Path("."), overrides={
+        "plant.b_u": 0.001, "plant.q_u": 0.3, "controller.I": 5, "controller.kp": 100.0, "supervisor.q_des": 1.2})
     assert system.fmus["plant"].parameters == {"b_u": 0.001}
     assert system.fmus["plant"].start == {"q_u": 0.3}
     assert system.blocks["controller"].constants == {"I": 5.0}
@@ -294,30 +295,39 @@ def test_overrides(fmu_dir: Path) -> None:
 
 
 def test_override_errors(fmu_dir: Path) -> None:
-    assert "no component 'ghost'" in problems(base(), overrides=["ghost.x=1"])
-    assert "must look like component.name=value" in problems(base(), overrides=["plant_b_u=1"])
-    assert "no variable 'zzz'" in problems(base(), overrides=["plant.zzz=1"])
+    assert "no component 'ghost'" in problems(base(), overrides={"ghost.x": 1})
+    assert "must be named component.name" in problems(base(), overrides={"plant_b_u": 1})
+    assert "no variable 'zzz'" in problems(base(), overrides={"plant.zzz": 1})
+    with pytest.raises(SystemFileError, match="must look like component.name=value"):
+        parse_override("plant_b_u=1")
 
 
 def test_parse_override_values() -> None:
-    assert parse_override("plant.b_u=1e-3") == ("plant", "b_u", 0.001)
-    assert parse_override("c.mode=setpoint") == ("c", "mode", "setpoint")
-    assert parse_override("c.on=true") == ("c", "on", True)
-    assert parse_override('c.name="x y"') == ("c", "name", "x y")
+    assert parse_override("plant.b_u=1e-3") == ("plant.b_u", 0.001)
+    assert parse_override("c.mode=setpoint") == ("c.mode", "setpoint")
+    assert parse_override("c.on=true") == ("c.on", True)
+    assert parse_override('c.name="x y"') == ("c.name", "x y")
 
 
 def test_analysis_checks(fmu_dir: Path) -> None:
     data = base()
-    data["analysis"] = {"q_u": "plant.q_u", "p_u": "plant.pu"}
+    data["analysis"]["signals"] = {"q_u": "plant.q_u", "p_u": "plant.pu", "speed": "plant.dq_u"}
     msg = problems(data)
-    assert "[analysis] p_u: FMU component 'plant' has no Real variable 'pu'" in msg
-    assert "[analysis] misses ['q_a']" in msg
+    assert "[analysis] signals.p_u: 'plant.pu' does not exist; signals of 'plant':" in msg
+    assert "[analysis] signals misses ['q_a']" in msg
+    assert "unknown ['speed']; pysim.acrobot.analysis:VNHCAnalysis reads: p_u, q_a, q_u, tau" in msg
+    data = base()
+    del data["analysis"]["processor"]
+    assert "[analysis] needs processor = " in problems(data)
+    data = base()
+    data["analysis"]["target"] = 3
+    assert "parameter 'target' must be a string or none, got 3" in problems(data)
 
 
 def test_recording_unknown_signal(fmu_dir: Path) -> None:
     data = base()
     data["recording"] = {"signals": ["plant.q_u", "controller.nope"]}
-    assert "block 'controller' has no port 'nope'" in problems(data)
+    assert "[recording]: 'controller.nope' does not exist; signals of 'controller': I, dq_a" in problems(data)
 
 
 def test_problems_are_collected_not_just_the_first(fmu_dir: Path) -> None:

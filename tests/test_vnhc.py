@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pysim.analysis.summary import summarize
+from pysim.acrobot.summary import summarize
 from pysim.acrobot.vnhc import SERVO_LIMIT_RAD, VNHCController, constraint_terms
 from pysim.acrobot.dynamics import AcrobotParams
 

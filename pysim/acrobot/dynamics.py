@@ -19,9 +19,10 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Mapping
 
-#: Inertial/geometric roles every acrobot model needs (Table I order).
-INERTIAL_ROLES: tuple[str, ...] = (
-    "m_u", "m_a", "l_u", "l_a", "l_cu", "l_ca", "J_u", "J_a", "g",
+#: The roles the dynamics need (Table I order).  The leg length l_a is not one of them: it
+#: enters neither M(q) nor V(q) (the leg's mass sits at l_ca), so a plant without it is fine.
+DYNAMIC_ROLES: tuple[str, ...] = (
+    "m_u", "m_a", "l_u", "l_cu", "l_ca", "J_u", "J_a", "g",
 )
 #: Friction roles; optional because the controller never models friction.
 FRICTION_ROLES: tuple[str, ...] = ("b_u", "b_a", "c_u", "c_a", "v_c")
@@ -40,12 +41,12 @@ class AcrobotParams:
     m_u: float
     m_a: float
     l_u: float
-    l_a: float
     l_cu: float
     l_ca: float
     J_u: float
     J_a: float
     g: float
+    l_a: float = math.nan  # leg length: geometry only (drawings), not in the dynamics
     b_u: float = 0.0
     b_a: float = 0.0
     c_u: float = 0.0
@@ -59,11 +60,11 @@ class AcrobotParams:
     ga: float = field(init=False, repr=False)  # g m_a l_ca
 
     def __post_init__(self) -> None:
-        for role in INERTIAL_ROLES:
+        for role in DYNAMIC_ROLES:
             v = getattr(self, role)
             if not (isinstance(v, (int, float)) and math.isfinite(v)):
                 raise ValueError(f"acrobot parameter {role}={v!r} must be a finite number")
-        for role in ("m_u", "m_a", "l_u", "l_a", "g"):
+        for role in ("m_u", "m_a", "l_u", "g"):
             if getattr(self, role) <= 0.0:
                 raise ValueError(f"acrobot parameter {role}={getattr(self, role)!r} must be > 0")
         for role in ("l_cu", "l_ca", "J_u", "J_a", "b_u", "b_a", "c_u", "c_a"):
@@ -100,18 +101,19 @@ class AcrobotParams:
         if "m_u" not in vals and "m" in vals and "l" in vals:
             m, l = float(vals["m"]), float(vals["l"])
             vals.update(m_u=m, m_a=m, l_u=l, l_a=l, l_cu=l, l_ca=l, J_u=0.0, J_a=0.0)
-        missing = [r for r in INERTIAL_ROLES if r not in vals]
+        missing = [r for r in DYNAMIC_ROLES if r not in vals]
         if missing:
             raise KeyError(
                 f"acrobot parameters missing role(s) {', '.join(missing)}; "
-                f"provide them (roles: {', '.join(INERTIAL_ROLES)}) or use "
+                f"provide them (roles: {', '.join(DYNAMIC_ROLES)}) or use "
                 "AcrobotParams.table_one() for the paper's Table I values")
         init_names = [f.name for f in fields(cls) if f.init]
         return cls(**{k: float(vals[k]) for k in init_names if k in vals})
 
     def as_dict(self) -> dict[str, float]:
         """Role->value mapping (inverse of from_mapping), e.g. to set FMU parameters."""
-        return {f.name: float(getattr(self, f.name)) for f in fields(self) if f.init}
+        return {f.name: float(getattr(self, f.name)) for f in fields(self)
+                if f.init and not (f.name == "l_a" and math.isnan(self.l_a))}
 
 
 def mass_matrix(P: AcrobotParams, q_a: float) -> tuple[float, float, float]:

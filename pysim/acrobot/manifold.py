@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from typing import Mapping
 
-from pysim.acrobot.dynamics import AcrobotParams, mass_matrix, potential_gradient
+from pysim.acrobot.dynamics import DYNAMIC_ROLES, AcrobotParams, mass_matrix, potential_gradient
 
 
 def on_manifold(model: Mapping[str, float], q_u: float, p_u: float, I: float, qbar_a: float = 1.0) -> dict[str, float]:
@@ -29,3 +29,22 @@ def on_manifold(model: Mapping[str, float], q_u: float, p_u: float, I: float, qb
     m11, m12, _ = mass_matrix(P, q_a)
     dq_u = (p_u - m12 * dq_a) / m11
     return {"q_u": q_u, "q_a": q_a, "dq_u": dq_u, "dq_a": dq_a}
+
+
+class ManifoldStart:
+    """``[initial] provider``: the plant starts on the constraint manifold at the paper's (q_u, p_u).
+
+    The plant's states follow from its own parameters (read from the FMU with the file's
+    overrides applied), so a scenario stays right when the plant is swapped or re-parameterized.
+    """
+
+    settings_required: tuple[str, ...] = ("q_u", "p_u", "I")
+    settings_optional: tuple[str, ...] = ("qbar_a",)
+    model_parameters: tuple[str, ...] = DYNAMIC_ROLES
+    states: tuple[str, ...] = ("q_u", "q_a", "dq_u", "dq_a")
+
+    def __init__(self, q_u: float, p_u: float, I: float, qbar_a: float = 1.0) -> None:
+        self.q_u, self.p_u, self.I, self.qbar_a = float(q_u), float(p_u), float(I), float(qbar_a)
+
+    def start_values(self, model: Mapping[str, float]) -> dict[str, float]:
+        return on_manifold(model, self.q_u, self.p_u, self.I, self.qbar_a)

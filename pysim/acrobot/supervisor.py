@@ -32,7 +32,8 @@ from typing import Mapping
 
 import numpy as np
 
-from pysim.acrobot.dynamics import INERTIAL_ROLES, AcrobotParams
+from pysim.acrobot.dynamics import DYNAMIC_ROLES, AcrobotParams
+from pysim.acrobot.energy import nominal_energy
 
 TWO_PI = 2.0 * math.pi
 
@@ -68,7 +69,7 @@ class _Supervisor:
     inputs: tuple[str, ...] = ("q_u", "p_u")
     outputs: tuple[str, ...] = ("I",)
     units: dict[str, str] = {"q_u": "rad", "p_u": "kg.m2/s", "I": "1"}
-    model_parameters: tuple[str, ...] = INERTIAL_ROLES
+    model_parameters: tuple[str, ...] = DYNAMIC_ROLES
 
     def __init__(self, delta: float, I_inject: float, I_dissipate: float, I_straight: float,
                  model: Mapping[str, float] | None) -> None:
@@ -112,11 +113,6 @@ class _Supervisor:
         raise NotImplementedError
 
     # protocol -------------------------------------------------------------
-    def _nominal(self) -> tuple[float, float]:
-        """(a, b) of E = a p_u^2 + b (1 - cos q_u) for the legs-straight pendulum."""
-        P = self.params
-        m11_0 = P.k0 + 2.0 * P.k1
-        return 1.0 / (2.0 * m11_0), P.gu + P.ga
 
     def _decide(self, t: float, q_u: float, p_u: float, value: float, trigger: str) -> None:
         self.mode = self._rule(value)
@@ -175,9 +171,9 @@ class OscillationSupervisor(_Supervisor):
     def _initial_value(self, q_u: float, p_u: float) -> float:
         if self.params is None:
             return abs(wrap_angle(q_u))
-        a, b = self._nominal()
-        E = a * p_u * p_u + b * (1.0 - math.cos(q_u))
-        return math.pi if E >= 2.0 * b else math.acos(1.0 - E / b)
+        nom = nominal_energy(self.params)
+        E = nom.E(q_u, p_u)
+        return math.pi if E >= nom.E_pi else math.acos(1.0 - E / nom.b)
 
     def _crossings(self, q0: float, p0: float, q1: float, p1: float) -> list[tuple[float, str]]:
         out: list[tuple[float, str]] = []
@@ -211,8 +207,8 @@ class RotationSupervisor(_Supervisor):
     def _initial_value(self, q_u: float, p_u: float) -> float:
         if self.params is None:
             return abs(p_u)
-        a, b = self._nominal()
-        return math.sqrt((a * p_u * p_u + b * (1.0 - math.cos(q_u))) / a)
+        nom = nominal_energy(self.params)
+        return math.sqrt(nom.E(q_u, p_u) / nom.a)
 
     def _crossings(self, q0: float, p0: float, q1: float, p1: float) -> list[tuple[float, str]]:
         if _periodic_crossing(q0, q1, 0.0, TWO_PI):

@@ -44,7 +44,7 @@ from typing import Mapping
 
 import numpy as np
 
-from pysim.acrobot.dynamics import AcrobotParams, INERTIAL_ROLES
+from pysim.acrobot.dynamics import AcrobotParams, DYNAMIC_ROLES
 
 #: Servo range on the bench: 308 Dynamixel counts at 300 deg / 1023 counts.
 SERVO_LIMIT_RAD: float = math.radians(308.0 * 300.0 / 1023.0)
@@ -103,7 +103,7 @@ class VNHCController:
 
     inputs: tuple[str, ...] = ("q_u", "q_a", "dq_u", "dq_a", "I")
     outputs: tuple[str, ...] = ("tau", "p_u", "h")  # per instance: q_a_ref first in setpoint mode
-    model_parameters: tuple[str, ...] = INERTIAL_ROLES
+    model_parameters: tuple[str, ...] = DYNAMIC_ROLES
 
     def __init__(self, mode: str = "torque", qbar_a: float = 1.0, kp: float = 400.0, kd: float = 40.0,
                  tau_max: float | None = None, q_a_limit: float = SERVO_LIMIT_RAD,

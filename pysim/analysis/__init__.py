@@ -1,1 +1,1 @@
-"""What a run means: the paper's summary metrics (nominal energy, crossings) and its plots."""
+"""Generic analysis tools for any plant family: signal crossings and time plots."""

@@ -1,98 +1,117 @@
-"""One FMI 2.0 Co-Simulation FMU instance, driven through fmpy's raw C functions.
+"""One FMI 2.0 Co-Simulation FMU as a :mod:`pysim.cosim.component`, driven through fmpy's raw C functions.
 
-Why not fmpy's convenience methods in the loop: ``FMU2Slave.getReal`` builds
-two fresh ctypes arrays and a Python list on every call, and ``_call`` adds
-logging and exception plumbing; at 500 Hz times several FMUs that is most of
-the run time.  Here the value references and value buffers are allocated once
-in :meth:`FMUComponent.bind`, and each tick costs exactly one ``fmi2GetReal``,
-one ``fmi2SetReal`` and one ``fmi2DoStep`` foreign call per FMU.
+Why not fmpy's convenience methods in the loop: ``FMU2Slave.getReal`` builds two fresh ctypes
+arrays and a Python list on every call, and ``_call`` adds logging and exception plumbing; at
+500 Hz times several FMUs that is most of the run time.  Here the value references and value
+buffers are allocated once in :meth:`FMUComponent.bind`, and each tick costs one
+``fmi2GetReal``, one ``fmi2SetReal`` and one ``fmi2DoStep`` foreign call per FMU (plus one
+``fmi2GetInteger``/``GetBoolean`` and their setters only for an FMU that has connected or
+recorded variables of those types).  Real outputs are written by the FMU straight into the
+master's signal vector; Integer and Boolean ones go through an int32 buffer and one numpy copy.
 
-The value buffers are exposed as numpy views (``y`` for what is read, ``u``
-for what is written) so the master moves data with ``np.take(..., out=...)``
-and never allocates per tick.  The master may also hand its own float64 array
-slice for the outputs, so ``fmi2GetReal`` writes straight into the master's
-signal vector.
+Every ``fmi2Status`` is checked.  ``fmi2Warning`` is tolerated (the message stays in
+:attr:`FMUComponent.log`); ``fmi2Discard``, ``fmi2Error`` and ``fmi2Fatal`` raise
+:class:`~pysim.cosim.errors.ComponentError`, which names the component, the simulation time
+and carries the FMU's own log messages, because "fmi2DoStep failed" alone tells a user nothing.
 
-Every ``fmi2Status`` is checked.  ``fmi2Warning`` is tolerated (the message
-stays in :attr:`FMUComponent.log`); ``fmi2Discard``, ``fmi2Error`` and
-``fmi2Fatal`` raise :class:`ComponentError`, which names the component, the
-simulation time and carries the FMU's own log messages (collected by a logger
-callback installed at instantiation), because "fmi2DoStep failed" alone tells
-a user nothing.
-
-Extraction: each FMU file is unzipped once per process (cached by path, size
-and mtime) into a temporary folder removed at exit.
+Extraction: each FMU file is unzipped once per process (cached by path, size and mtime) into
+a temporary folder named after this process; the folders are removed at exit, and folders
+left behind by a process that died (SIGKILL) are removed by the next one.
 """
 
 from __future__ import annotations
 
 import atexit
 import ctypes
+import os
+import re
 import shutil
+import tempfile
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from fmpy import extract
+from fmpy import calloc, extract, free
 from fmpy.fmi2 import (
     FMU2Slave,
+    fmi2Boolean,
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2Integer,
     fmi2Real,
+    fmi2String,
     fmi2True,
     fmi2ValueReference,
 )
-from fmpy import calloc, free
 from fmpy.model_description import ModelDescription, ModelVariable, read_model_description
 
-STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+from pysim.cosim.component import Variable, order_by_type
+from pysim.cosim.errors import STATUS_NAMES, ComponentError
+
 FMI2_WARNING = 1
+FMI2_ERROR = 3
 FMI2_FATAL = 4
 LOG_LINES_KEPT = 200
+EXTRACT_PREFIX = "pysim-fmu-"
 
 _extract_cache: dict[tuple[str, int, int], Path] = {}
-
-
-class ComponentError(RuntimeError):
-    """An FMU call failed; says which component, when, and what the FMU logged."""
-
-    def __init__(self, component: str, time: float | None, function: str, status: int, log: Sequence[str]) -> None:
-        self.component = component
-        self.time = time
-        self.function = function
-        self.status = status
-        self.log = list(log)
-        status_name = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
-        when = f" at t={time:.6g} s" if time is not None else ""
-        text = f"component '{component}': {function} returned fmi2{status_name}{when}"
-        if self.log:
-            text += "\n  FMU log (last messages):\n    " + "\n    ".join(self.log[-20:])
-        else:
-            text += " (the FMU logged nothing)"
-        super().__init__(text)
+_swept = False
 
 
 def _cleanup_extracted() -> None:
     for folder in _extract_cache.values():
         shutil.rmtree(folder, ignore_errors=True)
+    _extract_cache.clear()
 
 
 atexit.register(_cleanup_extracted)
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _sweep_orphans() -> None:
+    """Remove extraction folders of processes that died without running atexit (SIGKILL)."""
+    pattern = re.compile(re.escape(EXTRACT_PREFIX) + r"(\d+)-")
+    for entry in Path(tempfile.gettempdir()).glob(EXTRACT_PREFIX + "*"):
+        m = pattern.match(entry.name)
+        if m and int(m.group(1)) != os.getpid() and not _pid_alive(int(m.group(1))):
+            shutil.rmtree(entry, ignore_errors=True)
+
+
 def extracted_dir(fmu_path: Path) -> Path:
     """Unzip ``fmu_path`` once per process; re-extract only if the file changed."""
+    global _swept
+    if not _swept:
+        _swept = True
+        _sweep_orphans()
     fmu_path = Path(fmu_path).resolve()
     stat = fmu_path.stat()
     key = (str(fmu_path), stat.st_size, stat.st_mtime_ns)
     folder = _extract_cache.get(key)
     if folder is None or not folder.exists():
-        folder = Path(extract(str(fmu_path)))
+        target = Path(tempfile.mkdtemp(prefix=f"{EXTRACT_PREFIX}{os.getpid()}-"))
+        folder = Path(extract(str(fmu_path), unzipdir=str(target)))
         _extract_cache[key] = folder
     return folder
+
+
+def release_extracted(fmu_path: Path) -> None:
+    """Drop one FMU's extraction (e.g. after a failed load, so nothing is left in /tmp)."""
+    fmu_path = Path(fmu_path).resolve()
+    for key in [k for k in _extract_cache if k[0] == str(fmu_path)]:
+        shutil.rmtree(_extract_cache.pop(key), ignore_errors=True)
 
 
 def variable_unit(variable: ModelVariable) -> str | None:
@@ -105,43 +124,61 @@ def variable_unit(variable: ModelVariable) -> str | None:
     return None
 
 
-def _untyped(fn: ctypes._CFuncPtr) -> ctypes._CFuncPtr:
+def _start_value(v: ModelVariable) -> Any:
+    if v.start is None:
+        return None
+    try:
+        if v.type == "Real":
+            return float(v.start)
+        if v.type in ("Integer", "Enumeration"):
+            return int(v.start)
+        if v.type == "Boolean":
+            return v.start in (True, "true", "1", 1)
+    except (TypeError, ValueError):
+        return None
+    return str(v.start)
+
+
+def interface_of(md: ModelDescription) -> dict[str, Variable]:
+    """The component-protocol view of a modelDescription (Enumeration counts as Integer)."""
+    out: dict[str, Variable] = {}
+    for v in md.modelVariables:
+        kind = "Integer" if v.type == "Enumeration" else v.type
+        out[v.name] = Variable(v.name, kind, v.causality, v.variability or "continuous", v.initial,
+                               variable_unit(v), _start_value(v), v.description or "")
+    return out
+
+
+def _untyped(fn: Any) -> Any:
     """A second handle on the C function ``fn`` with no argtypes (arguments must be ctypes objects)."""
     proto = ctypes.CFUNCTYPE(ctypes.c_int)
     return proto(ctypes.cast(fn, ctypes.c_void_p).value)
 
 
+_C_TYPES = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean}
+
+
 class FMUComponent:
-    """A named FMU instance with preallocated exchange buffers (see module docstring).
+    """A named FMU instance with preallocated exchange buffers (see module docstring)."""
 
-    Life cycle: ``instantiate`` -> ``enter_initialization(t0, stop, values)``
-    -> ``bind`` (any time before the loop) -> ``exit_initialization`` ->
-    ``read_outputs`` / ``write_inputs`` / ``do_step`` per tick -> ``close``.
-    """
+    direct_feedthrough = False
 
-    def __init__(
-        self,
-        name: str,
-        fmu_path: Path,
-        model_description: ModelDescription | None = None,
-        logging_on: bool = False,
-    ) -> None:
+    def __init__(self, name: str, fmu_path: Path, model_description: ModelDescription | None = None,
+                 logging_on: bool = False) -> None:
         self.name = name
         self.path = Path(fmu_path)
         self.md = model_description or read_model_description(str(self.path))
         if self.md.coSimulation is None:
             raise ValueError(f"component '{name}': {self.path.name} is not a co-simulation FMU")
-        self.variables: dict[str, ModelVariable] = {v.name: v for v in self.md.modelVariables}
+        self.variables: dict[str, Variable] = interface_of(self.md)
+        self._vrs = {v.name: v.valueReference for v in self.md.modelVariables}
         self.logging_on = logging_on
         self.log: deque[str] = deque(maxlen=LOG_LINES_KEPT)
         self._time: float | None = None
         self._failed_status = 0
         self._slave: FMU2Slave | None = None
-        self._c: ctypes.c_void_p | None = None
-        self.y = np.zeros(0)
-        self.u = np.zeros(0)
-        self.output_names: tuple[str, ...] = ()
-        self.input_names: tuple[str, ...] = ()
+        self._c: Any = None
+        self._initialized = False
 
     # ------------------------------------------------------------ set-up
     def _logger(self, env, instance_name, status, category, message) -> None:  # noqa: ANN001 (ctypes callback)
@@ -157,12 +194,12 @@ class FMUComponent:
     def instantiate(self) -> None:
         """Load the binary and create the instance with our logger callback."""
         unzipdir = extracted_dir(self.path)
-        self._slave = FMU2Slave(
-            guid=self.md.guid,
-            unzipDirectory=str(unzipdir),
-            modelIdentifier=self.md.coSimulation.modelIdentifier,
-            instanceName=self.name,
-        )
+        try:
+            self._slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzipdir),
+                                    modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+        except Exception as exc:
+            raise ComponentError(self.name, None, "loading the shared library", FMI2_FATAL, self.log,
+                                 f"{type(exc).__name__}: {exc}") from None
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -174,15 +211,16 @@ class FMUComponent:
         except Exception:  # pragma: no cover - platform without the proxy library
             pass
         self._callbacks = callbacks  # keep the ctypes objects alive as long as the instance
-        fns = self._slave._functions
-        self._get_real = fns["fmi2GetReal"]
-        self._set_real = fns["fmi2SetReal"]
-        self._do_step = fns["fmi2DoStep"]
-        try:
+        self._fns = self._slave._functions
+        self._do_step_fn = self._fns["fmi2DoStep"]
+        try:  # fmpy passes resources/ of the extracted FMU as fmuResourceLocation (a file: URI)
             self._slave.instantiate(callbacks=callbacks, loggingOn=self.logging_on)
-        except Exception as exc:
-            raise ComponentError(self.name, None, "fmi2Instantiate", 3, self.log) from exc
+        except Exception:
+            raise ComponentError(self.name, None, "fmi2Instantiate", FMI2_ERROR, self.log,
+                                 "the FMU returned no instance") from None
         self._c = self._slave.component
+        self._failed_status = 0
+        self._initialized = False
 
     def _check(self, status: int, function: str, time: float | None) -> None:
         """Raise on Discard/Error/Fatal; a Warning only stays in the log."""
@@ -192,122 +230,198 @@ class FMUComponent:
 
     def _vr(self, name: str) -> int:
         try:
-            return self.variables[name].valueReference
+            return self._vrs[name]
         except KeyError:
             raise KeyError(f"component '{self.name}' has no variable '{name}'") from None
 
-    def get(self, names: Sequence[str]) -> np.ndarray:
-        """Read values by name (set-up path: allocates, fine outside the loop)."""
-        n = len(names)
-        vr = (fmi2ValueReference * n)(*[self._vr(x) for x in names])
-        out = (fmi2Real * n)()
-        self._check(self._get_real(self._c, vr, n, out), "fmi2GetReal", self._time)
-        return np.array(out[:], dtype=float)
+    def get(self, names: Sequence[str]) -> list[Any]:
+        """Read values of any type by name (set-up path: allocates, fine outside the loop)."""
+        out: dict[str, Any] = {}
+        for kind in ("Real", "Integer", "Boolean", "String"):
+            group = [n for n in names if self.variables[n].type == kind] if names else []
+            if not group:
+                continue
+            n = len(group)
+            vr = (fmi2ValueReference * n)(*[self._vr(x) for x in group])
+            buf = ((fmi2String if kind == "String" else _C_TYPES[kind]) * n)()
+            self._check(self._fns[f"fmi2Get{kind}"](self._c, vr, n, buf), f"fmi2Get{kind}", self._time)
+            for x, v in zip(group, buf):
+                out[x] = (v.decode("utf-8", "replace") if v is not None else "") if kind == "String" else (
+                    bool(v) if kind == "Boolean" else v)
+        return [out[n] for n in names]
 
-    def set(self, values: dict[str, float]) -> None:
-        """Write values by name (set-up path)."""
-        if not values:
-            return
-        n = len(values)
-        vr = (fmi2ValueReference * n)(*[self._vr(x) for x in values])
-        val = (fmi2Real * n)(*[float(v) for v in values.values()])
-        self._check(self._set_real(self._c, vr, n, val), "fmi2SetReal", self._time)
+    def set(self, values: Mapping[str, Any]) -> None:
+        """Write values of any type by name (set-up path)."""
+        for kind in ("Real", "Integer", "Boolean", "String"):
+            group = {k: v for k, v in values.items() if self.variables[k].type == kind}
+            if not group:
+                continue
+            n = len(group)
+            vr = (fmi2ValueReference * n)(*[self._vr(x) for x in group])
+            if kind == "String":
+                buf = (fmi2String * n)(*[str(v).encode("utf-8") for v in group.values()])
+            else:
+                buf = (_C_TYPES[kind] * n)(*[(float if kind == "Real" else int)(v) for v in group.values()])
+            self._check(self._fns[f"fmi2Set{kind}"](self._c, vr, n, buf), f"fmi2Set{kind}", self._time)
 
-    def enter_initialization(self, t0: float, stop_time: float, values: dict[str, float]) -> None:
+    def setup(self, start_time: float, stop_time: float, values: Mapping[str, Any]) -> None:
         """setupExperiment, apply parameters/start values, enter initialization mode."""
         assert self._slave is not None, "instantiate() first"
-        self._time = t0
-        fns = self._slave._functions
+        self._time = start_time
         # toleranceDefined = false, stopTimeDefined = true
-        self._check(fns["fmi2SetupExperiment"](self._c, 0, 0.0, t0, 1, stop_time), "fmi2SetupExperiment", t0)
+        self._check(self._fns["fmi2SetupExperiment"](self._c, 0, 0.0, start_time, 1, stop_time),
+                    "fmi2SetupExperiment", start_time)
         self.set(values)
-        self._check(fns["fmi2EnterInitializationMode"](self._c), "fmi2EnterInitializationMode", t0)
+        self._check(self._fns["fmi2EnterInitializationMode"](self._c), "fmi2EnterInitializationMode", start_time)
 
     def exit_initialization(self) -> None:
-        self._check(self._slave._functions["fmi2ExitInitializationMode"](self._c), "fmi2ExitInitializationMode", self._time)
+        self._check(self._fns["fmi2ExitInitializationMode"](self._c), "fmi2ExitInitializationMode", self._time)
+        self._initialized = True
 
-    def bind(self, outputs: Sequence[str], inputs: Sequence[str], out_buffer: np.ndarray | None = None) -> None:
-        """Preallocate the per-tick exchange: ``outputs`` are read into ``y``, ``u`` is written to ``inputs``.
+    def bind(self, signals: np.ndarray, outputs: Sequence[str], out_start: int,
+             inputs: Sequence[str], in_slots: Sequence[int]) -> None:
+        """Preallocate the per-tick exchange (see module docstring).
 
-        ``out_buffer``, if given, must be a contiguous float64 array of
-        ``len(outputs)``; it becomes ``y`` and the FMU writes straight into it.
+        ``outputs`` must come Real first, then Integer, then Boolean (:func:`order_by_type`);
+        they land in ``signals[out_start:out_start + len(outputs)]``.  ``inputs[j]`` is read
+        from ``signals[in_slots[j]]``.
         """
-        self.output_names = tuple(outputs)
-        self.input_names = tuple(inputs)
-        n_out, n_in = len(outputs), len(inputs)
-        self._n_out, self._n_in = n_out, n_in
-        self._out_vr = (fmi2ValueReference * max(n_out, 1))(*[self._vr(x) for x in outputs])
-        self._in_vr = (fmi2ValueReference * max(n_in, 1))(*[self._vr(x) for x in inputs])
-        if out_buffer is not None:
-            if out_buffer.dtype != np.float64 or not out_buffer.flags.c_contiguous or out_buffer.size != n_out:
-                raise ValueError("out_buffer must be a contiguous float64 array with one slot per output")
-            self.y = out_buffer
-            self._out_ptr = out_buffer.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        else:
-            self._out_values = (fmi2Real * max(n_out, 1))()
-            self.y = np.ctypeslib.as_array(self._out_values)[:n_out]
-            self._out_ptr = self._out_values
-        self._in_values = (fmi2Real * max(n_in, 1))()
-        self.u = np.ctypeslib.as_array(self._in_values)[:n_in]
-        if n_in:  # start from the FMU's current input values, so an unwritten slot changes nothing
-            self.u[:] = self.get(self.input_names)
-        # Hot-path calls: the same C functions through a prototype without
-        # argtypes, called with argument objects built once here.  ctypes then
-        # skips per-call argument conversion (~0.4 us per call saved, measured).
-        out_addr = ctypes.cast(self._out_ptr, ctypes.c_void_p).value
+        if signals.dtype != np.float64 or not signals.flags.c_contiguous:
+            raise ValueError("signals must be a contiguous float64 vector")
+        if list(outputs) != order_by_type(self.variables, outputs):
+            raise ValueError(f"component '{self.name}': outputs must be ordered Real, Integer, Boolean")
         c = ctypes.c_void_p(self._c if isinstance(self._c, int) else self._c.value)
-        self.raw_get = (
-            _untyped(self._get_real),
-            (c, ctypes.c_void_p(ctypes.addressof(self._out_vr)), ctypes.c_size_t(n_out), ctypes.c_void_p(out_addr)),
-        )
-        self.raw_set = (
-            _untyped(self._set_real),
-            (c, ctypes.c_void_p(ctypes.addressof(self._in_vr)), ctypes.c_size_t(n_in),
-             ctypes.c_void_p(ctypes.addressof(self._in_values))),
-        )
+        self._readers: list[tuple[Any, tuple, Any]] = []  # (fn, args, (numpy dst, numpy src) or None)
+        self._writers: list[tuple[np.ndarray, np.ndarray, Any, tuple, Any]] = []
+        self._keep: list[Any] = []
+        base = signals.ctypes.data
+        pos = out_start
+        for kind in ("Real", "Integer", "Boolean"):
+            group = [n for n in outputs if self.variables[n].type == kind]
+            if not group:
+                continue
+            n = len(group)
+            vr = (fmi2ValueReference * n)(*[self._vr(x) for x in group])
+            self._keep.append(vr)
+            if kind == "Real":  # the FMU writes straight into the signal vector
+                dst_addr, copy = base + 8 * pos, None
+            else:
+                buf = (_C_TYPES[kind] * n)()
+                self._keep.append(buf)
+                dst_addr, copy = ctypes.addressof(buf), (signals[pos:pos + n], np.ctypeslib.as_array(buf))
+            args = (c, ctypes.c_void_p(ctypes.addressof(vr)), ctypes.c_size_t(n), ctypes.c_void_p(dst_addr))
+            self._readers.append((_untyped(self._fns[f"fmi2Get{kind}"]), args, copy, f"fmi2Get{kind}"))
+            pos += n
+        slot_of = dict(zip(inputs, in_slots))
+        for kind in ("Real", "Integer", "Boolean"):
+            group = [n for n in inputs if self.variables[n].type == kind]
+            if not group:
+                continue
+            n = len(group)
+            vr = (fmi2ValueReference * n)(*[self._vr(x) for x in group])
+            buf = (_C_TYPES[kind] * n)()
+            self._keep += [vr, buf]
+            gather = np.array([slot_of[x] for x in group], dtype=np.intp)
+            view = np.ctypeslib.as_array(buf)
+            staging = view if kind == "Real" else np.zeros(n)
+            view[:] = self.get(group)  # start from the FMU's current values: an unwritten slot changes nothing
+            args = (c, ctypes.c_void_p(ctypes.addressof(vr)), ctypes.c_size_t(n), ctypes.c_void_p(ctypes.addressof(buf)))
+            convert = None if kind == "Real" else view
+            self._writers.append((staging, gather, _untyped(self._fns[f"fmi2Set{kind}"]), args, convert, f"fmi2Set{kind}"))
+        self._signals = signals
+        self._take = signals.take
+        self._bind_hot_path()
 
-    # ------------------------------------------------------------ hot path
+    def _bind_hot_path(self) -> None:
+        """Pick the cheapest per-tick functions for what was bound (one Real group: no loop)."""
+        readers, writers, take = self._readers, self._writers, self._take
+        check = self._check
+        if not readers:
+            self.read_outputs = _nothing
+        elif len(readers) == 1 and readers[0][2] is None:
+            get_fn, get_args, _, _ = readers[0]
+
+            def read_outputs(t: float) -> None:
+                status = get_fn(*get_args)
+                if status:
+                    check(status, "fmi2GetReal", t)
+
+            self.read_outputs = read_outputs
+        else:
+            def read_outputs(t: float) -> None:
+                for fn, args, copy, label in readers:
+                    status = fn(*args)
+                    if status:
+                        check(status, label, t)
+                    if copy is not None:
+                        copy[0][:] = copy[1]
+
+            self.read_outputs = read_outputs
+        if not writers:
+            self.write_inputs = _nothing
+        elif len(writers) == 1 and writers[0][4] is None:
+            staging, gather, set_fn, set_args, _, _ = writers[0]
+
+            def write_inputs(t: float) -> None:
+                take(gather, None, staging, "clip")  # take with mode "clip": ~5x cheaper than np.take(out=) (measured)
+                status = set_fn(*set_args)
+                if status:
+                    check(status, "fmi2SetReal", t)
+
+            self.write_inputs = write_inputs
+        else:
+            def write_inputs(t: float) -> None:
+                for staging, gather, fn, args, convert, label in writers:
+                    take(gather, None, staging, "clip")
+                    if convert is not None:
+                        convert[:] = staging
+                    status = fn(*args)
+                    if status:
+                        check(status, label, t)
+
+            self.write_inputs = write_inputs
+
+    # ------------------------------------------------------------ hot path (rebound by bind)
     def read_outputs(self, t: float) -> None:
-        """fmi2GetReal of the bound outputs into ``y``."""
-        if self._n_out:
-            fn, args = self.raw_get
-            status = fn(*args)
-            if status:
-                self._check(status, "fmi2GetReal", t)
+        """The bound outputs at ``t`` into the signal vector (replaced in :meth:`bind`)."""
 
     def write_inputs(self, t: float) -> None:
-        """fmi2SetReal of ``u`` into the bound inputs."""
-        if self._n_in:
-            fn, args = self.raw_set
-            status = fn(*args)
-            if status:
-                self._check(status, "fmi2SetReal", t)
-
-    def fail(self, status: int, function: str, t: float) -> None:
-        """For callers of ``raw_get``/``raw_set``: turn a non-OK status into the usual error."""
-        self._check(status, function, t)
+        """The bound inputs from the signal vector to the FMU (replaced in :meth:`bind`)."""
 
     def do_step(self, t: float, h: float) -> None:
         """fmi2DoStep from ``t`` over ``h``."""
         self._time = t
-        status = self._do_step(self._c, t, h, fmi2True)
+        status = self._do_step_fn(self._c, t, h, fmi2True)
         if status:
             self._check(status, "fmi2DoStep", t)
 
-    # ------------------------------------------------------------ tear-down
+    def events(self) -> list[dict]:
+        return []
+
+    # ------------------------------------------------------------ reuse / tear-down
+    def reset(self) -> None:
+        """fmi2Reset: back to the instantiated state, for another run with the same instance."""
+        self._check(self._fns["fmi2Reset"](self._c), "fmi2Reset", self._time)
+        self._time = None
+        self._initialized = False
+
     def close(self) -> None:
         """Terminate (if the FMU is still in a state that allows it) and free the instance."""
         if self._slave is None or self._c is None:
             return
         slave, self._slave = self._slave, None
         try:
-            if self._failed_status < 3:
-                slave._functions["fmi2Terminate"](self._c)
+            if self._failed_status < FMI2_ERROR and self._initialized:
+                self._fns["fmi2Terminate"](self._c)
             if self._failed_status < FMI2_FATAL:
-                slave._functions["fmi2FreeInstance"](self._c)
+                self._fns["fmi2FreeInstance"](self._c)
         finally:
             self._c = None
             try:
                 slave.freeLibrary()
             except Exception:  # pragma: no cover
                 pass
+
+
+def _nothing(t: float) -> None:
+    """A component with nothing bound in that direction."""

@@ -1,6 +1,11 @@
 """What a validated system is: the specs the loader (pysim.cosim.system) produces and the
-master (pysim.cosim.master) runs, with every name already resolved to an FMU variable or a
-block port, so that nothing is looked up by string once the run starts."""
+master (pysim.cosim.master) runs, with every name already resolved to a component variable,
+so that nothing is looked up by string once the run starts.
+
+Every component spec offers the same view (``variables``, ``resolve``, ``names_with_causality``,
+``unit``), whether it is an FMU, a Python block or a Python component class: the wiring checks
+are written once against that view.
+"""
 
 from __future__ import annotations
 
@@ -8,55 +13,96 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fmpy.model_description import ModelDescription, ModelVariable
+from fmpy.model_description import ModelDescription
 
 from pysim.cosim import toml_writer
-from pysim.cosim.fmu_component import variable_unit
+from pysim.cosim.component import Variable
 
 
 @dataclass
-class FMUSpec:
-    """An FMU component: what to load and what to set before initialization."""
+class _Common:
+    """The part every component spec shares (see module docstring)."""
 
     name: str
-    path: Path
-    md: ModelDescription
-    parameters: dict[str, float]  # FMU variable names
-    start: dict[str, float]  # FMU variable names
+    variables: dict[str, Variable]
     roles: dict[str, str]
-    variables: dict[str, ModelVariable] = field(repr=False, default_factory=dict)
 
     def resolve(self, name: str) -> str:
-        """Role name -> the FMU's own variable name."""
+        """Role name -> the component's own variable name."""
         return self.roles.get(name, name)
 
-    def names_with_causality(self, *causalities: str) -> list[str]:
+    def role_of(self, var: str) -> str:
         inverse = {v: k for k, v in self.roles.items()}
-        return [inverse.get(v.name, v.name) for v in self.md.modelVariables if v.causality in causalities]
+        return inverse.get(var, var)
+
+    def names_with_causality(self, *causalities: str) -> list[str]:
+        return [self.role_of(v.name) for v in self.variables.values() if v.causality in causalities]
 
     def unit(self, name: str) -> str | None:
-        return variable_unit(self.variables[self.resolve(name)])
+        return self.variables[self.resolve(name)].unit
+
+
+@dataclass
+class FMUSpec(_Common):
+    """An FMU component: what to load and what to set before initialization."""
+
+    path: Path = Path()
+    md: ModelDescription | None = field(default=None, repr=False)
+    parameters: dict[str, Any] = field(default_factory=dict)  # FMU variable names
+    start: dict[str, Any] = field(default_factory=dict)  # FMU variable names
+
+    kind = "fmu"
 
     @property
-    def initial_values(self) -> dict[str, float]:
+    def initial_values(self) -> dict[str, Any]:
         """Everything set before initialization (parameters, then start values)."""
         return {**self.parameters, **self.start}
 
+    @property
+    def title(self) -> str:
+        return f"{self.path} ({self.md.modelName})"
+
 
 @dataclass
-class BlockSpec:
+class ClassSpec(_Common):
+    """A component implemented by a Python class (e.g. the HIL bench), constructed with
+    ``cls(name, **parameters)`` at load (no I/O) and instantiated (ports opened) at run time."""
+
+    target: str = ""
+    cls: type | None = None
+    parameters: dict[str, Any] = field(default_factory=dict)
+    start: dict[str, Any] = field(default_factory=dict)
+    interface: Path | None = None
+
+    kind = "class"
+
+    @property
+    def initial_values(self) -> dict[str, Any]:
+        return dict(self.start)
+
+    def create(self) -> Any:
+        return self.cls(self.name, **self.parameters)
+
+    @property
+    def title(self) -> str:
+        return self.target
+
+
+@dataclass
+class BlockSpec(_Common):
     """A Python block component: how to construct it, and its ports."""
 
-    name: str
-    target: str
-    cls: type
-    parameters: dict[str, Any]
-    model_from: str | None
-    constants: dict[str, float]
+    target: str = ""
+    cls: type | None = None
+    parameters: dict[str, Any] = field(default_factory=dict)
+    model_from: str | None = None
+    constants: dict[str, float] = field(default_factory=dict)
     inputs: tuple[str, ...] = ()
     outputs: tuple[str, ...] = ()
-    units: dict[str, str] = field(default_factory=dict)
     model_parameters: tuple[str, ...] = ()
+    max_step: float | None = None  # the block's declared largest sensible communication step (s)
+
+    kind = "block"
 
     def create(self, model: dict[str, float] | None = None) -> Any:
         """Construct the block; ``model`` is passed only if it declares model parameters."""
@@ -64,13 +110,14 @@ class BlockSpec:
             return self.cls(model=dict(model or {}), **self.parameters)
         return self.cls(**self.parameters)
 
-    def unit(self, port: str) -> str | None:
-        return self.units.get(port) or None
+    @property
+    def title(self) -> str:
+        return self.target
 
 
 @dataclass(frozen=True)
 class Endpoint:
-    """``component.name``; ``var`` is the FMU's own name (roles applied) or the block port."""
+    """``component.name``; ``var`` is the component's own name (roles applied) or the block port."""
 
     component: str
     name: str
@@ -86,10 +133,38 @@ class Connection:
     src: Endpoint
     dst: Endpoint
     delay: int = 0
+    convert: bool = False  # Integer/Boolean -> Real, only when the file asks for it
 
     @property
     def label(self) -> str:
         return f"{self.src.label} -> {self.dst.label}" + (" (delay 1)" if self.delay else "")
+
+
+@dataclass
+class InitialSpec:
+    """[initial]: a start-state provider, its settings, and the component it starts."""
+
+    target: str
+    cls: type
+    component: str
+    settings: dict[str, float]
+
+    def create(self) -> Any:
+        return self.cls(**self.settings)
+
+
+@dataclass
+class AnalysisSpec:
+    """[analysis]: a post-processor, the recorded signals it reads (by its role names) and settings."""
+
+    target: str
+    cls: type
+    signals: dict[str, Endpoint]
+    plant: str | None
+    settings: dict[str, Any]
+
+    def create(self) -> Any:
+        return self.cls(**self.settings)
 
 
 @dataclass
@@ -100,13 +175,14 @@ class SystemDescription:
     step: float
     stop_time: float
     n_ticks: int
-    components: dict[str, FMUSpec | BlockSpec]
+    components: dict[str, FMUSpec | BlockSpec | ClassSpec]
     connections: list[Connection]
     order: list[str]
     recording: list[Endpoint]
-    analysis: dict[str, Endpoint]
-    analysis_plant: str | None
+    analysis: AnalysisSpec | None
+    initial: InitialSpec | None
     resolved: dict[str, Any]
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def fmus(self) -> dict[str, FMUSpec]:
@@ -115,6 +191,11 @@ class SystemDescription:
     @property
     def blocks(self) -> dict[str, BlockSpec]:
         return {k: v for k, v in self.components.items() if isinstance(v, BlockSpec)}
+
+    @property
+    def stepped(self) -> dict[str, FMUSpec | ClassSpec]:
+        """Components stepped over each interval (FMUs and Python component classes), in file order."""
+        return {k: v for k, v in self.components.items() if not isinstance(v, BlockSpec)}
 
     def to_toml(self) -> str:
         """The resolved description (overrides applied, paths absolute), re-loadable as is."""
@@ -125,21 +206,28 @@ class SystemDescription:
         lines = [f"step {self.step} s, stop_time {self.stop_time} s, {self.n_ticks} ticks"]
         for name, spec in self.components.items():
             if isinstance(spec, FMUSpec):
-                lines.append(f"FMU   {name}: {spec.path} ({spec.md.modelName})")
+                lines.append(f"FMU   {name}: {spec.title}")
                 if spec.initial_values:
                     lines.append(f"        set before init: {spec.initial_values}")
-                if spec.roles:
-                    lines.append(f"        roles: {spec.roles}")
+            elif isinstance(spec, ClassSpec):
+                lines.append(f"class {name}: {spec.target}  parameters={spec.parameters}")
             else:
                 lines.append(f"block {name}: {spec.target}  in={list(spec.inputs)} out={list(spec.outputs)}")
                 if spec.constants:
                     lines.append(f"        constant inputs: {spec.constants}")
                 if spec.model_from:
                     lines.append(f"        model parameters {list(spec.model_parameters)} from '{spec.model_from}'")
-        lines.append("evaluation order per tick: FMU outputs read, blocks " + " -> ".join(self.order) + ", FMUs stepped (Jacobi)")
+            if spec.roles:
+                lines.append(f"        roles: {spec.roles}")
+        if self.initial:
+            lines.append(f"initial state of '{self.initial.component}' from {self.initial.target} {self.initial.settings}")
+        lines.append("evaluation order per tick: stepped components read, blocks " + " -> ".join(self.order)
+                     + ", stepped components advanced together (Jacobi)")
         lines.append("connections:")
         lines += [f"  {c.label}" for c in self.connections]
         lines.append(f"recording {len(self.recording)} signals")
         if self.analysis:
-            lines.append("analysis: " + ", ".join(f"{k}={v.label}" for k, v in self.analysis.items()))
+            lines.append(f"analysis: {self.analysis.target} on "
+                         + ", ".join(f"{k}={v.label}" for k, v in self.analysis.signals.items()))
+        lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)

@@ -1,0 +1,293 @@
+"""The Python API: ``pysim.load`` a system, ``pysim.simulate`` it, get a :class:`Result`.
+
+Why an API beside the CLI: batch studies, notebooks and HIL sessions all need "load a system,
+change a few values, run, get numbers" without files and without re-parsing strings.  Overrides
+are typed values; ``out=None`` writes nothing; a :class:`Result` (and every error) pickles, so
+it can come back from a worker process.
+
+    import pysim
+    system = pysim.load("scenarios/fig5_injection.toml", overrides={"initial.q_u": 0.2, "plant.b_u": 1e-4})
+    result = pysim.simulate(system)
+    result.status, result.summary["rotation_onset_s"], result.signal("plant.q_u")
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import signal
+import sys
+import threading
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pysim.cosim import analysis
+from pysim.cosim.errors import RunFolderError, RunInterrupted
+from pysim.cosim.master import Master, RunTrace
+from pysim.cosim.run_folder import (EVENTS_FILE, SUMMARY_FILE, SYSTEM_FILE, TRACE_FILE, RunFolder,
+                                    write_json_atomic)
+from pysim.cosim.spec import SystemDescription
+from pysim.cosim.system import build_system, load_system
+from pysim.cosim.trace import TraceWriteError, TraceWriter
+
+System = SystemDescription
+
+
+def load(source: str | Path | Mapping[str, Any] | SystemDescription, overrides: Mapping[str, Any] | None = None, *,
+         step: float | None = None, stop_time: float | None = None, base_dir: str | Path | None = None,
+         fmu_dir: str | Path | None = None) -> SystemDescription:
+    """A checked system from a TOML path, a parsed dict, or an already loaded system (re-checked
+    with the new overrides: the cheap way to make the many variants of a batch)."""
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else None
+    if isinstance(source, SystemDescription):
+        base = Path(source.source).parent if source.source.endswith(".toml") else Path(".")
+        return build_system(source.resolved, base, source.source, overrides, step, stop_time, fmu_dir)
+    if isinstance(source, Mapping):
+        return build_system(source, Path(base_dir or "."), "<dict>", overrides, step, stop_time, fmu_dir)
+    return load_system(source, overrides, step, stop_time, fmu_dir)
+
+
+def package_versions() -> dict[str, str]:
+    """Versions that matter to reproduce a run."""
+    versions = {"python": sys.version.split()[0]}
+    for name in ("fmpy", "numpy", "scipy"):
+        try:
+            versions[name] = __import__(name).__version__
+        except Exception:  # pragma: no cover
+            versions[name] = "not installed"
+    return versions
+
+
+@dataclass
+class Result:
+    """One run: status, the recorded signals, the summary, and where the files went (if anywhere)."""
+
+    status: str  # "completed" | "failed" | "interrupted"
+    ticks: int
+    ticks_planned: int
+    columns: list[str]
+    data: np.ndarray
+    wall_time: float
+    model_parameters: dict[str, dict[str, float]]
+    events: list[dict] = field(default_factory=list)
+    error: str | None = None
+    exception: BaseException | None = None
+    summary: dict[str, Any] | None = None
+    out_dir: Path | None = None
+    failed_component: dict[str, Any] | None = None
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def rows(self) -> int:
+        return int(self.data.shape[0])
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.data[:, 0]
+
+    def signal(self, label: str) -> np.ndarray:
+        """Column of a recorded signal, e.g. ``result.signal("plant.q_u")``."""
+        try:
+            return self.data[:, self.columns.index(label)]
+        except ValueError:
+            raise KeyError(f"'{label}' was not recorded; recorded: {', '.join(self.columns[1:])}") from None
+
+    def to_pandas(self) -> Any:
+        """The trace as a DataFrame (columns as in trace.csv)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.data, columns=self.columns)
+
+    def raise_for_status(self) -> None:
+        if self.exception is not None:
+            raise self.exception
+
+
+class _Signals:
+    """SIGTERM and SIGHUP handled like Ctrl-C while a run is on (main thread only: Python allows
+    signal handlers nowhere else), the previous handlers restored afterwards."""
+
+    NAMES = ("SIGTERM", "SIGHUP")
+
+    def __enter__(self) -> "_Signals":
+        self.saved: dict[int, Any] = {}
+        if threading.current_thread() is threading.main_thread():
+            for name in self.NAMES:
+                num = getattr(signal, name, None)
+                if num is not None:
+                    self.saved[num] = signal.signal(num, self._raise)
+        return self
+
+    @staticmethod
+    def _raise(signum: int, frame: Any) -> None:
+        raise RunInterrupted(signal.Signals(signum).name)
+
+    def __exit__(self, *exc: Any) -> None:
+        for num, handler in self.saved.items():
+            signal.signal(num, handler)
+
+
+class _TraceSink:
+    """trace.csv written as the run goes; a write failure stops the run once and is remembered."""
+
+    def __init__(self, path: Path, columns: list[str]) -> None:
+        self.path = path
+        self.error: TraceWriteError | None = None
+        self.writer: TraceWriter | None = None
+        try:  # the header goes out at once: a folder with a run in it always has its trace file
+            self.writer = TraceWriter(path, columns)
+        except TraceWriteError as exc:
+            self.error = exc
+
+    def __call__(self, data: np.ndarray, rows: int, columns: list[str]) -> None:
+        if self.error is not None:
+            return
+        try:
+            self.writer.flush(data, rows)
+        except TraceWriteError as exc:
+            self.error = exc
+            raise
+        except OSError as exc:
+            self.error = TraceWriteError(exc.errno, f"cannot write {self.path}: {exc.strerror}")
+            raise self.error from None
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+
+
+def _run_info(system: SystemDescription, result: Result) -> dict[str, Any]:
+    return {
+        "status": result.status,
+        "error": result.error,
+        "system": system.source,
+        "step": system.step,
+        "stop_time": system.stop_time,
+        "ticks_planned": system.n_ticks,
+        "ticks_done": result.ticks,
+        "rows_recorded": result.rows,
+        "t_last_recorded": float(result.data[-1, 0]) if result.rows else None,
+        "wall_time_s": round(result.wall_time, 6),
+        "real_time_factor": (result.ticks * system.step / result.wall_time) if result.wall_time > 0 else None,
+        "versions": package_versions(),
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "model_parameters": result.model_parameters,
+        "failed_component": result.failed_component,
+        "warnings": list(system.warnings),
+    }
+
+
+def simulate(system: SystemDescription, out: str | Path | None = None, *, overwrite: bool = False,
+             plots: bool = False, title: str | None = None,
+             progress: Callable[[int, int], None] | None = None, progress_every: int | None = None) -> Result:
+    """Run ``system``; with ``out`` write the run folder (trace.csv, run.json, system.toml,
+    events.json, summary.json, plots when asked).  Failures give ``status="failed"``; an
+    interrupt (Ctrl-C, SIGTERM, SIGHUP) is re-raised after everything is written, with the
+    partial :class:`Result` attached as ``exc.result``."""
+    folder = RunFolder.claim(out, overwrite) if out is not None else None
+    sink: _TraceSink | None = None
+    try:
+        if folder is not None:
+            folder.add_files([SYSTEM_FILE])
+            folder.write_run_json({"status": "running", "system": system.source, "ticks_planned": system.n_ticks})
+            (folder.path / SYSTEM_FILE).write_text(system.to_toml())
+            sink = _TraceSink(folder.path / TRACE_FILE, ["time"] + [ep.label for ep in system.recording])
+            if sink.error is not None:
+                raise RunFolderError(str(folder.path), str(sink.error.strerror))
+        with _Signals():
+            trace = Master(system).run(sink, progress, progress_every or max(1, system.n_ticks // 200))
+        result = _result(system, trace, folder)
+        if sink is not None and sink.error is not None:
+            result.status = "failed"
+            result.error = (f"{sink.error.strerror}. The run stopped at t={result.time[-1]:.6g} s; "
+                            f"run.json says failed where it could still be written.")
+            result.exception = sink.error
+        result.summary = _summary(system, trace, result)
+        if folder is not None:
+            _write_outputs(system, trace, result, folder, plots, title or Path(system.source).stem)
+    except OSError as exc:
+        raise RunFolderError(str(out), f"{exc.strerror or exc}") from None
+    finally:
+        if sink is not None:
+            sink.close()
+        if folder is not None:
+            folder.release()
+    if isinstance(trace.exception, (KeyboardInterrupt, RunInterrupted)):
+        trace.exception.result = result  # type: ignore[attr-defined]
+        raise trace.exception
+    return result
+
+
+def _result(system: SystemDescription, trace: RunTrace, folder: RunFolder | None) -> Result:
+    exc = trace.exception
+    return Result(trace.status, trace.ticks, system.n_ticks, trace.columns, trace.data, trace.wall_time,
+                  trace.model_parameters, trace.events, trace.error,
+                  None if isinstance(exc, (KeyboardInterrupt, RunInterrupted)) else exc,
+                  None, folder.path if folder else None, trace.failed_component, list(system.warnings))
+
+
+def _summary(system: SystemDescription, trace: RunTrace, result: Result) -> dict[str, Any] | None:
+    try:
+        return analysis.summarize(system, trace)
+    except Exception as exc:  # the physics code choking on a failed run's data must not lose the run
+        result.warnings.append(f"summary not computed: {type(exc).__name__}: {exc}")
+        return None
+
+
+def _write_outputs(system: SystemDescription, trace: RunTrace, result: Result, folder: RunFolder, plots: bool,
+                   title: str) -> None:
+    """events.json, summary.json, figures, and the final run.json (last, so 'running' means unfinished)."""
+    disk_full = result.exception is not None and isinstance(result.exception, TraceWriteError)
+    if not disk_full:
+        try:
+            (folder.path / EVENTS_FILE).write_text(json.dumps(analysis.jsonable(result.events), indent=2) + "\n")
+            folder.add_files([EVENTS_FILE, TRACE_FILE])
+            if result.summary is not None:
+                write_json_atomic(folder.path / SUMMARY_FILE, result.summary)
+                folder.add_files([SUMMARY_FILE])
+            if plots and result.rows > 1:
+                folder.add_files(p.name for p in _figures(system, trace, folder.path, title, result))
+        except OSError as exc:
+            result.status, result.error = "failed", f"cannot write the run's files in {folder.path}: {exc.strerror}"
+    else:
+        folder.add_files([TRACE_FILE])
+    try:
+        folder.write_run_json(_run_info(system, result))
+    except RunFolderError:
+        if not disk_full:
+            raise
+
+
+def _figures(system: SystemDescription, trace: RunTrace, out_dir: Path, title: str, result: Result) -> list[Path]:
+    """The processor's figures and the generic time plots; a plotting failure is a warning."""
+    written: list[Path] = []
+    try:
+        written += analysis.plot(system, trace, out_dir, title)
+    except Exception as exc:
+        result.warnings.append(f"analysis plots not written: {type(exc).__name__}: {exc}")
+    try:
+        from pysim.analysis.plots import time_plots
+
+        labels = [ep.label for ep in system.analysis.signals.values()] if system.analysis else []
+        labels += [ep.label for ep in system.recording
+                   if ep.component in system.blocks and ep.name in system.blocks[ep.component].outputs
+                   and ep.label not in labels]
+        if not labels:
+            labels = [ep.label for ep in system.recording]
+        # A block output wired straight into the plant, or equal to a plant output, would only repeat a panel.
+        signals: dict[str, np.ndarray] = {}
+        for lab in labels:
+            y = result.signal(lab)
+            if not any(y.shape == other.shape and (y == other).all() for other in signals.values()):
+                signals[lab] = y
+        path = out_dir / "time_plots.png"
+        time_plots(path, result.time, dict(list(signals.items())[:8]), title=title)
+        written.append(path)
+    except Exception as exc:
+        result.warnings.append(f"time plots not written: {type(exc).__name__}: {exc}")
+    return written

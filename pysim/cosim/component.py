@@ -1,0 +1,153 @@
+"""The component protocol: the only thing the master talks to.
+
+Why one protocol: an FMU, a Python block, a serial bench and its virtual twin all sit in the
+same place of a co-simulation.  If the master reached into an FMU wrapper's buffers, nothing but
+an FMU could stand there.  So every component declares its variables up front (no I/O, so
+``pysim check`` can validate wiring without opening a port or loading a library) and then
+follows one life cycle::
+
+    instantiate()                        load the library / open the port / construct the object
+    setup(t0, stop, values)              parameters and start values, enter initialization
+    get(names) / set(values)             set-up path, any type (allocates; never per tick)
+    bind(signals, outputs, out_start, inputs, in_slots)
+                                         from now on: outputs land in signals[out_start:...],
+                                         inputs are read from signals[in_slots]
+    exit_initialization()
+    per tick k:  do_step(t_{k-1}, h)     advance over [t_{k-1}, t_k] (a device blocks here until
+                                         its next telemetry: the device is the clock)
+                 read_outputs(t_k)       values at t_k into the signal vector
+                 write_inputs(t_k)       the master's t_k values to the component
+    reset()                              back to the state after instantiate(), for another run
+    close()                              free / close; safe to call twice and after a failure
+    events() -> list[dict]               optional decision log
+
+``direct_feedthrough`` says when the master evaluates a component within a tick.  ``False``
+(FMUs, devices): outputs at t_k depend on the state only; all such components are stepped
+together (Jacobi).  ``True`` (Python blocks): ``write_inputs(t)`` then ``read_outputs(t)``
+computes the outputs from the inputs at the same t, in the declared block order.
+
+Signals are float64 slots of one vector.  Integer and Boolean values travel as exact float64
+numbers (every int32 is exact in a double); String values never enter the vector and can only
+be set, not connected or recorded.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+TYPES = ("Real", "Integer", "Boolean", "String")
+NUMERIC_TYPES = ("Real", "Integer", "Boolean")
+CAUSALITIES = ("parameter", "calculatedParameter", "input", "output", "local", "independent")
+SETTABLE_INITIAL = ("exact", "approx")
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One variable of a component's interface (the FMI 2.0 attributes that matter to a master)."""
+
+    name: str
+    type: str  # one of TYPES (an FMI Enumeration is an Integer)
+    causality: str  # one of CAUSALITIES
+    variability: str = "continuous"
+    initial: str | None = None
+    unit: str | None = None
+    start: Any = None
+    description: str = ""
+
+    @property
+    def is_parameter(self) -> bool:
+        return self.causality == "parameter" and self.variability in ("fixed", "tunable")
+
+    @property
+    def takes_start(self) -> bool:
+        """Can a value be set before initialization (FMI 2.0 rules: inputs and exact/approx)."""
+        return self.is_parameter or self.causality == "input" or self.initial in SETTABLE_INITIAL
+
+
+def coerce(variable: Variable, value: Any) -> tuple[Any, str | None]:
+    """``(value converted to the variable's type, None)`` or ``(None, problem)``.
+
+    Why strict: a Boolean flag set to 1.5, or an Integer mode set to 2.7, is a mistake in the
+    scenario, and silently rounding it would run something the user did not write.
+    """
+    kind = variable.type
+    if kind == "Real":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return None, f"must be a number (Real), got {value!r}"
+        return float(value), None
+    if kind == "Integer":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return None, f"must be an integer (Integer), got {value!r}"
+        if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
+            return None, f"must be an integer (Integer), got {value!r}"
+        if not -2**31 <= int(value) < 2**31:
+            return None, f"must fit a 32-bit Integer, got {value!r}"
+        return int(value), None
+    if kind == "Boolean":
+        if not isinstance(value, bool):
+            return None, f"must be true or false (Boolean), got {value!r}"
+        return value, None
+    if kind == "String":
+        if not isinstance(value, str):
+            return None, f"must be a string (String), got {value!r}"
+        return value, None
+    return None, f"has unsupported type {kind}"
+
+
+@runtime_checkable
+class Component(Protocol):
+    """Structural type of a co-simulated component (see module docstring)."""
+
+    name: str
+    variables: Mapping[str, Variable]
+    direct_feedthrough: bool
+
+    def instantiate(self) -> None: ...
+
+    def setup(self, start_time: float, stop_time: float, values: Mapping[str, Any]) -> None: ...
+
+    def get(self, names: Sequence[str]) -> list[Any]: ...
+
+    def set(self, values: Mapping[str, Any]) -> None: ...
+
+    def bind(self, signals: np.ndarray, outputs: Sequence[str], out_start: int,
+             inputs: Sequence[str], in_slots: Sequence[int]) -> None: ...
+
+    def exit_initialization(self) -> None: ...
+
+    def do_step(self, t: float, h: float) -> None: ...
+
+    def read_outputs(self, t: float) -> None: ...
+
+    def write_inputs(self, t: float) -> None: ...
+
+    def reset(self) -> None: ...
+
+    def close(self) -> None: ...
+
+
+PROTOCOL_METHODS = ("instantiate", "setup", "get", "set", "bind", "exit_initialization", "do_step",
+                    "read_outputs", "write_inputs", "reset", "close")
+
+
+def protocol_problems(obj: Any) -> list[str]:
+    """What ``obj`` lacks to be a Component, each named (a runtime Protocol check only says no)."""
+    problems = [f"method '{m}' is missing" for m in PROTOCOL_METHODS if not callable(getattr(obj, m, None))]
+    variables = getattr(obj, "variables", None)
+    if not isinstance(variables, Mapping) or not all(isinstance(v, Variable) for v in variables.values()):
+        problems.append("'variables' must be a mapping name -> pysim.cosim.component.Variable")
+    if not isinstance(getattr(obj, "direct_feedthrough", None), bool):
+        problems.append("'direct_feedthrough' must be True or False")
+    return problems
+
+
+def order_by_type(variables: Mapping[str, Variable], names: Sequence[str]) -> list[str]:
+    """Real first, then Integer, then Boolean: a component can then fetch its Real outputs with one
+    call straight into the signal vector and convert only the rest (the master lays out slots so)."""
+    rank = {t: i for i, t in enumerate(TYPES)}
+    return sorted(names, key=lambda n: rank[variables[n].type])

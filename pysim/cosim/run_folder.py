@@ -1,0 +1,175 @@
+"""Run folders that never mix two runs and always say what happened.
+
+The rules (README "Run folders"):
+
+* ``run.json`` is written when the run starts (status ``running``, pid, host, start time) and
+  rewritten when it ends; both writes are atomic (temp file + rename), so it is never torn.
+* The folder is locked (``flock`` on ``.pysim.lock``) for the life of the run.  A folder locked
+  by a live run is refused, even with ``overwrite``.  The kernel drops the lock when the
+  process dies, however it dies, so a ``running`` run.json in an unlocked folder is a run whose
+  process died (SIGKILL, power loss): :func:`folder_status` reports it as ``crashed``.
+* A folder that already holds a run is refused unless ``overwrite``; ``overwrite`` first
+  removes the old run's files (those its run.json lists, and the engine's own names).
+* Every problem with the folder itself (a file in its place, no permission, a full disk) is a
+  :class:`~pysim.cosim.errors.RunFolderError` with a one-paragraph message.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import errno
+import fcntl
+import json
+import os
+import socket
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from pysim.cosim.errors import RunFolderError
+
+RUN_FILE = "run.json"
+TRACE_FILE = "trace.csv"
+SYSTEM_FILE = "system.toml"
+EVENTS_FILE = "events.json"
+SUMMARY_FILE = "summary.json"
+LOCK_FILE = ".pysim.lock"
+ENGINE_FILES = (RUN_FILE, TRACE_FILE, SYSTEM_FILE, EVENTS_FILE, SUMMARY_FILE)
+
+
+def _os_problem(exc: OSError) -> str:
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return "the disk is full; free some space or write the run elsewhere"
+    if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return "cannot write there (permission denied or read-only file system); choose a folder you can write"
+    if exc.errno == errno.ENOTDIR:
+        return "a part of the path is a file, not a folder; choose another --out"
+    return f"{exc.strerror or exc} ; choose another folder"
+
+
+def write_json_atomic(path: Path, payload: Any) -> None:
+    """Write JSON so that a reader sees the old or the new file, never half of one."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(json.dumps(payload, indent=2, default=str, allow_nan=False) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _read_run_json(folder: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads((folder / RUN_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _lock_is_free(folder: Path) -> bool:
+    try:
+        fd = os.open(folder / LOCK_FILE, os.O_RDONLY)
+    except OSError:
+        return True
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
+
+
+def folder_status(folder: str | Path) -> dict[str, Any] | None:
+    """run.json of a folder with ``status`` corrected: a ``running`` run whose lock is free crashed."""
+    folder = Path(folder)
+    info = _read_run_json(folder)
+    if info is None:
+        if (folder / TRACE_FILE).exists():
+            return {"status": "unknown", "error": "trace.csv without run.json (written by another tool?)"}
+        return None
+    if info.get("status") == "running" and _lock_is_free(folder):
+        info = dict(info, status="crashed",
+                    error=f"the process (pid {info.get('pid')} on {info.get('host')}) died without finishing the run; "
+                          "the trace holds what was flushed before (at most ~1 s of simulated time is lost)")
+    return info
+
+
+class RunFolder:
+    """A claimed output folder (see module docstring); use :meth:`claim`."""
+
+    def __init__(self, path: Path, lock_fd: int) -> None:
+        self.path = path
+        self._lock_fd = lock_fd
+        self.files: list[str] = []
+        self.started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")
+
+    @classmethod
+    def claim(cls, path: str | Path, overwrite: bool = False) -> "RunFolder":
+        path = Path(path)
+        if path.exists() and not path.is_dir():
+            raise RunFolderError(str(path), "is a file, not a folder; give --out a folder path (it is created if missing)")
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+            fd = os.open(path / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise RunFolderError(str(path), _os_problem(exc)) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            info = _read_run_json(path) or {}
+            raise RunFolderError(str(path), f"is in use by a live run (pid {info.get('pid', '?')} on "
+                                            f"{info.get('host', '?')}, started {info.get('started', '?')}); "
+                                            "wait for it to end or choose another folder (--overwrite cannot "
+                                            "take a folder from a live run)") from None
+        folder = cls(path, fd)
+        try:
+            folder._clear_previous(overwrite)
+        except BaseException:
+            folder.release()
+            raise
+        return folder
+
+    def _previous_files(self) -> list[Path]:
+        info = _read_run_json(self.path) or {}
+        names = set(ENGINE_FILES) | set(info.get("files", []))
+        return [self.path / n for n in sorted(names) if (self.path / n).is_file()]
+
+    def _clear_previous(self, overwrite: bool) -> None:
+        old = self._previous_files()
+        if not old:
+            return
+        if not overwrite:
+            info = folder_status(self.path) or {}
+            what = f"status {info.get('status', 'unknown')}"
+            if info.get("started"):
+                what += f", started {info['started']}"
+            raise RunFolderError(str(self.path), f"already holds a run ({what}: {', '.join(p.name for p in old)}); "
+                                                 "use --overwrite to replace it (overwrite=True in Python), or choose another folder")
+        for p in old:
+            try:
+                p.unlink()
+            except OSError as exc:
+                raise RunFolderError(str(self.path), f"cannot remove the old run's {p.name}: {_os_problem(exc)}") from None
+
+    def write_run_json(self, info: dict[str, Any]) -> None:
+        payload = {"pid": os.getpid(), "host": socket.gethostname(), "started": self.started, **info,
+                   "files": sorted(set(self.files) | {RUN_FILE})}
+        try:
+            write_json_atomic(self.path / RUN_FILE, payload)
+        except OSError as exc:
+            raise RunFolderError(str(self.path), _os_problem(exc)) from None
+
+    def add_files(self, names: Iterable[str]) -> None:
+        for n in names:
+            if n not in self.files:
+                self.files.append(n)
+
+    def release(self) -> None:
+        if self._lock_fd >= 0:
+            try:
+                fcntl.flock(self._lock_fd, fcntl.LOCK_UN)
+            finally:
+                os.close(self._lock_fd)
+                self._lock_fd = -1
