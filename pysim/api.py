@@ -199,8 +199,9 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
             sink = _TraceSink(folder.path / TRACE_FILE, ["time"] + [ep.label for ep in system.recording])
             if sink.error is not None:
                 raise RunFolderError(str(folder.path), str(sink.error.strerror))
+        master = Master(system)
         with _Signals():
-            trace = Master(system).run(sink, progress, progress_every or max(1, system.n_ticks // 200))
+            trace = master.run(sink, progress, progress_every or max(1, system.n_ticks // 200))
         result = _result(system, trace, folder)
         if sink is not None and sink.error is not None:
             result.status = "failed"
@@ -209,7 +210,7 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
             result.exception = sink.error
         result.summary = _summary(system, trace, result)
         if folder is not None:
-            _write_outputs(system, trace, result, folder, plots, title or Path(system.source).stem)
+            _write_outputs(system, trace, result, folder, plots, title or Path(system.source).stem, master)
     except OSError as exc:
         raise RunFolderError(str(out), f"{exc.strerror or exc}") from None
     finally:
@@ -240,8 +241,9 @@ def _summary(system: SystemDescription, trace: RunTrace, result: Result) -> dict
 
 
 def _write_outputs(system: SystemDescription, trace: RunTrace, result: Result, folder: RunFolder, plots: bool,
-                   title: str) -> None:
-    """events.json, summary.json, figures, and the final run.json (last, so 'running' means unfinished)."""
+                   title: str, master: Master) -> None:
+    """events.json, summary.json, figures, the components' own files (e.g. a bench's timing.csv),
+    and the final run.json (last, so 'running' means unfinished)."""
     disk_full = result.exception is not None and isinstance(result.exception, TraceWriteError)
     if not disk_full:
         try:
@@ -252,6 +254,15 @@ def _write_outputs(system: SystemDescription, trace: RunTrace, result: Result, f
                 folder.add_files([SUMMARY_FILE])
             if plots and result.rows > 1:
                 folder.add_files(p.name for p in _figures(system, trace, folder.path, title, result))
+            for name, comp in master.components.items():
+                write = getattr(comp, "write_artifacts", None)
+                if callable(write):
+                    try:
+                        folder.add_files(Path(p).name for p in write(folder.path, plots) or [])
+                    except OSError:
+                        raise
+                    except Exception as exc:
+                        result.warnings.append(f"component '{name}' could not write its files: {type(exc).__name__}: {exc}")
         except OSError as exc:
             result.status, result.error = "failed", f"cannot write the run's files in {folder.path}: {exc.strerror}"
     else:

@@ -20,6 +20,9 @@ follows one life cycle::
     reset()                              back to the state after instantiate(), for another run
     close()                              free / close; safe to call twice and after a failure
     events() -> list[dict]               optional decision log
+    write_artifacts(out_dir, plots) -> list[Path]
+                                         optional: the component's own files in the run folder
+                                         (e.g. a bench's timing.csv), called after the run ends
 
 ``direct_feedthrough`` says when the master evaluates a component within a tick.  ``False``
 (FMUs, devices): outputs at t_k depend on the state only; all such components are stepped
