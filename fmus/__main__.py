@@ -9,7 +9,6 @@ import typer
 
 from .build import OUT_DIR, PACKAGE_DIR, BuildError, build
 from .frontend import ModelicaError, model_classes, parse_package
-from .layout import DEFAULT_SUBSTEPS
 
 app = typer.Typer(add_completion=False, help="Build FMUs from the project's Modelica package.")
 
@@ -19,11 +18,10 @@ def build_cmd(
     models: Optional[list[str]] = typer.Argument(None, help="Model names (default: every model of the package)."),
     out: Path = typer.Option(OUT_DIR, "--out", help="Folder for the .fmu files."),
     package: Path = typer.Option(PACKAGE_DIR, "--package", help="Modelica package folder (package.mo inside)."),
-    substeps: int = typer.Option(DEFAULT_SUBSTEPS, min=1, help="Default RK4 sub-steps per communication step (the FMU's n_substeps)."),
 ) -> None:
     """Export models to FMUs (pymoca front end, CasADi C code, the shared FMI 2.0 layer)."""
     try:
-        results = build(models or None, out, package, substeps)
+        results = build(models or None, out, package)
     except (ModelicaError, BuildError) as err:
         typer.secho(f"error: {err}", fg=typer.colors.RED, err=True)
         raise typer.Exit(2)

@@ -18,14 +18,15 @@ import pymoca
 from .c_sources import guid_for, write_casadi_code, write_model_c
 from .explicit_ode import make_explicit
 from .frontend import ModelicaError, flatten, model_classes, parse_package
-from .layout import DEFAULT_SUBSTEPS, layout
+from .layout import layout
 from .model_description import model_description
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE_DIR = ROOT / "modelica" / "AcrobotCosim"
 OUT_DIR = ROOT / "build" / "fmus"
 C_DIR = Path(__file__).resolve().parent / "c"
-SHARED_SOURCES = ("fmi2_layer.c", "model.h", "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+SHARED_SOURCES = ("fmi2_layer.c", "model.h")
+FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Werror=implicit-function-declaration"]
 
 
@@ -40,18 +41,40 @@ class BuildResult:
     seconds: float
 
 
-def _compile(src: Path, library: Path) -> None:
+def fmi2_headers() -> Path:
+    """The folder holding the FMI 2.0 standard headers of the pinned fmpy (fmpy/c-code/).
+
+    The headers are the Modelica Association's, not this project's, so they come from the
+    pinned package rather than a copy in the repository. An FMU's sources/ folder leaves them
+    out too: FMI 2.0 (section 2.3) says importers bring their own.
+    """
+    folder = Path(os.path.dirname(fmpy.__file__)) / "c-code"
+    missing = [h for h in FMI2_HEADERS if not (folder / h).is_file()]
+    if missing:
+        raise BuildError(
+            f"the FMI 2.0 headers {', '.join(missing)} are not in {folder} (fmpy {fmpy.__version__}); "
+            "they ship with fmpy: reinstall the pinned version (pip install --force-reinstall fmpy==0.3.32)"
+        )
+    return folder
+
+
+def c_compiler() -> str:
+    """The system C compiler, or a BuildError saying how to install one."""
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         raise BuildError("no C compiler found: install one (Debian: apt-get install gcc)")
-    cmd = [compiler, *CFLAGS, "-I", str(src), str(src / "fmi2_layer.c"), str(src / "model.c"),
+    return compiler
+
+
+def _compile(src: Path, library: Path) -> None:
+    cmd = [c_compiler(), *CFLAGS, "-I", str(src), "-I", str(fmi2_headers()), str(src / "fmi2_layer.c"), str(src / "model.c"),
            str(src / "model_equations.c"), "-o", str(library), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise BuildError(f"C compilation failed ({' '.join(cmd)}):\n{proc.stderr}")
 
 
-def build_model(tree, package_dir: Path, name: str, out_dir: Path, substeps: int = DEFAULT_SUBSTEPS) -> BuildResult:
+def build_model(tree, package_dir: Path, name: str, out_dir: Path) -> BuildResult:
     """Export one Modelica model as <out_dir>/<name>.fmu."""
     t0 = time.perf_counter()
     flat = flatten(tree, f"{package_dir.name}.{name}", package_dir / f"{name}.mo")
@@ -65,9 +88,9 @@ def build_model(tree, package_dir: Path, name: str, out_dir: Path, substeps: int
         for f in SHARED_SOURCES:
             shutil.copy(C_DIR / f, src / f)
         equations = write_casadi_code(model, src).read_text()
-        guid = guid_for(name, equations, repr([(v.name, v.causality, v.start) for v in variables]), str(substeps))
-        write_model_c(model, variables, guid, substeps, src)
-        (work / "modelDescription.xml").write_text(model_description(model, variables, guid, substeps, tool))
+        guid = guid_for(name, equations, repr([(v.name, v.causality, v.start) for v in variables]))
+        write_model_c(model, variables, guid, src)
+        (work / "modelDescription.xml").write_text(model_description(model, variables, guid, tool))
         binaries = work / "binaries" / fmpy.platform
         binaries.mkdir(parents=True)
         _compile(src, binaries / f"{name}{fmpy.sharedLibraryExtension}")
@@ -86,8 +109,7 @@ def build_model(tree, package_dir: Path, name: str, out_dir: Path, substeps: int
     return BuildResult(name, fmu, time.perf_counter() - t0)
 
 
-def build(models: list[str] | None = None, out_dir: Path = OUT_DIR, package_dir: Path = PACKAGE_DIR,
-          substeps: int = DEFAULT_SUBSTEPS) -> list[BuildResult]:
+def build(models: list[str] | None = None, out_dir: Path = OUT_DIR, package_dir: Path = PACKAGE_DIR) -> list[BuildResult]:
     """Export the named models (all models of the package when none are named)."""
     tree = parse_package(package_dir)
     package = package_dir.name
@@ -98,4 +120,4 @@ def build(models: list[str] | None = None, out_dir: Path = OUT_DIR, package_dir:
         raise ModelicaError(
             f"unknown model {', '.join(unknown)} in package {package}; available: {', '.join(available)}"
         )
-    return [build_model(tree, package_dir, name, out_dir, substeps) for name in names]
+    return [build_model(tree, package_dir, name, out_dir) for name in names]

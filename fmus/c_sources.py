@@ -46,7 +46,7 @@ def guid_for(*texts: str) -> str:
     return "{" + f"{digest[:8]}-{digest[8:12]}-{digest[12:16]}-{digest[16:20]}-{digest[20:32]}" + "}"
 
 
-def write_model_c(model: ExplicitModel, variables: list[FmuVariable], guid: str, substeps: int, folder: Path) -> Path:
+def write_model_c(model: ExplicitModel, variables: list[FmuVariable], guid: str, folder: Path) -> Path:
     """model.c: the variable table and start values that fill MODEL_INFO for the shared layer."""
     rows = ",\n".join(
         f"    {{{_c_string(v.name)}, {_c_double(v.source.min)}, {_c_double(v.source.max)}}}" for v in variables
@@ -77,7 +77,6 @@ const ModelInfo MODEL_INFO = {{
     variables,
     start,
     "{calc_states}",
-    {substeps},
     m_calc_params, m_ode, m_alg, m_init,
     {{m_calc_params_work, m_ode_work, m_alg_work, m_init_work}},
 }};

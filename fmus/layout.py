@@ -1,8 +1,9 @@
 """The FMU's variables: value references, causality, variability and initial, decided in one place.
 
 The C layer (fmus/c/model.h) indexes one Real array by value reference in the order
-free parameters | calculated parameters | states | inputs | algebraics | state derivatives;
-the modelDescription and the generated model.c both read this layout so they cannot disagree.
+free parameters | calculated parameters | states | inputs | algebraics | state derivatives |
+max_internal_step; the modelDescription and the generated model.c both read this layout so
+they cannot disagree.
 """
 
 from __future__ import annotations
@@ -12,10 +13,16 @@ from dataclasses import dataclass
 import casadi as ca
 
 from .explicit_ode import ExplicitModel
-from .frontend import Variable
+from .frontend import ModelicaError, Variable
 from .units import per_second
 
-DEFAULT_SUBSTEPS = 4
+MAX_INTERNAL_STEP = "max_internal_step"
+# 0.5 ms: four RK4 sub-steps of the bench's 2 ms loop, where the Acrobot's free swing matches a
+# 1e-12 scipy reference to 8e-9 rad over 10 s (tests/test_fmu_fidelity.py).
+DEFAULT_MAX_INTERNAL_STEP = 0.5e-3
+# Below 1 ns the sub-step count of any sensible communication step overflows long before the
+# result improves; the C layer enforces this min like every Modelica min.
+MIN_INTERNAL_STEP = 1e-9
 
 
 @dataclass(frozen=True)
@@ -61,4 +68,14 @@ def layout(model: ExplicitModel) -> list[FmuVariable]:
         der = Variable(name=f"der({x.name})", kind="derivative", symbol=x.symbol, unit=per_second(x.unit) if x.unit else "",
                        description=f"time derivative of {x.name}")
         add(der, "local", "continuous", "calculated", True, derivative_of=x.name)
+    # The integrator's own parameter: not in any equation, so it comes after every slice the
+    # CasADi functions read. Tunable: fmi2DoStep reads it at each step.
+    if any(v.name == MAX_INTERNAL_STEP for v in result):
+        raise ModelicaError(f"{model.flat.name}: the name '{MAX_INTERNAL_STEP}' is reserved for the FMU's "
+                            "integrator parameter; rename the model's variable")
+    step = Variable(name=MAX_INTERNAL_STEP, kind="parameter", symbol=ca.MX.sym(MAX_INTERNAL_STEP), unit="s",
+                    description="largest RK4 sub-step inside fmi2DoStep (Co-Simulation): a step h runs "
+                                "ceil(h / max_internal_step) equal sub-steps",
+                    start=DEFAULT_MAX_INTERNAL_STEP, min=MIN_INTERNAL_STEP)
+    add(step, "parameter", "tunable", "exact", True)
     return result

@@ -17,7 +17,7 @@ def _fmt(x: float) -> str:
 
 
 def model_description(
-    model: ExplicitModel, variables: list[FmuVariable], guid: str, substeps: int, tool: str
+    model: ExplicitModel, variables: list[FmuVariable], guid: str, tool: str
 ) -> str:
     """The XML text; only exposed variables are listed, each with unit and description."""
     name = model.flat.name
@@ -99,19 +99,6 @@ def model_description(
         if v.initial != "calculated":
             real["start"] = _fmt(v.start)
         ET.SubElement(sv, "Real", real)
-    sv = ET.SubElement(
-        mv,
-        "ScalarVariable",
-        {
-            "name": "n_substeps",
-            "valueReference": "0",
-            "description": "RK4 sub-steps per communication step (the integrator inside the FMU)",
-            "causality": "parameter",
-            "variability": "fixed",
-            "initial": "exact",
-        },
-    )
-    ET.SubElement(sv, "Integer", {"start": str(substeps), "min": "1"})
     structure = ET.SubElement(root, "ModelStructure")
     outputs = [v for v in exposed if v.causality == "output"]
     if outputs:

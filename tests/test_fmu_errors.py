@@ -9,7 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from fmus.build import build
+import fmpy
+
+from fmus.build import C_DIR, BuildError, build, fmi2_headers
 from fmus.frontend import ModelicaError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -88,10 +90,34 @@ def test_cli_exits_2_with_the_message(tmp_path):
     assert "unknown model Acrobat" in proc.stderr and "Acrobot" in proc.stderr
 
 
+def test_fmi_headers_come_from_fmpy_not_the_repository():
+    assert not sorted(C_DIR.glob("fmi2*.h")), "the standard headers are not copied into fmus/c/"
+    assert (fmi2_headers() / "fmi2Functions.h").is_file()
+
+
+def test_missing_fmi_headers_are_a_build_error_naming_the_folder(tmp_path, monkeypatch):
+    fake = tmp_path / "site-packages" / "fmpy"
+    (fake / "c-code").mkdir(parents=True)
+    (fake / "c-code" / "fmi2Functions.h").write_text("/* only one of three */\n")
+    monkeypatch.setattr(fmpy, "__file__", str(fake / "__init__.py"))
+    with pytest.raises(BuildError, match=r"fmi2FunctionTypes.h, fmi2TypesPlatform.h are not in .*c-code.*fmpy==0.3.32"):
+        build(["WashoutFilter"], tmp_path / "out")
+    assert not (tmp_path / "out" / "WashoutFilter.fmu").exists()
+
+
+def test_a_reserved_variable_name_is_refused(tmp_path):
+    body = """model Clash
+  parameter Real max_internal_step = 1 "the user's own";
+  Real x(start=1, fixed=true);
+equation
+  der(x) = -max_internal_step*x;
+end Clash;"""
+    with pytest.raises(ModelicaError, match=r"Clash: the name 'max_internal_step' is reserved"):
+        build(["Clash"], tmp_path / "out", package(tmp_path, Clash=body))
+
+
 def test_a_user_model_builds_and_runs(tmp_path):
     """The exporter is general: any continuous model of the supported subset becomes an FMU."""
-    import fmpy
-
     body = """model Decay "first-order decay"
   parameter Real k(unit="1/s", min=0) = 2 "rate";
   output Real x(unit="1", start=1, fixed=true) "state";

@@ -52,8 +52,8 @@ def hamiltonian_rhs(p: dict, tau: float):
     return rhs, to_velocity
 
 
-def run_acrobot(open_slave, seconds: float, torque=None, start=None, params=None):
-    """Step the Acrobot FMU at 2 ms; torque(k) gives the torque held over step k."""
+def run_acrobot(open_slave, seconds: float, torque=None, start=None, params=None, h: float = H):
+    """Step the Acrobot FMU (2 ms unless h says otherwise); torque(k) gives the torque held over step k."""
     s = open_slave("Acrobot")
     s.fmu.setupExperiment(startTime=0.0)
     s.set(**(params or {}))
@@ -61,13 +61,13 @@ def run_acrobot(open_slave, seconds: float, torque=None, start=None, params=None
     s.fmu.enterInitializationMode()
     s.fmu.exitInitializationMode()
     names = ("q_u", "q_a", "dq_u", "dq_a", "p_u", "p_a", "E")
-    n = round(seconds / H)
+    n = round(seconds / h)
     out = np.empty((n + 1, len(names)))
     out[0] = s.get(*names)
     for k in range(n):
         if torque is not None:
             s.set(tau=torque(k))
-        s.fmu.doStep(k * H, H)
+        s.fmu.doStep(k * h, h)
         out[k + 1] = s.get(*names)
     return out
 
@@ -126,6 +126,65 @@ def test_free_swing_matches_the_hamiltonian_reference(open_slave):
     print("free swing max |error| (q_u, q_a, dq_u, dq_a):", err)
     assert np.max(err) < 1e-6
     assert np.ptp(fmu[:, 1]) > 0.1, "the free leg swings: the test exercises the coupling"
+
+
+def test_a_long_communication_step_is_as_accurate_as_2ms(open_slave):
+    """fmi2DoStep bounds its RK4 sub-step by max_internal_step (0.5 ms), so a 0.1 s step runs
+    200 sub-steps and lands where the 2 ms run and the scipy reference are; with the bound
+    raised to the whole step (one RK4 step of 0.1 s) the same swing is visibly wrong."""
+    seconds, h = 5.0, 0.1
+    every = round(h / H)
+    ref = reference_acrobot(seconds, 0.5)[::every]
+    fine = run_acrobot(open_slave, seconds, start={"q_u": 0.5})[::every, :4]
+    coarse = run_acrobot(open_slave, seconds, start={"q_u": 0.5}, h=h)[:, :4]
+    one_rk4 = run_acrobot(open_slave, seconds, start={"q_u": 0.5}, h=h, params={"max_internal_step": h})[:, :4]
+    err_fine, err_coarse = np.max(np.abs(fine - ref)), np.max(np.abs(coarse - ref))
+    err_one = np.max(np.abs(one_rk4 - ref))
+    print(f"free swing, 5 s, max |error| vs scipy: h = 2 ms {err_fine:.2e}, h = 0.1 s {err_coarse:.2e}, "
+          f"h = 0.1 s as one RK4 step {err_one:.2e}")
+    assert len(coarse) == len(ref) == 51
+    assert err_fine < 1e-7 and err_coarse < 1e-7
+    assert np.max(np.abs(coarse - fine)) < 1e-7
+    assert err_one > 1e3 * err_coarse, "the bound is what makes the long step accurate"
+
+
+def test_a_2ms_step_runs_exactly_four_sub_steps(open_slave):
+    """h / max_internal_step = 0.002 / 0.0005 is 4 up to rounding: one 2 ms step must equal four
+    0.5 ms steps bit for bit (a fifth sub-step would change the last digits), which keeps every
+    result from the fixed-count integrator of earlier versions unchanged."""
+    start = {"q_u": 0.5, "q_a": 0.3, "dq_u": 1.0, "dq_a": -2.0}
+    one = run_acrobot(open_slave, 0.2, start=start)
+    four = run_acrobot(open_slave, 0.2, start=start, h=H / 4)[::4]
+    assert np.array_equal(one[:, :4], four[:, :4])
+    five = run_acrobot(open_slave, 0.2, start=start, params={"max_internal_step": H / 4 * (1 - 1e-6)})
+    assert not np.array_equal(one[:, :4], five[:, :4]), "a fifth sub-step is visible in the states"
+
+
+@pytest.mark.parametrize("value, message", [
+    (0.0, "max_internal_step = 0 is outside its range [1e-09, inf]"),
+    (-1e-3, "max_internal_step = -0.001 is outside its range [1e-09, inf]"),
+])
+def test_a_bad_max_internal_step_is_refused_by_name(open_slave, value, message):
+    s = open_slave("Acrobot")
+    s.fmu.setupExperiment(startTime=0.0)
+    s.set(max_internal_step=value)
+    s.fmu.enterInitializationMode()
+    with pytest.raises(Exception):
+        s.fmu.exitInitializationMode()
+    assert any(message in m for m in s.logs), s.logs
+
+
+def test_too_many_sub_steps_are_refused_with_the_fix(open_slave):
+    s = open_slave("Acrobot")
+    s.fmu.setupExperiment(startTime=0.0)
+    s.set(max_internal_step=1e-9)
+    s.fmu.enterInitializationMode()
+    s.fmu.exitInitializationMode()
+    with pytest.raises(Exception):
+        s.fmu.doStep(0.0, 1.0)
+    assert any("needs 1e+09 RK4 sub-steps" in m and "raise max_internal_step" in m for m in s.logs), s.logs
+    s.set(max_internal_step=0.5e-3)
+    s.fmu.doStep(0.0, 0.002)  # the step was refused, not the instance
 
 
 def test_time_varying_torque_matches_the_reference(open_slave):
@@ -327,7 +386,7 @@ def test_washout_at_2ms_is_the_exact_sampled_filter(open_slave):
     g_read = g_zoh * control.tf([a], [1, 0], H)
     _, ref = control.forced_response(g_read, T=np.arange(len(u)) * H, U=u)
     ref = np.concatenate([ref[1:], [np.nan]])  # y[k] is the sample at the end of step k
-    # agreement to the RK4 error of the FMU (4 sub-steps), far below the 10 % sampling effect
+    # agreement to the RK4 error of the FMU (4 sub-steps of 0.5 ms), far below the 10 % sampling effect
     assert np.max(np.abs(y[:-1] - ref[:-1])) < 1e-6 * np.max(np.abs(y))
     assert a * H / (T * (1 - a)) == pytest.approx(0.9033, abs=1e-4)
 

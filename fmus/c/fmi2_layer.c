@@ -2,9 +2,11 @@
  *
  * One file for all models, in the style of the Modelica Association's Reference-FMUs: the model
  * describes itself through MODEL_INFO (model.h) and this layer does the FMI bookkeeping, the
- * argument checks, the error reporting and a fixed-step RK4 integrator with `n_substeps`
- * sub-steps per communication step (inputs held constant over the step, as in any
- * fixed-step co-simulation master). As Model Exchange it hands states and derivatives to the
+ * argument checks, the error reporting and a fixed-step RK4 integrator (inputs held constant
+ * over the step, as in any fixed-step co-simulation master). Every fmi2DoStep of h splits into
+ * n = ceil(h / max_internal_step) equal RK4 sub-steps: the step size, not the count, is what
+ * bounds the integration error, so a master may choose a long communication step without
+ * silently losing accuracy. As Model Exchange it hands states and derivatives to the
  * importer's solver; the models have no events.
  *
  * Errors never crash and never let NaN spread: non-finite inputs, parameters outside their
@@ -20,8 +22,14 @@
 #include "fmi2Functions.h"
 #include "model.h"
 
-#define VR_SUBSTEPS 0 /* the only Integer variable */
-#define MAX_SUBSTEPS 100000
+/* More sub-steps than this in one fmi2DoStep is a mistake (max_internal_step far too small for
+ * the communication step: 1e8 RK4 sub-steps of the Acrobot take about half a minute), and
+ * the count must fit an int. */
+#define MAX_SUBSTEPS 100000000.0
+/* h / max_internal_step may exceed an integer by rounding (h = 0.002 arrives as
+ * 0.0020000000000000018 when a master computes it as t_next - t); a relative excess below
+ * this does not add a sub-step, so h = 2 ms with 0.5 ms gives exactly 4. */
+#define SUBSTEP_ROUNDING 1e-9
 
 typedef enum { S_INSTANTIATED, S_INIT, S_STEP, S_TERMINATED, S_ERROR } State;
 
@@ -32,7 +40,6 @@ typedef struct {
     State state;                  /* S_STEP: initialized (step mode, or event/continuous-time mode in ME) */
     int model_exchange;
     double time;
-    int substeps;
     int params_dirty;
     int values_dirty;             /* inputs or states changed since the algebraics were computed */
     double *v;                    /* all Real variables, indexed by value reference */
@@ -45,18 +52,18 @@ typedef struct {
 
 typedef struct {
     double time;
-    int substeps;
     State state;
     double v[]; /* copy of Instance.v */
 } Snapshot;
 
 #define M MODEL_INFO
-#define N_REAL (M.n_free + M.n_calc + M.n_x + M.n_u + M.n_z + M.n_x)
+#define N_REAL (M.n_free + M.n_calc + M.n_x + M.n_u + M.n_z + M.n_x + 1)
 #define OFF_CALC (M.n_free)
 #define OFF_X (M.n_free + M.n_calc)
 #define OFF_U (OFF_X + M.n_x)
 #define OFF_Z (OFF_U + M.n_u)
 #define OFF_DX (OFF_Z + M.n_z)
+#define VR_MAX_STEP (OFF_DX + M.n_x) /* the integrator's parameter, last: see model.h */
 
 /* The message goes out already formatted, with '%' doubled: many masters (fmpy among them)
  * print the logger's message argument without reading variadic arguments. */
@@ -98,12 +105,13 @@ static int call(Instance *c, casadi_fn f, const double *a0, const double *a1, co
 /* Calculated parameters follow the free ones; recompute them whenever a free one changed. */
 static fmi2Status update_parameters(Instance *c, const char *when) {
     int i;
-    for (i = 0; i < M.n_free; i++) {
-        double p = c->v[i];
-        if (!isfinite(p)) return fail(c, "%s: parameter %s = %g is not finite", when, var_name(i), p);
-        if (p < M.variables[i].min || p > M.variables[i].max)
+    for (i = 0; i <= M.n_free; i++) {
+        int vr = i < M.n_free ? i : VR_MAX_STEP;
+        double p = c->v[vr];
+        if (!isfinite(p)) return fail(c, "%s: parameter %s = %g is not finite", when, var_name(vr), p);
+        if (p < M.variables[vr].min || p > M.variables[vr].max)
             return fail(c, "%s: parameter %s = %g is outside its range [%g, %g] (Modelica min/max); "
-                        "set a physical value", when, var_name(i), p, M.variables[i].min, M.variables[i].max);
+                        "set a physical value", when, var_name(vr), p, M.variables[vr].min, M.variables[vr].max);
     }
     if (M.n_calc && call(c, M.calc_params, c->v, NULL, NULL, c->v + OFF_CALC))
         return fail(c, "%s: evaluating calculated parameters failed", when);
@@ -180,7 +188,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->cb = *functions;
     c->logging_on = loggingOn;
     c->model_exchange = fmuType == fmi2ModelExchange;
-    c->substeps = M.default_substeps;
     for (i = 0; i < 4; i++) {
         M.work[i](&a, &r, &iw, &w);
         if (a > n_arg) n_arg = a;
@@ -278,7 +285,6 @@ fmi2Status fmi2Reset(fmi2Component comp) {
     Instance *c = (Instance *)comp;
     if (!c) return fmi2Error;
     memcpy(c->v, M.start, sizeof(double) * (size_t)N_REAL);
-    c->substeps = M.default_substeps;
     c->time = 0;
     c->params_dirty = 1;
     c->state = S_INSTANTIATED;
@@ -321,7 +327,7 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
         if (!isfinite(value[i]))
             return fail(c, "fmi2SetReal at t = %.9g: %s = %g is not finite; the value was rejected", c->time,
                         var_name(r), value[i]);
-        if ((int)r < OFF_CALC) {
+        if ((int)r < OFF_CALC || (int)r == VR_MAX_STEP) {
             c->params_dirty = 1;
         } else if ((int)r < OFF_X) {
             return fail(c, "fmi2SetReal: %s is a calculated parameter; set the parameters it is bound to", var_name(r));
@@ -343,30 +349,13 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
 }
 
 fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    Instance *c = (Instance *)comp;
-    size_t i;
-    if (!c) return fmi2Error;
-    for (i = 0; i < nvr; i++) {
-        if (vr[i] != VR_SUBSTEPS) return fail(c, "fmi2GetInteger: unknown value reference %u", vr[i]);
-        value[i] = c->substeps;
-    }
-    return fmi2OK;
+    (void)vr; (void)value;
+    return nvr ? fail((Instance *)comp, "fmi2GetInteger: this model has no Integer variables") : fmi2OK;
 }
-
 fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    Instance *c = (Instance *)comp;
-    size_t i;
-    if (!c) return fmi2Error;
-    for (i = 0; i < nvr; i++) {
-        if (vr[i] != VR_SUBSTEPS) return fail(c, "fmi2SetInteger: unknown value reference %u", vr[i]);
-        if (c->state == S_STEP) return fail(c, "fmi2SetInteger: n_substeps can be set only before initialization");
-        if (value[i] < 1 || value[i] > MAX_SUBSTEPS)
-            return fail(c, "fmi2SetInteger: n_substeps = %d must be between 1 and %d", value[i], MAX_SUBSTEPS);
-        c->substeps = value[i];
-    }
-    return fmi2OK;
+    (void)vr; (void)value;
+    return nvr ? fail((Instance *)comp, "fmi2SetInteger: this model has no Integer variables") : fmi2OK;
 }
-
 fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
     (void)vr; (void)value;
     return nvr ? fail((Instance *)comp, "fmi2GetBoolean: this model has no Boolean variables") : fmi2OK;
@@ -392,7 +381,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
     if (!c || !FMUstate) return fmi2Error;
     s = (Snapshot *)(*FMUstate ? *FMUstate : malloc(sizeof(Snapshot) + sizeof(double) * (size_t)N_REAL));
     if (!s) return fail(c, "fmi2GetFMUstate: out of memory");
-    s->time = c->time; s->substeps = c->substeps; s->state = c->state;
+    s->time = c->time; s->state = c->state;
     memcpy(s->v, c->v, sizeof(double) * (size_t)N_REAL);
     *FMUstate = s;
     return fmi2OK;
@@ -402,7 +391,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate) {
     Instance *c = (Instance *)comp;
     Snapshot *s = (Snapshot *)FMUstate;
     if (!c || !s) return fmi2Error;
-    c->time = s->time; c->substeps = s->substeps; c->state = s->state;
+    c->time = s->time; c->state = s->state;
     memcpy(c->v, s->v, sizeof(double) * (size_t)N_REAL);
     c->params_dirty = 0;
     c->values_dirty = 1;
@@ -460,9 +449,9 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueRefer
 
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     Instance *c = (Instance *)comp;
-    double dt;
+    double dt, ratio;
     double *x;
-    int s, i, n = M.n_x;
+    int s, i, substeps, n = M.n_x;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!c) return fmi2Error;
     if (c->model_exchange) return fail(c, "fmi2DoStep: this instance is Model Exchange; instantiate it as fmi2CoSimulation");
@@ -473,9 +462,15 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
     if (fabs(t - c->time) > 1e-9 * (1.0 + fabs(t)))
         return fail(c, "fmi2DoStep: currentCommunicationPoint %.12g differs from the FMU time %.12g", t, c->time);
     if (c->params_dirty && update_parameters(c, "fmi2DoStep") != fmi2OK) { c->state = S_ERROR; return fmi2Error; }
+    ratio = h / c->v[VR_MAX_STEP];
+    if (ratio > MAX_SUBSTEPS)
+        return fail(c, "fmi2DoStep: a communication step of %g s with max_internal_step = %g s needs %.3g RK4 "
+                    "sub-steps, more than %.0f; raise max_internal_step", h, c->v[VR_MAX_STEP], ceil(ratio), MAX_SUBSTEPS);
+    substeps = (int)ceil(ratio * (1.0 - SUBSTEP_ROUNDING));
+    if (substeps < 1) substeps = 1;
     x = c->v + OFF_X;
-    dt = h / c->substeps;
-    for (s = 0; s < c->substeps && n; s++) {
+    dt = h / substeps;
+    for (s = 0; s < substeps && n; s++) {
         /* classical RK4 with the inputs held */
         if (ode(c, x, c->k1)) goto error;
         for (i = 0; i < n; i++) c->xt[i] = x[i] + 0.5 * dt * c->k1[i];

@@ -4,9 +4,12 @@
  * model only describes itself. All Real variables live in one array whose index is the value
  * reference, laid out by kind:
  *
- *   [ free parameters | calculated parameters | states | inputs | algebraic variables | der(states) ]
+ *   [ free parameters | calculated parameters | states | inputs | algebraic variables | der(states)
+ *     | max_internal_step ]
  *
- * so that the CasADi-generated functions read and write contiguous slices of it directly.
+ * so that the CasADi-generated functions read and write contiguous slices of it directly. The
+ * last entry is the integrator's own parameter (the bound on the RK4 sub-step, read only by
+ * fmi2DoStep), placed after everything the equations read so that it never shifts a slice.
  */
 #ifndef ACROBOT_COSIM_MODEL_H
 #define ACROBOT_COSIM_MODEL_H
@@ -31,10 +34,9 @@ typedef struct {
     int n_x;     /* continuous states */
     int n_u;     /* inputs */
     int n_z;     /* algebraic variables */
-    const VariableInfo *variables; /* n_free + n_calc + n_x + n_u + n_z + n_x entries, by value reference */
+    const VariableInfo *variables; /* n_free + n_calc + n_x + n_u + n_z + n_x + 1 entries, by value reference */
     const double *start;           /* start values, same indexing */
     const char *calculated_states; /* one char per state: 1 if set by initial equations */
-    int default_substeps;
 
     casadi_fn calc_params;  /* p_free -> p_calc */
     casadi_fn ode;          /* (x, u, p) -> der(x) */
