@@ -1,0 +1,150 @@
+"""Hand-written FMI 2.0 Co-Simulation FMUs for the tests, and broken copies of any FMU.
+
+The FMUs stand for "an FMU from another tool": each model is a folder ``<Name>/`` with one C
+file (``model.c``), its static ``modelDescription.xml`` and, if it has them, ``resources/``.
+They share only ``cs_layer.c`` (the FMI layer, Reference-FMUs style) and nothing with the
+project's exporter, so an engine test with them is a test against the standard, not against
+the exporter's habits. Models:
+
+- ``TypedIO``: every type and causality, outputs in closed form (see ``TypedIO/model.c``), a
+  gain read from ``resources/gain.txt``; instantiation fails with a log if it is missing.
+- ``Crashy``: ``y = x * time``; above ``threshold`` it aborts, segfaults, hangs or returns
+  fmi2Error at ``t_fault`` (``mode`` 0..3; see ``Crashy/model.c``).
+
+The broken copies (truncated library, wrong architecture, not an ELF file, no binaries for
+this platform) are for load-time checks: the damage is done to a copy of a real FMU, so the
+rest of the FMU stays valid and only the one defect is tested.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import tempfile
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+
+import fmpy
+
+from fmus.build import BuildError, c_compiler, fmi2_headers
+
+HERE = Path(__file__).resolve().parent
+LAYER = HERE / "cs_layer.c"
+CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
+          "-Werror=implicit-function-declaration"]
+EM_AARCH64 = 183  # ELF e_machine of 64-bit ARM
+
+
+def models() -> list[str]:
+    """The test FMUs this folder can build."""
+    return sorted(p.name for p in HERE.iterdir() if (p / "model.c").is_file() and (p / "modelDescription.xml").is_file())
+
+
+def _write_zip_atomically(target: Path, add: Callable[[zipfile.ZipFile], None]) -> None:
+    """Zip beside the target and rename, so that parallel test sessions never read a half-written FMU."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, partial = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=".partial", dir=target.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
+            add(zf)
+        os.chmod(partial, 0o644)
+        os.replace(partial, target)
+    except BaseException:
+        Path(partial).unlink(missing_ok=True)
+        raise
+
+
+def build_c_fmu(name: str, out_dir: Path) -> Path:
+    """Compile test FMU ``name`` with the system C compiler against fmpy's FMI 2.0 headers and
+    zip it as ``out_dir/<name>.fmu`` (binaries/<platform>/<name>.so, modelDescription.xml,
+    resources/ when the model has them). Returns the .fmu path."""
+    available = models()
+    if name not in available:
+        raise ValueError(f"no test FMU '{name}' in {HERE}; available: {', '.join(available)}")
+    folder = HERE / name
+    md = fmpy.read_model_description(str(folder / "modelDescription.xml"), validate=False)
+    if md.coSimulation is None or md.coSimulation.modelIdentifier != name:
+        raise BuildError(f"{folder / 'modelDescription.xml'}: expected <CoSimulation modelIdentifier=\"{name}\">")
+    library = f"binaries/{fmpy.platform}/{name}{fmpy.sharedLibraryExtension}"
+    with tempfile.TemporaryDirectory() as tmp:
+        so = Path(tmp) / Path(library).name
+        cmd = [c_compiler(), *CFLAGS, "-I", str(HERE), "-I", str(fmi2_headers()), str(LAYER), str(folder / "model.c"),
+               "-o", str(so), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise BuildError(f"C compilation of test FMU {name} failed ({' '.join(cmd)}):\n{proc.stderr}")
+        resources = folder / "resources"
+
+        def add(zf: zipfile.ZipFile) -> None:
+            zf.write(folder / "modelDescription.xml", "modelDescription.xml")
+            zf.write(so, library)
+            if resources.is_dir():
+                for path in sorted(resources.rglob("*")):
+                    if path.is_file():
+                        zf.write(path, f"resources/{path.relative_to(resources).as_posix()}")
+
+        target = Path(out_dir) / f"{name}.fmu"
+        _write_zip_atomically(target, add)
+    return target
+
+
+# ------------------------------------------------------------------ broken copies of any FMU
+
+def rewrite_fmu(fmu: Path, out: Path, transform: Callable[[str, bytes], bytes | None]) -> Path:
+    """Copy ``fmu`` to ``out`` with every member passed through ``transform(name, data)``;
+    a member for which it returns None is left out. Returns ``out``."""
+    with zipfile.ZipFile(fmu) as src:
+        members = [(info.filename, src.read(info)) for info in src.infolist() if not info.is_dir()]
+
+    def add(zf: zipfile.ZipFile) -> None:
+        for member, data in members:
+            new = transform(member, data)
+            if new is not None:
+                zf.writestr(member, new)
+
+    _write_zip_atomically(Path(out), add)
+    return Path(out)
+
+
+def _is_library(member: str) -> bool:
+    return member.startswith(f"binaries/{fmpy.platform}/") and member.endswith(fmpy.sharedLibraryExtension)
+
+
+def truncated_copy(fmu: Path, out: Path, size: int = 1000) -> Path:
+    """The FMU with its shared libraries for this platform cut to ``size`` bytes: what an
+    interrupted copy or a full disk leaves (and what killed the loader with SIGBUS)."""
+    return rewrite_fmu(fmu, out, lambda m, d: d[:size] if _is_library(m) else d)
+
+
+def without_binaries(fmu: Path, out: Path) -> Path:
+    """The FMU without its ``binaries/<platform>/`` folder (other platforms kept)."""
+    return rewrite_fmu(fmu, out, lambda m, d: None if m.startswith(f"binaries/{fmpy.platform}/") else d)
+
+
+def without_member(fmu: Path, out: Path, prefix: str) -> Path:
+    """The FMU without the members whose path starts with ``prefix`` (e.g. ``"resources/"``)."""
+    return rewrite_fmu(fmu, out, lambda m, d: None if m.startswith(prefix) else d)
+
+
+def wrong_machine_copy(fmu: Path, out: Path, e_machine: int = EM_AARCH64) -> Path:
+    """The FMU with its libraries' ELF ``e_machine`` patched (default aarch64): a library
+    built for another architecture, otherwise intact. e_machine is the 2 bytes at offset 18,
+    in the file's byte order (little-endian here)."""
+    def patch(member: str, data: bytes) -> bytes:
+        if not _is_library(member):
+            return data
+        order = "little" if data[5] == 1 else "big"
+        return data[:18] + e_machine.to_bytes(2, order) + data[20:]
+
+    return rewrite_fmu(fmu, out, patch)
+
+
+def not_elf_copy(fmu: Path, out: Path) -> Path:
+    """The FMU with its libraries replaced by text (e.g. a Git LFS pointer checked out as is)."""
+    text = b"version https://git-lfs.github.com/spec/v1\noid sha256:0\nsize 45848\n"
+    return rewrite_fmu(fmu, out, lambda m, d: text if _is_library(m) else d)
+
+
+__all__ = ["build_c_fmu", "models", "rewrite_fmu", "truncated_copy", "without_binaries", "without_member",
+           "wrong_machine_copy", "not_elf_copy", "EM_AARCH64"]
