@@ -183,8 +183,23 @@ def test_crashy_kills_its_process_by_the_signal_at_t_fault(c_fmu_dir, mode, sig)
 
 
 def test_crashy_hangs_until_killed(c_fmu_dir):
-    rc, hung, times, out, err = crashy(c_fmu_dir / "Crashy.fmu", timeout=3, x=2.0, mode=2, t_fault=0.3)
-    assert hung and rc == -signal.SIGKILL, (rc, out, err)
+    """Wait for the last step before t_fault to be reported, then the child must still be
+    running (in fmi2DoStep) a while later, and only SIGKILL ends it."""
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(c_fmu_dir / "Crashy.fmu"), repr(dict(x=2.0, mode=2, t_fault=0.3))],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        times = []
+        for line in proc.stdout:  # blocks until the child prints; it never prints after t_fault
+            if line.startswith("t "):
+                times.append(float(line.split()[1]))
+                if times[-1] >= 0.3 - 1e-9:
+                    break
+        with pytest.raises(subprocess.TimeoutExpired):
+            proc.wait(timeout=1.5)
+    finally:
+        proc.kill()
+        proc.communicate()
+    assert proc.returncode == -signal.SIGKILL
     assert times[-1] == pytest.approx(0.3)
 
 

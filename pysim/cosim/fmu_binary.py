@@ -79,7 +79,8 @@ def binary_problems(fmu_path: Path, model_description) -> list[str]:
     """Every reason why ``fmu_path``'s shared library for this platform cannot be loaded here;
     an empty list when it can. ``model_description`` is fmpy's ``ModelDescription`` of the
     FMU (it names the library). The Co-Simulation library is checked, or the Model Exchange
-    one for an FMU without Co-Simulation. Never loads the library into this process."""
+    one for an FMU without Co-Simulation. Never loads the library into this process.
+    ``fmu_path`` must exist (the caller reports a missing file with its own context)."""
     fmu_path = Path(fmu_path)
     st = fmu_path.stat()
     cs = model_description.coSimulation
