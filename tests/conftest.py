@@ -34,6 +34,17 @@ def fmu_dir() -> Iterator[Path]:
         os.environ[FMU_DIR_ENV] = previous
 
 
+@pytest.fixture(scope="session")
+def c_fmu_dir(tmp_path_factory) -> Path:
+    """The hand-written test FMUs of tests/c_fmus (TypedIO, Crashy), built once per session."""
+    from tests.c_fmus import build_c_fmu, models
+
+    out = tmp_path_factory.mktemp("c_fmus")
+    for name in models():
+        build_c_fmu(name, out)
+    return out
+
+
 @dataclass
 class Slave:
     """An instantiated FMU with its log messages collected (fmpy's own FMU2Slave underneath)."""

@@ -15,26 +15,7 @@ from scipy.integrate import solve_ivp
 from pysim.acrobot import dynamics as ad
 from pysim.acrobot.dynamics import AcrobotParams
 
-TABLE_I = dict(m_u=0.2112, m_a=0.1979, l_u=0.148, l_a=0.145, l_cu=0.073, l_ca=0.083,
-               J_u=0.00129, J_a=0.00075, g=9.81)
-
-
-def lagrangian_accel(d: dict, x: np.ndarray, tau: float) -> np.ndarray:
-    """ddq of the general acrobot from M(q) ddq = B tau - C(q,dq) - G(q) + friction."""
-    qu, qa, dqu, dqa = x
-    mu, ma, lu, lcu, lca, Ju, Ja, g = (d[k] for k in ("m_u", "m_a", "l_u", "l_cu", "l_ca", "J_u", "J_a", "g"))
-    ca, sa = math.cos(qa), math.sin(qa)
-    M = np.array([[ma * lu**2 + 2 * ma * lu * lca * ca + ma * lca**2 + mu * lcu**2 + Ju + Ja,
-                   ma * lca**2 + ma * lu * lca * ca + Ja],
-                  [ma * lca**2 + ma * lu * lca * ca + Ja, ma * lca**2 + Ja]])
-    hc = -ma * lu * lca * sa
-    C = np.array([hc * (2 * dqu * dqa + dqa**2), -hc * dqu**2])
-    G = d["g"] * np.array([ma * lca * math.sin(qu + qa) + (ma * lu + mu * lcu) * math.sin(qu),
-                           ma * lca * math.sin(qu + qa)])
-    vc = d.get("v_c", 0.01)
-    fr = np.array([-d.get("b_u", 0.0) * dqu - d.get("c_u", 0.0) * math.tanh(dqu / vc),
-                   -d.get("b_a", 0.0) * dqa - d.get("c_a", 0.0) * math.tanh(dqa / vc)])
-    return np.linalg.solve(M, np.array([0.0, tau]) - C - G + fr)
+from tests.reference_acrobot import TABLE_I, lagrangian_accel
 
 
 def test_from_mapping_ignores_unknown_and_matches_table_one():

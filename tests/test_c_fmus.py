@@ -20,14 +20,6 @@ from tests.c_fmus import build_c_fmu, models, without_member
 GAIN = 2.5  # tests/c_fmus/TypedIO/resources/gain.txt
 
 
-@pytest.fixture(scope="session")
-def c_fmu_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("c_fmus")
-    for name in models():
-        build_c_fmu(name, out)
-    return out
-
-
 def test_both_models_are_there_and_an_unknown_one_lists_them(tmp_path):
     assert {"TypedIO", "Crashy"} <= set(models())
     with pytest.raises(ValueError, match=r"no test FMU 'Typed'.*available: .*Crashy.*TypedIO"):

@@ -15,42 +15,10 @@ import fmpy
 
 H = 0.002  # communication step, 500 Hz
 
-TABLE_I = dict(m_u=0.2112, m_a=0.1979, l_u=0.148, l_cu=0.073, l_ca=0.083, J_u=0.00129, J_a=0.00075, g=9.81)
+from tests.reference_acrobot import TABLE_I, hamiltonian_rhs
 
 
 # ------------------------------------------------------------------ independent reference (paper, eq. 6 generalized)
-
-def hamiltonian_rhs(p: dict, tau: float):
-    """dx/dt for x = (q_u, q_a, p_u, p_a): Hamilton's equations with M(q_a) of Section V.
-
-    Written from the paper in (q, p) coordinates, independently of the Modelica model
-    (which is in Lagrangian (q, dq) form), so agreement checks both.
-    """
-    a = p["m_a"] * p["l_u"] ** 2 + p["m_a"] * p["l_ca"] ** 2 + p["m_u"] * p["l_cu"] ** 2 + p["J_u"] + p["J_a"]
-    b = p["m_a"] * p["l_u"] * p["l_ca"]
-    d = p["m_a"] * p["l_ca"] ** 2 + p["J_a"]
-    g1 = p["g"] * (p["m_a"] * p["l_u"] + p["m_u"] * p["l_cu"])
-    g2 = p["g"] * p["m_a"] * p["l_ca"]
-
-    def rhs(t, x):
-        qu, qa, pu, pa = x
-        M = np.array([[a + 2 * b * math.cos(qa), d + b * math.cos(qa)], [d + b * math.cos(qa), d]])
-        dM = np.array([[-2 * b * math.sin(qa), -b * math.sin(qa)], [-b * math.sin(qa), 0.0]])
-        Minv = np.linalg.inv(M)
-        pv = np.array([pu, pa])
-        dq = Minv @ pv
-        dMinv = -Minv @ dM @ Minv
-        dpu = -(g2 * math.sin(qu + qa) + g1 * math.sin(qu))
-        dpa = -0.5 * pv @ dMinv @ pv - g2 * math.sin(qu + qa) + (tau(t) if callable(tau) else tau)
-        return [dq[0], dq[1], dpu, dpa]
-
-    def to_velocity(x):
-        qu, qa, pu, pa = x
-        M = np.array([[a + 2 * b * math.cos(qa), d + b * math.cos(qa)], [d + b * math.cos(qa), d]])
-        return np.linalg.solve(M, [pu, pa])
-
-    return rhs, to_velocity
-
 
 def run_acrobot(open_slave, seconds: float, torque=None, start=None, params=None, h: float = H):
     """Step the Acrobot FMU (2 ms unless h says otherwise); torque(k) gives the torque held over step k."""

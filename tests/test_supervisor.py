@@ -11,8 +11,7 @@ from pysim.acrobot.summary import summarize
 from pysim.acrobot.supervisor import OscillationSupervisor, RotationSupervisor, wrap_angle
 from pysim.acrobot.vnhc import VNHCController
 
-D = dict(m_u=0.2112, m_a=0.1979, l_u=0.148, l_a=0.145, l_cu=0.073, l_ca=0.083,
-         J_u=0.00129, J_a=0.00075, g=9.81)
+from tests.reference_acrobot import TABLE_I as D, plant, p_u_of
 
 
 def feed(sup, samples):
@@ -140,20 +139,8 @@ def test_validation_messages():
 
 
 # --- closed loop: sampled supervisor + controller (ZOH, 500 Hz) on an independent plant -------------
-MU, MA, LU, LCU, LCA, JU, JA, G = (D[k] for k in ("m_u", "m_a", "l_u", "l_cu", "l_ca", "J_u", "J_a", "g"))
-
-
 def _plant(x, tau):
-    qu, qa, dqu, dqa = x
-    c = math.cos(qa)
-    m11 = MA * LU**2 + 2 * MA * LU * LCA * c + MA * LCA**2 + MU * LCU**2 + JU + JA
-    m12 = MA * LCA**2 + MA * LU * LCA * c + JA
-    m22 = MA * LCA**2 + JA
-    hc = -MA * LU * LCA * math.sin(qa)
-    r1 = -hc * (2 * dqu * dqa + dqa**2) - G * (MA * LCA * math.sin(qu + qa) + (MA * LU + MU * LCU) * math.sin(qu))
-    r2 = tau + hc * dqu**2 - G * MA * LCA * math.sin(qu + qa)
-    det = m11 * m22 - m12 * m12
-    return np.array([dqu, dqa, (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det]), m11 * dqu + m12 * dqa
+    return np.array(plant(x, tau)), p_u_of(x)
 
 
 def run_supervised(sup, q0, T, h=0.002, sub=2):

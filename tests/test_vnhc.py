@@ -16,31 +16,12 @@ from pysim.acrobot.summary import summarize
 from pysim.acrobot.vnhc import SERVO_LIMIT_RAD, VNHCController, constraint_terms
 from pysim.acrobot.dynamics import AcrobotParams
 
-D = dict(m_u=0.2112, m_a=0.1979, l_u=0.148, l_a=0.145, l_cu=0.073, l_ca=0.083,
-         J_u=0.00129, J_a=0.00075, g=9.81)
+from tests.reference_acrobot import TABLE_I as D, mass_matrix, p_u_of, plant
 MU, MA, LU, LCU, LCA, JU, JA, G = (D[k] for k in ("m_u", "m_a", "l_u", "l_cu", "l_ca", "J_u", "J_a", "g"))
 
 
 def M_of(qa: float) -> tuple[float, float, float]:
-    c = math.cos(qa)
-    return (MA * LU**2 + 2 * MA * LU * LCA * c + MA * LCA**2 + MU * LCU**2 + JU + JA,
-            MA * LCA**2 + MA * LU * LCA * c + JA, MA * LCA**2 + JA)
-
-
-def plant(x, tau: float) -> list[float]:
-    """Frictionless Lagrangian acrobot: M ddq + C + G = [0, tau]."""
-    qu, qa, dqu, dqa = x
-    m11, m12, m22 = M_of(qa)
-    hc = -MA * LU * LCA * math.sin(qa)
-    r1 = -hc * (2 * dqu * dqa + dqa**2) - G * (MA * LCA * math.sin(qu + qa) + (MA * LU + MU * LCU) * math.sin(qu))
-    r2 = tau + hc * dqu**2 - G * MA * LCA * math.sin(qu + qa)
-    det = m11 * m22 - m12 * m12
-    return [dqu, dqa, (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det]
-
-
-def p_u_of(x) -> float:
-    m11, m12, _ = M_of(x[1])
-    return m11 * x[2] + m12 * x[3]
+    return mass_matrix(D, qa)
 
 
 def on_manifold(qu: float, pu: float, I: float) -> list[float]:

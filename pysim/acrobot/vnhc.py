@@ -133,6 +133,12 @@ class VNHCController:
             "q_u": "rad", "q_a": "rad", "dq_u": "rad/s", "dq_a": "rad/s", "I": "1",
             self.outputs[0]: "N.m" if mode == "torque" else "rad", "p_u": "kg.m2/s", "h": "rad",
         }
+        # The discrete (zero-order-hold) loop holds the error dynamics s^2 + kd s + kp only while
+        # |pole| h << 1; declared so the master warns about a step too coarse for the gains
+        # (defaults: poles at -20 rad/s, max_step 10 ms; the paper runs 2 ms).
+        disc = kd * kd - 4.0 * kp
+        fastest = (kd + math.sqrt(disc)) / 2.0 if disc >= 0.0 else math.sqrt(kp)
+        self.max_step: float | None = 0.2 / fastest if mode == "torque" else None
         self._p_u_prev = 0.0
         self._t_last = -math.inf
         self._p_u_last = 0.0

@@ -80,7 +80,7 @@ def _lock_is_free(folder: Path) -> bool:
         os.close(fd)
 
 
-def folder_status(folder: str | Path) -> dict[str, Any] | None:
+def folder_status(folder: str | Path, _lock_held_by_caller: bool = False) -> dict[str, Any] | None:
     """run.json of a folder with ``status`` corrected: a ``running`` run whose lock is free crashed."""
     folder = Path(folder)
     info = _read_run_json(folder)
@@ -88,7 +88,7 @@ def folder_status(folder: str | Path) -> dict[str, Any] | None:
         if (folder / TRACE_FILE).exists():
             return {"status": "unknown", "error": "trace.csv without run.json (written by another tool?)"}
         return None
-    if info.get("status") == "running" and _lock_is_free(folder):
+    if info.get("status") == "running" and (_lock_held_by_caller or _lock_is_free(folder)):
         info = dict(info, status="crashed",
                     error=f"the process (pid {info.get('pid')} on {info.get('host')}) died without finishing the run; "
                           "the trace holds what was flushed before (at most ~1 s of simulated time is lost)")
@@ -141,7 +141,7 @@ class RunFolder:
         if not old:
             return
         if not overwrite:
-            info = folder_status(self.path) or {}
+            info = folder_status(self.path, _lock_held_by_caller=True) or {}
             what = f"status {info.get('status', 'unknown')}"
             if info.get("started"):
                 what += f", started {info['started']}"

@@ -229,5 +229,4 @@ class SystemDescription:
         if self.analysis:
             lines.append(f"analysis: {self.analysis.target} on "
                          + ", ".join(f"{k}={v.label}" for k, v in self.analysis.signals.items()))
-        lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
