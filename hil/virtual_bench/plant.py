@@ -3,12 +3,11 @@
 Why a fine inner step (0.5 ms) inside each 2 ms tick: the real servo closes its PID loop far faster
 than the host loop, so the servo here reads the hip angle every inner step (a 0.5 ms Jacobi
 coupling), not with the co-simulated chain's 2 ms delay. Why fmpy's own FMU2Slave: it is what the
-engine loads FMUs with too, and 2 FMUs x 4 inner steps x 2 ms costs ~0.2 ms per tick.
+engine loads FMUs with too, and 2 FMUs x 4 inner steps cost 77 us per 2 ms tick (measured here).
 """
 
 from __future__ import annotations
 
-import os
 import shutil
 import tempfile
 from collections import deque
@@ -18,14 +17,7 @@ from pathlib import Path
 import fmpy
 from fmpy.fmi2 import FMU2Slave
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-FMU_DIR_ENV = "PYSIM_FMU_DIR"
-
-
-def fmu_dir() -> Path:
-    """``${FMU_DIR}`` as the engine resolves it: $PYSIM_FMU_DIR, else <repo>/build/fmus."""
-    env = os.environ.get(FMU_DIR_ENV)
-    return Path(env) if env else REPO_ROOT / "build" / "fmus"
+from pysim.cosim.system import FMU_DIR_ENV, default_fmu_dir  # ${FMU_DIR}: one rule for engine and bench
 
 
 class _Slave:
@@ -82,12 +74,13 @@ class BenchPhysics:
     ) -> None:
         self.h = inner_step
         self._tmp = Path(tempfile.mkdtemp(prefix="virtual_bench_"))
-        d = directory or fmu_dir()
+        d = directory or default_fmu_dir()
         try:
             self.plant = _Slave(d / "Acrobot.fmu", self._tmp, "plant")
             self.servo = _Slave(d / "ServoPID.fmu", self._tmp, "servo")
-            self.plant.set({"n_substeps": 1, **(plant_parameters or {}), **(start or {})})
-            self.servo.set({"n_substeps": 1, **(servo_parameters or {})})
+            # one RK4 step per inner step (the FMUs' max_internal_step defaults to 0.5 ms too)
+            self.plant.set({"max_internal_step": inner_step, **(plant_parameters or {}), **(start or {})})
+            self.servo.set({"max_internal_step": inner_step, **(servo_parameters or {})})
             for s in (self.plant, self.servo):
                 s.fmu.setupExperiment(startTime=0.0)
                 s.fmu.enterInitializationMode()
