@@ -31,7 +31,7 @@ def main() -> int:
                         str(ROOT / "hil" / "firmware" / "protocol.c"), "-o", str(elf)], check=True)
         size = subprocess.run(["avr-size", str(elf)], capture_output=True, text=True).stdout.strip() if shutil.which("avr-size") else ""
         out = ""
-        try:  # simavr runs forever (the program ends in a loop): stop it once "done" is printed
+        try:  # the program ends by sleeping with interrupts off, which ends simavr
             proc = subprocess.run(["simavr", "-m", "atmega2560", "-f", str(F_CPU), str(elf)], capture_output=True, text=True, timeout=5)
             out = proc.stdout + proc.stderr
         except subprocess.TimeoutExpired as e:

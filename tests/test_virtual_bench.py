@@ -183,16 +183,17 @@ def test_reboot_sends_a_new_info_and_comes_up_limp(bench_factory):
     first = c.handshake()
     c.mode(Mode.ARM)
     t0 = time.monotonic()
-    new = None
-    while time.monotonic() - t0 < 2.0 and new is None:
+    new = after = None  # the new INFO, and the first telemetry after it (from the same stream)
+    while time.monotonic() - t0 < 2.0 and after is None:
         for _, m in c.poll(0.1):
             if isinstance(m, Info):
                 new = m
             elif isinstance(m, Telemetry) and new is None:
                 c.send(Setpoint(goal_position=512, answers_tick=m.tick))
+            elif isinstance(m, Telemetry) and after is None:
+                after = m
     assert new is not None and new.boot_id != first.boot_id
-    _, tel = c.telemetry()
-    assert tel.tick < 10 and not tel.status & (Status.TORQUE_ENABLED | Status.ARMED)
+    assert after is not None and after.tick == 0 and not after.status & (Status.TORQUE_ENABLED | Status.ARMED)
     assert "FAULT reboot" in b.log_text()
 
 
@@ -234,9 +235,11 @@ def test_latency_fault_delays_replies(bench_factory):
 
     plain = bench_factory()
     slow = bench_factory(latency=0.004, jitter=0.002)
-    c1, c2 = BenchClient(plain.path), BenchClient(slow.path)
-    r1, r2 = rtt(c1), rtt(c2)
+    wire = bench_factory(baud=250_000)  # MODE 16 B + ACK 18 B at 25 kB/s: at least 1.36 ms
+    c1, c2, c3 = BenchClient(plain.path), BenchClient(slow.path), BenchClient(wire.path)
+    r1, r2, r3 = rtt(c1), rtt(c2), rtt(c3)
     assert r2 >= 0.004 and r2 - r1 > 0.003, (r1, r2)
+    assert r3 >= (16 + 18) * 10 / 250_000 and r3 - r1 > 0.001, (r1, r3)
 
 
 def test_version_mismatch_is_refused_at_handshake(bench_factory):

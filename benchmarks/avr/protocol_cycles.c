@@ -2,7 +2,9 @@
  * results printed on UART0). Built and run by benchmarks/bench_protocol_avr.py. The baseline
  * in the same run: avr-libc's hand-written CRC-16/CCITT (_crc_xmodem_update) over as many bytes
  * as a CRC-16 frame would cover. */
+#include <avr/interrupt.h>
 #include <avr/io.h>
+#include <avr/sleep.h>
 #include <stdio.h>
 #include <util/crc16.h>
 
@@ -50,5 +52,9 @@ int main(void)
     m.type = HP_SETPOINT; m.u.setpoint.goal_position = 600; m.u.setpoint.answers_tick = 1000;
     measure("SETPOINT", &m);
     printf("done\n");
+    while (!(UCSR0A & (1 << TXC0))) {} /* the last byte out */
+    cli();
+    sleep_enable();
+    sleep_cpu(); /* simavr ends the simulation on sleep with interrupts off */
     for (;;) {}
 }

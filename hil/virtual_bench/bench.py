@@ -18,7 +18,7 @@ import signal
 import time
 from pathlib import Path
 
-from hil.protocol import SERVO_CENTER, SERVO_DEG_PER_COUNT, SERVO_MAX_COUNT, Decoder, encode, rad_to_encoder_counts, servo_counts_to_rad
+from hil.protocol import FRAME_SIZES, SERVO_CENTER, SERVO_DEG_PER_COUNT, SERVO_MAX_COUNT, Decoder, encode, rad_to_encoder_counts, servo_counts_to_rad
 
 from .config import BenchConfig
 from .device import Device
@@ -40,7 +40,8 @@ class VirtualBench:
             inner_step=cfg.inner_step, start=cfg.start, dead_time=cfg.servo_dead_time,
             plant_parameters={"b_u": cfg.pivot_viscous, "c_u": cfg.pivot_coulomb},
         )
-        self.link = PtyLink(cfg.faults, self.rng, link)
+        self.link = PtyLink(cfg.faults, self.rng, link, baud=cfg.baud)
+        self._rx_pending: list[tuple[float, object]] = []  # (due, message) under wire-time emulation
         self.decoder = Decoder(version=cfg.faults.version)
         self.device = self._boot(time.monotonic())
         self.armed_once: float | None = None
@@ -64,18 +65,23 @@ class VirtualBench:
     # ------------------------------------------------------------------ host bytes
     def _idle(self, timeout: float) -> None:
         nxt = self.link.flush_due(time.monotonic())
-        if nxt is not None:
-            timeout = min(timeout, max(0.0, nxt - time.monotonic()))
+        for due in (nxt, self._rx_pending[0][0] if self._rx_pending else None):
+            if due is not None:
+                timeout = min(timeout, max(0.0, due - time.monotonic()))
         data, now = self.link.receive(timeout)
-        if not data:
-            return
         rejected_version = self.decoder.rejected["version"]
-        for msg in self.decoder.feed(data):
+        if data:
+            due = now
+            for msg in self.decoder.feed(data):  # with --baud: each frame is in when its last byte is
+                due += self.link.wire_time(FRAME_SIZES[msg.TYPE] + 3)
+                self._rx_pending.append((due, msg))
+        while self._rx_pending and self._rx_pending[0][0] <= time.monotonic():
+            at, msg = self._rx_pending.pop(0)
             was_armed = self.device.armed
-            for reply in self.device.handle(msg, now):
-                self._send(reply, now)
+            for reply in self.device.handle(msg, at):
+                self._send(reply, at)
             if self.device.armed and not was_armed and self.armed_once is None:
-                self.armed_once = now
+                self.armed_once = at
         if self.decoder.rejected["version"] > rejected_version:
             log.info("VERSION_MISMATCH: host frame of version %s, device speaks %d", self.decoder.last_foreign_version, self.device.version)
             self._send(self.device.version_mismatch(self.decoder.last_foreign_version or 0, now), now)

@@ -20,6 +20,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--realtime-priority", type=int, default=d.realtime_priority, help=f"SCHED_FIFO priority if permitted, 0 = off (default {d.realtime_priority})")
     g = ap.add_argument_group("device and physics")
     g.add_argument("--period", type=float, default=d.period, help=f"device tick [s] (default {d.period})")
+    g.add_argument("--baud", type=int, default=d.baud, help="emulate a UART's wire time at this rate, both ways (default 0: the pty's own speed)")
     g.add_argument("--inner-step", type=float, default=d.inner_step, help=f"servo + plant step [s] (default {d.inner_step})")
     g.add_argument("--encoder-cpr", type=int, default=d.encoder_cpr, help=f"encoder counts per revolution (default {d.encoder_cpr})")
     g.add_argument("--encoder-offset", type=int, default=d.encoder_offset, help="raw count at q_u = 0 (default 0)")
@@ -52,12 +53,14 @@ def config_from_args(a: argparse.Namespace) -> BenchConfig:
     ratio = a.period / a.inner_step
     if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
         problems.append(f"--period {a.period} must be a whole multiple of --inner-step {a.inner_step}")
+    if a.baud < 0:
+        problems.append(f"--baud must be >= 0 (0: no wire-time emulation), got {a.baud}")
     if a.encoder_cpr <= 0:
         problems.append(f"--encoder-cpr must be > 0, got {a.encoder_cpr}")
     if problems:
         raise SystemExit("virtual_bench: " + "; ".join(problems))
     return BenchConfig(
-        period=a.period, inner_step=a.inner_step, encoder_cpr=a.encoder_cpr, encoder_offset=a.encoder_offset,
+        period=a.period, inner_step=a.inner_step, baud=a.baud, encoder_cpr=a.encoder_cpr, encoder_offset=a.encoder_offset,
         encoder_noise=a.encoder_noise, servo_noise=a.servo_noise, servo_dead_time=a.servo_dead_time,
         pivot_viscous=a.pivot_viscous, pivot_coulomb=a.pivot_coulomb,
         start={k: getattr(a, k) for k in ("q_u", "q_a", "dq_u", "dq_a") if getattr(a, k) is not None},

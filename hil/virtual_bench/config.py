@@ -33,6 +33,7 @@ class BenchConfig:
     period: float = 0.002  # the device tick [s] (500 Hz, SUGAR)
     inner_step: float = 0.0005  # servo + plant step inside a tick [s]
     spin: float = 0.0005  # pacing: sleep until this long before the deadline, then spin
+    baud: int = 0  # > 0: emulate the UART's wire time (10 bits/byte) both ways; 0: the pty's own speed
     encoder_cpr: int = ENCODER_CPR_DEFAULT  # counts per revolution (a 1024-line quadrature encoder x4)
     encoder_offset: int = 0  # raw count at q_u = 0 (the device was powered on hanging at rest)
     encoder_noise: float = 0.0  # std of the bar-angle noise before quantization [counts]

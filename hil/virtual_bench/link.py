@@ -24,7 +24,7 @@ class PtyLink:
     """Owns the pty pair. Keeps the slave side open itself, so the master never sees EIO between
     host connections; writes are non-blocking and a full buffer (no host reading) drops frames."""
 
-    def __init__(self, faults: Faults, rng: random.Random, link: Path | None = None) -> None:
+    def __init__(self, faults: Faults, rng: random.Random, link: Path | None = None, baud: int = 0) -> None:
         self.master, self._slave = os.openpty()
         tty.setraw(self._slave)
         tty.setraw(self.master)
@@ -36,6 +36,8 @@ class PtyLink:
             link.symlink_to(self.path)
         self.faults = faults
         self.rng = rng
+        self.baud = baud  # > 0: emulate the UART's wire time (10 bits per byte) on top of the pty
+        self._line_free = 0.0  # when the emulated line has sent its last queued byte
         self.queue: list[tuple[float, bytes]] = []  # (release time, frame) under latency faults
         self.sending = True  # False after a stall fault
         self.counts = {"sent": 0, "dropped": 0, "corrupted": 0, "overflow": 0}
@@ -53,13 +55,20 @@ class PtyLink:
             b[i] = (b[i] + self.rng.randrange(1, 256)) % 256
             frame = bytes(b)
             self.counts["corrupted"] += 1
-        if f.latency or f.jitter:
-            release = now + f.latency + self.rng.uniform(0.0, f.jitter)
+        if f.latency or f.jitter or self.baud:
+            release = now + f.latency + (self.rng.uniform(0.0, f.jitter) if f.jitter else 0.0)
             if self.queue:
                 release = max(release, self.queue[-1][0])  # a serial line does not reorder
+            if self.baud:  # the frame is there when its last byte is: after the bytes queued before it
+                release = max(release, self._line_free) + self.wire_time(len(frame))
+                self._line_free = release
             self.queue.append((release, frame))
             return
         self._write(frame)
+
+    def wire_time(self, nbytes: int) -> float:
+        """Seconds that ``nbytes`` take on the emulated UART (8N1: 10 bits per byte); 0 without ``baud``."""
+        return nbytes * 10.0 / self.baud if self.baud else 0.0
 
     def flush_due(self, now: float) -> float | None:
         """Writes the delayed frames that are due; returns the next release time, if any."""
