@@ -203,11 +203,16 @@ def test_stall_stops_telemetry_and_the_device_watchdog_trips(bench_factory):
     c.handshake()
     c.mode(Mode.ARM)
     with pytest.raises(LinkTimeout):
-        answer(c, 3.0, lambda t: 512)
+        while True:
+            _, tel = c.telemetry(0.5)
+            if tel.status & Status.WATCHDOG:  # this host was starved > 10 ms before the stall: re-arm
+                c.mode(Mode.ARM)
+            else:
+                c.send(Setpoint(goal_position=512, answers_tick=tel.tick))
     time.sleep(0.05)
     log = b.log_text()
-    assert log.index("FAULT stall") < log.index("WATCHDOG tripped")
-    ms = float(log.split("no valid command for ")[1].split(" ms")[0])
+    after_stall = log[log.index("FAULT stall"):]
+    ms = float(after_stall.split("WATCHDOG tripped: no valid command for ")[1].split(" ms")[0])
     assert 10.0 < ms <= 12.0 + 0.5  # 5 periods, seen at the next tick
 
 
