@@ -86,7 +86,7 @@ class BenchPhysics:
                 s.fmu.enterInitializationMode()
                 s.fmu.exitInitializationMode()
         except Exception:
-            shutil.rmtree(self._tmp, ignore_errors=True)
+            self.close()  # free what was instantiated, remove the unzipped FMUs
             raise
         self.t = 0.0
         self._out = self.plant.vrs("q_u", "q_a", "dq_u", "dq_a")
