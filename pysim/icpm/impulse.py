@@ -1,0 +1,147 @@
+"""The ICPM impulse block: at each crossing of the section, I(k) = K e(k), realized by eq. (33).
+
+An impulse is a velocity jump dq1 = B(q) I (eq. 31, B of eq. 3); a real actuator cannot jump, so
+the paper drives dq1 to dq1_des = dq1(t_k) + B K e(k) with the high-gain law
+u = u_c + u_hg,  u_hg = B^-1 (Lambda (dq1_des - dq1)/mu - A_bar),  A_bar = A + B u_c,
+which makes ddq1 = Lambda (dq1_des - dq1)/mu: dq1 reaches dq1_des with time constant mu/lambda.
+The law stays on while ||dq1_des - dq1|| >= eps3 (the paper), and at most ``max_duration``
+(default 20 mu, a guard in case a sampled loop never gets there).
+
+Sampling matters: the block's output is held over each communication step h, so the sampled
+high-gain loop is dq1_err(k+1) = (1 - h lambda/mu) dq1_err(k): it converges monotonically only for
+h < mu/lambda and diverges for h > 2 mu/lambda. Each crossing logs the commanded and the achieved
+impulse and velocity jump, so a run shows how much of the designed impulse it delivered.
+
+Parameters: ``z_star`` (the fixed point, in the plant's ``section_state`` order), ``K`` (m x (2n-1))
+or ``gains`` (a JSON file from ``python -m pysim.icpm linearize``; a relative path is relative to
+the repository root), ``Lambda``, ``mu``, ``eps3``, ``max_duration``, ``level`` (q2* of the section),
+``direction`` (+1: dq2 >= 0 as in eq. 16), ``enabled`` (false: pass u_c through, log crossings only:
+what the linearization runs use).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from .plant import MechanicalPlant, partition
+from .section import SectionDetector
+from .vhc import gain_matrix
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def resolve_path(path: str | Path) -> Path:
+    p = Path(path)
+    return p if p.is_absolute() else REPO_ROOT / p
+
+
+def load_gains(path: str | Path) -> dict:
+    """The linearize command's JSON; the error says how to make it."""
+    p = resolve_path(path)
+    if not p.is_file():
+        raise FileNotFoundError(
+            f"ICPM gains file {p} not found: create it with `python -m pysim.icpm linearize SCENARIO --out {path}` "
+            "or give K inline")
+    return json.loads(p.read_text())
+
+
+class ICPMImpulse:
+    """Inputs: plant positions, velocities and u_c (ports ``uc_<input>``). Outputs: the plant's inputs."""
+
+    plant_class: ClassVar[type[MechanicalPlant]]
+    model_parameters: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, z_star, mu: float, K=None, gains: str | None = None, Lambda=1.0, eps3: float = 1e-3,
+                 max_duration: float | None = None, level: float = 0.0, direction: int = 1,
+                 enabled: bool = True, model: dict[str, float] | None = None) -> None:
+        P = self.plant_class
+        self.plant = P(**(model or {}))
+        self.n = n = len(P.positions)
+        self.m = m = n - 1
+        self.z_star = np.asarray(z_star, dtype=float)
+        if self.z_star.shape != (2 * n - 1,):
+            raise ValueError(f"z_star must have {2 * n - 1} entries {P.section_state}; got {z_star!r}")
+        if mu <= 0:
+            raise ValueError(f"mu must be > 0 s; got {mu!r}")
+        self.enabled = bool(enabled)
+        self.mu, self.eps3 = float(mu), float(eps3)
+        self.max_duration = 20.0 * self.mu if max_duration is None else float(max_duration)
+        self.Lambda = gain_matrix(Lambda, m, "Lambda")
+        self.K = np.zeros((m, 2 * n - 1))
+        if self.enabled:
+            if K is None and gains is None:
+                raise ValueError("give K (a matrix) or gains (a JSON file from `python -m pysim.icpm linearize`)")
+            self.K = np.atleast_2d(np.asarray(K if K is not None else load_gains(gains)["K"], dtype=float))
+            if self.K.shape != (m, 2 * n - 1):
+                raise ValueError(f"K must be {m}x{2 * n - 1}; got shape {self.K.shape}")
+        state_names = tuple(P.positions) + tuple(P.velocities)
+        self._z_idx = [state_names.index(s) for s in P.section_state]
+        self.inputs = state_names + tuple(f"uc_{u}" for u in P.inputs)
+        self.outputs = tuple(P.inputs)
+        self.units = {**dict(zip(P.inputs, P.input_units)), **{f"uc_{u}": un for u, un in zip(P.inputs, P.input_units)}}
+        self.detector = SectionDetector(n - 1, level, direction, rate=2 * n - 1,
+                                        derivatives={i: n + i for i in range(n)})
+        self._events: list[dict] = []
+        self._active = False
+
+    def reset(self, t0: float, u: np.ndarray) -> None:
+        self.detector.reset()
+        self.detector.update(t0, u[:2 * self.n])
+        self._events, self._active, self._t_prev, self._k = [], False, t0, 0
+
+    def _start(self, tc: float, x_c: np.ndarray, t: float, q: np.ndarray, dq: np.ndarray) -> None:
+        self._k += 1
+        z = x_c[self._z_idx]
+        e = z - self.z_star
+        event = {"t": tc, "event": "crossing", "k": self._k, "z": z.tolist(), "e": e.tolist(),
+                 "e_norm": float(np.linalg.norm(e))}
+        if self.enabled:
+            I = self.K @ e
+            part = partition(self.plant.mass_matrix(q), self.plant.bias(q, dq))
+            jump = part.B @ I
+            self._dq1_des, self._dq1_start = dq[:self.m] + jump, dq[:self.m].copy()
+            self._t_start, self._I_cmd, self._I_acc, self._active = t, I, np.zeros(self.m), True
+            event.update(I=I.tolist(), dq1_jump_desired=jump.tolist())
+        self._events.append(event)
+
+    def _finish(self, t: float, dq: np.ndarray, reason: str) -> None:
+        self._active = False
+        self._events.append({
+            "t": t, "event": "impulse_done", "k": self._k, "reason": reason, "duration": t - self._t_start,
+            "I_commanded": self._I_cmd.tolist(), "I_achieved": self._I_acc.tolist(),
+            "dq1_jump_desired": (self._dq1_des - self._dq1_start).tolist(),
+            "dq1_jump_achieved": (dq[:self.m] - self._dq1_start).tolist(),
+            "passive_velocity_after": float(dq[self.m]),
+        })
+
+    def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        n, m = self.n, self.m
+        x = u[:2 * n]
+        q, dq, uc = x[:n], x[n:], u[2 * n:]
+        h = t - self._t_prev
+        self._t_prev = t
+        if self._active:
+            self._I_acc += self._u_last_hg * h  # the previous output was held over [t - h, t]
+            err = self._dq1_des - dq[:m]
+            if np.linalg.norm(err) < self.eps3:
+                self._finish(t, dq, "converged")
+            elif t - self._t_start >= self.max_duration:
+                self._finish(t, dq, "max_duration")
+        hit = self.detector.update(t, x)
+        if hit is not None and not self._active:
+            self._start(hit[0], hit[1], t, q, dq)
+        if self._active:
+            part = partition(self.plant.mass_matrix(q), self.plant.bias(q, dq))
+            err = self._dq1_des - dq[:m]
+            total = np.linalg.solve(part.B, self.Lambda @ err / self.mu - part.A)
+            self._u_last_hg = total - uc
+            y[:m] = total
+        else:
+            y[:m] = uc
+
+    def events(self) -> list[dict]:
+        return list(self._events)

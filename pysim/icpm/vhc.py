@@ -1,0 +1,80 @@
+"""The continuous VHC controller u_c of eq. (9): feedback linearization of rho = q1 - Phi(q2).
+
+With ddq1 = A + B u and ddq2 = C + D u (eq. 3), rho'' = A - Phi'' dq2^2 - Phi' C + (B - Phi' D) u
+(eq. 8), so u_c = (B - Phi' D)^-1 (-A + Phi'' dq2^2 + Phi' C - kp rho - kd rho') gives
+rho'' = -kp rho - kd rho' (eq. 10) on the continuous model. In the co-simulation the block is
+sampled and its output held over the step, so that identity holds up to O(h).
+
+A plant family binds it with a subclass that names its plant model::
+
+    class CartPendulumVHC(VHCController):
+        plant_class = CartPendulum
+        model_parameters = CartPendulum.parameters
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from .constraint import Constraint
+from .plant import MechanicalPlant, partition
+
+
+def gain_matrix(value, m: int, name: str) -> np.ndarray:
+    """A scalar, a diagonal (list of m) or an m x m matrix -> m x m array."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        return float(a) * np.eye(m)
+    if a.ndim == 1 and a.size == m:
+        return np.diag(a)
+    if a.shape == (m, m):
+        return a
+    raise ValueError(f"{name} must be a number, a list of {m} (the diagonal) or a {m}x{m} matrix; got {value!r}")
+
+
+def rho_ports(m: int, prefix: str) -> tuple[str, ...]:
+    return (prefix,) if m == 1 else tuple(f"{prefix}{i + 1}" for i in range(m))
+
+
+class VHCController:
+    """Enforces rho = 0 with eq. (9). Inputs: the plant's positions and velocities. Outputs: u_c on
+    the plant's input names, rho and drho (for the summary and plots)."""
+
+    plant_class: ClassVar[type[MechanicalPlant]]
+    model_parameters: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, constraint: str, c, kp=1.0, kd=1.0, model: dict[str, float] | None = None) -> None:
+        P = self.plant_class
+        self.plant = P(**(model or {}))
+        self.m = len(P.positions) - 1
+        self.constraint = Constraint(constraint, c)
+        if len(self.constraint.c) != self.m:
+            raise ValueError(f"c must have {self.m} entries (one per active joint {P.positions[:self.m]}); got {c!r}")
+        self.kp = gain_matrix(kp, self.m, "kp")
+        self.kd = gain_matrix(kd, self.m, "kd")
+        self.inputs = tuple(P.positions) + tuple(P.velocities)
+        self.rho_names = rho_ports(self.m, "rho")
+        self.outputs = tuple(P.inputs) + self.rho_names + rho_ports(self.m, "drho")
+        self.units = dict(zip(P.inputs, P.input_units))
+        self.n = self.m + 1
+
+    def control(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(u_c, rho, drho) at the state (q, dq)."""
+        part = partition(self.plant.mass_matrix(q), self.plant.bias(q, dq))
+        _, dphi, ddphi = self.constraint.phi(q[self.m])
+        rho, drho = self.constraint.rho(q, dq)
+        G = part.B - np.outer(dphi, part.D)
+        rhs = -part.A + ddphi * dq[self.m] ** 2 + dphi * part.C - self.kp @ rho - self.kd @ drho
+        return np.linalg.solve(G, rhs), rho, drho
+
+    def reset(self, t0: float, u: np.ndarray) -> None:
+        pass
+
+    def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        n, m = self.n, self.m
+        uc, rho, drho = self.control(u[:n], u[n:])
+        y[:m] = uc
+        y[m:2 * m] = rho
+        y[2 * m:3 * m] = drho
