@@ -16,7 +16,8 @@ Parameters: ``z_star`` (the fixed point, in the plant's ``section_state`` order)
 or ``gains`` (a JSON file from ``python -m pysim.icpm linearize``; a relative path is relative to
 the repository root), ``Lambda``, ``mu``, ``eps3``, ``max_duration``, ``level`` (q2* of the section),
 ``direction`` (+1: dq2 >= 0 as in eq. 16), ``enabled`` (false: pass u_c through, log crossings only:
-what the linearization runs use).
+what the linearization runs use). Read by the linearize command only: ``lqr_Q``, ``lqr_R`` (default
+identity), ``fd_eps`` (the finite-difference steps), ``return_time`` (longest wait for a crossing).
 """
 
 from __future__ import annotations
@@ -57,7 +58,8 @@ class ICPMImpulse:
 
     def __init__(self, z_star, mu: float, K=None, gains: str | None = None, Lambda=1.0, eps3: float = 1e-3,
                  max_duration: float | None = None, level: float = 0.0, direction: int = 1,
-                 enabled: bool = True, model: dict[str, float] | None = None) -> None:
+                 enabled: bool = True, lqr_Q=None, lqr_R=None, fd_eps=None, return_time: float = 10.0,
+                 model: dict[str, float] | None = None) -> None:
         P = self.plant_class
         self.plant = P(**(model or {}))
         self.n = n = len(P.positions)
@@ -68,6 +70,8 @@ class ICPMImpulse:
         if mu <= 0:
             raise ValueError(f"mu must be > 0 s; got {mu!r}")
         self.enabled = bool(enabled)
+        # linearization settings (read by pysim.icpm.linearize, kept here so one table holds the design)
+        self.lqr_Q, self.lqr_R, self.fd_eps, self.return_time = lqr_Q, lqr_R, fd_eps, float(return_time)
         self.mu, self.eps3 = float(mu), float(eps3)
         self.max_duration = 20.0 * self.mu if max_duration is None else float(max_duration)
         self.Lambda = gain_matrix(Lambda, m, "Lambda")

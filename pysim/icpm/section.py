@@ -70,17 +70,19 @@ class SectionDetector:
         tau = s0 / (s0 - s1)
         for _ in range(60):  # safeguarded Newton: bisection keeps the bracket
             f = _hermite(s0, s1, d0, d1, h, tau)
+            if abs(f) < 1e-16:
+                break
             if f < 0:
                 lo = tau
             else:
                 hi = tau
+            if hi - lo < 1e-15:
+                break
             t2 = tau * tau
             df = ((6 * t2 - 6 * tau) * s0 + (3 * t2 - 4 * tau + 1) * h * d0
                   + (-6 * t2 + 6 * tau) * s1 + (3 * t2 - 2 * tau) * h * d1)
             nxt = tau - f / df if df != 0 else math.nan
             tau = nxt if lo < nxt < hi else 0.5 * (lo + hi)
-            if hi - lo < 1e-15 or abs(f) < 1e-15:
-                break
         return tau
 
     def _interpolate(self, tau: float, h: float) -> np.ndarray:
