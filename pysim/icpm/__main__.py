@@ -16,14 +16,19 @@ def _root() -> None:
 
 
 @app.command()
-def linearize(scenario: Path, out: Path = typer.Option(..., "--out", help="JSON file for A, B, K, eigenvalues")) -> None:
+def linearize(
+    scenario: Path,
+    out: Path = typer.Option(..., "--out", help="JSON file for A, B, K, eigenvalues"),
+    step: float = typer.Option(None, "--step", help="communication step instead of the scenario's [s]"),
+    eps: list[float] = typer.Option(None, "--eps", help="finite-difference eps (repeat) instead of the block's fd_eps"),
+) -> None:
     """Finite-difference A and B of the Poincare map around z* by co-simulation, then the LQR gain K."""
     from pysim.cosim.system import SystemFileError
 
     from .linearize import LinearizeError, linearize as run, report, write
 
     try:
-        res = run(scenario)
+        res = run(scenario, step=step, eps=eps or None)
     except (LinearizeError, SystemFileError, FileNotFoundError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2)

@@ -71,8 +71,9 @@ def _is_icpm(target: str) -> bool:
 class PoincareMap:
     """z -> P(z) by co-simulation runs of the scenario."""
 
-    def __init__(self, setup: Setup) -> None:
+    def __init__(self, setup: Setup, step: float | None = None) -> None:
         self.s = setup
+        self.step_override = step
         P = setup.cls.plant_class
         self.P = P
         self.level = float(setup.params.get("level", 0.0))
@@ -97,7 +98,7 @@ class PoincareMap:
     def __call__(self, z: np.ndarray) -> np.ndarray:
         over = {**self._start(z), f"{self.s.block}.enabled": False}
         stop = self.stop_time or self.return_time
-        system = engine.load(self.s.scenario, over, stop_time=stop)
+        system = engine.load(self.s.scenario, over, step=self.step_override, stop_time=stop)
         result = engine.simulate(system)
         self.runs += 1
         if result.status != "completed":
@@ -111,7 +112,7 @@ class PoincareMap:
                                  f"block's return_time or check z_star")
         if self.stop_time is None:  # later runs stop shortly after the nominal return (1.5 periods)
             h = self.step = system.step
-            self.stop_time = math.ceil(1.5 * crossings[0]["t"] / h) * h
+            self.stop_time = round(math.ceil(1.5 * crossings[0]["t"] / h) * h, 12)
         return np.asarray(crossings[0]["z"], dtype=float)
 
 
@@ -144,13 +145,14 @@ def pairs(values) -> list[list[float]]:
     return [[float(np.real(v)), float(np.imag(v))] for v in values]
 
 
-def linearize(scenario: str | Path) -> dict[str, Any]:
+def linearize(scenario: str | Path, step: float | None = None, eps: list[float] | None = None) -> dict[str, Any]:
+    """A, B, K and the checks for the scenario's ICPM block (``step``/``eps`` override the scenario's)."""
     setup = find_icpm(Path(scenario))
     p = setup.params
     z_star = np.asarray(p["z_star"], dtype=float)
     N = z_star.size
-    eps_list = [float(e) for e in (p.get("fd_eps") or [1e-4, 1e-3, 1e-2])]
-    pmap = PoincareMap(setup)
+    eps_list = [float(e) for e in (eps or p.get("fd_eps") or [1e-4, 1e-3, 1e-2])]
+    pmap = PoincareMap(setup, step)
     fixed_point_residual = pmap(z_star) - z_star
     results = {eps: jacobians(pmap, z_star, eps) for eps in eps_list}
     ref_eps = sorted(eps_list)[len(eps_list) // 2]

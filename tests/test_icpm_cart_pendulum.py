@@ -1,0 +1,125 @@
+"""ICPM on the cart-pendulum through the co-simulation: section events, the finite-difference Poincare
+map against the continuous-time map (scipy), LQR, and convergence of a perturbed start."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+
+from pysim.cartpendulum.blocks import CartPendulumVHC
+from pysim.icpm import engine
+from pysim.icpm.continuous import ContinuousMap
+from pysim.icpm.linearize import linearize
+from pysim.icpm.section import PoincareSection
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = ROOT / "scenarios" / "icpm_cart_pendulum.toml"
+Z_STAR = np.array([0.0, -0.675, 0.45])
+
+
+def test_section_interpolates_the_crossing_time_within_the_step():
+    """s = sin(w t - phi) sampled at 10 ms: crossings at (phi + 2 pi k)/w to O(h^4), not O(h)."""
+    w, phi, h = 2.0, 0.3, 0.01
+    block = PoincareSection(signal="s", rate="ds", states=["c"], derivatives={"c": "dc"})
+    u = lambda t: np.array([math.sin(w * t - phi), w * math.cos(w * t - phi), math.cos(w * t), -w * math.sin(w * t)])  # noqa: E731
+    y = np.zeros(1)
+    block.reset(0.0, u(0.0))
+    for k in range(1, 1001):
+        block.step(k * h, u(k * h), y)
+    ev = block.events()
+    assert len(ev) == int(y[0]) == 4
+    exact = [(phi + 2 * math.pi * k) / w for k in range(4)]
+    t_err = max(abs(e["t"] - x) for e, x in zip(ev, exact))
+    z_err = max(abs(e["z"]["c"] - math.cos(w * x)) for e, x in zip(ev, exact))
+    print("crossing time error", t_err, "state error", z_err)
+    assert t_err < 1e-8 and z_err < 1e-8
+    assert t_err < 1e-4 * h, "far better than the tick after the crossing"
+
+
+@pytest.fixture(scope="module")
+def lin(fmu_dir):
+    """The co-simulated map at h = 1 ms, eps in {3e-4, 1e-3, 3e-3}."""
+    return linearize(SCENARIO, step=0.001, eps=[3e-4, 1e-3, 3e-3])
+
+
+@pytest.fixture(scope="module")
+def continuous():
+    ctrl = CartPendulumVHC(constraint="sine", c=[-1.5], kp=2.0, kd=1.0, model=dict(m_c=1, m_p=1, l=1, g=9.81, b_x=0))
+    return ContinuousMap(ctrl).jacobians(Z_STAR, 1e-4)
+
+
+def test_finite_difference_A_is_stable_under_eps(lin):
+    spread = lin["eps_spread"]
+    print("eps spread", spread)
+    assert max(spread["A_max_abs_diff"]) < 1e-3 * np.max(np.abs(lin["A"]))
+    assert max(spread["B_max_abs_diff"]) < 1e-3 * np.max(np.abs(lin["B"]))
+
+
+def test_cosimulated_map_approaches_the_continuous_map(lin, continuous):
+    A_c, B_c = continuous
+    dA = np.max(np.abs(np.array(lin["A"]) - A_c))
+    dB = np.max(np.abs(np.array(lin["B"]) - B_c))
+    print("h = 1 ms: max |A - A_cont| =", dA, " max |B - B_cont| =", dB)
+    assert dA < 0.05 and dB < 0.05
+    eig_c = np.linalg.eigvals(A_c)
+    assert np.min(np.abs(eig_c - 1.0)) < 1e-4, "the continuous map has the neutral multiplier 1 (the orbit family)"
+
+
+def test_lqr_closes_the_loop(lin):
+    A, B, K = (np.array(lin[k]) for k in ("A", "B", "K"))
+    assert lin["controllable"] and np.linalg.matrix_rank(control.ctrb(A, B)) == 3
+    assert max(abs(complex(*e)) for e in lin["eig_A"]) >= 1.0 - 1e-3, "open loop is not asymptotically stable"
+    closed = np.linalg.eigvals(A + B @ K)
+    print("eig(A + B K):", closed)
+    assert np.max(np.abs(closed)) < 0.5
+    _, _, E = control.dlqr(A, B, np.eye(3), np.eye(1))
+    assert np.allclose(np.sort_complex(closed), np.sort_complex(E), atol=1e-9), "K is python-control's dlqr gain"
+
+
+def test_perturbed_start_converges_to_the_orbit(lin):
+    """The paper's Sec. 4.3 start, K from the co-simulated map: ||e(k)|| falls >= 100x within 30 crossings."""
+    system = engine.load(SCENARIO, {"icpm.K": lin["K"], "icpm.gains": ""}, stop_time=20.0)
+    result = engine.simulate(system)
+    assert result.status == "completed", result.error
+    e = result.summary["e_norm_per_crossing"]
+    print("||e(k)||:", np.array(e))
+    assert len(e) >= 12
+    assert min(e[:30]) <= e[0] / 100.0
+    assert result.summary["convergence_rate"] < 0.7
+    assert result.summary["rho"]["final_max_abs"] < 1e-2, "the VHC holds on the stabilized orbit"
+    theta = result.signal("plant.theta")
+    assert np.max(np.abs(theta[result.time > 5.0])) < 0.61, "stays in the stabilizable band |theta| < 0.61 (eq. 38)"
+
+
+def test_linearize_command_writes_the_json_keys(tmp_path, fmu_dir):
+    out = tmp_path / "lin.json"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run([sys.executable, "-m", "pysim.icpm", "linearize", str(SCENARIO), "--out", str(out),
+                           "--step", "0.002", "--eps", "0.001"], capture_output=True, text=True, env=env, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    for word in ("A =", "B =", "K (I = K e) =", "eig(A)", "eig(A + B K)", "controllable: True"):
+        assert word in proc.stdout
+    res = json.loads(out.read_text())
+    for key in ("A", "B", "K", "eig_A", "eig_closed", "Q", "R", "z_star", "eps_spread"):
+        assert key in res, key
+    assert np.array(res["A"]).shape == (3, 3) and np.array(res["K"]).shape == (1, 3)
+    assert all(len(p) == 2 for p in res["eig_closed"])
+
+
+def test_linearize_names_a_scenario_without_icpm_block(tmp_path, fmu_dir):
+    text = SCENARIO.read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("pysim.cartpendulum.blocks:CartPendulumICPM", "pysim.cosim.blocks:SineBlock"))
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run([sys.executable, "-m", "pysim.icpm", "linearize", str(bad), "--out", str(tmp_path / "x.json")],
+                          capture_output=True, text=True, env=env, cwd=ROOT)
+    assert proc.returncode == 2
+    assert "error:" in proc.stderr
