@@ -123,3 +123,21 @@ def test_linearize_names_a_scenario_without_icpm_block(tmp_path, fmu_dir):
                           capture_output=True, text=True, env=env, cwd=ROOT)
     assert proc.returncode == 2
     assert "error:" in proc.stderr
+
+
+@pytest.mark.parametrize("name", ["icpm_cart_pendulum", "icpm_cart_pendulum_fig4", "icpm_tiptoebot",
+                                  "vlp_injection", "vlp_dissipation"])
+def test_new_scenarios_load_and_check(fmu_dir, name):
+    """Every scenario passes the engine's load-time checks (wiring, units, parameters) with its gains file."""
+    system = engine.load(ROOT / "scenarios" / f"{name}.toml")
+    assert system.analysis is not None and ":" in system.analysis["processor"]
+    assert system.step <= (0.005 / 10 if name.startswith("icpm_cart") else 1e-4 / 5 if name == "icpm_tiptoebot" else 0.002)
+
+
+def test_fig4_start_at_rest_is_stabilized(fmu_dir):
+    """Eq. (43): from rest upright the first impulse fires at t = 0 and the orbit is reached."""
+    result = engine.simulate(engine.load(ROOT / "scenarios" / "icpm_cart_pendulum_fig4.toml", stop_time=12.0))
+    e = result.summary["e_norm_per_crossing"]
+    print("Fig. 4 ||e(k)||:", np.array(e))
+    assert result.summary["t_crossings"][0] == 0.0
+    assert e[-1] < e[0] / 50

@@ -15,7 +15,9 @@ impulse and velocity jump, so a run shows how much of the designed impulse it de
 Parameters: ``z_star`` (the fixed point, in the plant's ``section_state`` order), ``K`` (m x (2n-1))
 or ``gains`` (a JSON file from ``python -m pysim.icpm linearize``; a relative path is relative to
 the repository root), ``Lambda``, ``mu``, ``eps3``, ``max_duration``, ``level`` (q2* of the section),
-``direction`` (+1: dq2 >= 0 as in eq. 16), ``enabled`` (false: pass u_c through, log crossings only:
+``direction`` (+1: dq2 >= 0 as in eq. 16), ``start_on_section`` (a start exactly in the section counts
+as crossing 1, as for the paper's Fig. 4 start at rest; otherwise a crossing needs q2 - q2* < 0 before),
+``enabled`` (false: pass u_c through, log crossings only:
 what the linearization runs use). Read by the linearize command only: ``lqr_Q``, ``lqr_R`` (default
 identity), ``fd_eps`` (the finite-difference steps), ``return_time`` (longest wait for a crossing).
 """
@@ -58,7 +60,7 @@ class ICPMImpulse:
 
     def __init__(self, z_star, mu: float, K=None, gains: str | None = None, Lambda=1.0, eps3: float = 1e-3,
                  max_duration: float | None = None, level: float = 0.0, direction: int = 1,
-                 enabled: bool = True, lqr_Q=None, lqr_R=None, fd_eps=None, return_time: float = 10.0,
+                 enabled: bool = True, start_on_section: bool = False, lqr_Q=None, lqr_R=None, fd_eps=None, return_time: float = 10.0,
                  model: dict[str, float] | None = None) -> None:
         P = self.plant_class
         self.plant = P(**(model or {}))
@@ -70,6 +72,7 @@ class ICPMImpulse:
         if mu <= 0:
             raise ValueError(f"mu must be > 0 s; got {mu!r}")
         self.enabled = bool(enabled)
+        self.start_on_section = bool(start_on_section)
         # linearization settings (read by pysim.icpm.linearize, kept here so one table holds the design)
         self.lqr_Q, self.lqr_R, self.fd_eps, self.return_time = lqr_Q, lqr_R, fd_eps, float(return_time)
         self.mu, self.eps3 = float(mu), float(eps3)
@@ -96,6 +99,7 @@ class ICPMImpulse:
         self.detector.reset()
         self.detector.update(t0, u[:2 * self.n])
         self._events, self._active, self._t_prev, self._k = [], False, t0, 0
+        self._first = True
 
     def _start(self, tc: float, x_c: np.ndarray, t: float, q: np.ndarray, dq: np.ndarray) -> None:
         self._k += 1
@@ -136,6 +140,11 @@ class ICPMImpulse:
             elif t - self._t_start >= self.max_duration:
                 self._finish(t, dq, "max_duration")
         hit = self.detector.update(t, x)
+        if self._first:
+            self._first = False
+            d = self.detector
+            if self.enabled and self.start_on_section and d._s(x) == 0.0 and d.direction * x[d.rate] >= 0.0:
+                hit = (t, x.copy())  # x(t0) is in the section (eq. 16 includes dq2 = 0): fire at once
         if hit is not None and not self._active:
             self._start(hit[0], hit[1], t, q, dq)
         if self._active:

@@ -49,6 +49,9 @@ class SectionDetector:
 
         A start exactly on the section (s = 0) is not a crossing: it needs s < 0 before.
         """
+        if self.history and t == self.history[-1][0]:
+            self.history[-1] = (t, np.array(x, dtype=float))  # the same instant again (reset, then tick 0)
+            return None
         self.history.append((t, np.array(x, dtype=float)))
         if len(self.history) > 3:
             self.history.pop(0)
