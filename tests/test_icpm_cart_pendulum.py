@@ -141,3 +141,15 @@ def test_fig4_start_at_rest_is_stabilized(fmu_dir):
     print("Fig. 4 ||e(k)||:", np.array(e))
     assert result.summary["t_crossings"][0] == 0.0
     assert e[-1] < e[0] / 50
+
+
+def test_floquet_multipliers_match_the_closed_form(lin):
+    """On the constraint manifold the VHC error obeys rho'' + kd rho' + kp rho = 0 independently of the orbit,
+    so the transverse multipliers are exp(lambda T) for the roots lambda of s^2 + kd s + kp (kp = 2, kd = 1) and
+    T the return time; the orbit family adds the multiplier 1. The co-simulated A must show exactly that."""
+    T = lin["return_time"]
+    lam = np.roots([1.0, 1.0, 2.0])
+    expected = np.sort_complex(np.append(np.exp(lam * T), 1.0))
+    got = np.sort_complex(np.array([complex(*e) for e in lin["eig_A"]]))
+    print("eig(A) co-simulated:", got, " closed form:", expected, " T =", T)
+    assert np.max(np.abs(got - expected)) < 0.01

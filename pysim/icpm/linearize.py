@@ -112,6 +112,7 @@ class PoincareMap:
                                  f"block's return_time or check z_star")
         if self.stop_time is None:  # later runs stop shortly after the nominal return (1.5 periods)
             h = self.step = system.step
+            self.period = float(crossings[0]["t"])
             self.stop_time = round(math.ceil(1.5 * crossings[0]["t"] / h) * h, 12)
         return np.asarray(crossings[0]["z"], dtype=float)
 
@@ -184,6 +185,7 @@ def linearize(scenario: str | Path, step: float | None = None, eps: list[float] 
             "B_max_abs_diff": [float(np.max(np.abs(results[e][1] - B))) for e in eps_list],
         },
         "fixed_point_residual": fixed_point_residual.tolist(),
+        "return_time": pmap.period,
         "step": pmap.step,
         "runs": pmap.runs,
         "plant_parameters": pmap.model,
