@@ -17,7 +17,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from pysim.icpm import engine  # noqa: E402
+import pysim  # noqa: E402
 
 SCENARIO = REPO / "scenarios" / "icpm_cart_pendulum.toml"
 MU = 0.005
@@ -25,7 +25,7 @@ STEPS = [1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3, 2.5e-3, 4e-3, 5e-3]
 
 
 def study(h: float) -> dict:
-    result = engine.simulate(engine.load(SCENARIO, {}, step=h, stop_time=20.0))
+    result = pysim.simulate(pysim.load(SCENARIO, {}, step=h, stop_time=20.0))
     s = result.summary or {}
     e = s.get("e_norm_per_crossing", [])
     ratios = s.get("impulses", {}).get("jump_achieved_over_desired", [])

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from pysim.cartpendulum.blocks import CartPendulumVHC
-from pysim.icpm import engine
+import pysim
 from pysim.icpm.continuous import ContinuousMap
 from pysim.icpm.linearize import linearize
 from pysim.icpm.section import PoincareSection
@@ -86,8 +86,8 @@ def test_lqr_closes_the_loop(lin):
 
 def test_perturbed_start_converges_to_the_orbit(lin):
     """The paper's Sec. 4.3 start, K from the co-simulated map: ||e(k)|| falls >= 100x within 30 crossings."""
-    system = engine.load(SCENARIO, {"icpm.K": lin["K"], "icpm.gains": ""}, stop_time=20.0)
-    result = engine.simulate(system)
+    system = pysim.load(SCENARIO, {"icpm.K": lin["K"], "icpm.gains": ""}, stop_time=20.0)
+    result = pysim.simulate(system)
     assert result.status == "completed", result.error
     e = result.summary["e_norm_per_crossing"]
     print("||e(k)||:", np.array(e))
@@ -129,14 +129,14 @@ def test_linearize_names_a_scenario_without_icpm_block(tmp_path, fmu_dir):
                                   "vlp_injection", "vlp_dissipation"])
 def test_new_scenarios_load_and_check(fmu_dir, name):
     """Every scenario passes the engine's load-time checks (wiring, units, parameters) with its gains file."""
-    system = engine.load(ROOT / "scenarios" / f"{name}.toml")
-    assert system.analysis is not None and ":" in system.analysis["processor"]
+    system = pysim.load(ROOT / "scenarios" / f"{name}.toml")
+    assert system.analysis is not None and ":" in system.analysis.target
     assert system.step <= (0.005 / 10 if name.startswith("icpm_cart") else 1e-4 / 5 if name == "icpm_tiptoebot" else 0.002)
 
 
 def test_fig4_start_at_rest_is_stabilized(fmu_dir):
     """Eq. (43): from rest upright the first impulse fires at t = 0 and the orbit is reached."""
-    result = engine.simulate(engine.load(ROOT / "scenarios" / "icpm_cart_pendulum_fig4.toml", stop_time=12.0))
+    result = pysim.simulate(pysim.load(ROOT / "scenarios" / "icpm_cart_pendulum_fig4.toml", stop_time=12.0))
     e = result.summary["e_norm_per_crossing"]
     print("Fig. 4 ||e(k)||:", np.array(e))
     assert result.summary["t_crossings"][0] == 0.0

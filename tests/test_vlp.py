@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pysim.icpm import engine
+import pysim
 from pysim.vlp.analysis import VLPAnalysis, e_avg, e_avg_rate
 from pysim.vlp.vnhc import VLPConstraint, vnhc_length
 
@@ -45,7 +45,7 @@ def test_energy_rate_formula_matches_finite_differences_of_E_avg():
 def test_E_avg_is_non_decreasing_along_the_500Hz_injection(fmu_dir, T_l, tol):
     """Theorem 2 with the VNHC sampled at 500 Hz: E_avg never falls below its running maximum by more than
     `tol` of it (the error from the zero-order hold and, with the servo, its lag), and it grows 400x to rotation."""
-    result = engine.simulate(engine.load(ROOT / "scenarios" / "vlp_injection.toml", {"plant.T_l": T_l}, stop_time=25.0))
+    result = pysim.simulate(pysim.load(ROOT / "scenarios" / "vlp_injection.toml", {"plant.T_l": T_l}, stop_time=25.0))
     assert result.status == "completed", result.error
     s = result.summary
     print(f"T_l = {T_l}: E_avg {s['E_avg_start']:.4g} -> {s['E_avg_end']:.4g} J, t_rotation {s['t_rotation']}, "
@@ -58,7 +58,7 @@ def test_E_avg_is_non_decreasing_along_the_500Hz_injection(fmu_dir, T_l, tol):
 
 
 def test_opposite_sign_dissipates(fmu_dir):
-    result = engine.simulate(engine.load(ROOT / "scenarios" / "vlp_dissipation.toml"))
+    result = pysim.simulate(pysim.load(ROOT / "scenarios" / "vlp_dissipation.toml"))
     s = result.summary
     assert s["E_avg_end"] < 0.01 * s["E_avg_start"]
     assert s["t_rotation"] is None

@@ -12,5 +12,5 @@ The engine (``pysim/cosim``) never imports this package; this package never impo
 - :mod:`pysim.icpm.impulse`: I(k) = K e(k) realized by the high-gain law (33);
 - :mod:`pysim.icpm.linearize`: A, B of the Poincare map by running the co-simulation, LQR gain K;
 - :mod:`pysim.icpm.analysis`: the [analysis] processor (||e(k)||, convergence rate, rho);
-- :mod:`pysim.icpm.engine`: the one place that calls the co-simulation engine.
+- :mod:`pysim.icpm.continuous`: the continuous-time map (scipy), the reference for the co-simulated one.
 """

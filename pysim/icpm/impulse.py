@@ -30,7 +30,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .plant import MechanicalPlant, partition
+from .plant import MechanicalPlant, partition, small_inverse
 from .section import SectionDetector
 from .vhc import gain_matrix
 
@@ -105,7 +105,7 @@ class ICPMImpulse:
         self._k += 1
         z = x_c[self._z_idx]
         e = z - self.z_star
-        event = {"t": tc, "event": "crossing", "k": self._k, "z": z.tolist(), "e": e.tolist(),
+        event = {"t": float(tc), "event": "crossing", "k": self._k, "z": z.tolist(), "e": e.tolist(),
                  "e_norm": float(np.linalg.norm(e))}
         if self.enabled:
             I = self.K @ e
@@ -150,7 +150,7 @@ class ICPMImpulse:
         if self._active:
             part = partition(self.plant.mass_matrix(q), self.plant.bias(q, dq))
             err = self._dq1_des - dq[:m]
-            total = np.linalg.solve(part.B, self.Lambda @ err / self.mu - part.A)
+            total = small_inverse(part.B) @ (self.Lambda @ err / self.mu - part.A)
             self._u_last_hg = total - uc
             y[:m] = total
         else:

@@ -23,7 +23,7 @@ from typing import Any
 import control
 import numpy as np
 
-from . import engine
+import pysim
 from .impulse import ICPMImpulse
 
 
@@ -46,7 +46,7 @@ def find_icpm(scenario: Path) -> Setup:
     blocks = tomllib.loads(scenario.read_text()).get("components", {})
     names = [n for n, t in blocks.items() if "block" in t]
     # load with every block's ICPM disabled: the gains file may not exist yet (this makes it)
-    system = engine.load(scenario, {f"{n}.enabled": False for n in names if _is_icpm(blocks[n]["block"])})
+    system = pysim.load(scenario, {f"{n}.enabled": False for n in names if _is_icpm(blocks[n]["block"])})
     found = [(name, spec) for name, spec in system.blocks.items() if issubclass(spec.cls, ICPMImpulse)]
     if len(found) != 1:
         raise LinearizeError(f"{scenario}: needs exactly one ICPM impulse block; found {[n for n, _ in found]} "
@@ -98,13 +98,13 @@ class PoincareMap:
     def __call__(self, z: np.ndarray) -> np.ndarray:
         over = {**self._start(z), f"{self.s.block}.enabled": False}
         stop = self.stop_time or self.return_time
-        system = engine.load(self.s.scenario, over, step=self.step_override, stop_time=stop)
-        result = engine.simulate(system)
+        system = pysim.load(self.s.scenario, over, step=self.step_override, stop_time=stop)
+        result = pysim.simulate(system)
         self.runs += 1
         if result.status != "completed":
             raise LinearizeError(f"run from z = {z.tolist()} {result.status}: {result.error}")
         if not self.model:
-            self.model = {k: v for k, v in result.run.model_parameters.get(self.s.plant, {}).items()
+            self.model = {k: v for k, v in result.model_parameters.get(self.s.plant, {}).items()
                           if k in self.P.parameters}
         crossings = [e for e in result.events if e.get("block") == self.s.block and e.get("event") == "crossing"]
         if not crossings:

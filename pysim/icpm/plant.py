@@ -39,9 +39,20 @@ def lagrange_bias(dM: np.ndarray, dq: np.ndarray, dV: np.ndarray) -> np.ndarray:
 
     One formula for every plant, so a plant family writes only M, dM/dq and dV/dq.
     """
+    # matmul, not a 3-operand einsum: 10x cheaper at n = 2..3 (measured), and this runs every tick
     Mdot = dM @ dq
-    quad = np.einsum("j,jki,k->i", dq, dM, dq)
+    quad = (dM.transpose(2, 0, 1) @ dq) @ dq
     return Mdot @ dq - 0.5 * quad + dV
+
+
+def small_inverse(a: np.ndarray) -> np.ndarray:
+    """Inverse of a 1x1 or 2x2 matrix in closed form (np.linalg.inv costs ~10 us per call), else LAPACK."""
+    if a.shape == (1, 1):
+        return np.array([[1.0 / a[0, 0]]])
+    if a.shape == (2, 2):
+        det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+        return np.array([[a[1, 1], -a[0, 1]], [-a[1, 0], a[0, 0]]]) / det
+    return np.linalg.inv(a)
 
 
 @dataclass(frozen=True)
@@ -60,7 +71,7 @@ def partition(M: np.ndarray, h: np.ndarray) -> Partition:
     m = M.shape[0] - 1
     M11, M12, M22 = M[:m, :m], M[:m, m], M[m, m]
     h1, h2 = h[:m], h[m]
-    B = np.linalg.inv(M11 - np.outer(M12, M12) / M22)
+    B = small_inverse(M11 - np.outer(M12, M12) / M22)
     A = B @ (M12 * h2 - h1 * M22) / M22
     D = -(M12 @ B) / M22
     C = -(M12 @ A + h2) / M22

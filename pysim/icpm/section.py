@@ -137,7 +137,7 @@ class PoincareSection:
         hit = self.detector.update(t, u)
         if hit is not None:
             tc, x = hit
-            self._events.append({"t": tc, "event": "crossing", "k": len(self._events) + 1,
+            self._events.append({"t": float(tc), "event": "crossing", "k": len(self._events) + 1,
                                  "z": {s: float(x[i]) for s, i in zip(self.states, self._idx)}})
         y[0] = len(self._events)
 

@@ -19,7 +19,7 @@ from typing import ClassVar
 import numpy as np
 
 from .constraint import Constraint
-from .plant import MechanicalPlant, partition
+from .plant import MechanicalPlant, partition, small_inverse
 
 
 def gain_matrix(value, m: int, name: str) -> np.ndarray:
@@ -67,7 +67,7 @@ class VHCController:
         rho, drho = self.constraint.rho(q, dq)
         G = part.B - np.outer(dphi, part.D)
         rhs = -part.A + ddphi * dq[self.m] ** 2 + dphi * part.C - self.kp @ rho - self.kd @ drho
-        return np.linalg.solve(G, rhs), rho, drho
+        return small_inverse(G) @ rhs, rho, drho
 
     def reset(self, t0: float, u: np.ndarray) -> None:
         pass
