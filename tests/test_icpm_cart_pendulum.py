@@ -146,10 +146,15 @@ def test_fig4_start_at_rest_is_stabilized(fmu_dir):
 def test_floquet_multipliers_match_the_closed_form(lin):
     """On the constraint manifold the VHC error obeys rho'' + kd rho' + kp rho = 0 independently of the orbit,
     so the transverse multipliers are exp(lambda T) for the roots lambda of s^2 + kd s + kp (kp = 2, kd = 1) and
-    T the return time; the orbit family adds the multiplier 1. The co-simulated A must show exactly that."""
+    T the return time; the orbit family adds the multiplier 1 (moved slightly by the sampling)."""
     T = lin["return_time"]
     lam = np.roots([1.0, 1.0, 2.0])
-    expected = np.sort_complex(np.append(np.exp(lam * T), 1.0))
-    got = np.sort_complex(np.array([complex(*e) for e in lin["eig_A"]]))
-    print("eig(A) co-simulated:", got, " closed form:", expected, " T =", T)
-    assert np.max(np.abs(got - expected)) < 0.01
+    expected = np.sort_complex(np.exp(lam * T))
+    eig = np.array([complex(*e) for e in lin["eig_A"]])
+    neutral = eig[np.argmin(np.abs(eig - 1.0))]
+    transverse = np.sort_complex([e for e in eig if e != neutral])
+    print("eig(A) co-simulated:", eig, " closed form:", expected, "and 1, T =", T)
+    assert np.max(np.abs(transverse - expected)) < 2e-3
+    # the sampled VHC (held over h = 1 ms) pumps a little energy each period: measured 1.015 here,
+    # 1.004 at h = 0.25 ms, 1.000 on the continuous map (docs/icpm.md)
+    assert 1.0 < neutral.real < 1.02 and abs(neutral.imag) < 1e-9
