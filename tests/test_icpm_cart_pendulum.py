@@ -158,3 +158,25 @@ def test_floquet_multipliers_match_the_closed_form(lin):
     # the sampled VHC (held over h = 1 ms) pumps a little energy each period: measured 1.015 here,
     # 1.004 at h = 0.25 ms, 1.000 on the continuous map (docs/icpm.md)
     assert 1.0 < neutral.real < 1.02 and abs(neutral.imag) < 1e-9
+
+
+def test_high_gain_impulse_approaches_the_ideal_impulse(fmu_dir):
+    """One impulse at the first crossing, mu = 1 ms, h = 50 us: the active velocity lands on dq1_des and
+    the passive velocity jumps as the impulse manifold (eq. 25) says, up to the O(mu) drift of the
+    passive dynamics during the impulse."""
+    system = pysim.load(SCENARIO, {"icpm.K": [[0.0, 0.0, 2.0]], "icpm.gains": "", "icpm.mu": 0.001,
+                                   "icpm.eps3": 1e-6, "plant.x": 0.0, "plant.theta": 0.0, "plant.dx": -0.7,
+                                   "plant.dtheta": 0.47},
+                        step=5e-5, stop_time=1.6)
+    result = pysim.simulate(system)
+    done = [e for e in result.events if e.get("event") == "impulse_done"]
+    assert done, result.events[:3]
+    imp = done[0]
+    print({k: imp[k] for k in ("duration", "dq1_jump_desired", "dq1_jump_achieved", "dq2_jump_achieved",
+                               "dq2_jump_impulse_manifold")})
+    assert imp["reason"] == "converged"
+    assert abs(imp["dq1_jump_achieved"][0] - imp["dq1_jump_desired"][0]) < 1e-5
+    assert abs(imp["dq1_jump_desired"][0]) > 0.02, "a real jump"
+    ideal = imp["dq2_jump_impulse_manifold"]
+    assert abs(imp["dq2_jump_achieved"] - ideal) < 0.05 * abs(ideal)
+    assert abs(imp["I_achieved"][0] - imp["I_commanded"][0]) < 0.05 * abs(imp["I_commanded"][0])

@@ -112,6 +112,9 @@ class ICPMImpulse:
             part = partition(self.plant.mass_matrix(q), self.plant.bias(q, dq))
             jump = part.B @ I
             self._dq1_des, self._dq1_start = dq[:self.m] + jump, dq[:self.m].copy()
+            # eq. (25), the impulse manifold: what an ideal impulse does to the passive velocity
+            M = part.M
+            self._dq2_start, self._dq2_ideal = float(dq[self.m]), float(-(M[self.m, :self.m] @ jump) / M[self.m, self.m])
             self._t_start, self._I_cmd, self._I_acc, self._active = t, I, np.zeros(self.m), True
             event.update(I=I.tolist(), dq1_jump_desired=jump.tolist())
         self._events.append(event)
@@ -124,6 +127,8 @@ class ICPMImpulse:
             "dq1_jump_desired": (self._dq1_des - self._dq1_start).tolist(),
             "dq1_jump_achieved": (dq[:self.m] - self._dq1_start).tolist(),
             "passive_velocity_after": float(dq[self.m]),
+            "dq2_jump_achieved": float(dq[self.m]) - self._dq2_start,
+            "dq2_jump_impulse_manifold": self._dq2_ideal,
         })
 
     def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
