@@ -56,7 +56,8 @@ def cart() -> None:
         K, E = lqr(A, B)
         print(f"-- physics, g = {g}: A =\n{A}\n   B = {B.ravel()}\n   eig(A) = {eig(A)}\n   dlqr(Q=I, R=1): K = {K.ravel()}, "
               f"eig(A+BK) = {eig(A + B @ K)}\n   max |A - A_printed| = {np.max(np.abs(A - CART_A)):.3f}, "
-              f"max |B - B_printed| = {np.max(np.abs(B - CART_B)):.3f}")
+              f"max |B - B_printed| = {np.max(np.abs(B - CART_B)):.3f}\n"
+              f"   printed K on this A, B: eig(A+BK) = {eig(A + B @ CART_K)}")
     c = cosim("icpm_cart_pendulum")
     if c:
         A, B, K = (np.array(c[k]) for k in ("A", "B", "K"))
