@@ -6,7 +6,7 @@ alike.  So the system file names a class (``processor = "module:Class"``) and wh
 signals it reads under which role names; the engine hands it a :class:`RunData`::
 
     class MyAnalysis:
-        signals_required: tuple[str, ...] = ("q_u",)
+        signals_required: tuple[str, ...] = ("angle",)
         signals_optional: tuple[str, ...] = ()
         def __init__(self, **settings) -> None             # the [analysis] table's other keys
         def summarize(self, run: RunData) -> dict           # JSON-able -> summary.json

@@ -556,8 +556,8 @@ class _Builder:
             self.problems.append("[initial] must be a table: provider = \"module:Class\", component = \"...\", settings")
             return None
         if "provider" not in table:
-            self.problems.append("[initial] needs provider = \"module:Class\" (e.g. provider = "
-                                 "\"pysim.acrobot.manifold:ManifoldStart\"), the class that computes the start state")
+            self.problems.append("[initial] needs provider = \"module:Class\", the class of the plant's package that "
+                                 "computes the start state (see docs/system-format.md)")
             return None
         target = table["provider"]
         cls, problem = import_target(target, "[initial] provider")
@@ -787,8 +787,8 @@ class _Builder:
             self.problems.append("[analysis] must be a table: processor = \"module:Class\", signals = {...}")
             return None
         if "processor" not in table:
-            self.problems.append("[analysis] needs processor = \"module:Class\" (e.g. processor = "
-                                 "\"pysim.acrobot.analysis:VNHCAnalysis\") and signals = { role = \"component.variable\" }")
+            self.problems.append("[analysis] needs processor = \"module:Class\" (the plant package's post-processor) and "
+                                 "signals = { role = \"component.variable\" } (see docs/system-format.md)")
             return None
         target = table["processor"]
         cls, problem = import_target(target, "[analysis] processor")
