@@ -201,7 +201,8 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
                 raise RunFolderError(str(folder.path), str(sink.error.strerror))
         master = Master(system)
         with _Signals():
-            trace = master.run(sink, progress, progress_every or max(1, system.n_ticks // 200))
+            trace = master.run(sink, progress, progress_every or max(1, system.n_ticks // 200),
+                               flush_seconds=_flush_seconds(system))
         result = _result(system, trace, folder)
         if sink is not None and sink.error is not None:
             result.status = "failed"
@@ -222,6 +223,15 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
         trace.exception.result = result  # type: ignore[attr-defined]
         raise trace.exception
     return result
+
+
+def _flush_seconds(system: SystemDescription) -> float:
+    """How often trace.csv is appended: every second, or as often as a component class asks
+    (``flush_seconds``): a device-clocked bench needs each flush to fit the idle time between two
+    ticks (500 rows of 23 columns took 15 ms, 10 rows 0.12 ms, measured), not one long pause a second."""
+    asked = [getattr(spec.cls, "flush_seconds", None) for spec in system.stepped.values()
+             if getattr(spec, "kind", "") == "class"]
+    return min([1.0] + [float(x) for x in asked if isinstance(x, (int, float)) and x > 0])
 
 
 def _result(system: SystemDescription, trace: RunTrace, folder: RunFolder | None) -> Result:

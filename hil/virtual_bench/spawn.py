@@ -26,7 +26,10 @@ class BenchProcess:
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT), *filter(None, [env.get("PYTHONPATH")])])
         self._log = open(self.log_path, "w")
-        self.proc = subprocess.Popen([sys.executable, "-m", "hil.virtual_bench", *args], stdout=subprocess.PIPE, stderr=self._log, env=env, text=True)
+        # Its own session: a Ctrl-C in the host's terminal goes to the host's process group only, so
+        # the bench (a device, in the stand-in) is still there to receive the host's safe shutdown.
+        self.proc = subprocess.Popen([sys.executable, "-m", "hil.virtual_bench", *args], stdout=subprocess.PIPE, stderr=self._log, env=env, text=True,
+                                     start_new_session=True)
         deadline = time.monotonic() + startup_timeout
         line = ""
         while time.monotonic() < deadline:

@@ -1,0 +1,12 @@
+"""The HIL bridge: the SUGAR bench (or its virtual twin) as a co-simulation component.
+
+    [components.bench]
+    component = "hil.bridge:BenchComponent"
+    parameters = { port = "virtual" }      # or "/dev/ttyACM0", or a pty path
+
+See hil/README.md ("Running a HIL session") and hil.bridge.component for the life cycle.
+"""
+
+from .component import BenchComponent
+
+__all__ = ["BenchComponent"]

@@ -1,0 +1,137 @@
+"""The host end of the serial link for the bridge: pyserial to open the port, then raw reads.
+
+Why not pyserial's read() in the loop: its timeout is a port setting (changing it per call is a
+tcsetattr), and the loop needs a different timeout every tick (until the telemetry deadline,
+until the link deadline). So the port is opened and configured by pyserial (the same code for
+/dev/ttyACM0 and a pty), and the tick loop waits on its file descriptor with select().
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import time
+from collections.abc import Callable
+
+import serial
+
+from hil.protocol import PROTOCOL_VERSION, Ack, Decoder, Error, Hello, Info, Message, Mode, ModeCommand, encode
+
+
+class LinkClosed(ConnectionError):
+    """The port is gone (closed, hung up, USB unplugged)."""
+
+
+class HandshakeError(RuntimeError):
+    pass
+
+
+class HostLink:
+    def __init__(self, port: str, baud: int) -> None:
+        try:
+            self.serial = serial.Serial(port, baudrate=baud, timeout=0, write_timeout=0.05)
+        except (serial.SerialException, OSError) as exc:
+            raise LinkClosed(f"cannot open {port}: {exc}") from None
+        self.fd = self.serial.fileno()
+        self.decoder = Decoder()
+        self.seq = 0
+        self.t0 = time.perf_counter()
+        self.last_byte = self.t0
+        self.bytes_in = 0
+        self.closed = False
+
+    def flush_stale(self, quiet: float = 0.01) -> int:
+        """Drop what the device sent before we were listening: the OS buffer and whatever arrives
+        within ``quiet`` s (a device sends every 2 ms, so the line is never quiet; a partial frame
+        left over is resynchronised by the decoder). Returns the number of bytes dropped."""
+        self.serial.reset_input_buffer()
+        dropped = 0
+        end = time.perf_counter() + quiet
+        while (left := end - time.perf_counter()) > 0:
+            r, _, _ = select.select([self.fd], [], [], left)
+            if r:
+                dropped += len(self._read_raw())
+        self.decoder = Decoder()  # counts start with the run
+        return dropped
+
+    def _read_raw(self) -> bytes:
+        try:
+            data = os.read(self.fd, 4096)
+        except BlockingIOError:
+            return b""
+        except OSError as exc:  # EIO: the other side of a pty closed; ENXIO/ENODEV: USB unplugged
+            raise LinkClosed(f"the port was closed ({exc.strerror})") from None
+        if not data:
+            raise LinkClosed("the port was closed (end of file)")
+        return data
+
+    def send(self, msg: Message) -> float:
+        msg.seq = self.seq
+        msg.timestamp_us = int((time.perf_counter() - self.t0) * 1e6) & 0xFFFFFFFF
+        self.seq = (self.seq + 1) & 0xFFFF
+        try:
+            os.write(self.fd, encode(msg))
+        except OSError as exc:
+            raise LinkClosed(f"cannot write to the port ({exc.strerror})") from None
+        return time.perf_counter()
+
+    def read(self, timeout: float) -> list[tuple[float, Message]]:
+        """Messages that arrive within ``timeout`` [s]; returns after the first read that had bytes."""
+        r, _, _ = select.select([self.fd], [], [], max(0.0, timeout))
+        if not r:
+            return []
+        data = self._read_raw()
+        now = time.perf_counter()
+        self.last_byte = now
+        self.bytes_in += len(data)
+        return [(now, m) for m in self.decoder.feed(data)]
+
+    def wait_for(self, pred: Callable[[Message], bool], timeout: float,
+                 other: Callable[[float, Message], None] | None = None) -> tuple[float, Message] | None:
+        """The first message matching ``pred`` within ``timeout`` (None if none); the others go to ``other``."""
+        end = time.perf_counter() + timeout
+        found: tuple[float, Message] | None = None
+        while found is None and (left := end - time.perf_counter()) > 0:
+            for t, m in self.read(left):
+                if found is None and pred(m):
+                    found = (t, m)
+                elif other is not None:
+                    other(t, m)
+        return found
+
+    def handshake(self, timeout: float, retries: int = 4) -> Info:
+        """HELLO -> INFO; a device speaking another protocol version is refused by name."""
+        for _ in range(retries):
+            self.send(Hello())
+            got = self.wait_for(lambda m: isinstance(m, Info), timeout / retries)
+            if got is not None:
+                return got[1]  # type: ignore[return-value]
+            if self.decoder.last_foreign_version is not None:
+                raise HandshakeError(
+                    f"protocol version mismatch: the device speaks version {self.decoder.last_foreign_version}, this "
+                    f"host version {PROTOCOL_VERSION}; flash the firmware that matches this host (hil/firmware) "
+                    "or use the host version that matches the firmware")
+        raise HandshakeError(
+            f"no INFO answer to HELLO within {timeout:g} s ({self.bytes_in} bytes received, decoder rejected "
+            f"{dict(self.decoder.rejected)}): is the device connected, powered and running the bench firmware, "
+            "and is the baud rate right?")
+
+    def mode(self, mode: Mode, timeout: float, retries: int = 3,
+             other: Callable[[float, Message], None] | None = None) -> Message | None:
+        """A MODE command; the ACK or ERROR answering it, or None if none came (retried)."""
+        for _ in range(retries):
+            cmd = ModeCommand(mode=mode)
+            self.send(cmd)
+            got = self.wait_for(lambda m, s=cmd.seq: (isinstance(m, Ack) and m.acked_seq == s)
+                                or (isinstance(m, Error) and m.ref_seq == s), timeout / retries, other)
+            if got is not None:
+                return got[1]
+        return None
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            try:
+                self.serial.close()
+            except Exception:  # noqa: BLE001 - a port already gone
+                pass
