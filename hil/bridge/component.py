@@ -8,12 +8,16 @@ Life cycle against the component protocol (pysim.cosim.component):
     setup()                the model parameters; wait for a telemetry frame (values at t_0)
     exit_initialization()  ARM; the first armed telemetry is tick 0 (the master's t_0)
     per tick k:
-      do_step(t_(k-1), h)  block until telemetry k (device tick k0 + k); not there
-                           ``telemetry_timeout`` after k-1 arrived: lost (outputs hold, ``gap``)
+      do_step(t_(k-1), h)  block until telemetry k (device tick k0 + k); if tick k+1 comes
+                           first, k was lost (outputs hold, ``gap``; k+1 serves the next tick)
       read_outputs(t_k)    q_u, q_a, counts and flags into the signal vector
       write_inputs(t_k)    SETPOINT k if within ``deadline`` of telemetry k's arrival, else not
                            sent (``late`` at k+1; the device holds its goal)
     close()                legs straight (SAFE), wait until straight, torque off; on every path
+
+Why the tick numbers alone decide what was lost, not a timeout: the device is the clock. A
+device that is late (a slow tick) makes the master late too, as it should; a frame lost on
+the wire shows as a skipped tick number one period later. Only silence is timed (the link).
 
 Why misses are counted, not fatal: a bench loses a frame now and then and the controller copes;
 what must end a run is a pattern (``max_consecutive_misses`` in a row, which is also when the
@@ -80,12 +84,12 @@ class BenchComponent:
         self._running = False
         self._closed = False
         self._scheduler: tuple[int, int] | None = None
+        self._realtime = False
         self._t = 0.0
         self._k = 0
         self._k0 = 0
         self._tel: Telemetry | None = None
         self._arrival = 0.0
-        self._expected_arrival = 0.0
         self._stash: list[tuple[float, Telemetry]] = []
         self._row = -1
         self._gap = False
@@ -209,6 +213,8 @@ class BenchComponent:
 
     def exit_initialization(self) -> None:
         assert self.link is not None
+        self._scheduler = realtime.enter(self.settings.realtime_priority, self.log)  # before ARM: it collects garbage
+        self._realtime = True
         reply = self.link.mode(Mode.ARM, self.settings.timing.mode_timeout, other=self._other_checked)
         if not _acked(reply):
             raise self._error("arm", f"ARM was not accepted ({_describe(reply)})")
@@ -217,7 +223,6 @@ class BenchComponent:
             raise self._error("arm", "no armed telemetry within 100 ms of the ARM acknowledgement")
         arrival, tel = got
         self._running = True
-        self._scheduler = realtime.enter(self.settings.realtime_priority, self.log)
         self._k0 = tel.tick
         self._k = 0
         self._record(arrival, tel)
@@ -248,17 +253,23 @@ class BenchComponent:
         link = self.link
         got: tuple[float, Telemetry] | None = None
         stale = 0
-        while got is None:
-            if self._stash:
-                if self._stash[0][1].tick == expected:
+        lost = False
+        while got is None and not lost:
+            while self._stash and got is None and not lost:
+                a, m = self._stash[0]
+                if m.tick == expected:
                     got = self._stash.pop(0)
-                break  # a later tick in hand: this one is lost
+                elif m.tick > expected:
+                    lost = True  # a later tick came first: this one was lost (kept for the next tick)
+                else:
+                    self._stash.pop(0)
+                    stale += 1
+            if got is not None or lost:
+                break
             now = time.perf_counter()
-            tel_deadline = self._expected_arrival + tm.telemetry_timeout  # after telemetry k-1 (or its expected arrival)
-            link_deadline = link.last_byte + tm.link_timeout
             try:
                 # Read first, judge after: bytes already waiting (the host was busy) are not a lost link.
-                msgs = link.read(min(tel_deadline, link_deadline) - now)
+                msgs = link.read(link.last_byte + tm.link_timeout - now)
             except LinkClosed as exc:
                 now = time.perf_counter()
                 self.link_lost = {"cause": "closed", "ms_since_last_byte": (now - link.last_byte) * 1e3}
@@ -270,23 +281,15 @@ class BenchComponent:
                     raise self._error("telemetry", f"link lost: no bytes for {(now - link.last_byte) * 1e3:.1f} ms "
                                                    f"({tm.link_timeout / self._period:g} periods); the device is stalled, "
                                                    "unplugged or powered off")
-                if now >= tel_deadline:
-                    break
                 continue
             for a, m in msgs:
                 if isinstance(m, Telemetry):
-                    if m.tick == expected and got is None:
-                        got = (a, m)
-                    elif m.tick < expected:
-                        if m.tick < self._k0:
-                            raise self._error("telemetry", f"the device's tick went back from {expected - 1} to {m.tick}: "
-                                                           "it rebooted")
-                        stale += 1
-                    else:
-                        self._stash.append((a, m))
+                    if m.tick < self._k0:
+                        raise self._error("telemetry", f"the device's tick went back from {expected - 1} to {m.tick}: "
+                                                       "it rebooted")
+                    self._stash.append((a, m))
                 else:
                     self._other_checked(a, m)
-        self._expected_arrival += self._period
         if got is None:
             self._row = self.timing_log.new_tick(self._k)
             self.timing_log.flag(self._row, FLAG_GAP)
@@ -310,7 +313,6 @@ class BenchComponent:
         self.timing_log.set(self._row, device_tick=tel.tick, device_time_us=tel.timestamp_us, arrival_s=arrival - self.link.t0,
                             read_s=read_at - self.link.t0, device_command_age_us=tel.last_cmd_age_us, status=tel.status)
         self._arrival = arrival
-        self._expected_arrival = arrival
         self._take(tel)
         st = tel.status
         if not st & Status.ARMED:
@@ -396,7 +398,8 @@ class BenchComponent:
         if self._closed:
             return
         self._closed = True
-        realtime.leave(self._scheduler, self.log)
+        if self._realtime:
+            realtime.leave(self._scheduler, self.log)
         blocked = threading.current_thread() is threading.main_thread()
         sigs = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
         if blocked:

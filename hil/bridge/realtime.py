@@ -9,11 +9,20 @@ same process may go on (a batch, a notebook). Linux's RT throttling (95%) keeps 
 
 from __future__ import annotations
 
+import gc
 import os
 
 
 def enter(priority: int, log: list[str]) -> tuple[int, int] | None:
-    """Switch to SCHED_FIFO ``priority``; returns what to restore (None: nothing changed)."""
+    """Switch to SCHED_FIFO ``priority``; returns what to restore (None: nothing changed).
+
+    Also stops the garbage collector for the run (after one collection, the survivors frozen):
+    a full collection in a process holding many objects took 55 ms (measured, in a pytest
+    process), 27 ticks. The loop allocates no cycles (frames and messages are freed by
+    reference counting), so nothing accumulates; the collector is back on at the end."""
+    gc.collect()
+    gc.freeze()
+    gc.disable()
     if priority <= 0:
         return None
     try:
@@ -27,6 +36,8 @@ def enter(priority: int, log: list[str]) -> tuple[int, int] | None:
 
 
 def leave(saved: tuple[int, int] | None, log: list[str]) -> None:
+    gc.enable()
+    gc.unfreeze()
     if saved is None:
         return
     try:

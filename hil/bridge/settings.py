@@ -60,12 +60,11 @@ class Timing:
     """Deadlines and timeouts [s] (fractions of the 2 ms period where it matters).
 
     ``deadline``: a command later than this after its telemetry's arrival is not sent (the device
-    holds its goal) and counts as a miss. ``telemetry_timeout``: a telemetry frame not here this
-    long after the previous one's arrival is lost (a miss; outputs hold). ``link_timeout``: no byte
-    at all for this long is a lost link (3 periods: the run ends within 10 ms)."""
+    holds its goal) and counts as a miss. ``link_timeout``: no byte at all for this long is a lost
+    link (3 periods: the run ends within 10 ms). A lost telemetry frame is known by the next one's
+    tick number, not by a timeout (see hil.bridge.component)."""
 
     deadline: float = 0.001
-    telemetry_timeout: float = 0.003
     link_timeout: float = 0.006
     max_consecutive_misses: int = 5
     handshake_timeout: float = 2.0
@@ -76,9 +75,6 @@ class Timing:
     def problems(self) -> list[str]:
         out = [f"timing.{f.name} must be > 0, got {getattr(self, f.name)}" for f in fields(self)
                if not getattr(self, f.name) > 0]
-        if self.telemetry_timeout >= self.link_timeout:
-            out.append(f"timing.telemetry_timeout ({self.telemetry_timeout}) must be below timing.link_timeout "
-                       f"({self.link_timeout}): a lost frame is detected before a lost link")
         return out
 
 

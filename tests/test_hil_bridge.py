@@ -1,0 +1,253 @@
+"""The HIL bridge against the virtual bench over a real pty (no mocks): a run, each fault's
+documented outcome, the safe shutdown on Ctrl-C/SIGTERM, and load-time checks that open no port.
+
+Why the tests loosen two timing limits (``LOOSE``): this machine is shared by several agents
+(load 3-5 on 2 cores, measured); there the host misses ~1% of its 1 ms deadlines (a few ms of
+scheduling delay now and then, see benchmarks/bench_hil.py), and a run with the defaults (5
+consecutive misses, 6 ms of silence) can end on the machine's load rather than on what a test
+checks. The tests are about function; the timing targets are the benchmark's. Where a test *is*
+about the limits (stall, disconnect), it uses the defaults.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pysim
+from hil.bridge import BenchComponent
+from hil.bridge.interface import model_description_xml
+from pysim.cosim.errors import SystemFileError
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = ROOT / "scenarios" / "hil_virtual.toml"
+START = {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}}
+LOOSE_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.02}
+LOOSE_DEVICE = {"watchdog_ticks": 25}  # the virtual device's watchdog must not trip before the host's limit
+
+
+def hil(tmp_path: Path, stop: float, name: str, virtual: dict | None = None, timing: dict | None = None,
+        **overrides) -> tuple[pysim.Result, Path]:
+    system = pysim.load(SCENARIO, stop_time=stop, overrides={
+        "bench.virtual": {**START, **(virtual or {})}, **({"bench.timing": timing} if timing else {}), **overrides})
+    out = tmp_path / name
+    return pysim.simulate(system, out), out
+
+
+def timing(out: Path) -> dict:
+    return json.loads((out / "timing.json").read_text())
+
+
+def run_json(out: Path) -> dict:
+    return json.loads((out / "run.json").read_text())
+
+
+# ---------------------------------------------------------------------------- no I/O at load
+def test_check_opens_no_port(fmu_dir, tmp_path):
+    """Loading (what `pysim check` does) constructs the component but opens nothing: a port that
+    does not exist passes the check and fails only when the run opens it, with the fix named."""
+    system = pysim.load(SCENARIO, overrides={"bench.port": str(tmp_path / "no_such_tty"), "bench.virtual": {}})
+    assert system.components["bench"].parameters["port"].endswith("no_such_tty")
+    result = pysim.simulate(system, tmp_path / "run")
+    assert result.status == "failed" and result.ticks == 0
+    assert "cannot open" in result.error and "no_such_tty" in result.error
+    assert run_json(tmp_path / "run")["failed_component"]["function"] == "instantiate"
+
+
+def test_check_virtual_starts_no_bench(fmu_dir):
+    """`pysim check` on hil_virtual.toml: ok, and no virtual bench child was started."""
+    proc = subprocess.Popen([sys.executable, "-m", "pysim", "check", str(SCENARIO)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    children: set[str] = set()
+    while proc.poll() is None:  # watch the check's children while it runs
+        for f in Path(f"/proc/{proc.pid}/task").glob("*/children"):
+            try:
+                children |= set(f.read_text().split())
+            except OSError:
+                pass
+        time.sleep(0.005)
+    out = proc.stdout.read()
+    assert proc.returncode == 0, out
+    assert "class bench: hil.bridge:BenchComponent" in out and out.rstrip().endswith("ok")
+    assert children == set(), f"pysim check started processes {children}"
+
+
+def test_interface_file_is_current_and_checked(fmu_dir, tmp_path):
+    """hil/bridge/modelDescription.xml is what `python -m hil.bridge interface` writes, and an
+    interface the component does not match is refused naming the variable."""
+    assert (ROOT / "hil" / "bridge" / "modelDescription.xml").read_text() == model_description_xml()
+    wrong = model_description_xml().replace('name="q_a_ref"', 'name="q_a_setpoint"')
+    (tmp_path / "wrong.xml").write_text(wrong)
+    data = tomllib.loads(SCENARIO.read_text())
+    data["components"]["bench"]["interface"] = str(tmp_path / "wrong.xml")
+    with pytest.raises(SystemFileError) as err:
+        pysim.load(data, base_dir=SCENARIO.parent)
+    assert "q_a_setpoint" in str(err.value) and "lacks" in str(err.value)
+
+
+def test_bad_settings_listed_at_load():
+    with pytest.raises(ValueError) as err:
+        BenchComponent("bench", port="virtual", baud=0, calibration={"encoder_cpr": -1, "servo_center": 2000},
+                       timing={"deadline": 0}, virtual={"dorp": 0.01})
+    text = str(err.value)
+    for part in ("baud", "encoder_cpr", "servo_center", "timing.deadline", "dorp", "drop"):
+        assert part in text, part
+
+
+# ---------------------------------------------------------------------------- a run
+def test_virtual_run_resembles_cosimulated_chain(fmu_dir, tmp_path):
+    """10 s against the virtual bench vs bench_servo's co-simulation from the same start.
+
+    Tolerance: both start on the constraint manifold at (pi/8, 0). The HIL run differs by the
+    encoder's and servo's quantization (1.5 mrad, 5.1 mrad), the servo's 0.5 ms inner loop
+    (bench_servo couples it at 2 ms), the plant being released one period before tick 0, and any
+    missed tick. These act like a small perturbation of an energy-pumping orbit, so the traces
+    agree closely at first and drift apart in phase later: measured max |q_u difference| 0.013 rad
+    over the first second. The test holds the first second to 0.05 rad, the growth of the swing
+    (the energy pumping the VNHC does) to 20% at every later peak, and the run's bookkeeping.
+    """
+    cosim = pysim.simulate(pysim.load(ROOT / "scenarios" / "bench_servo.toml", stop_time=10.0))
+    result, out = hil(tmp_path, 10.0, "hil", LOOSE_DEVICE, LOOSE_TIMING)
+    assert result.status == "completed", result.error
+    assert result.ticks == 5000
+    a, b = cosim.signal("plant.q_u"), result.signal("bench.q_u")
+    assert np.abs(a[:500] - b[:500]).max() < 0.05
+    # swing amplitude per 1 s window
+    env_a = np.array([np.abs(a[i:i + 500]).max() for i in range(0, 5000, 500)])
+    env_b = np.array([np.abs(b[i:i + 500]).max() for i in range(0, 5000, 500)])
+    assert np.all(np.abs(env_b - env_a) <= 0.2 * env_a), (env_a, env_b)
+    assert env_b[-1] > 1.5 * env_b[0]  # the controller pumps energy on the bench too
+    # quantized outputs: q_u is a whole number of encoder counts, q_a of servo counts
+    counts = result.signal("bench.encoder")
+    assert np.allclose(b, 2 * np.pi * counts / 4096)
+    # files: trace, summary from the controller's p_u, timing with one row per tick
+    t = timing(out)
+    assert t["ticks"] == 5001 and t["host_latency"]["n"] > 4900
+    assert t["counts"]["misses"] == t["counts"]["lost_telemetry"] + t["counts"]["late_commands"]
+    assert t["shutdown"]["safe_acknowledged"] and t["shutdown"]["torque_off_acknowledged"]
+    rows = (out / "timing.csv").read_text().splitlines()
+    assert len(rows) == 5002 and rows[0].startswith("tick,device_tick")
+    assert (out / "timing_histogram.png").stat().st_size > 10_000
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["E_pi"] == pytest.approx(cosim.summary["E_pi"])
+    log = (out / "virtual_bench.log").read_text()
+    assert log.index("MODE ARM") < log.index("MODE SAFE (command)") < log.index("MODE TORQUE_OFF (command)")
+    assert "WATCHDOG" not in log
+
+
+# ---------------------------------------------------------------------------- faults
+def test_one_percent_drops_complete_and_are_counted(fmu_dir, tmp_path):
+    result, out = hil(tmp_path, 4.0, "drops", {**LOOSE_DEVICE, "drop": 0.01, "seed": 3}, LOOSE_TIMING)
+    assert result.status == "completed", result.error
+    t = timing(out)
+    dropped = t["virtual_bench"]["link"]["dropped"]
+    assert dropped > 5
+    # every lost telemetry frame is a tick gap in the trace; a dropped ACK is no tick
+    gaps = result.signal("bench.gap")
+    assert t["counts"]["lost_telemetry"] == int(gaps.sum()) > 0
+    assert t["counts"]["lost_telemetry"] <= dropped
+    assert t["link"]["crc_errors"] == 0
+
+
+def test_corruption_is_rejected_by_crc_and_counted(fmu_dir, tmp_path):
+    result, out = hil(tmp_path, 4.0, "corrupt", {**LOOSE_DEVICE, "corrupt": 0.01, "seed": 5}, LOOSE_TIMING)
+    assert result.status == "completed", result.error
+    t = timing(out)
+    corrupted = t["virtual_bench"]["link"]["corrupted"]
+    assert corrupted > 5
+    rejected = t["link"]["rejected"]
+    assert rejected["crc"] > 0
+    # each corrupted frame is rejected (a byte turned 0x00 splits it into two rejects); none gets through
+    assert corrupted <= t["link"]["resyncs"] <= 2 * corrupted
+    assert t["counts"]["lost_telemetry"] <= corrupted
+
+
+def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
+    """The device stops sending after 1 s: the host ends the run after 3 periods of silence (its
+    link timeout) with a named error, and the device is in SAFE at once: the host's safe command
+    (the link still works host -> device) arrives before the device watchdog's 5 periods."""
+    result, out = hil(tmp_path, 5.0, "stall", {"stall_after": 1.0})
+    assert result.status == "failed"
+    assert "link lost: no bytes for" in result.error
+    t = timing(out)
+    assert t["link_lost"]["cause"] == "silent"
+    assert 6.0 <= t["link_lost"]["ms_since_last_byte"] < 10.0
+    assert 0.99 < result.time[-1] < 1.1
+    assert run_json(out)["status"] == "failed" and "link lost" in run_json(out)["error"]
+    log = (out / "virtual_bench.log").read_text()
+    stall = log.index("FAULT stall")
+    assert "MODE SAFE" in log[stall:] and "MODE TORQUE_OFF" in log[stall:]
+
+
+def test_disconnect_ends_run_within_10ms_with_partial_results(fmu_dir, tmp_path):
+    """The bench closes its pty and exits after 1 s. The host learns it either from the port
+    (EIO: "the port was closed") or, if the device went quiet a few ms before its port closed (as
+    the virtual bench does while it writes its stats), from the silence: both within 10 ms."""
+    result, out = hil(tmp_path, 5.0, "disconnect", {**LOOSE_DEVICE, "disconnect_after": 1.0}, {"max_consecutive_misses": 20})
+    assert result.status == "failed"
+    assert "link lost: " in result.error
+    t = timing(out)
+    assert t["link_lost"]["cause"] in ("closed", "silent") and t["link_lost"]["ms_since_last_byte"] < 10.0
+    rows = (out / "trace.csv").read_text().splitlines()
+    assert 450 < len(rows) - 1 < 560  # ~1 s of 2 ms ticks on disk
+    assert run_json(out)["failed_component"]["component"] == "bench"
+    assert not t["shutdown"].get("torque_off_acknowledged")  # nobody there to answer
+
+
+def test_device_reboot_is_a_named_error(fmu_dir, tmp_path):
+    result, out = hil(tmp_path, 5.0, "reboot", {**LOOSE_DEVICE, "reboot_after": 1.0}, LOOSE_TIMING)
+    assert result.status == "failed"
+    assert "the device rebooted" in result.error
+    assert 0.99 < result.time[-1] < 1.1
+
+
+def test_version_mismatch_refused_at_handshake(fmu_dir, tmp_path):
+    result, out = hil(tmp_path, 5.0, "version", {"protocol_version": 2})
+    assert result.status == "failed" and result.ticks == 0
+    assert "protocol version mismatch: the device speaks version 2, this host version 1" in result.error
+    assert run_json(out)["failed_component"]["function"] == "handshake"
+
+
+def test_out_of_range_servo_is_a_named_error(fmu_dir, tmp_path):
+    result, _ = hil(tmp_path, 5.0, "servo", {**LOOSE_DEVICE, "bad_servo_after": 0.5}, LOOSE_TIMING)
+    assert result.status == "failed" and "outside 0..1023" in result.error
+
+
+# ---------------------------------------------------------------------------- stopping safely
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupt_sends_legs_straight_then_torque_off(fmu_dir, tmp_path, sig):
+    """A real `python -m pysim run` child, interrupted mid-run: the bench's own log shows SAFE
+    (legs straight) by command, then TORQUE_OFF by command, and the run folder says interrupted."""
+    out = tmp_path / "run"
+    overrides = ["--set", "bench.virtual={manifold = {q_u = 0.39269908169872414, p_u = 0.0, I = 10.0}, watchdog_ticks = 25}",
+                 "--set", "bench.timing={max_consecutive_misses = 20, link_timeout = 0.02}"]
+    proc = subprocess.Popen([sys.executable, "-m", "pysim", "run", str(SCENARIO), "--stop-time", "20", "--out", str(out),
+                             "--no-plots", *overrides], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    trace = out / "trace.csv"
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and proc.poll() is None:
+        if trace.exists() and len(trace.read_text().splitlines()) > 500:  # ~1 s into the run
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stdout.read()
+    proc.send_signal(sig)
+    text, _ = proc.communicate(timeout=30)
+    assert run_json(out)["status"] == "interrupted", text
+    log = (out / "virtual_bench.log").read_text()
+    arm = log.index("MODE ARM")
+    safe = log.index("MODE SAFE (command): legs straight", arm)
+    off = log.index("MODE TORQUE_OFF (command)", safe)
+    assert "WATCHDOG" not in log[:off]
+    t = timing(out)
+    assert t["shutdown"]["safe_acknowledged"] and t["shutdown"]["torque_off_acknowledged"]
+    assert t["shutdown"]["legs_straight_after_s"] is not None
