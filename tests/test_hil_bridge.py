@@ -81,6 +81,14 @@ def test_check_virtual_starts_no_bench(fmu_dir):
     assert children == set(), f"pysim check started processes {children}"
 
 
+def test_hil_bench_scenario_checks_without_hardware(fmu_dir):
+    """The real-hardware scenario validates here, where no /dev/ttyACM0 exists: load opens nothing."""
+    system = pysim.load(ROOT / "scenarios" / "hil_bench.toml")
+    bench = system.components["bench"]
+    assert bench.parameters["port"] == "/dev/ttyACM0" and bench.parameters["zero_encoder"] is True
+    assert system.components["controller"].model_from == "bench"
+
+
 def test_interface_file_is_current_and_checked(fmu_dir, tmp_path):
     """hil/bridge/modelDescription.xml is what `python -m hil.bridge interface` writes, and an
     interface the component does not match is refused naming the variable."""
@@ -137,6 +145,9 @@ def test_virtual_run_resembles_cosimulated_chain(fmu_dir, tmp_path):
     rows = (out / "timing.csv").read_text().splitlines()
     assert len(rows) == 5002 and rows[0].startswith("tick,device_tick")
     assert (out / "timing_histogram.png").stat().st_size > 10_000
+    # the controller's and the analysis's model: the bench's parameters (Table I = the virtual plant)
+    assert result.model_parameters["bench"]["m_u"] == pytest.approx(0.2112)
+    assert result.model_parameters["bench"]["J_a"] == pytest.approx(0.00075)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "completed" and summary["E_pi"] == pytest.approx(cosim.summary["E_pi"])
     log = (out / "virtual_bench.log").read_text()

@@ -130,7 +130,10 @@ class BenchComponent:
             self.link = HostLink(port, s.baud)
         except LinkClosed as exc:
             raise self._error("instantiate", f"{exc} (is the bench plugged in? list ports with: python -m serial.tools.list_ports)") from None
-        dropped = self.link.flush_stale()
+        try:
+            dropped = self.link.flush_stale()
+        except LinkClosed as exc:
+            raise self._error("instantiate", f"link lost right after opening {port}: {exc}") from None
         self.log.append(f"opened {port} at {s.baud} baud; flushed {dropped} stale bytes")
         try:
             self.info = self.link.handshake(s.timing.handshake_timeout)
