@@ -61,6 +61,9 @@ def show(name: str, t: dict) -> None:
     d = t["host_latency"]
     print(f"  host latency (arrival -> command)    {f(d, 'p50_us')} {f(d, 'p99_us')} {f(d, 'p999_us')} {f(d, 'max_us')}"
           "   p99 < 0.5")
+    d = t["host_wait_bound"]
+    print(f"  host wait bound (read - earliest)    {f(d, 'p50_us')} {f(d, 'p99_us')} {f(d, 'p999_us')} {f(d, 'max_us')}")
+    print(f"  commands the device had not applied by its next tick: {c['commands_not_applied_by_next_tick']}")
     print(f"  missed deadlines (late commands) {c['late_commands']}, lost telemetry {c['lost_telemetry']}, longest "
           f"run of misses {c['max_consecutive_misses']}   target: 0 missed; device overruns {dev.get('overruns', 'n/a')}; "
           f"CRC errors {t['link']['crc_errors']}")

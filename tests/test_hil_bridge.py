@@ -183,16 +183,16 @@ def test_corruption_is_rejected_by_crc_and_counted(fmu_dir, tmp_path):
 
 
 def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
-    """The device stops sending after 1 s: the host ends the run after 3 periods of silence (its
-    link timeout) with a named error, and the device is in SAFE at once: the host's safe command
+    """The device stops sending after 0.5 s: the host ends the run after 3 periods of silence (its
+    default link timeout) with a named error, and the device is in SAFE at once: the host's safe command
     (the link still works host -> device) arrives before the device watchdog's 5 periods."""
-    result, out = hil(tmp_path, 5.0, "stall", {"stall_after": 1.0})
+    result, out = hil(tmp_path, 5.0, "stall", {**LOOSE_DEVICE, "stall_after": 0.5}, {"max_consecutive_misses": 20})
     assert result.status == "failed"
     assert "link lost: no bytes for" in result.error
     t = timing(out)
     assert t["link_lost"]["cause"] == "silent"
     assert 6.0 <= t["link_lost"]["ms_since_last_byte"] < 10.0
-    assert 0.99 < result.time[-1] < 1.1
+    assert 0.49 < result.time[-1] < 0.6
     assert run_json(out)["status"] == "failed" and "link lost" in run_json(out)["error"]
     log = (out / "virtual_bench.log").read_text()
     stall = log.index("FAULT stall")
@@ -262,3 +262,24 @@ def test_interrupt_sends_legs_straight_then_torque_off(fmu_dir, tmp_path, sig):
     t = timing(out)
     assert t["shutdown"]["safe_acknowledged"] and t["shutdown"]["torque_off_acknowledged"]
     assert t["shutdown"]["legs_straight_after_s"] is not None
+
+
+def test_virtual_bench_ends_when_the_host_is_killed(fmu_dir, tmp_path):
+    """A host killed with SIGKILL (no close(), no cleanup) leaves no virtual bench running."""
+    pid_file = tmp_path / "bench.pid"
+    code = ("import sys, time; from hil.virtual_bench import spawn; b = spawn(); "
+            f"open({str(pid_file)!r}, 'w').write(str(b.proc.pid)); time.sleep(60)")
+    host = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(ROOT)})
+    deadline = time.monotonic() + 30
+    while not (pid_file.exists() and pid_file.read_text()) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    bench_pid = int(pid_file.read_text())
+    assert Path(f"/proc/{bench_pid}").exists()
+    host.kill()
+    host.wait()
+    deadline = time.monotonic() + 10
+    while Path(f"/proc/{bench_pid}").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    # gone, or a zombie waiting for init to reap it
+    alive = Path(f"/proc/{bench_pid}/stat").exists() and Path(f"/proc/{bench_pid}/stat").read_text().split()[2] != "Z"
+    assert not alive

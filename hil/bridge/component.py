@@ -85,6 +85,7 @@ class BenchComponent:
         self._closed = False
         self._scheduler: tuple[int, int] | None = None
         self._realtime = False
+        self._await_seq: int | None = None
         self._t = 0.0
         self._k = 0
         self._k0 = 0
@@ -311,11 +312,16 @@ class BenchComponent:
         self._values["late"] = float(self._late_prev)
 
     def _record(self, read_at: float, tel: Telemetry) -> None:
-        arrival = self._clock.arrival(read_at, tel.timestamp_us)
+        earliest = self._clock.arrival(read_at, tel.timestamp_us)
         self._row = self.timing_log.new_tick(self._k)
-        self.timing_log.set(self._row, device_tick=tel.tick, device_time_us=tel.timestamp_us, arrival_s=arrival - self.link.t0,
-                            read_s=read_at - self.link.t0, device_command_age_us=tel.last_cmd_age_us, status=tel.status)
-        self._arrival = arrival
+        self.timing_log.set(self._row, device_tick=tel.tick, device_time_us=tel.timestamp_us, arrival_s=read_at - self.link.t0,
+                            earliest_arrival_s=earliest - self.link.t0, device_command_age_us=tel.last_cmd_age_us,
+                            status=tel.status)
+        self._arrival = read_at
+        if self._await_seq is not None:  # the device's own word: was our last command applied before this tick?
+            if tel.last_cmd_seq != self._await_seq:
+                self.timing_log.counts["commands_not_applied_by_next_tick"] += 1
+            self._await_seq = None
         self._take(tel)
         st = tel.status
         if not st & Status.ARMED:
@@ -384,6 +390,7 @@ class BenchComponent:
         except LinkClosed as exc:
             self.link_lost = {"cause": "closed on write", "ms_since_last_byte": (time.perf_counter() - self.link.last_byte) * 1e3}
             raise self._error("write_inputs", f"link lost: {exc}") from None
+        self._await_seq = (self.link.seq - 1) & 0xFFFF
         self.timing_log.set(self._row, command_sent_s=sent - self.link.t0, latency_us=(sent - self._arrival) * 1e6)
         self._late_prev = False
         self._misses = 0

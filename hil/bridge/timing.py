@@ -8,9 +8,13 @@ the figures (p50/p99/p99.9/max) and counts, timing_histogram.png their distribut
 Definitions (all in microseconds):
 - period error: device timestamp of telemetry k minus that of k-1, minus the period (how well the
   device kept its clock; the virtual bench stamps at its wake-up);
-- arrival jitter: host arrival of telemetry k minus that of k-1, minus the period (arrival as
-  estimated by :class:`ArrivalClock`; ``read_s`` in timing.csv is when the host read it);
+- arrival jitter: host arrival (= read) of telemetry k minus that of k-1, minus the period;
 - latency: command sent minus telemetry arrival (the host's compute latency, engine + blocks);
+- host wait bound: arrival minus the earliest arrival the device's timestamps allow
+  (:class:`ArrivalClock`): an upper bound of how long a frame waited for the host (it also holds
+  any delay of the device between stamping and sending a frame);
+- commands not applied by the next tick: the device's ``last_cmd_seq`` in telemetry k+1 is not
+  our command k (it came too late for the device, or was lost): the device's own count of misses;
 - command age: what the device reports in telemetry k, the age of the last setpoint it applied.
 """
 
@@ -29,20 +33,21 @@ FLAG_GAP = 1  # telemetry of this tick lost: outputs held
 FLAG_LATE = 2  # this tick's command missed the deadline: not sent, the device held its goal
 FLAG_STALE = 4  # a telemetry frame of an earlier tick arrived late and was discarded
 
-COLUMNS = ("tick", "device_tick", "device_time_us", "arrival_s", "read_s", "command_sent_s", "latency_us",
+COLUMNS = ("tick", "device_tick", "device_time_us", "arrival_s", "earliest_arrival_s", "command_sent_s", "latency_us",
            "device_command_age_us", "status", "flags")
 
 
 class ArrivalClock:
-    """When a telemetry frame arrived, as opposed to when the host got round to reading it.
+    """The earliest a telemetry frame can have arrived, from the device's timestamps.
 
-    Why: if the host is busy (a trace flush, a GC pause, another process on a shared core) frames
-    queue up in the OS buffer; stamping them at the read would hide the host's delay from the
-    deadline check and the latency figures. A frame cannot arrive before the device sent it, so
-    ``read time - device tick time`` is the link delay plus any host delay, and its minimum over
-    the last ~1 s (two windows, so device/host clock drift of 50 ppm costs < 0.1 us) is the link
-    delay alone. The arrival estimate is the device tick time plus that minimum, never later
-    than the read itself."""
+    Why: the host stamps a frame when it reads it; if it was busy (a GC pause, another process on
+    a shared core) the frame waited in the OS buffer, or the device sent it late after stamping
+    it. A frame cannot arrive sooner after its stamp than the fastest frame of the last ~1 s did
+    (two windows, so device/host clock drift of 50 ppm costs < 0.1 us), so ``device stamp + that
+    minimum`` bounds the arrival from below. The deadline runs from the read (what the host can
+    know); ``read - earliest`` (timing.json: ``host_wait_bound``) is at most the wait the host's
+    own delays could add, and the device's ``last_cmd_seq`` says which commands really came late.
+    """
 
     WINDOW = 256
 
@@ -75,7 +80,8 @@ class TimingLog:
     capacity: int = 16
     n: int = 0
     counts: dict[str, int] = field(default_factory=lambda: {"misses": 0, "lost_telemetry": 0, "late_commands": 0,
-                                                             "stale_telemetry": 0, "max_consecutive_misses": 0})
+                                                             "stale_telemetry": 0, "max_consecutive_misses": 0,
+                                                             "commands_not_applied_by_next_tick": 0})
 
     def __post_init__(self) -> None:
         self.cols = {c: np.full(self.capacity, np.nan) for c in COLUMNS}
@@ -117,6 +123,10 @@ class TimingLog:
         ok = np.isfinite(tick[1:]) & np.isfinite(tick[:-1]) & (np.diff(tick) == 1)
         return (np.diff(arr)[ok] - self.period) * 1e6
 
+    def host_wait_us(self) -> np.ndarray:
+        w = (self.column("arrival_s") - self.column("earliest_arrival_s")) * 1e6
+        return w[np.isfinite(w)]
+
     def latency_us(self) -> np.ndarray:
         lat = self.column("latency_us")
         return lat[np.isfinite(lat)]
@@ -140,6 +150,7 @@ class TimingLog:
             "device_period_error": self.figures(self.period_error_us()),
             "host_arrival_jitter": self.figures(self.arrival_jitter_us()),
             "host_latency": self.figures(self.latency_us()),
+            "host_wait_bound": self.figures(self.host_wait_us()),
             "device_command_age": self.figures(self.command_age_us()),
             "counts": dict(self.counts),
             **extra,
@@ -173,8 +184,10 @@ class TimingLog:
         panels = [("device period error [us]", self.period_error_us()),
                   ("host arrival jitter [us]", self.arrival_jitter_us()),
                   ("host latency (command sent - telemetry arrival) [us]", self.latency_us()),
-                  ("device-reported command age [us]", self.command_age_us())]
-        fig, axes = plt.subplots(2, 2, figsize=(10, 6.5))
+                  ("device-reported command age [us]", self.command_age_us()),
+                  ("host wait bound (arrival - earliest possible) [us]", self.host_wait_us())]
+        fig, axes = plt.subplots(3, 2, figsize=(10, 9))
+        axes.flat[-1].axis("off")
         for ax, (label, x) in zip(axes.flat, panels):
             if x.size:
                 ax.hist(x, bins=80, color="tab:blue")

@@ -17,6 +17,20 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
+try:  # resolved here, in the parent: the child between fork and exec may not import or load libraries
+    import ctypes
+
+    _prctl = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux
+    _prctl = None
+
+
+def _terminate_with_parent() -> None:
+    """In the child before exec: PR_SET_PDEATHSIG (1) = SIGTERM, so it ends when the host process dies."""
+    if _prctl is not None:
+        _prctl(1, int(signal.SIGTERM))
+
+
 class BenchProcess:
     """A running virtual bench. ``path``: its pty; ``log_path``: its log (mode changes, faults,
     the final STATS line); ``stop()`` ends it with SIGTERM and returns its exit code."""
@@ -28,8 +42,9 @@ class BenchProcess:
         self._log = open(self.log_path, "w")
         # Its own session: a Ctrl-C in the host's terminal goes to the host's process group only, so
         # the bench (a device, in the stand-in) is still there to receive the host's safe shutdown.
+        # And SIGTERM when the host process dies (even by SIGKILL): no bench is left running.
         self.proc = subprocess.Popen([sys.executable, "-m", "hil.virtual_bench", *args], stdout=subprocess.PIPE, stderr=self._log, env=env, text=True,
-                                     start_new_session=True)
+                                     start_new_session=True, preexec_fn=_terminate_with_parent)
         deadline = time.monotonic() + startup_timeout
         line = ""
         while time.monotonic() < deadline:
