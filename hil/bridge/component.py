@@ -41,6 +41,7 @@ import numpy as np
 
 from hil.protocol import Error, ErrorCode, Info, Message, Mode, Setpoint, Status, Telemetry
 from hil.protocol.messages import PROTOCOL_VERSION
+from pysim.cosim.errors import ComponentError
 
 from .interface import MODEL_ROLES, variables
 from . import realtime
@@ -50,12 +51,6 @@ from .timing import FLAG_GAP, FLAG_LATE, FLAG_STALE, ArrivalClock, TimingLog
 from .virtual import VirtualBench
 
 MAX_EVENTS = 200  # misses beyond this are counted in timing.json, not listed in events.json
-
-
-def _component_error():
-    from pysim.cosim.errors import ComponentError  # the engine's error class; imported late: hil has no hard engine dependency at import
-
-    return ComponentError
 
 
 class BenchComponent:
@@ -108,9 +103,9 @@ class BenchComponent:
         self._in_slot: int | None = None
         self._signals: np.ndarray | None = None
 
-    def _error(self, function: str, detail: str, status: int = 3) -> Exception:
+    def _error(self, function: str, detail: str, status: int = 3) -> ComponentError:
         self.log.append(detail)
-        return _component_error()(self.name, self._t, function, status, self.log[-20:], detail)
+        return ComponentError(self.name, self._t, function, status, self.log[-20:], detail)
 
     def _event(self, kind: str, **more: Any) -> None:
         if len(self._events) < MAX_EVENTS:
@@ -122,7 +117,8 @@ class BenchComponent:
         port = s.port
         if s.is_virtual:
             try:
-                self.bench = VirtualBench(s.virtual, self.params)
+                # the virtual plant is Acrobot.fmu at its defaults (Table I), whatever the model parameters say
+                self.bench = VirtualBench(s.virtual, {r: float(self.variables[r].start) for r in MODEL_ROLES})
             except Exception as exc:
                 raise self._error("instantiate", f"the virtual bench did not start: {exc}") from None
             port = self.bench.path
