@@ -283,3 +283,13 @@ def test_virtual_bench_ends_when_the_host_is_killed(fmu_dir, tmp_path):
     # gone, or a zombie waiting for init to reap it
     alive = Path(f"/proc/{bench_pid}/stat").exists() and Path(f"/proc/{bench_pid}/stat").read_text().split()[2] != "Z"
     assert not alive
+
+
+def test_hil_benchmark_prints_figures(fmu_dir):
+    """benchmarks/bench_hil.py keeps working (0.5 s, no baseline; no timing asserted)."""
+    proc = subprocess.run([sys.executable, "benchmarks/bench_hil.py", "-n", "0.5", "--no-baseline"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.returncode == 0, proc.stderr
+    for line in ("device period error (bench's pacer)", "host latency (arrival -> command)", "missed deadlines"):
+        assert line in proc.stdout, proc.stdout
+    assert "completed (250 ticks)" in proc.stdout
