@@ -183,16 +183,17 @@ def test_reboot_sends_a_new_info_and_comes_up_limp(bench_factory):
     first = c.handshake()
     c.mode(Mode.ARM)
     t0 = time.monotonic()
-    new = None
-    while time.monotonic() - t0 < 2.0 and new is None:
+    new = after = None  # the new INFO, and the first telemetry after it (from the same stream)
+    while time.monotonic() - t0 < 2.0 and after is None:
         for _, m in c.poll(0.1):
             if isinstance(m, Info):
                 new = m
             elif isinstance(m, Telemetry) and new is None:
                 c.send(Setpoint(goal_position=512, answers_tick=m.tick))
+            elif isinstance(m, Telemetry) and after is None:
+                after = m
     assert new is not None and new.boot_id != first.boot_id
-    _, tel = c.telemetry()
-    assert tel.tick < 10 and not tel.status & (Status.TORQUE_ENABLED | Status.ARMED)
+    assert after is not None and after.tick == 0 and not after.status & (Status.TORQUE_ENABLED | Status.ARMED)
     assert "FAULT reboot" in b.log_text()
 
 
@@ -202,11 +203,16 @@ def test_stall_stops_telemetry_and_the_device_watchdog_trips(bench_factory):
     c.handshake()
     c.mode(Mode.ARM)
     with pytest.raises(LinkTimeout):
-        answer(c, 3.0, lambda t: 512)
+        while True:
+            _, tel = c.telemetry(0.5)
+            if tel.status & Status.WATCHDOG:  # this host was starved > 10 ms before the stall: re-arm
+                c.mode(Mode.ARM)
+            else:
+                c.send(Setpoint(goal_position=512, answers_tick=tel.tick))
     time.sleep(0.05)
     log = b.log_text()
-    assert log.index("FAULT stall") < log.index("WATCHDOG tripped")
-    ms = float(log.split("no valid command for ")[1].split(" ms")[0])
+    after_stall = log[log.index("FAULT stall"):]
+    ms = float(after_stall.split("WATCHDOG tripped: no valid command for ")[1].split(" ms")[0])
     assert 10.0 < ms <= 12.0 + 0.5  # 5 periods, seen at the next tick
 
 
@@ -234,9 +240,11 @@ def test_latency_fault_delays_replies(bench_factory):
 
     plain = bench_factory()
     slow = bench_factory(latency=0.004, jitter=0.002)
-    c1, c2 = BenchClient(plain.path), BenchClient(slow.path)
-    r1, r2 = rtt(c1), rtt(c2)
+    wire = bench_factory(baud=250_000)  # MODE 16 B + ACK 18 B at 25 kB/s: at least 1.36 ms
+    c1, c2, c3 = BenchClient(plain.path), BenchClient(slow.path), BenchClient(wire.path)
+    r1, r2, r3 = rtt(c1), rtt(c2), rtt(c3)
     assert r2 >= 0.004 and r2 - r1 > 0.003, (r1, r2)
+    assert r3 >= (16 + 18) * 10 / 250_000 and r3 - r1 > 0.001, (r1, r3)
 
 
 def test_version_mismatch_is_refused_at_handshake(bench_factory):
@@ -254,3 +262,9 @@ def test_bad_options_are_named():
                          capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=30)
     assert out.returncode != 0
     assert "--drop must be <= 1, got 2.0" in out.stderr and "--period 0.002 must be a whole multiple of --inner-step 0.0007" in out.stderr
+
+
+def test_missing_fmus_fail_the_start_with_the_fix(tmp_path, monkeypatch):
+    monkeypatch.setenv("PYSIM_FMU_DIR", str(tmp_path))
+    with pytest.raises(RuntimeError, match=r"did not start \(exit 2\)[\s\S]*no FMU .*Acrobot.fmu \(build the project's FMUs with: python -m fmus build"):
+        spawn(log_path=tmp_path / "bench.log")
