@@ -67,18 +67,20 @@ def test_check_virtual_starts_no_bench(fmu_dir):
     """`pysim check` on hil_virtual.toml: ok, and no virtual bench child was started."""
     proc = subprocess.Popen([sys.executable, "-m", "pysim", "check", str(SCENARIO)], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    children: set[str] = set()
-    while proc.poll() is None:  # watch the check's children while it runs
+    commands: dict[str, str] = {}
+    while proc.poll() is None:  # watch the check's children while it runs (the FMU binary probe has some)
         for f in Path(f"/proc/{proc.pid}/task").glob("*/children"):
             try:
-                children |= set(f.read_text().split())
+                for pid in f.read_text().split():
+                    commands.setdefault(pid, Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode())
             except OSError:
                 pass
-        time.sleep(0.005)
+        time.sleep(0.002)
     out = proc.stdout.read()
     assert proc.returncode == 0, out
     assert "class bench: hil.bridge:BenchComponent" in out and out.rstrip().endswith("ok")
-    assert children == set(), f"pysim check started processes {children}"
+    benches = [c for c in commands.values() if "virtual_bench" in c]
+    assert benches == [], f"pysim check started a virtual bench: {benches}"
 
 
 def test_hil_bench_scenario_checks_without_hardware(fmu_dir):
