@@ -55,3 +55,10 @@ def test_constructor_parameters_are_checked(fmu_dir):
         pysim.load(system({"component": "python_washout:PythonWashout", "parameters": {"T": "fast"}}))
     with pytest.raises(pysim.SystemFileError, match=r"does not follow the component protocol .*'bind' is missing"):
         pysim.load(system({"component": "python_washout:HalfDone"}))
+
+
+def test_overrides_of_a_python_component_go_to_its_constructor_or_its_start_values(fmu_dir):
+    loaded = pysim.load(system({"component": "python_washout:PythonWashout"}),
+                        overrides={"washout.T": 0.02, "washout.q_u": 0.5})
+    spec = loaded.components["washout"]
+    assert spec.parameters == {"T": 0.02} and spec.start == {"q_u": 0.5}

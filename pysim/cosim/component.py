@@ -20,6 +20,9 @@ follows one life cycle::
     reset()                              back to the state after instantiate(), for another run
     close()                              free / close; safe to call twice and after a failure
     events() -> list[dict]               optional decision log
+    flush_seconds: float                 optional class attribute: how often (simulated s) the trace
+                                         is appended, when the default 1 s would pause a real-time
+                                         loop too long (a bench asks for 0.02 s)
     write_artifacts(out_dir, plots) -> list[Path]
                                          optional: the component's own files in the run folder
                                          (e.g. a bench's timing.csv), called after the run ends

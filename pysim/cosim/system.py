@@ -26,6 +26,7 @@ The engine knows no plant family: ``[initial]`` names a start-state provider cla
 from __future__ import annotations
 
 import copy
+import inspect
 import math
 import os
 import tomllib
@@ -260,12 +261,22 @@ class _Builder:
                 section = "parameters" if var is not None and var.causality == "parameter" else "start"
             elif "block" in table:
                 section = "inputs" if name in table.get("inputs", {}) else "parameters"
-            else:
-                section = "start" if name in table.get("start", {}) else "parameters"
+            else:  # a constructor parameter, else a start value of one of its variables
+                section = "parameters" if self._is_constructor_parameter(table.get("component"), name) else "start"
             if not isinstance(table.get(section, {}), dict):
                 self.problems.append(f"override '{key}': components.{comp}.{section} is not a table")
                 continue
             table.setdefault(section, {})[name] = value
+
+    @staticmethod
+    def _is_constructor_parameter(target: Any, name: str) -> bool:
+        cls, problem = import_target(target, "component")
+        if problem:
+            return True  # the import error is reported with the component
+        try:
+            return name in inspect.signature(cls).parameters
+        except (TypeError, ValueError):
+            return True
 
     # -------------------------------------------------------------- components
     def _fmu_path(self, ref: str) -> Path:
