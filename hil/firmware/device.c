@@ -1,0 +1,207 @@
+/* See device.h. */
+#include "device.h"
+
+#include <string.h>
+
+static void stamp(dev_t *d, hp_msg_t *m, uint8_t type, uint32_t now_us)
+{
+    m->version = d->cfg.version;
+    m->type = type;
+    m->seq = d->seq++;
+    m->timestamp_us = now_us;
+}
+
+/* a - b in microseconds, wrap-safe for spans below 35 minutes. */
+static uint32_t since(uint32_t now_us, uint32_t then_us) { return now_us - then_us; }
+
+void dev_init(dev_t *d, const dev_config_t *cfg, uint32_t boot_id, uint32_t now_us)
+{
+    memset(d, 0, sizeof *d);
+    d->cfg = *cfg;
+    d->boot_id = boot_id;
+    d->goal = DEV_SERVO_CENTER;
+    d->last_host_frame_us = now_us;
+    d->safe_since_us = now_us;
+    d->servo_dirty = DEV_DIRTY_GOAL | DEV_DIRTY_TORQUE; /* boot: torque off, goal centred */
+}
+
+uint16_t dev_status(const dev_t *d)
+{
+    uint16_t s = 0;
+    if (d->watchdog) s |= HP_ST_WATCHDOG;
+    if (d->torque_on) s |= HP_ST_TORQUE_ENABLED;
+    if (d->armed) s |= HP_ST_ARMED;
+    if (d->safe) s |= HP_ST_SAFE;
+    if (d->goal_clamped) s |= HP_ST_GOAL_CLAMPED;
+    if (d->encoder_zeroed) s |= HP_ST_ENCODER_ZEROED;
+    return s;
+}
+
+void dev_info(dev_t *d, uint32_t now_us, hp_msg_t *out)
+{
+    hp_info_t *i = &out->u.info;
+    stamp(d, out, HP_INFO, now_us);
+    i->fw_major = DEV_FW_MAJOR;
+    i->fw_minor = DEV_FW_MINOR;
+    i->fw_patch = DEV_FW_PATCH;
+    i->encoder_cpr = d->cfg.encoder_cpr;
+    i->servo_model = DEV_SERVO_MODEL_RX24F;
+    i->servo_center = DEV_SERVO_CENTER;
+    i->servo_min = DEV_SERVO_MIN;
+    i->servo_max = DEV_SERVO_MAX;
+    i->servo_max_count = 1023;
+    i->servo_range_cdeg = 30000;
+    i->tick_us = d->cfg.tick_us;
+    i->watchdog_ticks = d->cfg.watchdog_ticks;
+    i->torque_off_ms = d->cfg.torque_off_ms;
+    i->boot_id = d->boot_id;
+}
+
+static void error(dev_t *d, hp_msg_t *out, uint32_t now_us, uint8_t code, const hp_msg_t *ref, int32_t detail)
+{
+    stamp(d, out, HP_ERROR, now_us);
+    out->u.error.code = code;
+    out->u.error.ref_type = ref ? ref->type : 0;
+    out->u.error.ref_seq = ref ? ref->seq : 0;
+    out->u.error.detail = detail;
+}
+
+static void set_goal(dev_t *d, uint16_t goal)
+{
+    if (goal != d->goal) {
+        d->goal = goal;
+        d->servo_dirty |= DEV_DIRTY_GOAL;
+    }
+}
+
+static void set_torque(dev_t *d, uint8_t on)
+{
+    if (on != d->torque_on) {
+        d->torque_on = on;
+        d->servo_dirty |= DEV_DIRTY_TORQUE;
+    }
+}
+
+static void enter_safe(dev_t *d, uint32_t now_us)
+{
+    d->armed = 0;
+    d->safe = 1;
+    set_torque(d, 1);
+    d->safe_since_us = now_us;
+    set_goal(d, DEV_SERVO_CENTER);
+}
+
+static void torque_off(dev_t *d)
+{
+    d->armed = 0;
+    d->safe = 0;
+    set_torque(d, 0);
+}
+
+static int mode(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encoder, hp_msg_t *reply)
+{
+    switch (in->u.mode.mode) {
+    case HP_MODE_ARM:
+        set_torque(d, 1);
+        d->armed = 1;
+        d->safe = 0;
+        d->watchdog = 0;
+        d->have_cmd = 1; /* arming is a command: the watchdog runs from here */
+        d->last_cmd_us = now_us;
+        break;
+    case HP_MODE_SAFE:
+        enter_safe(d, now_us);
+        break;
+    case HP_MODE_TORQUE_OFF:
+        torque_off(d);
+        break;
+    case HP_MODE_SET_ENCODER_ZERO:
+        if (d->armed) {
+            error(d, reply, now_us, HP_ERR_BAD_STATE, in, in->u.mode.mode);
+            return 1;
+        }
+        d->encoder_zero = raw_encoder;
+        d->encoder_zeroed = 1;
+        break;
+    default:
+        error(d, reply, now_us, HP_ERR_BAD_ARGUMENT, in, in->u.mode.mode);
+        return 1;
+    }
+    stamp(d, reply, HP_ACK, now_us);
+    reply->u.ack.acked_type = in->type;
+    reply->u.ack.acked_seq = in->seq;
+    return 1;
+}
+
+int dev_handle(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encoder, hp_msg_t *reply)
+{
+    d->last_host_frame_us = now_us;
+    switch (in->type) {
+    case HP_SETPOINT: {
+        uint16_t want = in->u.setpoint.goal_position, goal = want;
+        if (!d->armed) {
+            error(d, reply, now_us, HP_ERR_NOT_ARMED, in, dev_status(d));
+            return 1;
+        }
+        if (goal < DEV_SERVO_MIN) goal = DEV_SERVO_MIN;
+        if (goal > DEV_SERVO_MAX) goal = DEV_SERVO_MAX;
+        d->goal_clamped = goal != want;
+        set_goal(d, goal);
+        d->last_cmd_seq = in->seq;
+        d->last_cmd_us = now_us;
+        d->have_cmd = 1;
+        return 0;
+    }
+    case HP_MODE:
+        return mode(d, in, now_us, raw_encoder, reply);
+    case HP_HELLO:
+        dev_info(d, now_us, reply);
+        return 1;
+    default:
+        error(d, reply, now_us, HP_ERR_BAD_ARGUMENT, in, in->type);
+        return 1;
+    }
+}
+
+void dev_version_mismatch(dev_t *d, uint32_t now_us, hp_msg_t *out)
+{
+    error(d, out, now_us, HP_ERR_VERSION_MISMATCH, 0, d->cfg.version);
+}
+
+void dev_check_watchdog(dev_t *d, uint32_t now_us)
+{
+    uint32_t quiet_from;
+    if (d->armed && d->have_cmd && since(now_us, d->last_cmd_us) > (uint32_t)d->cfg.watchdog_ticks * d->cfg.tick_us) {
+        d->watchdog = 1;
+        enter_safe(d, now_us);
+    }
+    /* the later of entering SAFE and the last host frame */
+    quiet_from = (int32_t)(d->last_host_frame_us - d->safe_since_us) > 0 ? d->last_host_frame_us : d->safe_since_us;
+    if (d->safe && since(now_us, quiet_from) >= (uint32_t)d->cfg.torque_off_ms * 1000u) torque_off(d);
+}
+
+void dev_telemetry(dev_t *d, uint32_t now_us, int32_t raw_encoder, const dev_servo_t *servo, hp_msg_t *out)
+{
+    hp_telemetry_t *t = &out->u.telemetry;
+    uint16_t status = dev_status(d);
+    uint32_t age = since(now_us, d->last_cmd_us);
+    stamp(d, out, HP_TELEMETRY, now_us);
+    if (servo->answered) status |= HP_ST_SPEED_VALID | HP_ST_LOAD_VALID;
+    else status |= HP_ST_SERVO_TIMEOUT;
+    if (servo->position > 1023u) status |= HP_ST_SERVO_RANGE;
+    t->tick = d->tick++;
+    t->encoder = raw_encoder - d->encoder_zero;
+    t->servo_position = servo->position;
+    t->servo_speed = servo->answered ? servo->speed : 0;
+    t->servo_load = servo->answered ? servo->load : 0;
+    t->goal_position = d->goal;
+    t->status = status;
+    t->servo_error = servo->error;
+    t->last_cmd_seq = d->last_cmd_seq;
+    t->last_cmd_age_us = (uint16_t)((!d->have_cmd || age > 0xFFFFu) ? 0xFFFFu : age);
+}
+
+void dev_servo_fault(dev_t *d, uint32_t now_us, int32_t detail, hp_msg_t *out)
+{
+    error(d, out, now_us, HP_ERR_SERVO_FAULT, 0, detail);
+}
