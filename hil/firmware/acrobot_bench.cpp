@@ -13,6 +13,7 @@
  * loop decodes host frames as they arrive; a setpoint's goal is written to the servo at once. */
 #include <Arduino.h>
 #include <avr/eeprom.h>
+#include <avr/sleep.h>
 #include <util/atomic.h>
 
 extern "C" {
@@ -26,6 +27,7 @@ static const uint8_t PIN_LED = 13;
 static const uint8_t SERVO_ID = 1;
 static const uint8_t SERVO_RETURN_DELAY = 10;  /* x 2 us: the servo answers 20 us after the packet */
 static const uint16_t SERVO_TIMEOUT_US = 600;  /* return delay + a 12-byte status at 500 kbps + margin */
+static const uint16_t SERVO_BOOT_TIMEOUT_US = 1500; /* before the Return Delay Time is set: up to 508 us */
 static const uint32_t BOOT_ID_EEPROM = 0;      /* a boot counter: every boot gets a new boot_id */
 
 /* ------------------------------------------------------------------ encoder (INT4/INT5) */
@@ -52,7 +54,66 @@ static int32_t enc_read(void)
 
 /* ------------------------------------------------------------------ the 2 ms tick (Timer1) */
 static volatile uint8_t ticks_pending;
-ISR(TIMER1_COMPA_vect) { ++ticks_pending; }
+static volatile uint32_t timer_periods; /* Timer1 compare matches since setup */
+ISR(TIMER1_COMPA_vect)
+{
+    ++ticks_pending;
+    ++timer_periods;
+}
+
+/* The device clock [us]: Timer1 periods and the count within the period (0.5 us resolution), the
+ * same clock as the tick. Why not micros(): it derives from timer0's overflow interrupt, and its
+ * readings jumped by about half a millisecond against the tick when host frames arrived (seen
+ * in the emulator's telemetry timestamps). */
+static uint32_t clock_us(void)
+{
+    uint32_t periods;
+    uint16_t count;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        periods = timer_periods;
+        count = TCNT1;
+        if ((TIFR1 & _BV(OCF1A)) && count < 1000u) ++periods; /* the match happened, its ISR not yet */
+    }
+    return periods * 2000u + count / 2u;
+}
+
+/* A one-shot alarm on Timer1's compare B (us < one period): waits sleep instead of spinning, so
+ * the CPU idles between bus bytes (and the emulator skips those cycles). */
+static volatile uint8_t alarm_fired;
+ISR(TIMER1_COMPB_vect)
+{
+    alarm_fired = 1;
+    TIMSK1 &= (uint8_t)~_BV(OCIE1B);
+}
+
+static void alarm_in(uint16_t us)
+{
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        uint16_t at = TCNT1 + 2u * us;
+        OCR1B = at >= 4000u ? at - 4000u : at;
+        alarm_fired = 0;
+        TIFR1 = _BV(OCF1B);
+        TIMSK1 |= _BV(OCIE1B);
+    }
+}
+
+static void alarm_cancel(void) { TIMSK1 &= (uint8_t)~_BV(OCIE1B); }
+
+/* Sleep (idle) unless `ready` already holds; any interrupt wakes. The test runs with interrupts
+ * off and SEI's one-instruction delay covers SLEEP, so a wake-up cannot slip in between. */
+#define IDLE_UNLESS(ready)                                                                         \
+    do {                                                                                           \
+        cli();                                                                                     \
+        if (!(ready)) {                                                                            \
+            sleep_enable();                                                                        \
+            sei();                                                                                 \
+            sleep_cpu();                                                                           \
+            sleep_disable();                                                                       \
+        }                                                                                          \
+        sei();                                                                                     \
+    } while (0)
 
 /* ------------------------------------------------------------------ host link */
 static hp_decoder_t decoder;
@@ -69,26 +130,37 @@ static void send(const hp_msg_t *m)
 static dxl_parser_t dxl;
 static dev_servo_t servo = {0, DEV_SERVO_CENTER, 0, 0, 0};
 
-/* Sends an instruction and waits for its status (n_params data bytes). The direction pin goes
- * to receive only once the last stop bit left (Serial1.flush waits for TXC1). */
-static dxl_result_t dxl_transaction(const uint8_t *pkt, size_t n, uint8_t n_params)
+/* Sends an instruction and waits for its status (n_params data bytes).
+ * The bus turns to "receive" right after the last stop bit, with interrupts held off for that last
+ * byte time only (<= 20 us; encoder edges and host bytes are latched by the hardware meanwhile):
+ * the servo answers after its Return Delay Time (20 us here), and a switch after Serial1.flush()
+ * with interrupts on lost that race when a telemetry frame and encoder edges were being served
+ * (bus contention, seen in the emulator: 2 replies in 1 s). */
+static dxl_result_t dxl_transaction(const uint8_t *pkt, size_t n, uint8_t n_params, uint16_t timeout_us)
 {
-    uint32_t t0;
     while (Serial1.available()) Serial1.read();
     digitalWrite(PIN_DXL_DIR, HIGH);
     Serial1.write(pkt, n);
-    Serial1.flush();
-    digitalWrite(PIN_DXL_DIR, LOW);
-    dxl_parser_reset(&dxl);
-    t0 = micros();
-    while (micros() - t0 < SERVO_TIMEOUT_US) {
-        int c = Serial1.read();
-        if (c < 0) continue;
-        int r = dxl_parser_feed(&dxl, (uint8_t)c);
-        if (r == DXL_STATUS) return dxl_check_status(&dxl, SERVO_ID, n_params);
-        if (r < 0) return DXL_CORRUPT;
+    while (UCSR1B & _BV(UDRIE1)) IDLE_UNLESS(!(UCSR1B & _BV(UDRIE1))); /* the last byte is in UDR1 */
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        while (!(UCSR1A & _BV(TXC1))) {
+        }
+        PORTA &= (uint8_t)~_BV(PA0); /* D22 low: receive */
     }
-    return DXL_TIMEOUT;
+    dxl_parser_reset(&dxl);
+    alarm_in(timeout_us);
+    for (;;) {
+        int c = Serial1.read();
+        if (c >= 0) {
+            int r = dxl_parser_feed(&dxl, (uint8_t)c);
+            if (r == DXL_MORE) continue;
+            alarm_cancel();
+            return r == DXL_STATUS ? dxl_check_status(&dxl, SERVO_ID, n_params) : DXL_CORRUPT;
+        }
+        if (alarm_fired) return DXL_TIMEOUT;
+        IDLE_UNLESS(Serial1.available() || alarm_fired);
+    }
 }
 
 static void servo_outcome(dxl_result_t r)
@@ -100,13 +172,13 @@ static void servo_outcome(dxl_result_t r)
 static void servo_write_u16(uint8_t address, uint16_t value)
 {
     uint8_t pkt[DXL_MAX_PACKET];
-    servo_outcome(dxl_transaction(pkt, dxl_write_u16(pkt, sizeof pkt, SERVO_ID, address, value), 0));
+    servo_outcome(dxl_transaction(pkt, dxl_write_u16(pkt, sizeof pkt, SERVO_ID, address, value), 0, SERVO_TIMEOUT_US));
 }
 
 static void servo_write_u8(uint8_t address, uint8_t value)
 {
     uint8_t pkt[DXL_MAX_PACKET];
-    servo_outcome(dxl_transaction(pkt, dxl_write_u8(pkt, sizeof pkt, SERVO_ID, address, value), 0));
+    servo_outcome(dxl_transaction(pkt, dxl_write_u8(pkt, sizeof pkt, SERVO_ID, address, value), 0, SERVO_TIMEOUT_US));
 }
 
 /* What the state machine changed: torque on goes after the goal (no jump to a stale goal). */
@@ -117,13 +189,13 @@ static void servo_apply(void)
     if ((dirty & DEV_DIRTY_TORQUE) && !dev.torque_on) servo_write_u8(DXL_TORQUE_ENABLE, 0);
     if (dirty & DEV_DIRTY_GOAL) servo_write_u16(DXL_GOAL_POSITION, dev.goal);
     if ((dirty & DEV_DIRTY_TORQUE) && dev.torque_on) servo_write_u8(DXL_TORQUE_ENABLE, 1);
-    digitalWrite(PIN_LED, dev.armed ? HIGH : LOW);
+    if (dirty) digitalWrite(PIN_LED, dev.armed ? HIGH : LOW);
 }
 
 static void servo_read_state(void)
 {
     uint8_t pkt[DXL_MAX_PACKET];
-    dxl_result_t r = dxl_transaction(pkt, dxl_read(pkt, sizeof pkt, SERVO_ID, DXL_PRESENT_POSITION, 6), 6);
+    dxl_result_t r = dxl_transaction(pkt, dxl_read(pkt, sizeof pkt, SERVO_ID, DXL_PRESENT_POSITION, 6), 6, SERVO_TIMEOUT_US);
     servo_outcome(r);
     if (r == DXL_OK) {
         servo.position = dxl_param_u16(&dxl, 0);
@@ -136,7 +208,7 @@ static void servo_setup(void)
 {
     uint8_t pkt[DXL_MAX_PACKET];
     /* Return Delay Time lives in the servo's EEPROM: written only when it differs */
-    if (dxl_transaction(pkt, dxl_read(pkt, sizeof pkt, SERVO_ID, DXL_RETURN_DELAY, 1), 1) != DXL_OK || dxl.params[0] != SERVO_RETURN_DELAY)
+    if (dxl_transaction(pkt, dxl_read(pkt, sizeof pkt, SERVO_ID, DXL_RETURN_DELAY, 1), 1, SERVO_BOOT_TIMEOUT_US) != DXL_OK || dxl.params[0] != SERVO_RETURN_DELAY)
         servo_write_u8(DXL_RETURN_DELAY, SERVO_RETURN_DELAY);
     servo_write_u16(DXL_MOVING_SPEED, 0);     /* no speed limit: the servo's PID alone */
     servo_write_u16(DXL_TORQUE_LIMIT, 1023);  /* full stall torque */
@@ -145,7 +217,8 @@ static void servo_setup(void)
 /* ------------------------------------------------------------------ setup / loop */
 static uint32_t next_boot_id(void)
 {
-    uint32_t n = eeprom_read_dword((uint32_t *)BOOT_ID_EEPROM) + 1u;
+    uint32_t n = eeprom_read_dword((uint32_t *)BOOT_ID_EEPROM);
+    n = (n == 0xFFFFFFFFUL) ? 1u : n + 1u; /* an erased EEPROM reads all ones */
     eeprom_update_dword((uint32_t *)BOOT_ID_EEPROM, n);
     return n * 2654435761UL; /* spread the counter over 32 bits (Knuth's multiplicative hash) */
 }
@@ -164,20 +237,22 @@ void setup()
     EIFR = _BV(INTF4) | _BV(INTF5);
     EIMSK |= _BV(INT4) | _BV(INT5);
 
-    Serial.begin(1000000);
-    Serial1.begin(500000);
-    hp_decoder_init(&decoder, HP_PROTOCOL_VERSION);
-    dev_init(&dev, &cfg, next_boot_id(), micros());
-    servo_setup();
-    servo_apply(); /* torque off, goal centred */
-
+    /* the device clock and the tick first: every timestamp below is on it */
     TCCR1A = 0;
     TCCR1B = _BV(WGM12) | _BV(CS11); /* CTC, clk/8: 0.5 us per count */
     OCR1A = (uint16_t)(cfg.tick_us * 2u - 1u);
     TCNT1 = 0;
     TIMSK1 = _BV(OCIE1A);
+    set_sleep_mode(SLEEP_MODE_IDLE);
+    Serial.begin(1000000);
+    Serial1.begin(500000);
+    hp_decoder_init(&decoder, HP_PROTOCOL_VERSION);
+    dev_init(&dev, &cfg, next_boot_id(), clock_us());
+    servo_setup();
+    servo_apply(); /* torque off, goal centred */
 
-    dev_info(&dev, micros(), &m); /* unsolicited at boot: a new boot_id tells the host we rebooted */
+
+    dev_info(&dev, clock_us(), &m); /* unsolicited at boot: a new boot_id tells the host we rebooted */
     send(&m);
 }
 
@@ -186,10 +261,10 @@ static void on_host_byte(uint8_t b)
     hp_msg_t in, reply;
     uint32_t version_rejects = decoder.stats.rej_version;
     if (hp_decoder_feed(&decoder, b, &in)) {
-        if (dev_handle(&dev, &in, micros(), enc_read(), &reply)) send(&reply);
+        if (dev_handle(&dev, &in, clock_us(), enc_read(), &reply)) send(&reply);
         servo_apply();
     } else if (decoder.stats.rej_version != version_rejects) {
-        dev_version_mismatch(&dev, micros(), &reply);
+        dev_version_mismatch(&dev, clock_us(), &reply);
         send(&reply);
     }
 }
@@ -198,7 +273,7 @@ static void on_tick(void)
 {
     static uint8_t fault_reported;
     hp_msg_t m;
-    uint32_t now = micros();
+    uint32_t now = clock_us();
     int32_t raw = enc_read();
     dev_check_watchdog(&dev, now);
     servo_apply();
@@ -206,7 +281,7 @@ static void on_tick(void)
     dev_telemetry(&dev, now, raw, &servo, &m);
     send(&m);
     if ((servo.error || !servo.answered) && !fault_reported) {
-        dev_servo_fault(&dev, micros(), servo.answered ? servo.error : 0x100, &m);
+        dev_servo_fault(&dev, clock_us(), servo.answered ? servo.error : 0x100, &m);
         send(&m);
     }
     fault_reported = servo.error || !servo.answered;
@@ -215,11 +290,19 @@ static void on_tick(void)
 void loop()
 {
     uint8_t pending;
-    while (Serial.available() > 0) on_host_byte((uint8_t)Serial.read());
+    /* the tick first: host bytes wait in the 64-byte receive buffer while it is served (a setpoint
+     * is 21 bytes); draining them all first delayed ticks by up to 0.6 ms (seen in the emulator) */
+    while (Serial.available() > 0 && !ticks_pending) on_host_byte((uint8_t)Serial.read());
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
     {
         pending = ticks_pending;
         ticks_pending = 0;
     }
-    if (pending) on_tick(); /* a late tick is one tick: telemetry counts ticks served, not timer periods */
+    if (pending) {
+        on_tick(); /* a late tick is one tick: telemetry counts ticks served, not timer periods */
+        return;
+    }
+    /* Idle until the next interrupt (host byte, tick, encoder edge, timer0): nothing is lost, as
+     * every event is an interrupt */
+    IDLE_UNLESS(ticks_pending || Serial.available() > 0);
 }

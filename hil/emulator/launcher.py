@@ -1,0 +1,164 @@
+"""Start the emulator: build the firmware and the harness if needed, extract the FMUs, pass their
+GUIDs and value references to the C harness, and read its pty path from its first line of stdout.
+
+Why the FMUs' metadata is read here and handed over on the command line: fmpy already parses
+modelDescription.xml; the C harness then needs no XML parser, only dlopen.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import fmpy
+
+from hil.firmware.build import FirmwareBuildError, build_firmware, missing_tools
+from hil.virtual_bench.plant import fmu_dir
+
+from .build import EmulatorBuildError, build_emulator, missing
+
+# options of the harness that take a value, with their Python keyword (underscores for dashes)
+VALUE_OPTIONS = ("inner_step", "encoder_cpr", "duration", "seed", "link", "rx_drop", "rx_corrupt", "tx_drop", "tx_corrupt",
+                 "stall_after", "disconnect_after", "reboot_after", "servo_silent_after", "servo_error_after", "servo_error_bits", "lift_at",
+                 "realtime_priority")
+FLAG_OPTIONS = ("no_throttle", "no_hold", "log_host_frames")
+PLANT_SETTINGS = ("q_u", "q_a", "dq_u", "dq_a", "b_u", "c_u")  # Acrobot start values and pivot friction
+
+
+def emulator_available() -> list[str]:
+    """Everything missing to run the emulator (empty when it can run)."""
+    return missing_tools() + missing()
+
+
+def _fmu(path: Path, tmp: Path, name: str) -> tuple[Path, str, str, dict[str, int]]:
+    if not path.is_file():
+        raise FileNotFoundError(f"no FMU {path} (build the project's FMUs with: python -m fmus build, or set PYSIM_FMU_DIR)")
+    md = fmpy.read_model_description(path)
+    unzip = Path(fmpy.extract(path, unzipdir=tmp / name))
+    return unzip, md.coSimulation.modelIdentifier, md.guid, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def harness_args(tmp: Path, fmus: Path | None = None, **options) -> list[str]:
+    """The harness's command line for these options (each the CLI option of the same name)."""
+    d = fmus or fmu_dir()
+    pdir, pid, pguid, pvr = _fmu(d / "Acrobot.fmu", tmp, "plant")
+    sdir, sid, sguid, svr = _fmu(d / "ServoPID.fmu", tmp, "servo")
+    unknown = sorted(set(options) - set(VALUE_OPTIONS) - set(FLAG_OPTIONS) - set(PLANT_SETTINGS))
+    if unknown:
+        raise TypeError(f"unknown emulator option(s) {', '.join(unknown)}; options: {', '.join(VALUE_OPTIONS + FLAG_OPTIONS + PLANT_SETTINGS)}")
+    args = ["--plant", str(pdir), "--plant-id", pid, "--plant-guid", pguid,
+            "--plant-vr", ",".join(str(pvr[n]) for n in ("q_u", "q_a", "dq_u", "dq_a", "tau")),
+            "--servo", str(sdir), "--servo-id", sid, "--servo-guid", sguid,
+            "--servo-vr", ",".join(str(svr[n]) for n in ("q_ref", "q_meas", "tau", "tau_max"))]
+    if "n_substeps" in pvr:
+        args += ["--plant-nsub", str(pvr["n_substeps"])]
+    if "n_substeps" in svr:
+        args += ["--servo-nsub", str(svr["n_substeps"])]
+    for key, value in options.items():
+        if value is None or value is False:
+            continue
+        if key in PLANT_SETTINGS:
+            args += ["--set", f"{pvr[key]}={float(value)!r}"]
+        elif key in FLAG_OPTIONS:
+            args.append("--" + key.replace("_", "-"))
+        else:
+            args += ["--" + key.replace("_", "-"), str(value)]
+    return args
+
+
+class EmulatorProcess:
+    """A running emulator. ``path``: its pty; ``log_path``: its log (servo writes, faults, LAG lines,
+    the final STATS line); ``stop()`` ends it with SIGTERM and returns its exit code."""
+
+    def __init__(self, firmware: Path | None = None, log_path: Path | None = None, startup_timeout: float = 30.0, fmus: Path | None = None, **options) -> None:
+        self._tmp = Path(tempfile.mkdtemp(prefix="emulator_"))
+        self.log_path = log_path or self._tmp / "emulator.log"
+        self._log = None
+        self.proc = None
+        try:
+            elf = firmware or build_firmware().elf
+            exe = build_emulator()
+            cmd = [str(exe), "--firmware", str(elf), *harness_args(self._tmp, fmus, **options)]
+        except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError):
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            raise
+        self._log = open(self.log_path, "w")
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self._log, text=True)
+        deadline = time.monotonic() + startup_timeout
+        line = ""
+        while time.monotonic() < deadline:
+            line = self.proc.stdout.readline()
+            if line or self.proc.poll() is not None:
+                break
+        if not line.startswith("/"):
+            self.stop()
+            raise RuntimeError(f"emulator did not start (exit {self.proc.returncode}); its log {self.log_path}:\n{self.log_text()}")
+        self.path = line.strip()
+
+    def log_text(self) -> str:
+        if self._log is not None and not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text() if self.log_path.exists() else ""
+
+    def stop(self, timeout: float = 5.0) -> int | None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self._log is not None:
+            self._log.close()
+        if self.proc is not None and self.proc.stdout:
+            self.proc.stdout.close()
+        return self.proc.returncode if self.proc is not None else None
+
+    def cleanup(self) -> None:
+        """Remove the extracted FMUs (and the log, if it was the default one)."""
+        self.stop()
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self) -> "EmulatorProcess":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def spawn(log_path: Path | None = None, firmware: Path | None = None, **options) -> EmulatorProcess:
+    """``spawn(q_u=0.39, rx_corrupt=0.1, servo_silent_after=1.0)``: each keyword is the harness option
+    of the same name (underscores for dashes; True for a flag, None to omit)."""
+    return EmulatorProcess(firmware=firmware, log_path=log_path, **options)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m hil.emulator", description="The bench firmware on an emulated ATmega2560 behind a pty (prints the pty path, logs to stderr).")
+    for key in VALUE_OPTIONS + PLANT_SETTINGS:
+        ap.add_argument("--" + key.replace("_", "-"), dest=key)
+    for key in FLAG_OPTIONS:
+        ap.add_argument("--" + key.replace("_", "-"), dest=key, action="store_true")
+    ap.add_argument("--firmware", type=Path, help="the firmware ELF (default: build hil/firmware)")
+    a = vars(ap.parse_args(argv))
+    firmware = a.pop("firmware")
+    tmp = Path(tempfile.mkdtemp(prefix="emulator_"))
+    try:
+        elf = firmware or build_firmware().elf
+        cmd = [str(build_emulator()), "--firmware", str(elf), *harness_args(tmp, **{k: v for k, v in a.items() if v not in (None, False)})]
+    except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError) as e:
+        print(f"emulator: {e}", file=sys.stderr)
+        shutil.rmtree(tmp, ignore_errors=True)
+        return 2
+    try:
+        return subprocess.call(cmd)
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

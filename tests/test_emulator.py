@@ -1,0 +1,294 @@
+"""Firmware in the loop: the bench firmware's own ELF on an emulated ATmega2560 (hil/emulator), a
+host client on pyserial over the emulator's pty, the plant from the real FMUs. What each test sees
+comes from the firmware (telemetry, its C decoder, its watchdog) and from the emulated servo's
+log of the Dynamixel packets it received, with emulated timestamps.
+
+Without libsimavr or the AVR toolchain: a failure under CI=true (setup.sh installs them there), a
+skip naming the install command otherwise. Timing is read from the device's own clock and the
+emulator's emulated time, never from the test machine's speed."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import time
+
+import pytest
+
+from hil.client import BenchClient, LinkTimeout
+from hil.emulator import emulator_available, spawn
+from hil.protocol import (
+    PROTOCOL_VERSION,
+    Ack,
+    Error,
+    ErrorCode,
+    Hello,
+    Info,
+    Mode,
+    Setpoint,
+    Status,
+    Telemetry,
+    encode,
+    rad_to_encoder_counts,
+)
+
+
+@pytest.fixture(scope="module")
+def firmware(tmp_path_factory):
+    problems = emulator_available()
+    if problems:
+        msg = f"firmware-in-the-loop needs: {'; '.join(problems)} (apt-get install -y gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev)"
+        if os.environ.get("CI") == "true":
+            pytest.fail(msg)
+        pytest.skip(msg)
+    from hil.firmware.build import build_firmware
+
+    return build_firmware(tmp_path_factory.mktemp("firmware")).elf
+
+
+@pytest.fixture
+def emulator(firmware, fmu_dir, tmp_path):
+    started = []
+
+    def _start(**options):
+        e = spawn(log_path=tmp_path / f"emulator{len(started)}.log", firmware=firmware, **options)
+        started.append(e)
+        return e
+
+    yield _start
+    for e in started:
+        e.cleanup()
+
+
+def stats(log: str) -> dict:
+    line = next(l for l in reversed(log.splitlines()) if " STATS " in l)
+    return json.loads(line.split(" STATS ", 1)[1])
+
+
+def servo_events(log: str) -> list[tuple[float, str, int]]:
+    """(emulated time, register, value) of every write the emulated servo applied, in order."""
+    out = []
+    for m in re.finditer(r"^t=([0-9.]+) SERVO (Goal Position|Torque Enable|Torque Limit) (\d+)$", log, re.M):
+        out.append((float(m.group(1)), m.group(2), int(m.group(3))))
+    return out
+
+
+def host_frames(log: str) -> list[float]:
+    """Emulated times at which host frames reached the emulated UART0 (--log-host-frames)."""
+    return [float(m.group(1)) for m in re.finditer(r"^t=([0-9.]+) HOST frame", log, re.M)]
+
+
+def torque_off_delay_ok(log: str, straight: float, limp: float) -> None:
+    """Torque off comes 1 s after the later of legs-straight and the last host frame (setpoints in
+    flight when the watchdog tripped still count as host frames), within a tick and a frame's bytes."""
+    last = max([t for t in host_frames(log) if t < limp] + [straight])
+    # (the log stamps a write when its packet ends: legs straight is 9 bytes, torque off 8, 22 us each)
+    assert 1.0 - 1e-4 <= limp - max(straight, last) <= 1.0 + 0.003, (straight, last, limp)
+
+
+def answer(client: BenchClient, seconds: float, goal: int) -> list[Telemetry]:
+    """The host loop: answer every telemetry with a setpoint."""
+    out = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < seconds:
+        _, tel = client.telemetry(0.5)
+        out.append(tel)
+        client.send(Setpoint(goal_position=goal, answers_tick=tel.tick))
+    return out
+
+
+def test_handshake_version_and_telemetry_every_tick(emulator):
+    q_u0 = 0.39
+    e = emulator(q_u=q_u0)
+    c = BenchClient(e.path)
+    info = c.handshake(timeout=3.0)
+    assert (info.version, info.fw_major, info.fw_minor, info.encoder_cpr, info.servo_model, info.tick_us, info.watchdog_ticks, info.torque_off_ms) == (
+        PROTOCOL_VERSION, 0, 1, 4096, 24, 2000, 5, 1000)
+    assert info.boot_id != 0
+    # a host of another protocol version is refused by the firmware, naming its own version
+    c.serial.write(encode(Hello(version=PROTOCOL_VERSION + 1, seq=99)))
+    _, err = c.wait_for(lambda m: isinstance(m, Error), 0.5)
+    assert err.code == ErrorCode.VERSION_MISMATCH and err.detail == PROTOCOL_VERSION
+    c.wait_for(lambda m: isinstance(m, Telemetry) and m.tick >= 60, 2.0)  # the bar has been lifted by then
+    tels = [c.telemetry(0.5)[1] for _ in range(400)]
+    c.close()
+    ticks = [t.tick for t in tels]
+    assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), "telemetry skipped or repeated a tick"
+    dt = [b.timestamp_us - a.timestamp_us for a, b in zip(tels, tels[1:])]
+    assert sum(dt) / len(dt) == pytest.approx(2000, abs=5)  # the firmware's Timer1 clock at 16 MHz
+    # before ARM: torque off, the bar held at its start; the encoder's edges (INT4/INT5) counted
+    # from power-up hanging at rest: the count of the start angle
+    assert all(t.encoder == rad_to_encoder_counts(q_u0, 4096) for t in tels)
+    assert all(not t.status & Status.TORQUE_ENABLED and t.status & Status.SPEED_VALID and t.servo_position == 512 for t in tels)
+    e.stop()
+    s = stats(e.log_text())
+    assert s["servo"]["bus_contention"] == 0 and s["servo"]["tx_into_receive"] == 0 and s["servo"]["checksum_errors"] == 0
+    assert s["encoder"]["edges"] == rad_to_encoder_counts(q_u0, 4096)
+
+
+def test_watchdog_legs_straight_then_torque_off_then_arm_recovers(emulator):
+    """The firmware's watchdog, observed where it matters: the Dynamixel packets the servo got."""
+    e = emulator(q_u=0.2, log_host_frames=True)
+    c = BenchClient(e.path)
+    c.handshake(timeout=3.0)
+    for attempt in range(3):  # a host starved > 10 ms while commanding trips the watchdog early: retry
+        assert isinstance(c.mode(Mode.ARM), Ack)
+        tels = answer(c, 0.3, 600)
+        last_seq = (c.seq - 1) & 0xFFFF
+        _, trip = c.wait_for(lambda m: isinstance(m, Telemetry) and m.status & Status.WATCHDOG, 1.0)
+        if trip.last_cmd_seq == last_seq and not any(t.status & Status.WATCHDOG for t in tels):
+            break
+    else:
+        pytest.fail("the host could not keep the watchdog fed for 0.3 s in 3 attempts")
+    assert any(t.servo_position > 560 for t in tels), "the servo never moved toward the goal"
+    # the firmware's account: the first tick more than 5 periods after the last setpoint
+    assert 10_000 < trip.last_cmd_age_us <= 12_000, trip
+    assert trip.goal_position == 512 and trip.status & Status.SAFE and trip.status & Status.TORQUE_ENABLED
+    _, off = c.wait_for(lambda m: isinstance(m, Telemetry) and not m.status & Status.TORQUE_ENABLED, 2.0)
+    assert 1_000_000 <= off.timestamp_us - trip.timestamp_us <= 1_000_000 + 2000
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    _, tel = c.telemetry()
+    assert tel.status & Status.ARMED and not tel.status & Status.WATCHDOG
+    c.close()
+    e.stop()
+    log = e.log_text()
+    ev = servo_events(log)
+    # what the servo received: goal 600, then legs straight (512), then torque off 1 s later, then on
+    last_600 = max(i for i, x in enumerate(ev) if x[1:] == ("Goal Position", 600))
+    straight = next(i for i in range(last_600, len(ev)) if ev[i][1:] == ("Goal Position", 512))
+    limp = next(i for i in range(straight, len(ev)) if ev[i][1:] == ("Torque Enable", 0))
+    torque_off_delay_ok(log, ev[straight][0], ev[limp][0])
+    assert ev[-1][1:] == ("Torque Enable", 1)
+    s = stats(log)
+    assert s["servo"]["bus_contention"] == 0 and s["servo"]["tx_into_receive"] == 0
+
+
+def test_corrupt_frames_are_rejected_by_the_firmware_decoder(emulator):
+    """Every host frame corrupted on the wire (one flipped bit, or a byte replaced): the firmware's
+    C decoder accepts none; with a third corrupted, exactly the intact HELLOs are answered."""
+    e = emulator(rx_corrupt=1.0)
+    c = BenchClient(e.path)
+    c.wait_for(lambda m: isinstance(m, Telemetry), 2.0)  # past the INFO the firmware sends at boot
+    with pytest.raises(LinkTimeout):
+        c.handshake(timeout=0.6)
+    with pytest.raises(LinkTimeout):
+        c.mode(Mode.ARM, timeout=0.3)
+    _, tel = c.telemetry(0.5)  # the firmware runs on, unarmed
+    assert not tel.status & (Status.ARMED | Status.TORQUE_ENABLED)
+    c.close()
+    e.stop()
+    s = stats(e.log_text())
+    assert s["host_to_device"]["corrupted"] == s["host_to_device"]["frames"] >= 6
+    assert not [x for x in servo_events(e.log_text()) if x[1:] == ("Torque Enable", 1)]
+
+    e = emulator(rx_corrupt=0.3, seed=3)
+    c = BenchClient(e.path)
+    c.telemetry(1.0)
+    for _ in range(60):
+        c.send(Hello())
+        time.sleep(0.005)
+    time.sleep(0.1)
+    infos = 0
+    while True:
+        got = c.poll(0.05)
+        if not got:
+            break
+        infos += sum(isinstance(m, Info) for _, m in got)
+    c.close()
+    e.stop()
+    s = stats(e.log_text())
+    assert 0 < s["host_to_device"]["corrupted"] < 60
+    assert infos == 60 - s["host_to_device"]["corrupted"]
+
+
+def test_stall_trips_the_firmware_watchdog(emulator):
+    """The device stops sending (the host then stops commanding): the servo gets legs straight
+    within 6 periods of the last setpoint and torque off 1 s later."""
+    e = emulator(stall_after=0.3, log_host_frames=True)
+    c = BenchClient(e.path)
+    c.handshake(timeout=3.0)
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    with pytest.raises(LinkTimeout):
+        answer(c, 5.0, 650)
+    time.sleep(1.3)
+    c.close()
+    e.stop()
+    log = e.log_text()
+    assert "FAULT stall" in log
+    ev = servo_events(log)
+    i = max(i for i, x in enumerate(ev) if x[1:] == ("Goal Position", 650))
+    straight = next(j for j in range(i, len(ev)) if ev[j][1:] == ("Goal Position", 512))
+    limp = next(j for j in range(straight, len(ev)) if ev[j][1:] == ("Torque Enable", 0))
+    torque_off_delay_ok(log, ev[straight][0], ev[limp][0])
+
+
+def test_reboot_sends_a_new_info_and_comes_up_limp(emulator):
+    e = emulator(reboot_after=0.3)
+    c = BenchClient(e.path)
+    first = c.handshake(timeout=3.0)
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    _, info = c.wait_for(lambda m: isinstance(m, Info), 2.0)
+    assert info.boot_id != first.boot_id  # the firmware's EEPROM boot counter moved on
+    _, tel = c.telemetry(0.5)
+    assert tel.tick < 10 and not tel.status & (Status.ARMED | Status.TORQUE_ENABLED)
+    c.close()
+    e.stop()
+    log = e.log_text()
+    assert "FAULT reboot" in log
+    ev = servo_events(log)
+    assert ev[-1][1:] == ("Torque Enable", 0) and ev[-1][0] > 0.3  # the rebooted firmware's first act
+
+
+@pytest.mark.parametrize("fault", ["silent", "error"])
+def test_servo_fault_is_reported_in_telemetry(emulator, fault):
+    options = {"servo_silent_after": 0.2} if fault == "silent" else {"servo_error_after": 0.2, "servo_error_bits": 0x20}
+    e = emulator(**options)
+    c = BenchClient(e.path)
+    c.handshake(timeout=3.0)
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    _, err = c.wait_for(lambda m: isinstance(m, Error) and m.code == ErrorCode.SERVO_FAULT, 2.0)
+    _, tel = c.telemetry(0.5)
+    if fault == "silent":
+        assert err.detail == 0x100
+        assert tel.status & Status.SERVO_TIMEOUT and not tel.status & Status.SPEED_VALID
+    else:
+        assert err.detail == 0x20  # overload
+        assert tel.servo_error == 0x20 and not tel.status & Status.SERVO_TIMEOUT
+    c.close()
+    e.stop()
+    log = e.log_text()
+    if fault == "error":
+        # the servo's own alarm shutdown (register 18 = overheating | overload) drops the torque
+        assert servo_events(log)[-1][1:] == ("Torque Enable", 0)
+    else:
+        assert stats(log)["servo"]["silenced"] > 0
+
+
+def test_encoder_edges_follow_the_swinging_bar(emulator):
+    """Armed with the legs straight, the bar is a compound pendulum released at 0.39 rad: the
+    firmware's count must swing through zero to the other side and back, bounded by the start
+    (no friction, energy conserved up to the servo's small hip motion)."""
+    q_u0 = 0.39
+    e = emulator(q_u=q_u0)
+    c = BenchClient(e.path)
+    c.handshake(timeout=3.0)
+    c.wait_for(lambda m: isinstance(m, Telemetry) and m.tick >= 60, 2.0)
+    for _ in range(3):
+        assert isinstance(c.mode(Mode.ARM), Ack)
+        try:
+            tels = answer(c, 1.5, 512)
+        except LinkTimeout:
+            continue
+        if not any(t.status & Status.WATCHDOG for t in tels):
+            break
+    c.close()
+    e.stop()
+    start = rad_to_encoder_counts(q_u0, 4096)
+    enc = [t.encoder for t in tels]
+    assert min(enc) < -0.8 * start and max(enc) <= start + 3
+    # the period of small swings of this bar is about 0.8 s: within 1.5 s it came back past zero
+    first_neg = next(i for i, x in enumerate(enc) if x < 0)
+    assert any(x > 0 for x in enc[first_neg:])
+    s = stats(e.log_text())
+    assert s["encoder"]["late"] <= 3 and s["servo"]["bus_contention"] == 0
