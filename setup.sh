@@ -13,10 +13,24 @@ if ! command -v cc >/dev/null && ! command -v gcc >/dev/null; then
     echo "error: no C compiler; install one (Debian/Ubuntu: apt-get install gcc)" >&2
     exit 1
 fi
+# The bench firmware (hil/firmware) and its emulator (hil/emulator) need Debian's AVR toolchain and
+# simavr: installed here when missing and running as root (as CI does), else the command is printed.
+HIL_DEBS="gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev"
+HIL_MISSING=$(for p in $HIL_DEBS; do dpkg -s "$p" >/dev/null 2>&1 || printf '%s ' "$p"; done)
+if [ -n "$HIL_MISSING" ]; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y $HIL_MISSING
+    else
+        echo "note: the bench firmware and its emulator need (as root): apt-get install -y $HIL_DEBS" >&2
+    fi
+fi
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 .venv/bin/python -m fmus build
+if .venv/bin/python -c "import sys; from hil.emulator import emulator_available; sys.exit(bool(emulator_available()))"; then
+    .venv/bin/python -m hil.firmware.build && .venv/bin/python -m hil.emulator.build
+fi
 if [ "${1:-}" != "--no-run" ]; then
     .venv/bin/python -m pysim run scenarios/fig5_injection.toml --out results/fig5_injection
 fi

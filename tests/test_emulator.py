@@ -268,22 +268,23 @@ def test_servo_fault_is_reported_in_telemetry(emulator, fault):
 def test_encoder_edges_follow_the_swinging_bar(emulator):
     """Armed with the legs straight, the bar is a compound pendulum released at 0.39 rad: the
     firmware's count must swing through zero to the other side and back, bounded by the start
-    (no friction, energy conserved up to the servo's small hip motion)."""
+    (no friction, energy conserved up to the servo's small hip motion). No setpoints are sent:
+    the watchdog's SAFE holds the same legs-straight goal with the torque on, so the swing does
+    not depend on this host's timing; a HELLO every 0.1 s keeps SAFE from timing out to limp."""
     q_u0 = 0.39
     e = emulator(q_u=q_u0)
     c = BenchClient(e.path)
     c.handshake(timeout=3.0)
     c.wait_for(lambda m: isinstance(m, Telemetry) and m.tick >= 60, 2.0)
-    for _ in range(3):
-        assert isinstance(c.mode(Mode.ARM), Ack)
-        try:
-            tels = answer(c, 1.5, 512)
-        except LinkTimeout:
-            continue
-        if not any(t.status & Status.WATCHDOG for t in tels):
-            break
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    tels = []
+    for i in range(750):
+        tels.append(c.telemetry(0.5)[1])
+        if i % 50 == 0:
+            c.send(Hello())
     c.close()
     e.stop()
+    assert all(t.status & Status.TORQUE_ENABLED and t.goal_position == 512 for t in tels)
     start = rad_to_encoder_counts(q_u0, 4096)
     enc = [t.encoder for t in tels]
     assert min(enc) < -0.8 * start and max(enc) <= start + 3

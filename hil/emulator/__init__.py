@@ -6,6 +6,13 @@ Dynamixel servo emulated at the pins, the plant from the project's FMUs; the hos
 ``log_text()``, ``stop()``, a context manager): what ``port = "emulated"`` starts for a run.
 """
 
-from .launcher import EmulatorProcess, emulator_available, spawn
-
 __all__ = ["EmulatorProcess", "emulator_available", "spawn"]
+
+
+def __getattr__(name: str):
+    # lazy, so that ``python -m hil.emulator.build`` does not import its own module twice
+    if name in __all__:
+        from . import launcher
+
+        return getattr(launcher, name)
+    raise AttributeError(f"module 'hil.emulator' has no attribute {name!r}")
