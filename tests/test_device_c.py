@@ -69,6 +69,9 @@ def test_hello_info_and_refusals(dev):
     assert isinstance(err, Error) and err.code == ErrorCode.NOT_ARMED
     (err,) = dev.send(ModeCommand(mode=9), 300)
     assert isinstance(err, Error) and err.code == ErrorCode.BAD_ARGUMENT and err.detail == 9
+    assert dev.send(Error(code=ErrorCode.BAD_ARGUMENT), 350) == []  # a host ERROR is never answered
+    (err,) = dev.send(Ack(acked_type=1), 360)  # a type the host must not send
+    assert isinstance(err, Error) and err.code == ErrorCode.BAD_ARGUMENT and err.detail == int(Ack.TYPE)
     wire = bytearray(encode(Hello(version=2)))
     (err,) = dev.dec.feed(call_bytes(dev.so.shim_feed, dev.h, bytes(wire), len(wire), 400, 0))
     assert isinstance(err, Error) and err.code == ErrorCode.VERSION_MISMATCH and err.detail == 1

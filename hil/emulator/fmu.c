@@ -48,7 +48,6 @@ int emu_fmu_load(emu_fmu_t *f, const char *dir, const char *id, const char *guid
     SYM(terminate, "fmi2Terminate");
     SYM(setReal, "fmi2SetReal");
     SYM(getReal, "fmi2GetReal");
-    SYM(setInteger, "fmi2SetInteger");
     SYM(doStep, "fmi2DoStep");
     f->callbacks.logger = logger;
     f->callbacks.allocateMemory = calloc;
@@ -73,13 +72,6 @@ int emu_fmu_set_real(emu_fmu_t *f, unsigned vr, double v)
 {
     fmi2ValueReference r = vr;
     return f->setReal(f->c, &r, 1, &v) > fmi2Warning ? -1 : 0;
-}
-
-int emu_fmu_set_int(emu_fmu_t *f, unsigned vr, int v)
-{
-    fmi2ValueReference r = vr;
-    fmi2Integer i = v;
-    return f->setInteger(f->c, &r, 1, &i) > fmi2Warning ? -1 : 0;
 }
 
 double emu_fmu_get_real(emu_fmu_t *f, unsigned vr)

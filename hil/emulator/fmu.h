@@ -20,7 +20,6 @@ typedef struct {
     fmi2TerminateTYPE *terminate;
     fmi2SetRealTYPE *setReal;
     fmi2GetRealTYPE *getReal;
-    fmi2SetIntegerTYPE *setInteger;
     fmi2DoStepTYPE *doStep;
 } emu_fmu_t;
 
@@ -29,7 +28,6 @@ typedef struct {
 int emu_fmu_load(emu_fmu_t *f, const char *dir, const char *id, const char *guid, const char *name, char *err, size_t errlen);
 int emu_fmu_init(emu_fmu_t *f); /* setup at t = 0, initialization mode in and out */
 int emu_fmu_set_real(emu_fmu_t *f, unsigned vr, double v);
-int emu_fmu_set_int(emu_fmu_t *f, unsigned vr, int v);
 double emu_fmu_get_real(emu_fmu_t *f, unsigned vr);
 int emu_fmu_step(emu_fmu_t *f, double t, double h);
 void emu_fmu_free(emu_fmu_t *f);

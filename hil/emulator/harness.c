@@ -61,11 +61,10 @@ static struct {
     const char *firmware, *link;
     const char *plant_dir, *plant_id, *plant_guid, *servo_dir, *servo_id, *servo_guid;
     unsigned plant_vr[5]; /* q_u, q_a, dq_u, dq_a, tau */
-    int plant_nsub_vr, servo_nsub_vr;
     unsigned servo_vr[4]; /* q_ref, q_meas, tau, tau_max */
-    unsigned set_vr[32];
-    double set_val[32];
-    int n_set;
+    unsigned set_vr[32], servo_set_vr[8];
+    double set_val[32], servo_set_val[8];
+    int n_set, n_servo_set;
     double inner_step, duration, lift_at;
     int encoder_cpr, throttle, hold;
     unsigned seed;
@@ -73,7 +72,7 @@ static struct {
     double stall_after, disconnect_after, reboot_after, servo_silent_after, servo_error_after;
     int servo_error_bits, realtime_priority, log_host_frames;
 } cfg = {.realtime_priority = 10, .inner_step = 0.0005, .lift_at = 0.02, .encoder_cpr = 4096, .throttle = 1, .hold = 1, .seed = 1,
-         .plant_nsub_vr = -1, .servo_nsub_vr = -1, .stall_after = -1, .disconnect_after = -1, .reboot_after = -1,
+         .stall_after = -1, .disconnect_after = -1, .reboot_after = -1,
          .servo_silent_after = -1, .servo_error_after = -1, .servo_error_bits = 0x20};
 
 /* ------------------------------------------------------------------ state */
@@ -475,9 +474,8 @@ static int load_fmus(void)
         fprintf(stderr, "emulator: %s\n", err);
         return -1;
     }
-    if (cfg.plant_nsub_vr >= 0) emu_fmu_set_int(&plant, (unsigned)cfg.plant_nsub_vr, 1);
-    if (cfg.servo_nsub_vr >= 0) emu_fmu_set_int(&pid, (unsigned)cfg.servo_nsub_vr, 1);
     for (i = 0; i < cfg.n_set; ++i) emu_fmu_set_real(&plant, cfg.set_vr[i], cfg.set_val[i]);
+    for (i = 0; i < cfg.n_servo_set; ++i) emu_fmu_set_real(&pid, cfg.servo_set_vr[i], cfg.servo_set_val[i]);
     if (emu_fmu_init(&plant) || emu_fmu_init(&pid)) {
         fprintf(stderr, "emulator: FMU initialization failed\n");
         return -1;
@@ -623,8 +621,8 @@ static void usage(void)
 {
     fprintf(stderr,
             "usage: acrobot_emulator --firmware ELF --plant DIR --plant-id ID --plant-guid GUID --plant-vr QU,QA,DQU,DQA,TAU\n"
-            "       --servo DIR --servo-id ID --servo-guid GUID --servo-vr QREF,QMEAS,TAU,TAUMAX [--plant-nsub VR] [--servo-nsub VR]\n"
-            "       [--set VR=VALUE]... [--inner-step S] [--encoder-cpr N] [--duration S] [--no-throttle] [--no-hold] [--seed N]\n"
+            "       --servo DIR --servo-id ID --servo-guid GUID --servo-vr QREF,QMEAS,TAU,TAUMAX\n"
+            "       [--set VR=VALUE]... (plant reals) [--servo-set VR=VALUE]... (servo reals) [--inner-step S] [--encoder-cpr N] [--duration S] [--no-throttle] [--no-hold] [--seed N]\n"
             "       [--link PATH] [--rx-drop F] [--rx-corrupt F] [--tx-drop F] [--tx-corrupt F] [--stall-after S]\n"
             "       [--disconnect-after S] [--reboot-after S] [--servo-silent-after S] [--servo-error-after S] [--servo-error-bits B]\n"
             "       [--lift-at S] [--realtime-priority N (0 = off, default 10)] [--log-host-frames]\n"
@@ -645,13 +643,13 @@ static int parse_vrs(const char *s, unsigned *out, int n)
 
 static int parse_args(int argc, char **argv)
 {
-    enum { FIRMWARE = 1000, PLANT, PLANT_ID, PLANT_GUID, PLANT_VR, PLANT_NSUB, SERVO, SERVO_IDO, SERVO_GUID, SERVO_VR, SERVO_NSUB, SET,
+    enum { FIRMWARE = 1000, PLANT, PLANT_ID, PLANT_GUID, PLANT_VR, SERVO, SERVO_IDO, SERVO_GUID, SERVO_VR, SET, SERVO_SET,
            INNER, CPR, DURATION, NOTHROTTLE, NOHOLD, SEED, LINK, RXDROP, RXCORRUPT, TXDROP, TXCORRUPT, STALL, DISCONNECT, REBOOT,
            SILENT, ERRAFTER, ERRBITS, LIFT, RTPRIO, LOGHOST };
     static const struct option opts[] = {
         {"firmware", 1, 0, FIRMWARE}, {"plant", 1, 0, PLANT}, {"plant-id", 1, 0, PLANT_ID}, {"plant-guid", 1, 0, PLANT_GUID},
-        {"plant-vr", 1, 0, PLANT_VR}, {"plant-nsub", 1, 0, PLANT_NSUB}, {"servo", 1, 0, SERVO}, {"servo-id", 1, 0, SERVO_IDO},
-        {"servo-guid", 1, 0, SERVO_GUID}, {"servo-vr", 1, 0, SERVO_VR}, {"servo-nsub", 1, 0, SERVO_NSUB}, {"set", 1, 0, SET},
+        {"plant-vr", 1, 0, PLANT_VR}, {"servo", 1, 0, SERVO}, {"servo-id", 1, 0, SERVO_IDO},
+        {"servo-guid", 1, 0, SERVO_GUID}, {"servo-vr", 1, 0, SERVO_VR}, {"set", 1, 0, SET}, {"servo-set", 1, 0, SERVO_SET},
         {"inner-step", 1, 0, INNER}, {"encoder-cpr", 1, 0, CPR}, {"duration", 1, 0, DURATION}, {"no-throttle", 0, 0, NOTHROTTLE},
         {"no-hold", 0, 0, NOHOLD}, {"seed", 1, 0, SEED}, {"link", 1, 0, LINK}, {"rx-drop", 1, 0, RXDROP},
         {"rx-corrupt", 1, 0, RXCORRUPT}, {"tx-drop", 1, 0, TXDROP}, {"tx-corrupt", 1, 0, TXCORRUPT}, {"stall-after", 1, 0, STALL},
@@ -665,15 +663,17 @@ static int parse_args(int argc, char **argv)
         case PLANT_ID: cfg.plant_id = optarg; break;
         case PLANT_GUID: cfg.plant_guid = optarg; break;
         case PLANT_VR: if (parse_vrs(optarg, cfg.plant_vr, 5)) return -1; break;
-        case PLANT_NSUB: cfg.plant_nsub_vr = atoi(optarg); break;
         case SERVO: cfg.servo_dir = optarg; break;
         case SERVO_IDO: cfg.servo_id = optarg; break;
         case SERVO_GUID: cfg.servo_guid = optarg; break;
         case SERVO_VR: if (parse_vrs(optarg, cfg.servo_vr, 4)) return -1; break;
-        case SERVO_NSUB: cfg.servo_nsub_vr = atoi(optarg); break;
         case SET:
             if (cfg.n_set >= 32 || sscanf(optarg, "%u=%lf", &cfg.set_vr[cfg.n_set], &cfg.set_val[cfg.n_set]) != 2) return -1;
             ++cfg.n_set;
+            break;
+        case SERVO_SET:
+            if (cfg.n_servo_set >= 8 || sscanf(optarg, "%u=%lf", &cfg.servo_set_vr[cfg.n_servo_set], &cfg.servo_set_val[cfg.n_servo_set]) != 2) return -1;
+            ++cfg.n_servo_set;
             break;
         case INNER: cfg.inner_step = atof(optarg); break;
         case CPR: cfg.encoder_cpr = atoi(optarg); break;

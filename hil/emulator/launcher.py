@@ -20,7 +20,7 @@ from pathlib import Path
 import fmpy
 
 from hil.firmware.build import FirmwareBuildError, build_firmware, missing_tools
-from hil.virtual_bench.plant import fmu_dir
+from pysim.cosim.system import FMU_DIR_ENV, default_fmu_dir  # ${FMU_DIR}: one rule for engine, bench and emulator
 
 from .build import EmulatorBuildError, build_emulator, missing
 
@@ -39,7 +39,7 @@ def emulator_available() -> list[str]:
 
 def _fmu(path: Path, tmp: Path, name: str) -> tuple[Path, str, str, dict[str, int]]:
     if not path.is_file():
-        raise FileNotFoundError(f"no FMU {path} (build the project's FMUs with: python -m fmus build, or set PYSIM_FMU_DIR)")
+        raise FileNotFoundError(f"no FMU {path} (build the project's FMUs with: python -m fmus build, or set {FMU_DIR_ENV})")
     md = fmpy.read_model_description(path)
     unzip = Path(fmpy.extract(path, unzipdir=tmp / name))
     return unzip, md.coSimulation.modelIdentifier, md.guid, {v.name: v.valueReference for v in md.modelVariables}
@@ -47,7 +47,7 @@ def _fmu(path: Path, tmp: Path, name: str) -> tuple[Path, str, str, dict[str, in
 
 def harness_args(tmp: Path, fmus: Path | None = None, **options) -> list[str]:
     """The harness's command line for these options (each the CLI option of the same name)."""
-    d = fmus or fmu_dir()
+    d = fmus or default_fmu_dir()
     pdir, pid, pguid, pvr = _fmu(d / "Acrobot.fmu", tmp, "plant")
     sdir, sid, sguid, svr = _fmu(d / "ServoPID.fmu", tmp, "servo")
     unknown = sorted(set(options) - set(VALUE_OPTIONS) - set(FLAG_OPTIONS) - set(PLANT_SETTINGS))
@@ -57,10 +57,9 @@ def harness_args(tmp: Path, fmus: Path | None = None, **options) -> list[str]:
             "--plant-vr", ",".join(str(pvr[n]) for n in ("q_u", "q_a", "dq_u", "dq_a", "tau")),
             "--servo", str(sdir), "--servo-id", sid, "--servo-guid", sguid,
             "--servo-vr", ",".join(str(svr[n]) for n in ("q_ref", "q_meas", "tau", "tau_max"))]
-    if "n_substeps" in pvr:
-        args += ["--plant-nsub", str(pvr["n_substeps"])]
-    if "n_substeps" in svr:
-        args += ["--servo-nsub", str(svr["n_substeps"])]
+    # one integration step per inner step, as the virtual bench sets them
+    step = float(options.get("inner_step") or 0.0005)
+    args += ["--set", f"{pvr['max_internal_step']}={step!r}", "--servo-set", f"{svr['max_internal_step']}={step!r}"]
     for key, value in options.items():
         if value is None or value is False:
             continue

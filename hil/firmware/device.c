@@ -157,6 +157,8 @@ int dev_handle(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encode
     case HP_HELLO:
         dev_info(d, now_us, reply);
         return 1;
+    case HP_ERROR: /* the host refused something of ours: never answered (no ping-pong) */
+        return 0;
     default:
         error(d, reply, now_us, HP_ERR_BAD_ARGUMENT, in, in->type);
         return 1;
