@@ -75,7 +75,7 @@ def servo_events(log: str) -> list[tuple[float, str, int]]:
 
 
 def host_frames(log: str) -> list[float]:
-    """Emulated times at which host frames reached the emulated UART0 (--log-host-frames)."""
+    """Emulated times at which host frames reached the emulated UART0 (--log-frames)."""
     return [float(m.group(1)) for m in re.finditer(r"^t=([0-9.]+) HOST frame", log, re.M)]
 
 
@@ -131,7 +131,7 @@ def test_watchdog_legs_straight_then_torque_off_then_arm_recovers(emulator):
     """The firmware's watchdog, observed where it matters: the Dynamixel packets the servo got."""
     # q_u = 0: no lift of the bar at start-up (see the README's open finding on a contention at
     # the end of a lift, 1 run in ~5); the bus must then be clean
-    e = emulator(q_u=0.0, log_host_frames=True)
+    e = emulator(q_u=0.0, log_frames=True)
     c = BenchClient(e.path)
     c.handshake(timeout=3.0)
     for attempt in range(3):  # a host starved > 10 ms while commanding trips the watchdog early: retry
@@ -207,7 +207,7 @@ def test_corrupt_frames_are_rejected_by_the_firmware_decoder(emulator):
 def test_stall_trips_the_firmware_watchdog(emulator):
     """The device stops sending (the host then stops commanding): the servo gets legs straight
     within 6 periods of the last setpoint and torque off 1 s later."""
-    e = emulator(stall_after=0.3, log_host_frames=True)
+    e = emulator(stall_after=0.3, log_frames=True)
     c = BenchClient(e.path)
     c.handshake(timeout=3.0)
     assert isinstance(c.mode(Mode.ARM), Ack)

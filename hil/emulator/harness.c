@@ -70,7 +70,7 @@ static struct {
     unsigned seed;
     double rx_drop, rx_corrupt, tx_drop, tx_corrupt;
     double stall_after, disconnect_after, reboot_after, servo_silent_after, servo_error_after;
-    int servo_error_bits, realtime_priority, log_host_frames;
+    int servo_error_bits, realtime_priority, log_frames;
 } cfg = {.realtime_priority = 10, .inner_step = 0.0005, .lift_at = 0.02, .encoder_cpr = 4096, .throttle = 1, .hold = 1, .seed = 1,
          .stall_after = -1, .disconnect_after = -1, .reboot_after = -1,
          .servo_silent_after = -1, .servo_error_after = -1, .servo_error_bits = 0x20};
@@ -79,6 +79,7 @@ static struct {
 static avr_t *avr;
 static volatile sig_atomic_t running = 1;
 static const char *exit_reason = "stopped";
+static double wall0;
 static uint64_t cycle_base; /* emulated cycles before the last reset (simavr restarts avr->cycle) */
 
 static int pty_master = -1, pty_slave = -1;
@@ -216,7 +217,7 @@ static void h2d_frame_done(void)
 {
     if (h2d_n > 1) {
         ++st.h2d_frames;
-        if (cfg.log_host_frames) logf_("HOST frame of %zu bytes", h2d_n);
+        if (cfg.log_frames) logf_("HOST frame of %zu bytes wall %.6f", h2d_n, mono() - wall0);
         if (cfg.rx_drop > 0 && rng_uniform() < cfg.rx_drop) {
             ++st.h2d_dropped;
             h2d_n = 0;
@@ -274,6 +275,7 @@ static void uart0_out_cb(struct avr_irq_t *irq, uint32_t value, void *param)
         }
     }
     if (!stalled) d2h_write(d2h_frame, d2h_n);
+    if (cfg.log_frames && d2h_n > 1) logf_("DEVICE frame of %zu bytes wall %.6f", d2h_n, mono() - wall0);
     d2h_n = 0;
 }
 
@@ -489,7 +491,7 @@ static int load_fmus(void)
 }
 
 /* ------------------------------------------------------------------ pacing, faults, the poll tick */
-static double wall0;
+
 
 /* Behind by more than this, the emulator slips (drops the backlog) instead of catching up at full
  * speed: a catch-up burst runs emulated time faster than the host's clock, so host replies of a
@@ -625,7 +627,7 @@ static void usage(void)
             "       [--set VR=VALUE]... (plant reals) [--servo-set VR=VALUE]... (servo reals) [--inner-step S] [--encoder-cpr N] [--duration S] [--no-throttle] [--no-hold] [--seed N]\n"
             "       [--link PATH] [--rx-drop F] [--rx-corrupt F] [--tx-drop F] [--tx-corrupt F] [--stall-after S]\n"
             "       [--disconnect-after S] [--reboot-after S] [--servo-silent-after S] [--servo-error-after S] [--servo-error-bits B]\n"
-            "       [--lift-at S] [--realtime-priority N (0 = off, default 10)] [--log-host-frames]\n"
+            "       [--lift-at S] [--realtime-priority N (0 = off, default 10)] [--log-frames]\n"
             "(python -m hil.emulator builds these from the project's FMUs)\n");
 }
 
@@ -645,7 +647,7 @@ static int parse_args(int argc, char **argv)
 {
     enum { FIRMWARE = 1000, PLANT, PLANT_ID, PLANT_GUID, PLANT_VR, SERVO, SERVO_IDO, SERVO_GUID, SERVO_VR, SET, SERVO_SET,
            INNER, CPR, DURATION, NOTHROTTLE, NOHOLD, SEED, LINK, RXDROP, RXCORRUPT, TXDROP, TXCORRUPT, STALL, DISCONNECT, REBOOT,
-           SILENT, ERRAFTER, ERRBITS, LIFT, RTPRIO, LOGHOST };
+           SILENT, ERRAFTER, ERRBITS, LIFT, RTPRIO, LOGFRAMES };
     static const struct option opts[] = {
         {"firmware", 1, 0, FIRMWARE}, {"plant", 1, 0, PLANT}, {"plant-id", 1, 0, PLANT_ID}, {"plant-guid", 1, 0, PLANT_GUID},
         {"plant-vr", 1, 0, PLANT_VR}, {"servo", 1, 0, SERVO}, {"servo-id", 1, 0, SERVO_IDO},
@@ -654,7 +656,7 @@ static int parse_args(int argc, char **argv)
         {"no-hold", 0, 0, NOHOLD}, {"seed", 1, 0, SEED}, {"link", 1, 0, LINK}, {"rx-drop", 1, 0, RXDROP},
         {"rx-corrupt", 1, 0, RXCORRUPT}, {"tx-drop", 1, 0, TXDROP}, {"tx-corrupt", 1, 0, TXCORRUPT}, {"stall-after", 1, 0, STALL},
         {"disconnect-after", 1, 0, DISCONNECT}, {"reboot-after", 1, 0, REBOOT}, {"servo-silent-after", 1, 0, SILENT},
-        {"servo-error-after", 1, 0, ERRAFTER}, {"servo-error-bits", 1, 0, ERRBITS}, {"lift-at", 1, 0, LIFT}, {"realtime-priority", 1, 0, RTPRIO}, {"log-host-frames", 0, 0, LOGHOST}, {0, 0, 0, 0}};
+        {"servo-error-after", 1, 0, ERRAFTER}, {"servo-error-bits", 1, 0, ERRBITS}, {"lift-at", 1, 0, LIFT}, {"realtime-priority", 1, 0, RTPRIO}, {"log-frames", 0, 0, LOGFRAMES}, {0, 0, 0, 0}};
     int c;
     while ((c = getopt_long(argc, argv, "", opts, 0)) != -1) {
         switch (c) {
@@ -694,7 +696,7 @@ static int parse_args(int argc, char **argv)
         case ERRBITS: cfg.servo_error_bits = (int)strtol(optarg, 0, 0); break;
         case LIFT: cfg.lift_at = atof(optarg); break;
         case RTPRIO: cfg.realtime_priority = atoi(optarg); break;
-        case LOGHOST: cfg.log_host_frames = 1; break;
+        case LOGFRAMES: cfg.log_frames = 1; break;
         default: return -1;
         }
     }

@@ -28,7 +28,7 @@ from .build import EmulatorBuildError, build_emulator, missing
 VALUE_OPTIONS = ("inner_step", "encoder_cpr", "duration", "seed", "link", "rx_drop", "rx_corrupt", "tx_drop", "tx_corrupt",
                  "stall_after", "disconnect_after", "reboot_after", "servo_silent_after", "servo_error_after", "servo_error_bits", "lift_at",
                  "realtime_priority")
-FLAG_OPTIONS = ("no_throttle", "no_hold", "log_host_frames")
+FLAG_OPTIONS = ("no_throttle", "no_hold", "log_frames")
 PLANT_SETTINGS = ("q_u", "q_a", "dq_u", "dq_a", "b_u", "c_u")  # Acrobot start values and pivot friction
 
 

@@ -8,9 +8,10 @@
  *   Timer1 CTC, 2 ms       the tick: watchdog, servo exchange, telemetry
  *   D13 LED                on while armed
  *
- * Per tick: the watchdog is checked, pending servo writes go out (goal, torque), Present
- * Position/Speed/Load are read (one READ of 6 bytes), and telemetry is sent. Between ticks the
- * loop decodes host frames as they arrive; a setpoint's goal is written to the servo at once. */
+ * Per tick: the watchdog is checked and telemetry is sent at once (the encoder count now, the servo
+ * as read half a tick before: one READ of Present Position/Speed/Load, 6 bytes); what the
+ * watchdog changed is then written to the servo. Between ticks the loop decodes host frames as
+ * they arrive; a setpoint's goal is written to the servo at once. */
 #include <Arduino.h>
 #include <avr/eeprom.h>
 #include <avr/sleep.h>
@@ -27,7 +28,7 @@ static const uint8_t PIN_LED = 13;
 static const uint8_t SERVO_ID = 1;
 static const uint8_t SERVO_RETURN_DELAY = 10;  /* x 2 us: the servo answers 20 us after the packet */
 static const uint16_t SERVO_TIMEOUT_US = 600;  /* return delay + a 12-byte status at 500 kbps + margin */
-static const uint16_t SERVO_BOOT_TIMEOUT_US = 1500; /* before the Return Delay Time is set: up to 508 us */
+static const uint16_t SERVO_BOOT_TIMEOUT_US = 900; /* before the Return Delay Time is set: a 7-byte status after up to 508 us */
 static const uint32_t BOOT_ID_EEPROM = 0;      /* a boot counter: every boot gets a new boot_id */
 
 /* ------------------------------------------------------------------ encoder (INT4/INT5) */
@@ -53,12 +54,15 @@ static int32_t enc_read(void)
 }
 
 /* ------------------------------------------------------------------ the 2 ms tick (Timer1) */
-static volatile uint8_t ticks_pending;
-static volatile uint32_t timer_periods; /* Timer1 compare matches since setup */
+/* Timer1 runs at 1 ms: the odd matches start the servo read, the even ones are the ticks. The
+ * reading is then ready at the tick and telemetry leaves at once (sampling the servo at the tick
+ * instead held telemetry back by the 0.45 ms read, one fifth of the host's reply window). */
+static volatile uint8_t ticks_pending, read_due;
+static volatile uint32_t timer_periods; /* Timer1 compare matches (half ticks) since setup */
 ISR(TIMER1_COMPA_vect)
 {
-    ++ticks_pending;
-    ++timer_periods;
+    if (++timer_periods & 1u) read_due = 1;
+    else ++ticks_pending;
 }
 
 /* The device clock [us]: Timer1 periods and the count within the period (0.5 us resolution), the
@@ -75,10 +79,10 @@ static uint32_t clock_us(void)
         count = TCNT1;
         if ((TIFR1 & _BV(OCF1A)) && count < 1000u) ++periods; /* the match happened, its ISR not yet */
     }
-    return periods * 2000u + count / 2u;
+    return periods * 1000u + count / 2u;
 }
 
-/* A one-shot alarm on Timer1's compare B (us < one period): waits sleep instead of spinning, so
+/* A one-shot alarm on Timer1's compare B (us < 1000, one half tick): waits sleep instead of spinning, so
  * the CPU idles between bus bytes (and the emulator skips those cycles). */
 static volatile uint8_t alarm_fired;
 ISR(TIMER1_COMPB_vect)
@@ -92,7 +96,7 @@ static void alarm_in(uint16_t us)
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
     {
         uint16_t at = TCNT1 + 2u * us;
-        OCR1B = at >= 4000u ? at - 4000u : at;
+        OCR1B = at >= 2000u ? at - 2000u : at;
         alarm_fired = 0;
         TIFR1 = _BV(OCF1B);
         TIMSK1 |= _BV(OCIE1B);
@@ -240,7 +244,7 @@ void setup()
     /* the device clock and the tick first: every timestamp below is on it */
     TCCR1A = 0;
     TCCR1B = _BV(WGM12) | _BV(CS11); /* CTC, clk/8: 0.5 us per count */
-    OCR1A = (uint16_t)(cfg.tick_us * 2u - 1u);
+    OCR1A = (uint16_t)(cfg.tick_us - 1u); /* half a tick: tick_us / 2 at 2 counts per us */
     TCNT1 = 0;
     TIMSK1 = _BV(OCIE1A);
     set_sleep_mode(SLEEP_MODE_IDLE);
@@ -269,17 +273,25 @@ static void on_host_byte(uint8_t b)
     }
 }
 
+/* The tick: watchdog, telemetry (encoder now, servo as read 1 ms ago), then what the watchdog
+ * changed goes to the servo (legs straight, torque off). */
 static void on_tick(void)
 {
-    static uint8_t fault_reported;
     hp_msg_t m;
     uint32_t now = clock_us();
     int32_t raw = enc_read();
     dev_check_watchdog(&dev, now);
-    servo_apply();
-    servo_read_state();
     dev_telemetry(&dev, now, raw, &servo, &m);
     send(&m);
+    servo_apply();
+}
+
+/* Half a tick before the tick: Present Position, Speed, Load; a new servo fault is reported once. */
+static void on_servo_read(void)
+{
+    static uint8_t fault_reported;
+    hp_msg_t m;
+    servo_read_state();
     if ((servo.error || !servo.answered) && !fault_reported) {
         dev_servo_fault(&dev, clock_us(), servo.answered ? servo.error : 0x100, &m);
         send(&m);
@@ -289,20 +301,21 @@ static void on_tick(void)
 
 void loop()
 {
-    uint8_t pending;
+    uint8_t tick, read;
     /* the tick first: host bytes wait in the 64-byte receive buffer while it is served (a setpoint
      * is 21 bytes); draining them all first delayed ticks by up to 0.6 ms (seen in the emulator) */
-    while (Serial.available() > 0 && !ticks_pending) on_host_byte((uint8_t)Serial.read());
+    while (Serial.available() > 0 && !ticks_pending && !read_due) on_host_byte((uint8_t)Serial.read());
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
     {
-        pending = ticks_pending;
+        tick = ticks_pending;
+        read = read_due;
         ticks_pending = 0;
+        read_due = 0;
     }
-    if (pending) {
-        on_tick(); /* a late tick is one tick: telemetry counts ticks served, not timer periods */
-        return;
-    }
+    if (tick) on_tick(); /* a late tick is one tick: telemetry counts ticks served, not timer periods */
+    if (read) on_servo_read();
+    if (tick || read) return;
     /* Idle until the next interrupt (host byte, tick, encoder edge, timer0): nothing is lost, as
      * every event is an interrupt */
-    IDLE_UNLESS(ticks_pending || Serial.available() > 0);
+    IDLE_UNLESS(ticks_pending || read_due || Serial.available() > 0);
 }
