@@ -129,9 +129,7 @@ def test_handshake_version_and_telemetry_every_tick(emulator):
 
 def test_watchdog_legs_straight_then_torque_off_then_arm_recovers(emulator):
     """The firmware's watchdog, observed where it matters: the Dynamixel packets the servo got."""
-    # q_u = 0: no lift of the bar at start-up (see the README's open finding on a contention at
-    # the end of a lift, 1 run in ~5); the bus must then be clean
-    e = emulator(q_u=0.0, log_frames=True)
+    e = emulator(q_u=0.2, log_frames=True)
     c = BenchClient(e.path)
     c.handshake(timeout=3.0)
     for attempt in range(3):  # a host starved > 10 ms while commanding trips the watchdog early: retry

@@ -129,6 +129,7 @@ static int edge_timer_armed;
 static int64_t enc_count = 2;
 static double enc_x;      /* the bar angle in counts (continuous) at the last plant step */
 static int lifted;
+static uint64_t lift_end; /* emulated cycle of the lift's last edge */
 
 static double rng_uniform(void) { return (double)rand() / ((double)RAND_MAX + 1.0); }
 
@@ -441,8 +442,12 @@ static avr_cycle_count_t plant_timer(avr_t *a, avr_cycle_count_t when, void *par
         uint64_t gap = avr_usec_to_cycles(a, (uint32_t)LIFT_EDGE_US);
         lifted = 1;
         for (k = 0; k != n; k += n > 0 ? 1 : -1) edge_push(c0 + (uint64_t)labs(k) * gap, n > 0 ? 1 : -1);
+        lift_end = c0 + (uint64_t)labs(n) * gap;
     }
-    if (released || !cfg.hold) {
+    /* the plant moves once released and once the lift's edges are out: plant edges queued behind
+     * the lift came out in a 100 kHz burst after it, and one servo reply in ~5 runs then met the
+     * direction pin late (the firmware saturated by encoder interrupts) */
+    if ((released || !cfg.hold) && lifted && now_cycles() > lift_end) {
         int torque_on = servo.table[24] != 0;
         double goal = (emu_servo_u16(&servo, 30) - SERVO_CENTER) * SERVO_DEG_PER_COUNT * M_PI / 180.0;
         emu_fmu_set_real(&pid, cfg.servo_vr[0], torque_on ? goal : q_a);

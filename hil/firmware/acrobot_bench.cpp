@@ -26,8 +26,12 @@ extern "C" {
 static const uint8_t PIN_DXL_DIR = 22;     /* PA0 */
 static const uint8_t PIN_LED = 13;
 static const uint8_t SERVO_ID = 1;
-static const uint8_t SERVO_RETURN_DELAY = 10;  /* x 2 us: the servo answers 20 us after the packet */
-static const uint16_t SERVO_TIMEOUT_US = 600;  /* return delay + a 12-byte status at 500 kbps + margin */
+/* x 2 us: the servo answers 50 us after the packet. 20 us was too short: with encoder, host and
+ * timer interrupts in a burst the loop reached the direction switch up to ~40 us after the last
+ * stop bit (bus contention in the emulator, 4 runs in 6 at one moment of start-up); 50 us cost
+ * 60 us per transaction and none was seen since. */
+static const uint8_t SERVO_RETURN_DELAY = 25;
+static const uint16_t SERVO_TIMEOUT_US = 600;  /* return delay 50 us + a 12-byte status at 500 kbps (240 us) + margin */
 static const uint16_t SERVO_BOOT_TIMEOUT_US = 900; /* before the Return Delay Time is set: a 7-byte status after up to 508 us */
 static const uint32_t BOOT_ID_EEPROM = 0;      /* a boot counter: every boot gets a new boot_id */
 
@@ -137,7 +141,7 @@ static dev_servo_t servo = {0, DEV_SERVO_CENTER, 0, 0, 0};
 /* Sends an instruction and waits for its status (n_params data bytes).
  * The bus turns to "receive" right after the last stop bit, with interrupts held off for that last
  * byte time only (<= 20 us; encoder edges and host bytes are latched by the hardware meanwhile):
- * the servo answers after its Return Delay Time (20 us here), and a switch after Serial1.flush()
+ * the servo answers after its Return Delay Time (50 us here), and a switch after Serial1.flush()
  * with interrupts on lost that race when a telemetry frame and encoder edges were being served
  * (bus contention, seen in the emulator: 2 replies in 1 s). */
 static dxl_result_t dxl_transaction(const uint8_t *pkt, size_t n, uint8_t n_params, uint16_t timeout_us)
