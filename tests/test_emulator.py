@@ -293,3 +293,48 @@ def test_encoder_edges_follow_the_swinging_bar(emulator):
     assert any(x > 0 for x in enc[first_neg:])
     s = stats(e.log_text())
     assert s["encoder"]["late"] <= 3 and s["servo"]["bus_contention"] == 0
+
+
+def test_device_to_host_faults_are_counted_by_the_host_decoder(emulator):
+    """Frame by frame (the harness logs each device frame and its fate; the firmware numbers its
+    frames from 0 at boot): up to the last frame the host decoded, the host decoded exactly the
+    frames neither dropped nor corrupted, and rejected every corrupted one. The port is read from
+    its first byte, with no flush."""
+    import serial
+
+    from hil.protocol import Decoder
+
+    e = emulator(tx_corrupt=0.05, tx_drop=0.05, seed=5, duration=1.5, log_frames=True)
+    port = serial.Serial(e.path, 1_000_000, timeout=0.2)
+    dec, seqs = Decoder(), []
+    while True:
+        try:
+            data = port.read(4096)
+        except serial.SerialException:
+            break
+        if not data and e.proc.poll() is not None:
+            break
+        seqs += [m.seq for m in dec.feed(data)]
+    port.close()
+    e.stop()
+    fates = re.findall(r"^t=[0-9.]+ DEVICE frame of \d+ bytes wall [0-9.]+( dropped| corrupted)?$", e.log_text(), re.M)
+    last = seqs[-1]
+    upto = fates[: last + 1]
+    assert upto.count(" dropped") > 0 and upto.count(" corrupted") > 0
+    assert seqs == [i for i, f in enumerate(upto) if f == ""]
+    assert upto.count(" corrupted") <= sum(dec.rejected.values()) <= fates.count(" corrupted")
+
+
+def test_disconnect_closes_the_port(emulator):
+    e = emulator(disconnect_after=0.2)
+    c = BenchClient(e.path)
+    c.handshake(timeout=3.0)
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    import serial
+
+    with pytest.raises((serial.SerialException, LinkTimeout, OSError)):
+        for _ in range(1000):
+            c.telemetry(0.2)
+    c.close()
+    assert e.proc.wait(5) == 0
+    assert "FAULT disconnect" in e.log_text() and stats(e.log_text())["exit"] == "disconnect fault"

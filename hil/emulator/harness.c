@@ -257,6 +257,7 @@ static void d2h_write(const uint8_t *b, size_t n)
 
 static void uart0_out_cb(struct avr_irq_t *irq, uint32_t value, void *param)
 {
+    const char *fate = "";
     (void)irq; (void)param;
     ++st.d2h_bytes;
     if (d2h_n < sizeof d2h_frame) d2h_frame[d2h_n++] = (uint8_t)value;
@@ -265,18 +266,17 @@ static void uart0_out_cb(struct avr_irq_t *irq, uint32_t value, void *param)
         ++st.d2h_frames;
         if (stalled || (cfg.tx_drop > 0 && rng_uniform() < cfg.tx_drop)) {
             ++st.d2h_dropped;
-            d2h_n = 0;
-            return;
-        }
-        if (cfg.tx_corrupt > 0 && rng_uniform() < cfg.tx_corrupt) {
+            fate = " dropped";
+        } else if (cfg.tx_corrupt > 0 && rng_uniform() < cfg.tx_corrupt) {
             size_t i = (size_t)(rng_uniform() * (d2h_n - 1));
             d2h_frame[i] = (uint8_t)(d2h_frame[i] ^ (1u << (rand() % 8)));
             if (d2h_frame[i] == 0) d2h_frame[i] = 0x55;
             ++st.d2h_corrupted;
+            fate = " corrupted";
         }
+        if (cfg.log_frames) logf_("DEVICE frame of %zu bytes wall %.6f%s", d2h_n, mono() - wall0, fate);
     }
-    if (!stalled) d2h_write(d2h_frame, d2h_n);
-    if (cfg.log_frames && d2h_n > 1) logf_("DEVICE frame of %zu bytes wall %.6f", d2h_n, mono() - wall0);
+    if (!*fate || strcmp(fate, " corrupted") == 0) d2h_write(d2h_frame, d2h_n);
     d2h_n = 0;
 }
 
