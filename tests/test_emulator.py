@@ -338,3 +338,10 @@ def test_disconnect_closes_the_port(emulator):
     c.close()
     assert e.proc.wait(5) == 0
     assert "FAULT disconnect" in e.log_text() and stats(e.log_text())["exit"] == "disconnect fault"
+
+
+def test_bad_options_are_named(firmware, fmu_dir):
+    with pytest.raises(ValueError, match=r"rx_drop must lie in \[0, 1\], got 2.*encoder_cpr must be > 0"):
+        spawn(firmware=firmware, rx_drop=2, encoder_cpr=0)
+    with pytest.raises(TypeError, match="unknown emulator option.*wobble.*options: inner_step"):
+        spawn(firmware=firmware, wobble=1)

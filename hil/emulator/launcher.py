@@ -30,6 +30,21 @@ VALUE_OPTIONS = ("inner_step", "encoder_cpr", "duration", "seed", "link", "rx_dr
                  "realtime_priority")
 FLAG_OPTIONS = ("no_throttle", "no_hold", "log_frames")
 PLANT_SETTINGS = ("q_u", "q_a", "dq_u", "dq_a", "b_u", "c_u")  # Acrobot start values and pivot friction
+HELP = {
+    "inner_step": "plant + servo PID step [s] (default 0.0005)", "encoder_cpr": "encoder counts per revolution (default 4096)",
+    "duration": "exit after this many emulated seconds (default: until SIGTERM)", "seed": "fault randomness (default 1)",
+    "link": "also make this symlink to the pty", "rx_drop": "fraction of host frames dropped before UART0",
+    "rx_corrupt": "fraction of host frames with a corrupted byte", "tx_drop": "fraction of device frames dropped",
+    "tx_corrupt": "fraction of device frames with a corrupted byte", "stall_after": "stop forwarding device bytes T s after the first torque on",
+    "disconnect_after": "close the pty and exit T s after the first torque on", "reboot_after": "reset the ATmega2560 T s after the first torque on",
+    "servo_silent_after": "the servo stops answering T s after the first torque on",
+    "servo_error_after": "the servo reports --servo-error-bits from T s after the first torque on",
+    "servo_error_bits": "error bits for --servo-error-after (default 0x20, overload)", "lift_at": "emulated time the bar is lifted to its start angle (default 0.02 s)",
+    "realtime_priority": "SCHED_FIFO priority if permitted, 0 = off (default 10)", "no_throttle": "run as fast as possible (speed measurement)",
+    "no_hold": "do not hold the bar until the first torque on", "log_frames": "log every frame both ways with emulated and wall time",
+    "q_u": "Acrobot start q_u [rad]", "q_a": "Acrobot start q_a [rad]", "dq_u": "Acrobot start dq_u [rad/s]", "dq_a": "Acrobot start dq_a [rad/s]",
+    "b_u": "pivot viscous friction [N m s/rad]", "c_u": "pivot Coulomb friction [N m]",
+}
 
 
 def emulator_available() -> list[str]:
@@ -53,6 +68,16 @@ def harness_args(tmp: Path, fmus: Path | None = None, **options) -> list[str]:
     unknown = sorted(set(options) - set(VALUE_OPTIONS) - set(FLAG_OPTIONS) - set(PLANT_SETTINGS))
     if unknown:
         raise TypeError(f"unknown emulator option(s) {', '.join(unknown)}; options: {', '.join(VALUE_OPTIONS + FLAG_OPTIONS + PLANT_SETTINGS)}")
+    problems = []
+    for key in ("rx_drop", "rx_corrupt", "tx_drop", "tx_corrupt"):
+        if options.get(key) is not None and not 0.0 <= float(options[key]) <= 1.0:
+            problems.append(f"{key} must lie in [0, 1], got {options[key]}")
+    if options.get("inner_step") is not None and not 0.0 < float(options["inner_step"]) <= 0.002:
+        problems.append(f"inner_step must lie in (0, 0.002] s, got {options['inner_step']}")
+    if options.get("encoder_cpr") is not None and int(options["encoder_cpr"]) <= 0:
+        problems.append(f"encoder_cpr must be > 0, got {options['encoder_cpr']}")
+    if problems:
+        raise ValueError("; ".join(problems))
     args = ["--plant", str(pdir), "--plant-id", pid, "--plant-guid", pguid,
             "--plant-vr", ",".join(str(pvr[n]) for n in ("q_u", "q_a", "dq_u", "dq_a", "tau")),
             "--servo", str(sdir), "--servo-id", sid, "--servo-guid", sguid,
@@ -85,7 +110,7 @@ class EmulatorProcess:
             elf = firmware or build_firmware().elf
             exe = build_emulator()
             cmd = [str(exe), "--firmware", str(elf), *harness_args(self._tmp, fmus, **options)]
-        except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError):
+        except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError, ValueError, TypeError):
             shutil.rmtree(self._tmp, ignore_errors=True)
             raise
         self._log = open(self.log_path, "w")
@@ -141,9 +166,9 @@ def spawn(log_path: Path | None = None, firmware: Path | None = None, **options)
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m hil.emulator", description="The bench firmware on an emulated ATmega2560 behind a pty (prints the pty path, logs to stderr).")
     for key in VALUE_OPTIONS + PLANT_SETTINGS:
-        ap.add_argument("--" + key.replace("_", "-"), dest=key)
+        ap.add_argument("--" + key.replace("_", "-"), dest=key, metavar="V", help=HELP[key])
     for key in FLAG_OPTIONS:
-        ap.add_argument("--" + key.replace("_", "-"), dest=key, action="store_true")
+        ap.add_argument("--" + key.replace("_", "-"), dest=key, action="store_true", help=HELP[key])
     ap.add_argument("--firmware", type=Path, help="the firmware ELF (default: build hil/firmware)")
     a = vars(ap.parse_args(argv))
     firmware = a.pop("firmware")
@@ -151,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         elf = firmware or build_firmware().elf
         cmd = [str(build_emulator()), "--firmware", str(elf), *harness_args(tmp, **{k: v for k, v in a.items() if v not in (None, False)})]
-    except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError) as e:
+    except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError, ValueError) as e:
         print(f"emulator: {e}", file=sys.stderr)
         shutil.rmtree(tmp, ignore_errors=True)
         return 2
