@@ -32,7 +32,7 @@ class CDevice:
     def send(self, msg, now_us: int, raw: int = 0) -> list:
         msg.seq, self.seq = self.seq, self.seq + 1
         wire = encode(msg)
-        return self.dec.feed(call_bytes(self.so.shim_feed, wire, len(wire), now_us, raw))
+        return self.dec.feed(call_bytes(self.so.shim_feed, self.h, wire, len(wire), now_us, raw))
 
     def tick(self, now_us: int, raw: int = 0, answered: int = 1, pos: int = 512, err: int = 0) -> Telemetry:
         (t,) = self.dec.feed(call_bytes(self.so.shim_tick, self.h, now_us, raw, answered, pos, 0, 0, err))
@@ -48,17 +48,8 @@ class CDevice:
 @pytest.fixture
 def dev(so):
     d = CDevice(so)
-    d.send = _bind(d)
     yield d
     d.close()
-
-
-def _bind(d):
-    def send(msg, now_us, raw=0):
-        msg.seq, d.seq = d.seq, d.seq + 1
-        wire = encode(msg)
-        return d.dec.feed(call_bytes(d.so.shim_feed, d.h, wire, len(wire), now_us, raw))
-    return send
 
 
 def test_hello_info_and_refusals(dev):
@@ -154,7 +145,6 @@ def test_agrees_with_the_virtual_bench_device(so):
     seen = set()
     for trial in range(5):
         c = CDevice(so)
-        c.send = _bind(c)
         # 1 s less half a microsecond: the C device counts whole microseconds, while Python's float
         # differences of tick times land 1e-16 either side of exactly 1 s (1.142 - 0.142 < 1.0)
         py = Device(0.0, 0.002, 4096, 5, 1.0 - 0.5e-6, 1, random.Random(0))

@@ -8,7 +8,6 @@ modelDescription.xml; the C harness then needs no XML parser, only dlopen.
 from __future__ import annotations
 
 import argparse
-import os
 import shutil
 import signal
 import subprocess
