@@ -1,0 +1,187 @@
+"""Start the emulator: build the firmware and the harness if needed, extract the FMUs, pass their
+GUIDs and value references to the C harness, and read its pty path from its first line of stdout.
+
+Why the FMUs' metadata is read here and handed over on the command line: fmpy already parses
+modelDescription.xml; the C harness then needs no XML parser, only dlopen.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import fmpy
+
+from hil.firmware.build import FirmwareBuildError, build_firmware, missing_tools
+from pysim.cosim.system import FMU_DIR_ENV, default_fmu_dir  # ${FMU_DIR}: one rule for engine, bench and emulator
+
+from .build import EmulatorBuildError, build_emulator, missing
+
+# options of the harness that take a value, with their Python keyword (underscores for dashes)
+VALUE_OPTIONS = ("inner_step", "encoder_cpr", "duration", "seed", "link", "rx_drop", "rx_corrupt", "tx_drop", "tx_corrupt",
+                 "stall_after", "disconnect_after", "reboot_after", "servo_silent_after", "servo_error_after", "servo_error_bits", "lift_at",
+                 "realtime_priority")
+FLAG_OPTIONS = ("no_throttle", "no_hold", "log_frames")
+PLANT_SETTINGS = ("q_u", "q_a", "dq_u", "dq_a", "b_u", "c_u")  # Acrobot start values and pivot friction
+HELP = {
+    "inner_step": "plant + servo PID step [s] (default 0.0005)", "encoder_cpr": "encoder counts per revolution (default 4096)",
+    "duration": "exit after this many emulated seconds (default: until SIGTERM)", "seed": "fault randomness (default 1)",
+    "link": "also make this symlink to the pty", "rx_drop": "fraction of host frames dropped before UART0",
+    "rx_corrupt": "fraction of host frames with a corrupted byte", "tx_drop": "fraction of device frames dropped",
+    "tx_corrupt": "fraction of device frames with a corrupted byte", "stall_after": "stop forwarding device bytes T s after the first torque on",
+    "disconnect_after": "close the pty and exit T s after the first torque on", "reboot_after": "reset the ATmega2560 T s after the first torque on",
+    "servo_silent_after": "the servo stops answering T s after the first torque on",
+    "servo_error_after": "the servo reports --servo-error-bits from T s after the first torque on",
+    "servo_error_bits": "error bits for --servo-error-after (default 0x20, overload)", "lift_at": "emulated time the bar is lifted to its start angle (default 0.02 s)",
+    "realtime_priority": "SCHED_FIFO priority if permitted, 0 = off (default 10)", "no_throttle": "run as fast as possible (speed measurement)",
+    "no_hold": "do not hold the bar until the first torque on", "log_frames": "log every frame both ways with emulated and wall time",
+    "q_u": "Acrobot start q_u [rad]", "q_a": "Acrobot start q_a [rad]", "dq_u": "Acrobot start dq_u [rad/s]", "dq_a": "Acrobot start dq_a [rad/s]",
+    "b_u": "pivot viscous friction [N m s/rad]", "c_u": "pivot Coulomb friction [N m]",
+}
+
+
+def emulator_available() -> list[str]:
+    """Everything missing to run the emulator (empty when it can run)."""
+    return missing_tools() + missing()
+
+
+def _fmu(path: Path, tmp: Path, name: str) -> tuple[Path, str, str, dict[str, int]]:
+    if not path.is_file():
+        raise FileNotFoundError(f"no FMU {path} (build the project's FMUs with: python -m fmus build, or set {FMU_DIR_ENV})")
+    md = fmpy.read_model_description(path)
+    unzip = Path(fmpy.extract(path, unzipdir=tmp / name))
+    return unzip, md.coSimulation.modelIdentifier, md.guid, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def harness_args(tmp: Path, fmus: Path | None = None, **options) -> list[str]:
+    """The harness's command line for these options (each the CLI option of the same name)."""
+    d = fmus or default_fmu_dir()
+    pdir, pid, pguid, pvr = _fmu(d / "Acrobot.fmu", tmp, "plant")
+    sdir, sid, sguid, svr = _fmu(d / "ServoPID.fmu", tmp, "servo")
+    unknown = sorted(set(options) - set(VALUE_OPTIONS) - set(FLAG_OPTIONS) - set(PLANT_SETTINGS))
+    if unknown:
+        raise TypeError(f"unknown emulator option(s) {', '.join(unknown)}; options: {', '.join(VALUE_OPTIONS + FLAG_OPTIONS + PLANT_SETTINGS)}")
+    problems = []
+    for key in ("rx_drop", "rx_corrupt", "tx_drop", "tx_corrupt"):
+        if options.get(key) is not None and not 0.0 <= float(options[key]) <= 1.0:
+            problems.append(f"{key} must lie in [0, 1], got {options[key]}")
+    if options.get("inner_step") is not None and not 0.0 < float(options["inner_step"]) <= 0.002:
+        problems.append(f"inner_step must lie in (0, 0.002] s, got {options['inner_step']}")
+    if options.get("encoder_cpr") is not None and int(options["encoder_cpr"]) <= 0:
+        problems.append(f"encoder_cpr must be > 0, got {options['encoder_cpr']}")
+    if problems:
+        raise ValueError("; ".join(problems))
+    args = ["--plant", str(pdir), "--plant-id", pid, "--plant-guid", pguid,
+            "--plant-vr", ",".join(str(pvr[n]) for n in ("q_u", "q_a", "dq_u", "dq_a", "tau")),
+            "--servo", str(sdir), "--servo-id", sid, "--servo-guid", sguid,
+            "--servo-vr", ",".join(str(svr[n]) for n in ("q_ref", "q_meas", "tau", "tau_max"))]
+    # one integration step per inner step, as the virtual bench sets them
+    step = float(options.get("inner_step") or 0.0005)
+    args += ["--set", f"{pvr['max_internal_step']}={step!r}", "--servo-set", f"{svr['max_internal_step']}={step!r}"]
+    for key, value in options.items():
+        if value is None or value is False:
+            continue
+        if key in PLANT_SETTINGS:
+            args += ["--set", f"{pvr[key]}={float(value)!r}"]
+        elif key in FLAG_OPTIONS:
+            args.append("--" + key.replace("_", "-"))
+        else:
+            args += ["--" + key.replace("_", "-"), str(value)]
+    return args
+
+
+class EmulatorProcess:
+    """A running emulator. ``path``: its pty; ``log_path``: its log (servo writes, faults, LAG lines,
+    the final STATS line); ``stop()`` ends it with SIGTERM and returns its exit code."""
+
+    def __init__(self, firmware: Path | None = None, log_path: Path | None = None, startup_timeout: float = 30.0, fmus: Path | None = None, **options) -> None:
+        self._tmp = Path(tempfile.mkdtemp(prefix="emulator_"))
+        self.log_path = log_path or self._tmp / "emulator.log"
+        self._log = None
+        self.proc = None
+        try:
+            elf = firmware or build_firmware().elf
+            exe = build_emulator()
+            cmd = [str(exe), "--firmware", str(elf), *harness_args(self._tmp, fmus, **options)]
+        except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError, ValueError, TypeError):
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            raise
+        self._log = open(self.log_path, "w")
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self._log, text=True)
+        deadline = time.monotonic() + startup_timeout
+        line = ""
+        while time.monotonic() < deadline:
+            line = self.proc.stdout.readline()
+            if line or self.proc.poll() is not None:
+                break
+        if not line.startswith("/"):
+            self.stop()
+            raise RuntimeError(f"emulator did not start (exit {self.proc.returncode}); its log {self.log_path}:\n{self.log_text()}")
+        self.path = line.strip()
+
+    def log_text(self) -> str:
+        if self._log is not None and not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text() if self.log_path.exists() else ""
+
+    def stop(self, timeout: float = 5.0) -> int | None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self._log is not None:
+            self._log.close()
+        if self.proc is not None and self.proc.stdout:
+            self.proc.stdout.close()
+        return self.proc.returncode if self.proc is not None else None
+
+    def cleanup(self) -> None:
+        """Remove the extracted FMUs (and the log, if it was the default one)."""
+        self.stop()
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self) -> "EmulatorProcess":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def spawn(log_path: Path | None = None, firmware: Path | None = None, **options) -> EmulatorProcess:
+    """``spawn(q_u=0.39, rx_corrupt=0.1, servo_silent_after=1.0)``: each keyword is the harness option
+    of the same name (underscores for dashes; True for a flag, None to omit)."""
+    return EmulatorProcess(firmware=firmware, log_path=log_path, **options)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m hil.emulator", description="The bench firmware on an emulated ATmega2560 behind a pty (prints the pty path, logs to stderr).")
+    for key in VALUE_OPTIONS + PLANT_SETTINGS:
+        ap.add_argument("--" + key.replace("_", "-"), dest=key, metavar="V", help=HELP[key])
+    for key in FLAG_OPTIONS:
+        ap.add_argument("--" + key.replace("_", "-"), dest=key, action="store_true", help=HELP[key])
+    ap.add_argument("--firmware", type=Path, help="the firmware ELF (default: build hil/firmware)")
+    a = vars(ap.parse_args(argv))
+    firmware = a.pop("firmware")
+    tmp = Path(tempfile.mkdtemp(prefix="emulator_"))
+    try:
+        elf = firmware or build_firmware().elf
+        cmd = [str(build_emulator()), "--firmware", str(elf), *harness_args(tmp, **{k: v for k, v in a.items() if v not in (None, False)})]
+    except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError, ValueError) as e:
+        print(f"emulator: {e}", file=sys.stderr)
+        shutil.rmtree(tmp, ignore_errors=True)
+        return 2
+    try:
+        return subprocess.call(cmd)
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
