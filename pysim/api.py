@@ -63,27 +63,14 @@ def package_versions() -> dict[str, str]:
 
 
 @dataclass
-class Result:
-    """One run: status, the recorded signals, the summary, and where the files went (if anywhere)."""
+class Result(RunTrace):
+    """One run: what the loop produced (status, ticks, rows, columns, data, wall time, model
+    parameters, events, error, exception, failed component) plus the summary and where the files went."""
 
-    status: str  # "completed" | "failed" | "interrupted"
-    ticks: int
-    ticks_planned: int
-    columns: list[str]
-    data: np.ndarray
-    wall_time: float
-    model_parameters: dict[str, dict[str, float]]
-    events: list[dict] = field(default_factory=list)
-    error: str | None = None
-    exception: BaseException | None = None
+    ticks_planned: int = 0
     summary: dict[str, Any] | None = None
     out_dir: Path | None = None
-    failed_component: dict[str, Any] | None = None
     warnings: list[str] = field(default_factory=list)
-
-    @property
-    def rows(self) -> int:
-        return int(self.data.shape[0])
 
     @property
     def time(self) -> np.ndarray:
@@ -235,11 +222,11 @@ def _flush_seconds(system: SystemDescription) -> float:
 
 
 def _result(system: SystemDescription, trace: RunTrace, folder: RunFolder | None) -> Result:
-    exc = trace.exception
-    return Result(trace.status, trace.ticks, system.n_ticks, trace.columns, trace.data, trace.wall_time,
-                  trace.model_parameters, trace.events, trace.error,
-                  None if isinstance(exc, (KeyboardInterrupt, RunInterrupted)) else exc,
-                  None, folder.path if folder else None, trace.failed_component, list(system.warnings))
+    fields = dict(vars(trace))
+    if isinstance(trace.exception, (KeyboardInterrupt, RunInterrupted)):
+        fields["exception"] = None  # re-raised by simulate, not kept as the run's failure
+    return Result(**fields, ticks_planned=system.n_ticks, out_dir=folder.path if folder else None,
+                  warnings=list(system.warnings))
 
 
 def _summary(system: SystemDescription, trace: RunTrace, result: Result) -> dict[str, Any] | None:

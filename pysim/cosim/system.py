@@ -560,21 +560,29 @@ class _Builder:
         return values
 
     # -------------------------------------------------------------- [initial]
+    def _plugin(self, table: Any, section: str, key: str, rest: str, what: str) -> tuple[str, type] | None:
+        """(target, class) of a table naming its class with ``key = "module:Class"``, or a problem noted."""
+        if not isinstance(table, dict):
+            self.problems.append(f"[{section}] must be a table: {key} = \"module:Class\", {rest}")
+            return None
+        if key not in table:
+            self.problems.append(f"[{section}] needs {key} = \"module:Class\" ({what}) and {rest} "
+                                 "(see docs/system-format.md)")
+            return None
+        cls, problem = import_target(table[key], f"[{section}] {key}")
+        if problem:
+            self.problems.append(f"[{section}]: {problem}")
+            return None
+        return table[key], cls
+
     def _initial(self, table: Any) -> InitialSpec | None:
         """[initial]: a start-state provider sets a component's start values from its own parameters,
         so a scenario stays right when the plant is swapped or re-parameterized."""
-        if not isinstance(table, dict):
-            self.problems.append("[initial] must be a table: provider = \"module:Class\", component = \"...\", settings")
+        found = self._plugin(table, "initial", "provider", "component = \"...\", settings",
+                             "the class of the plant's package that computes the start state")
+        if found is None:
             return None
-        if "provider" not in table:
-            self.problems.append("[initial] needs provider = \"module:Class\", the class of the plant's package that "
-                                 "computes the start state (see docs/system-format.md)")
-            return None
-        target = table["provider"]
-        cls, problem = import_target(target, "[initial] provider")
-        if problem:
-            self.problems.append(f"[initial]: {problem}")
-            return None
+        target, cls = found
         name = table.get("component", "plant")
         spec = self.components.get(name)
         if spec is None or isinstance(spec, BlockSpec):
@@ -794,18 +802,11 @@ class _Builder:
         return recording
 
     def _analysis(self, table: Any, recording: list[Endpoint]) -> AnalysisSpec | None:
-        if not isinstance(table, dict):
-            self.problems.append("[analysis] must be a table: processor = \"module:Class\", signals = {...}")
+        found = self._plugin(table, "analysis", "processor", "signals = { role = \"component.variable\" }",
+                             "the plant package's post-processor")
+        if found is None:
             return None
-        if "processor" not in table:
-            self.problems.append("[analysis] needs processor = \"module:Class\" (the plant package's post-processor) and "
-                                 "signals = { role = \"component.variable\" } (see docs/system-format.md)")
-            return None
-        target = table["processor"]
-        cls, problem = import_target(target, "[analysis] processor")
-        if problem:
-            self.problems.append(f"[analysis]: {problem}")
-            return None
+        target, cls = found
         raw = table.get("signals", {})
         if not isinstance(raw, dict):
             self.problems.append("[analysis] signals must be a table role = \"component.variable\"")
