@@ -1,4 +1,4 @@
-"""Command line: ``python -m pysim run|check``.
+"""Command line: ``python -m pysim run|check|batch``.
 
 Why a thin layer: everything a run does lives in :mod:`pysim.cosim.system` (load +
 validate) and :mod:`pysim.cosim.master` (simulate + write trace/run.json); the CLI
@@ -115,6 +115,21 @@ def run(
               f"{rtf:.1f}x real time -> {out_dir}", highlight=False)
     if result.status != "completed":
         raise typer.Exit(EXIT_FAILED)
+
+
+@app.command()
+def batch(
+    study: Annotated[Path, typer.Argument(help="Study file (TOML), e.g. studies/fig6_monte_carlo.toml; see docs/batch.md.")],
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="Output folder: results.parquet, study.json, report.png.")],
+    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes (local pool, or --dask local).")] = 2,
+    dask: Annotated[Optional[str], typer.Option("--dask", help="'local' or a scheduler address tcp://host:8786.")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted batch in --out.")] = False,
+    runs: Annotated[Optional[int], typer.Option("--runs", help="Run only the first N runs of the study.")] = None,
+) -> None:
+    """Run a study of many co-simulations and write results.parquet, study.json and report.png."""
+    from pysim.batch.command import main as batch_main
+
+    raise typer.Exit(batch_main(study, out_dir, workers, dask, resume, runs))
 
 
 class _Bar:

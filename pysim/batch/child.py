@@ -1,0 +1,114 @@
+"""The worker process: ``python -m pysim.batch.child``, driven over its stdin/stdout.
+
+Why a separate interpreter per worker (``subprocess``, not a thread or a fork
+of the parent): an FMU that segfaults, aborts or spins forever takes only
+this process with it; the supervisor (:mod:`pysim.batch.worker`) sees the
+signal or the missed deadline, records the run and starts a fresh worker.
+The same child runs under a Dask worker, whose processes are daemonic and may
+not use multiprocessing, but may use subprocess.
+
+Protocol: length-prefixed pickles.  The parent sends ``("init", study,
+payload)`` then ``("run", case)`` messages; the child answers ``("ready",
+info)`` once, then ``("row", row, trace_bytes_or_None, rss_mb)`` per case, or
+``("error", text)`` if the base system cannot be loaded.  The protocol uses a
+private duplicate of fd 1; fd 1 itself is pointed at stderr so that an FMU's
+printf can never corrupt a message.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+import struct
+import sys
+import threading
+import time
+import traceback
+from typing import Any, BinaryIO
+
+_HEADER = struct.Struct("<Q")
+
+
+def send(f: BinaryIO, obj: Any) -> None:
+    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    f.write(_HEADER.pack(len(data)) + data)
+    f.flush()
+
+
+def _read_exact(f: BinaryIO, n: int) -> bytes | None:
+    chunks = []
+    while n:
+        chunk = f.read(n)
+        if not chunk:
+            return None
+        chunks.append(chunk)
+        n -= len(chunk)
+    return b"".join(chunks)
+
+
+def recv(f: BinaryIO) -> Any:
+    """The next message, or None at end of file (the other side is gone)."""
+    head = _read_exact(f, _HEADER.size)
+    if head is None:
+        return None
+    body = _read_exact(f, _HEADER.unpack(head)[0])
+    return None if body is None else pickle.loads(body)
+
+
+def rss_mb() -> float:
+    """Resident set size now (not the peak), from /proc: what 'memory stays flat' is about."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except OSError:  # pragma: no cover - not Linux
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _exit_when_orphaned(parent: int) -> None:
+    """A run hung in C code never reads stdin again; this thread ends the process if the parent dies.
+
+    ctypes releases the GIL during foreign calls, so the thread runs even while an FMU spins.
+    """
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent:
+            os._exit(3)
+
+
+def main() -> None:
+    proto_out = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    sys.stdout = sys.stderr
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's business: it stops us
+    threading.Thread(target=_exit_when_orphaned, args=(os.getppid(),), daemon=True).start()
+    proto_in = sys.stdin.buffer
+    msg = recv(proto_in)
+    if msg is None:
+        return
+    _, study, payload = msg
+    from pysim.batch.case import CaseRunner
+    from pysim.batch.engine import SystemFileError
+
+    try:
+        runner = CaseRunner(study, payload)
+        info = runner.probe()
+    except SystemFileError as exc:
+        send(proto_out, ("error", str(exc)))
+        return
+    except Exception:
+        send(proto_out, ("error", traceback.format_exc()))
+        return
+    send(proto_out, ("ready", {**info, "pid": os.getpid(), "rss_mb": rss_mb()}))
+    while True:
+        msg = recv(proto_in)
+        if msg is None or msg[0] == "stop":
+            return
+        row, trace = runner.run(msg[1])
+        send(proto_out, ("row", row, trace, rss_mb()))
+
+
+if __name__ == "__main__":
+    main()

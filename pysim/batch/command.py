@@ -1,0 +1,291 @@
+"""``python -m pysim batch``: check the study, run the missing runs, write the results.
+
+Order of events, and why:
+
+1. Everything that can be checked is checked before the first run: the study
+   file, the base system with the study's overrides, the region, every run's
+   sample (a region that rejects everything), run 0's overrides, and - in the
+   first worker, before any case is handed out - the summary keys the metrics
+   name.  A bad study exits with code 2 and nothing on disk but the folder.
+2. Each finished run is appended to ``journal.jsonl`` at once (and its trace
+   written), so Ctrl-C, SIGTERM or SIGKILL of this process loses at most the
+   runs in flight; ``--resume`` skips the journaled runs.
+3. At the end ``results.parquet`` is written whole from the journal, then
+   ``study.json`` and the report figures.
+
+Exit codes: 0 every run completed, 1 the batch finished but some runs failed,
+crashed or timed out (their rows say why), 2 invalid study, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import os
+import platform
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pysim.batch import engine
+from pysim.batch.case import make_payload
+from pysim.batch.journal import Journal, JournalError
+from pysim.batch.progress import Progress
+from pysim.batch.results import write_results, write_trace
+from pysim.batch.sampling import Case, make_cases
+from pysim.batch.study import Study, StudyError, import_callable, parse_study
+from pysim.batch.worker import WorkerProcess, WorkerStartError
+
+EXIT_OK, EXIT_SOME_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
+STUDY_JSON = "study.json"
+
+
+@dataclass
+class Prepared:
+    """A study that passed every check that needs no worker."""
+
+    study: Study
+    system: Any
+    region: Any
+    cases: list[Case]
+
+
+@dataclass
+class Outcome:
+    """What a batch did (also the content of study.json's totals)."""
+
+    exit_code: int
+    counts: dict[str, int] = field(default_factory=dict)
+    wall_s: float = 0.0
+    ran: int = 0
+    out_dir: Path | None = None
+    message: str = ""
+
+
+def build_region(study: Study, system: Any) -> Any:
+    """The region object of a rejection-sampled study (``None`` without one); raises StudyError."""
+    reg = study.region
+    if reg is None:
+        return None
+    factory = import_callable(reg.target)
+    kwargs: dict[str, Any] = dict(reg.settings)
+    try:
+        if reg.model_from is not None:
+            roles = tuple(getattr(factory, "model_parameters", ()))
+            kwargs["model"] = engine.model_values(system, reg.model_from, roles)
+        region = factory(**kwargs)
+    except Exception as exc:
+        raise StudyError(study.source, [f"[sampling.region] {reg.target}({', '.join(kwargs)}) failed: "
+                                        f"{type(exc).__name__}: {exc}"]) from None
+    if not callable(getattr(region, "contains", None)):
+        raise StudyError(study.source, [f"[sampling.region] {reg.target} gave {type(region).__name__}, "
+                                        "which has no contains(**values) -> bool method"])
+    return region
+
+
+def prepare(study_path: Path, runs: int | None = None) -> Prepared:
+    """Steps of check 1 in the module docstring that run in this process (raises StudyError)."""
+    study = parse_study(study_path, runs)
+    try:
+        system = engine.load(study.system, overrides=study.overrides, step=study.step, stop_time=study.stop_time)
+    except engine.SystemFileError as exc:
+        raise StudyError(study.source, [f"the base system does not load with the study's [overrides]: {exc}"]) from None
+    region = build_region(study, system)
+    cases = make_cases(study, region)
+    checked: set[tuple[str, ...]] = set()
+    for case in cases:  # one load per distinct set of keys: catches unknown override keys
+        keys = tuple(sorted(case.overrides))
+        if keys in checked:
+            continue
+        checked.add(keys)
+        try:
+            engine.load(study.system, overrides=case.overrides, step=study.step, stop_time=study.stop_time)
+        except engine.SystemFileError as exc:
+            raise StudyError(study.source, [f"run {case.run}'s overrides {case.overrides} do not apply: {exc}"]) from None
+    return Prepared(study, system, region, cases)
+
+
+def check_probe(study: Study, info: dict[str, Any]) -> None:
+    """The metrics must be keys of the run summary (known from the worker's probe run)."""
+    if not study.metrics:
+        return
+    if not info["has_summary"]:
+        raise StudyError(study.source, [f"metrics {list(study.metrics)} need a run summary, but the base system has "
+                                        f"no [analysis] table (probe: {info['probe_status']}"
+                                        f"{': ' + info['probe_error'] if info['probe_error'] else ''})"])
+    unknown = [m for m in study.metrics if m not in info["summary_keys"]]
+    if unknown:
+        raise StudyError(study.source, [f"metrics {unknown} are not summary keys; the summary has: "
+                                        f"{', '.join(info['summary_keys'])}"])
+
+
+def versions() -> dict[str, str]:
+    out = {"python": sys.version.split()[0]}
+    for name in ("numpy", "scipy", "fmpy", "pyarrow", "dask", "distributed", "matplotlib"):
+        try:
+            out[name] = __import__(name).__version__
+        except Exception:
+            out[name] = "not installed"
+    root = Path(__file__).resolve().parents[2]
+    try:
+        rev = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5)
+        if rev.returncode == 0:
+            out["pysim_git"] = rev.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return out
+
+
+def environment(backend: str, workers: int, extra: dict[str, Any]) -> dict[str, Any]:
+    return {"backend": backend, "workers": workers, "hostname": socket.gethostname(), "platform": platform.platform(),
+            "cpu_count": os.cpu_count(), "python": sys.executable, "argv": sys.argv,
+            "PYSIM_FMU_DIR": os.environ.get("PYSIM_FMU_DIR"), **extra}
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
+def run_batch(study_path: Path, out_dir: Path, workers: int = 1, dask: str | None = None, resume: bool = False,
+              runs: int | None = None, progress: bool = True, report: bool = True,
+              log=print) -> Outcome:  # noqa: ANN001 (a print-like callable)
+    """The whole command (see module docstring); raises StudyError / JournalError / WorkerStartError."""
+    t_start = time.perf_counter()
+    started_at = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+    prep = prepare(study_path, runs)
+    study = prep.study
+    out_dir = Path(out_dir)
+    journal = Journal(out_dir, study.fingerprint(), resume)
+    todo = [c for c in prep.cases if c.run not in journal.rows]
+    counts = Counter(r["status"] for r in journal.rows.values())
+    backend: Any = None
+    extra: dict[str, Any] = {}
+    bar: Progress | None = None
+    interrupted = False
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if _main_thread() else None
+    try:
+        if dask is None:
+            from pysim.batch.pool import LocalPool
+
+            backend = LocalPool(study, workers, log_dir=out_dir / "logs")
+            info = backend.start()
+        else:
+            from pysim.batch.dask_backend import DaskBackend
+
+            probe = WorkerProcess(study)  # the metrics check runs here, before the cluster gets any work
+            try:
+                info = probe.wait_ready()
+            finally:
+                probe.stop()
+            check_probe(study, info)
+            backend = DaskBackend(study, dask, workers, make_payload(study, prep.system))
+            extra = backend.info()
+        check_probe(study, info)
+        journal.begin()
+        if resume:
+            log(f"resuming: {len(journal.rows)} of {len(prep.cases)} runs already done, {len(todo)} to go")
+        bar = Progress(len(prep.cases), len(journal.rows), sum(v for k, v in counts.items() if k != "completed"),
+                       enabled=progress)
+
+        def on_row(row: dict[str, Any], trace: bytes | None) -> None:
+            if trace is not None:
+                write_trace(out_dir, row["run"], trace)
+            journal.record(row)
+            counts[row["status"]] += 1
+            bar.update(row["status"] != "completed")
+
+        backend.run(todo, on_row)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+        if backend is not None:
+            if dask is None:
+                extra["memory"] = backend.memory()
+            backend.close()
+        journal.close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    wall = time.perf_counter() - t_start
+    done = len(journal.rows)
+    if journal._f is None:  # never began: only KeyboardInterrupt during start-up gets here
+        return Outcome(EXIT_INTERRUPTED, dict(counts), wall, done, out_dir, "interrupted before the first run")
+    outcome = Outcome(EXIT_INTERRUPTED if interrupted else EXIT_OK, dict(counts), wall, done, out_dir)
+    if not interrupted:
+        write_results(out_dir, study, journal.rows.values())
+        if any(k != "completed" for k in counts):
+            outcome.exit_code = EXIT_SOME_FAILED
+    _write_study_json(out_dir, study, prep, counts, wall, started_at, interrupted, dask, workers, extra)
+    if interrupted:
+        outcome.message = (f"interrupted: {done} of {len(prep.cases)} runs are recorded in {journal.path}; "
+                           f"continue with --resume")
+        return outcome
+    if report:
+        try:
+            from pysim.batch.report import write_report
+
+            paths, stats = write_report(out_dir, study, prep.region)
+            if stats:
+                _add_to_study_json(out_dir, {"report": stats})
+        except Exception as exc:  # a figure must never cost the results
+            log(f"report not written: {type(exc).__name__}: {exc}")
+    per_status = ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+    outcome.message = f"{done} runs ({per_status}) in {wall:.1f} s -> {out_dir}"
+    return outcome
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _write_study_json(out_dir: Path, study: Study, prep: Prepared, counts: Counter, wall: float, started_at: str,
+                      interrupted: bool, dask: str | None, workers: int, extra: dict[str, Any]) -> None:
+    info = {
+        "status": "interrupted" if interrupted else "finished",
+        "study_file": study.source,
+        "study_text": study.text,
+        "study": {**{k: v for k, v in asdict(study).items() if k != "text"}, "system": str(study.system)},
+        "fingerprint": study.fingerprint(),
+        "runs": len(prep.cases),
+        "totals": {"recorded": sum(counts.values()), **dict(counts)},
+        "started_at": started_at,
+        "wall_s": round(wall, 3),
+        "versions": versions(),
+        "environment": environment("dask" if dask else "local", workers, {**({"dask": dask} if dask else {}), **extra}),
+    }
+    (Path(out_dir) / STUDY_JSON).write_text(json.dumps(info, indent=2, default=str) + "\n")
+
+
+def _add_to_study_json(out_dir: Path, extra: dict[str, Any]) -> None:
+    path = Path(out_dir) / STUDY_JSON
+    info = json.loads(path.read_text())
+    info.update(extra)
+    path.write_text(json.dumps(info, indent=2, default=str) + "\n")
+
+
+def main(study_path: Path, out_dir: Path, workers: int = 1, dask: str | None = None, resume: bool = False,
+         runs: int | None = None) -> int:
+    """CLI entry: prints errors for people, returns the exit code."""
+    try:
+        outcome = run_batch(study_path, out_dir, workers, dask, resume, runs,
+                            log=lambda text: print(text, file=sys.stderr))
+    except (StudyError, JournalError, WorkerStartError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    print(outcome.message, file=sys.stderr if outcome.exit_code == EXIT_INTERRUPTED else sys.stdout)
+    return outcome.exit_code
