@@ -1,0 +1,182 @@
+"""Batch throughput, side by side with what a user would otherwise do, in one run.
+
+Cases, all on Fig. 5's closed loop (Acrobot FMU + VNHC controller, 30 s at 2 ms,
+no traces), the initial states drawn as in the Fig. 6 study:
+
+  (a) ``pysim batch``, 1 worker: runs/s
+  (b) ``pysim batch``, 2 workers: runs/s and the scaling factor b/a
+  (c) the first 50 of the same runs as 50 ``python -m pysim run`` CLI calls (the baseline a
+      user would script; with its plots and CSV, and with --no-plots)
+  (d) the same 50 runs through ``fmpy.simulate_fmu`` in a loop over the start values, with
+      the VNHC controller as the ``step_finished`` callback: it reads the states from the
+      FMU instance after each step and sets the torque for the next one (fmpy's ``input``
+      cannot do it: it is a precomputed table, so it can only play an open loop).  One FMU
+      instance is reused (``fmu_instance`` + ``reset()``).
+  (e) with --full: 1000 runs on 2 workers, the target (<= 60 s), and the workers' memory
+      (RSS after start-up and after their last run).
+
+Run: ``python benchmarks/bench_batch.py [--runs 200] [--full] [--cli-runs 50] [--fmpy-runs 50]``.
+Timings on a shared 2-core machine are noisy; the numbers of one run are printed as measured.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Annotated
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+import numpy as np  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
+import typer  # noqa: E402
+
+from pysim.batch.command import run_batch  # noqa: E402
+
+STUDY = REPO / "studies" / "fig6_monte_carlo.toml"
+FIG5 = REPO / "scenarios" / "fig5_injection.toml"
+STOP = 30.0
+
+
+def fig5_study(folder: Path) -> Path:
+    """The Fig. 6 study with Fig. 5's exact 30 s."""
+    text = STUDY.read_text().replace('system = "../scenarios/fig5_injection.toml"', f'system = "{FIG5}"')
+    assert "stop_time = 50.0" in text, "the Fig. 6 study's stop_time moved; update the benchmark"
+    text = text.replace("stop_time = 50.0", f"stop_time = {STOP}", 1)
+    path = folder / "bench_study.toml"
+    path.write_text(text)
+    return path
+
+
+def batch(study: Path, out: Path, runs: int, workers: int) -> tuple[float, dict, list[dict]]:
+    t0 = time.perf_counter()
+    outcome = run_batch(study, out, workers=workers, runs=runs, progress=False, report=False)
+    wall = time.perf_counter() - t0
+    assert outcome.exit_code in (0, 1), outcome.message
+    info = json.loads((out / "study.json").read_text())
+    return wall, info, pq.read_table(out / "results.parquet").to_pylist()
+
+
+def cli_runs(rows: list[dict], folder: Path, plots: bool) -> tuple[float, list[float | None]]:
+    onsets = []
+    t0 = time.perf_counter()
+    for r in rows:
+        out = folder / f"cli-{r['run']}"
+        cmd = [sys.executable, "-m", "pysim", "run", str(FIG5), "--out", str(out), "--stop-time", str(STOP),
+               "--set", f"initial.q_u={r['initial.q_u']!r}", "--set", f"initial.p_u={r['initial.p_u']!r}"]
+        subprocess.run(cmd + ([] if plots else ["--no-plots"]), check=True, capture_output=True,
+                       env={**os.environ, "PYTHONPATH": str(REPO)})
+        onsets.append(json.loads((out / "summary.json").read_text())["rotation_onset_s"])
+    return time.perf_counter() - t0, onsets
+
+
+def fmpy_runs(rows: list[dict]) -> tuple[float, list[float | None]]:
+    """(d) in the module docstring."""
+    import fmpy
+    from fmpy import instantiate_fmu, read_model_description, simulate_fmu
+
+    from pysim.acrobot.dynamics import INERTIAL_ROLES
+    from pysim.acrobot.manifold import on_manifold
+    from pysim.acrobot.vnhc import VNHCController
+    from pysim.analysis.summary import summarize
+    from pysim.cosim.system import default_fmu_dir
+
+    path = str(default_fmu_dir() / "Acrobot.fmu")
+    md = read_model_description(path)
+    unzip = fmpy.extract(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    defaults = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter" and v.start}
+    model = {k: defaults[k] for k in INERTIAL_ROLES}
+    fmu = instantiate_fmu(unzip, md, fmi_type="CoSimulation")
+    states = [vr[n] for n in ("q_u", "q_a", "dq_u", "dq_a")]
+    tau_vr = [vr["tau"]]
+    onsets = []
+    t0 = time.perf_counter()
+    for i, r in enumerate(rows):
+        start = on_manifold(model, r["initial.q_u"], r["initial.p_u"], 10.0)
+        ctrl = VNHCController(model=model, mode="torque")
+        u = np.array([start["q_u"], start["q_a"], start["dq_u"], start["dq_a"], 10.0])
+        y = np.zeros(len(ctrl.outputs))
+        ctrl.reset(0.0, u)
+        ctrl.step(0.0, u, y)  # the torque for [0, h], as the master sets it before the first step
+
+        def step_finished(t: float, recorder, ctrl=ctrl, u=u, y=y) -> bool:  # noqa: ANN001
+            u[:4] = fmu.getReal(states)
+            ctrl.step(t, u, y)
+            fmu.setReal(tau_vr, [float(y[0])])
+            return True
+
+        if i:
+            fmu.reset()
+        res = simulate_fmu(path, model_description=md, fmu_instance=fmu, start_time=0.0, stop_time=STOP,
+                           step_size=0.002, output_interval=0.002, start_values={**start, "tau": float(y[0])},
+                           output=["q_u", "q_a", "p_u", "tau"], step_finished=step_finished, terminate=True)
+        s = summarize(res["time"], res["q_u"], res["q_a"], res["p_u"], res["tau"], model)
+        onsets.append(s["rotation_onset_s"])
+    wall = time.perf_counter() - t0
+    fmu.freeInstance()
+    return wall, onsets
+
+
+def max_diff(a: list[float | None], b: list[float | None]) -> str:
+    pairs = [(x, y) for x, y in zip(a, b)]
+    if any((x is None) != (y is None) for x, y in pairs):
+        return "differ in which runs rotate"
+    d = [abs(x - y) for x, y in pairs if x is not None]
+    return "bit-identical" if max(d, default=0.0) == 0.0 else f"max |d onset| = {max(d):.3g} s"
+
+
+def main(runs: Annotated[int, typer.Option(help="Runs for the 1- and 2-worker cases.")] = 200,
+         full: Annotated[bool, typer.Option(help="Also 1000 runs on 2 workers (the <= 60 s target).")] = False,
+         cli_runs_n: Annotated[int, typer.Option("--cli-runs", help="CLI calls for the baseline (0: skip).")] = 50,
+         fmpy_runs_n: Annotated[int, typer.Option("--fmpy-runs", help="fmpy.simulate_fmu runs (0: skip).")] = 50) -> None:
+    with tempfile.TemporaryDirectory(prefix="bench-batch-") as tmp:
+        folder = Path(tmp)
+        study = fig5_study(folder)
+        print(f"Fig. 5 closed loop, {STOP:g} s simulated per run at 2 ms, no traces; machine: {os.cpu_count()} cores "
+              "(shared: numbers are noisy)")
+        w1, info1, rows = batch(study, folder / "w1", runs, 1)
+        w2, info2, rows2 = batch(study, folder / "w2", runs, 2)
+        same = [{k: v for k, v in r.items() if k != "wall_s"} for r in rows] == \
+               [{k: v for k, v in r.items() if k != "wall_s"} for r in rows2]
+        per_run = np.median([r["wall_s"] for r in rows])
+        print(f"(a) batch, 1 worker : {runs} runs in {w1:6.2f} s = {runs / w1:6.2f} runs/s "
+              f"(median {1e3 * per_run:.1f} ms per run in the worker)")
+        print(f"(b) batch, 2 workers: {runs} runs in {w2:6.2f} s = {runs / w2:6.2f} runs/s; scaling {w1 / w2:.2f}x "
+              f"(target >= 1.8x); tables equal: {same}")
+        base = rows[:max(cli_runs_n, fmpy_runs_n)]
+        ours = [r["rotation_onset_s"] for r in base]
+        if cli_runs_n:
+            wc, onc = cli_runs(base[:cli_runs_n], folder, plots=True)
+            print(f"(c) {cli_runs_n} CLI calls with plots : {wc:6.2f} s = {cli_runs_n / wc:6.2f} runs/s; "
+                  f"batch (2 workers) is {(cli_runs_n / wc) and (runs / w2) / (cli_runs_n / wc):.1f}x faster; "
+                  f"onsets {max_diff(onc, ours[:cli_runs_n])}")
+            wn, onn = cli_runs(base[:cli_runs_n], folder / "np", plots=False)
+            print(f"    {cli_runs_n} CLI calls --no-plots: {wn:6.2f} s = {cli_runs_n / wn:6.2f} runs/s; "
+                  f"onsets {max_diff(onn, ours[:cli_runs_n])}")
+        if fmpy_runs_n:
+            wf, onf = fmpy_runs(base[:fmpy_runs_n])
+            print(f"(d) fmpy.simulate_fmu loop, controller as step_finished: {fmpy_runs_n} runs in {wf:6.2f} s = "
+                  f"{fmpy_runs_n / wf:6.2f} runs/s (1 process); onsets vs batch: {max_diff(onf, ours[:fmpy_runs_n])}")
+        mem = info1["environment"]["memory"]
+        print(f"    worker RSS, 1 worker over {runs} runs: {mem['rss_mb_first']} -> {mem['rss_mb_last']} MB")
+        if full:
+            wfull, infof, rowsf = batch(study, folder / "full", 1000, 2)
+            mem = infof["environment"]["memory"]
+            print(f"(e) 1000 runs, 2 workers: {wfull:6.2f} s = {1000 / wfull:6.2f} runs/s (target <= 60 s: "
+                  f"{'met' if wfull <= 60 else 'NOT met'}); statuses {infof['totals']}")
+            print(f"    worker RSS after start-up -> after the last run: {mem['rss_mb_first']} -> {mem['rss_mb_last']} MB")
+            onset = [r["rotation_onset_s"] for r in rowsf if r["rotation_onset_s"] is not None]
+            print(f"    onset min/median/max {min(onset):.2f}/{np.median(onset):.2f}/{max(onset):.2f} s, "
+                  f"{len(onset)} of 1000 rotated within {STOP:g} s")
+
+
+if __name__ == "__main__":
+    typer.run(main)
