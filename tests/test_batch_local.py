@@ -75,7 +75,7 @@ def test_a_crashing_fmu_is_recorded_and_the_batch_goes_on(crashy_fmu, tmp_path):
 
 
 def test_a_hanging_run_is_killed_after_the_timeout(fmu_dir, crashy_fmu, tmp_path):
-    """A Python block that never returns; the default timeout (20 x the median, at least 2 s)."""
+    """A Python block that never returns; the default timeout (20 x the median, at least 5 s)."""
     system = crashy_system(tmp_path, crashy_fmu, sleeper=True)
     values = [0.0] * 9 + [1.0] + [0.0] * 3
     p = write(tmp_path / "s.toml", f'system = "{system}"\n[vary."sleeper.hang"]\nvalues = {values}\n')
@@ -84,8 +84,8 @@ def test_a_hanging_run_is_killed_after_the_timeout(fmu_dir, crashy_fmu, tmp_path
     elapsed = time.monotonic() - t0
     rows = pq.read_table(tmp_path / "o" / "results.parquet").to_pylist()
     assert [r["run"] for r in rows if r["status"] != "completed"] == [9]
-    assert rows[9]["status"] == "timeout" and "at least 2 s" in rows[9]["error"] and "killed and replaced" in rows[9]["error"]
-    assert rows[9]["wall_s"] >= 2.0
+    assert rows[9]["status"] == "timeout" and "at least 5 s" in rows[9]["error"] and "killed and replaced" in rows[9]["error"]
+    assert rows[9]["wall_s"] >= 5.0
     assert elapsed < 60  # killed, not waited for: a hang would never end
 
 

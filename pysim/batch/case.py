@@ -73,6 +73,8 @@ class CaseRunner:
                 self.fmu_overrides[f"{comp}.fmu"] = str(folder / f"{comp}-{name}")
         # The one full load: raises the engine's own error if the base system is broken.
         self.base = self._load(study.overrides)
+        if study.traces != "none":  # importing pyarrow costs ~0.5 s: start-up's bill, not the first kept run's
+            import pyarrow.parquet  # noqa: F401
 
     def _load(self, overrides: dict[str, Any], stop_time: float | None = None) -> Any:
         return engine.load(self.system_path, overrides={**self.fmu_overrides, **overrides},

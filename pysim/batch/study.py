@@ -36,7 +36,7 @@ SIM_KEYS = {"step", "stop_time"}
 TRACES = ("none", "all", "failed")
 DEFAULT_MAX_TRIES = 10_000
 DEFAULT_TIMEOUT_FACTOR = 20.0
-DEFAULT_MIN_TIMEOUT_S = 2.0
+DEFAULT_MIN_TIMEOUT_S = 5.0  # a 2-s floor killed a 35-ms run at load 6 on 2 cores (seen in the tests)
 
 
 class StudyError(ValueError):
