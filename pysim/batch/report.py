@@ -100,7 +100,7 @@ def _grid_figure(plt: Any, study: Study, tab: dict[str, list[Any]], metric: str,
     for i in range(len(ys)):
         for j in range(len(xs)):
             text = "none" if math.isnan(grid[i, j]) else f"{grid[i, j]:.3g}"
-            ax.text(j, i, text, ha="center", va="center", color="w" if math.isnan(grid[i, j]) else "k",
+            ax.text(j, i, text, ha="center", va="center", color="0.35" if math.isnan(grid[i, j]) else "k",
                     fontsize=8, bbox={"fc": "white", "alpha": 0.6, "lw": 0} if not math.isnan(grid[i, j]) else None)
     fig.colorbar(im, ax=ax, label=metric)
     return fig
