@@ -167,12 +167,18 @@ def main(runs: Annotated[int, typer.Option(help="Runs for the 1- and 2-worker ca
                   f"{fmpy_runs_n / wf:6.2f} runs/s (1 process); onsets vs batch: {max_diff(onf, ours[:fmpy_runs_n])}")
         mem = info1["environment"]["memory"]
         print(f"    worker RSS, 1 worker over {runs} runs: {mem['rss_mb_first']} -> {mem['rss_mb_last']} MB")
+        for label, info in (("1 worker", info1), ("2 workers", info2)):
+            m = info["environment"]["memory"]
+            cpu = sum(m["cpu_s_in_runs"]) / max(1, sum(m["runs_per_worker"]))
+            print(f"    CPU time per run, {label}: {1e3 * cpu:.1f} ms (what 2 free cores would give: "
+                  f"{2 / cpu:.1f} runs/s, 1000 runs in {500 * cpu:.0f} s)")
         if full:
             wfull, infof, rowsf = batch(study, folder / "full", 1000, 2)
             mem = infof["environment"]["memory"]
             print(f"(e) 1000 runs, 2 workers: {wfull:6.2f} s = {1000 / wfull:6.2f} runs/s (target <= 60 s: "
                   f"{'met' if wfull <= 60 else 'NOT met'}); statuses {infof['totals']}")
-            print(f"    worker RSS after start-up -> after the last run: {mem['rss_mb_first']} -> {mem['rss_mb_last']} MB")
+            print(f"    worker RSS after start-up -> after the last run: {mem['rss_mb_first']} -> {mem['rss_mb_last']} MB; "
+                  f"CPU per run {1e3 * sum(mem['cpu_s_in_runs']) / 1000:.1f} ms")
             onset = [r["rotation_onset_s"] for r in rowsf if r["rotation_onset_s"] is not None]
             print(f"    onset min/median/max {min(onset):.2f}/{np.median(onset):.2f}/{max(onset):.2f} s, "
                   f"{len(onset)} of 1000 rotated within {STOP:g} s")

@@ -163,3 +163,14 @@ def test_grid_list_lhs_sobol_and_normal(tmp_path):
         if method == "lhs":  # one sample per stratum of width 1/16
             assert sorted(np.floor(b / 0.01 * 16).astype(int)) == list(range(16))
         assert make_cases(parse_study(p))[5].values == cs[5].values  # deterministic
+
+
+def test_the_batch_package_knows_no_plant_family():
+    """Regions and metrics come from the study file; pysim/batch never names pysim.acrobot."""
+    from pathlib import Path
+
+    import pysim.batch
+
+    folder = Path(pysim.batch.__file__).parent
+    offenders = [p.name for p in folder.glob("*.py") if "pysim.acrobot" in p.read_text()]
+    assert offenders == []

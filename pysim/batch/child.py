@@ -9,7 +9,8 @@ not use multiprocessing, but may use subprocess.
 
 Protocol: length-prefixed pickles.  The parent sends ``("init", study,
 payload)`` then ``("run", case)`` messages; the child answers ``("ready",
-info)`` once, then ``("row", row, trace_bytes_or_None, rss_mb)`` per case, or
+info)`` once, then ``("row", row, trace_bytes_or_None, rss_mb, cpu_s)`` per case (cpu_s: the
+process's CPU time so far, which a shared machine does not inflate as it does wall time), or
 ``("error", text)`` if the base system cannot be loaded.  The protocol uses a
 private duplicate of fd 1; fd 1 itself is pointed at stderr so that an FMU's
 printf can never corrupt a message.
@@ -101,13 +102,13 @@ def main() -> None:
     except Exception:
         send(proto_out, ("error", traceback.format_exc()))
         return
-    send(proto_out, ("ready", {**info, "pid": os.getpid(), "rss_mb": rss_mb()}))
+    send(proto_out, ("ready", {**info, "pid": os.getpid(), "rss_mb": rss_mb(), "cpu_s": time.process_time()}))
     while True:
         msg = recv(proto_in)
         if msg is None or msg[0] == "stop":
             return
         row, trace = runner.run(msg[1])
-        send(proto_out, ("row", row, trace, rss_mb()))
+        send(proto_out, ("row", row, trace, rss_mb(), time.process_time()))
 
 
 if __name__ == "__main__":

@@ -38,6 +38,7 @@ class LocalPool:
         self.started_workers = 0
         self.replaced = 0
         self.rss_history: list[list[float]] = []
+        self.cpu_history: list[tuple[int, float]] = []  # (runs, CPU seconds in runs) of each finished worker
         self.info: dict[str, Any] | None = None
         self.timeouts: Timeouts | None = None
 
@@ -104,6 +105,7 @@ class LocalPool:
     def _replace(self, w: WorkerProcess) -> None:
         w.kill()
         self.rss_history.append(w.rss_mb)
+        self.cpu_history.append((w.runs_done, w.cpu_s - w.cpu_ready))
         self.workers.remove(w)
         self.replaced += 1
         self._spawn()
@@ -116,13 +118,16 @@ class LocalPool:
             else:
                 w.kill()
             self.rss_history.append(w.rss_mb)
+            self.cpu_history.append((w.runs_done, w.cpu_s - w.cpu_ready))
         self.workers = []
         for log in self.logs:
             log.close()
         self.logs = []
 
     def memory(self) -> dict[str, Any]:
-        """RSS of the workers at start and after their last run (MB), for study.json and the benchmark."""
+        """RSS of the workers at start and after their last run (MB), and their CPU time, for study.json."""
         hist = [h for h in self.rss_history + [w.rss_mb for w in self.workers] if h]
+        cpu = self.cpu_history + [(w.runs_done, w.cpu_s - w.cpu_ready) for w in self.workers]
         return {"workers_started": self.started_workers, "workers_replaced": self.replaced,
-                "rss_mb_first": [round(h[0], 1) for h in hist], "rss_mb_last": [round(h[-1], 1) for h in hist]}
+                "rss_mb_first": [round(h[0], 1) for h in hist], "rss_mb_last": [round(h[-1], 1) for h in hist],
+                "runs_per_worker": [n for n, _ in cpu], "cpu_s_in_runs": [round(c, 3) for _, c in cpu]}

@@ -115,6 +115,7 @@ class WorkerProcess:
         self.started = time.monotonic()
         self.deadline = self.started + STARTUP_TIMEOUT_S
         self.rss_mb: list[float] = []
+        self.cpu_s = self.cpu_ready = 0.0
         self.runs_done = 0
 
     def fileno(self) -> int:
@@ -142,6 +143,7 @@ class WorkerProcess:
             raise WorkerStartError(msg[1])
         self.info = msg[1]
         self.rss_mb.append(self.info["rss_mb"])
+        self.cpu_s = self.cpu_ready = self.info["cpu_s"]
         return self.info
 
     def wait_ready(self) -> dict[str, Any]:
@@ -155,8 +157,9 @@ class WorkerProcess:
 
     def finish(self, msg: Any) -> tuple[dict[str, Any], bytes | None]:
         """A ``row`` message -> (row, trace); the worker is idle again."""
-        _, row, trace, rss = msg
+        _, row, trace, rss, cpu = msg
         self.rss_mb.append(rss)
+        self.cpu_s = cpu
         self.runs_done += 1
         self.case = None
         return row, trace
