@@ -179,6 +179,7 @@ def main(runs: Annotated[int, typer.Option(help="Runs for the 1- and 2-worker ca
                   f"{'met' if wfull <= 60 else 'NOT met'}); statuses {infof['totals']}")
             print(f"    worker RSS after start-up -> after the last run: {mem['rss_mb_first']} -> {mem['rss_mb_last']} MB; "
                   f"CPU per run {1e3 * sum(mem['cpu_s_in_runs']) / 1000:.1f} ms")
+            print(f"    RSS every 100 runs (MB): {mem['rss_mb_every_100_runs']}")
             onset = [r["rotation_onset_s"] for r in rowsf if r["rotation_onset_s"] is not None]
             print(f"    onset min/median/max {min(onset):.2f}/{np.median(onset):.2f}/{max(onset):.2f} s, "
                   f"{len(onset)} of 1000 rotated within {STOP:g} s")

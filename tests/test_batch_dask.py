@@ -93,3 +93,15 @@ def test_real_scheduler_and_two_workers_equal_the_local_pool_with_crashes(fmu_di
         table_without_wall(tmp_path / "fig5-dask" / "results.parquet"))
     assert set(pq.read_table(tmp_path / "fig5-dask" / "results.parquet").column("status").to_pylist()) == {"completed"}
     assert out.exit_code == 1
+
+
+def test_dask_kills_a_hanging_run_and_goes_on(fmu_dir, crashy_fmu, tmp_path):
+    """On Dask the worker thread's supervised process is killed at the timeout, like the local pool's."""
+    system = crashy_system(tmp_path, crashy_fmu, sleeper=True)
+    p = write(tmp_path / "s.toml", f'system = "{system}"\n[run]\ntimeout_s = 5.0\n'
+                                   '[vary."sleeper.hang"]\nvalues = [0.0, 1.0, 0.0, 0.0]\n')
+    out = run_batch(p, tmp_path / "dask", workers=2, dask="local", progress=False, report=False)
+    rows = pq.read_table(tmp_path / "dask" / "results.parquet").to_pylist()
+    assert [r["status"] for r in rows] == ["completed", "timeout", "completed", "completed"]
+    assert "timeout_s = 5 s" in rows[1]["error"] and rows[1]["wall_s"] >= 5.0
+    assert out.exit_code == 1

@@ -130,4 +130,5 @@ class LocalPool:
         cpu = self.cpu_history + [(w.runs_done, w.cpu_s - w.cpu_ready) for w in self.workers]
         return {"workers_started": self.started_workers, "workers_replaced": self.replaced,
                 "rss_mb_first": [round(h[0], 1) for h in hist], "rss_mb_last": [round(h[-1], 1) for h in hist],
+                "rss_mb_every_100_runs": [[round(x, 1) for x in h[::100]] for h in hist],
                 "runs_per_worker": [n for n, _ in cpu], "cpu_s_in_runs": [round(c, 3) for _, c in cpu]}
