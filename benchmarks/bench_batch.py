@@ -82,10 +82,10 @@ def fmpy_runs(rows: list[dict]) -> tuple[float, list[float | None]]:
     import fmpy
     from fmpy import instantiate_fmu, read_model_description, simulate_fmu
 
-    from pysim.acrobot.dynamics import INERTIAL_ROLES
+    from pysim.acrobot.dynamics import DYNAMIC_ROLES
     from pysim.acrobot.manifold import on_manifold
     from pysim.acrobot.vnhc import VNHCController
-    from pysim.analysis.summary import summarize
+    from pysim.acrobot.summary import summarize
     from pysim.cosim.system import default_fmu_dir
 
     path = str(default_fmu_dir() / "Acrobot.fmu")
@@ -93,7 +93,7 @@ def fmpy_runs(rows: list[dict]) -> tuple[float, list[float | None]]:
     unzip = fmpy.extract(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     defaults = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter" and v.start}
-    model = {k: defaults[k] for k in INERTIAL_ROLES}
+    model = {k: defaults[k] for k in DYNAMIC_ROLES}
     fmu = instantiate_fmu(unzip, md, fmi_type="CoSimulation")
     states = [vr[n] for n in ("q_u", "q_a", "dq_u", "dq_a")]
     tau_vr = [vr["tau"]]

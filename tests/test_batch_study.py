@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from pysim.acrobot.dynamics import INERTIAL_ROLES, AcrobotParams
+from pysim.acrobot.dynamics import DYNAMIC_ROLES, AcrobotParams
 from pysim.acrobot.regions import EnergySublevelSet
 from pysim.batch.command import prepare, run_batch
 from pysim.batch.sampling import make_cases, run_seed
 from pysim.batch.study import StudyError, parse_study
 from tests.batch_support import FIG5, fig5_random_study, write
 
-TABLE_ONE = {k: getattr(AcrobotParams.table_one(), k) for k in INERTIAL_ROLES}
+TABLE_ONE = {k: getattr(AcrobotParams.table_one(), k) for k in DYNAMIC_ROLES}
 
 
 def study(tmp_path, body: str, name: str = "s.toml"):

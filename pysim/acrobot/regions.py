@@ -2,7 +2,7 @@
 
 The VNHC paper's Fig. 6 Monte Carlo starts the acrobot uniformly inside the energy
 sublevel set {(q_u, p_u) : E(q_u, p_u) <= E(pi/32, 0)} of the nominal (legs-straight)
-pendulum.  E comes from :func:`pysim.analysis.summary.nominal_energy` with the *plant's*
+pendulum.  E comes from :func:`pysim.acrobot.energy.nominal_energy` with the *plant's*
 parameters (read from the FMU by the batch runner), so the region stays right when the
 plant is swapped or re-parameterized; with Table I the set is |q_u| <= pi/32 and
 |p_u| <= 0.0089.
@@ -19,14 +19,14 @@ from typing import Mapping
 
 import numpy as np
 
-from pysim.acrobot.dynamics import INERTIAL_ROLES
-from pysim.analysis.summary import nominal_energy
+from pysim.acrobot.dynamics import DYNAMIC_ROLES
+from pysim.acrobot.energy import nominal_energy
 
 
 class EnergySublevelSet:
     """{E(q_u, p_u) <= E(q_u0, p_u0)} of the nominal pendulum (|q_u| < pi: the well around hanging)."""
 
-    model_parameters: tuple[str, ...] = INERTIAL_ROLES
+    model_parameters: tuple[str, ...] = DYNAMIC_ROLES
 
     def __init__(self, model: Mapping[str, float], q_u: float, p_u: float = 0.0) -> None:
         self.nominal = nominal_energy(model)

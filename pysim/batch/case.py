@@ -45,7 +45,7 @@ def make_payload(study: Study, system: Any) -> Payload:
                    {name: (path.name, path.read_bytes()) for name, path in engine.fmu_paths(system).items()})
 
 
-def trace_parquet(result: engine.SimResult) -> bytes:
+def trace_parquet(result: engine.Result) -> bytes:
     """A run's trace as Parquet bytes (time + every recorded signal, float64)."""
     import pyarrow as pa
     import pyarrow.parquet as pq

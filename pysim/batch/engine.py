@@ -1,75 +1,36 @@
-"""The one place the batch touches the co-simulation engine.
+"""The one place the batch touches the co-simulation engine: ``pysim.load`` / ``pysim.simulate``.
 
-Why a shim: the engine's public API (``pysim.load`` / ``pysim.simulate``, see
-ENGINE_API.md) is being built now.  Until it lands, :func:`load` and
-:func:`simulate` do the same with today's code and have the same signatures,
-so switching is a matter of replacing this module's bodies with
-``from pysim import load, simulate``.  Nothing else in :mod:`pysim.batch`
-imports :mod:`pysim.cosim`.
+Why one module: the batch needs a handful of things from a loaded system (its step, its
+FMU files for shipping to Dask workers, a plant's parameters for a region); keeping those
+here means the rest of :mod:`pysim.batch` sees only the public API, and an API change is
+one file's business.
 """
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
-import numpy as np
+from pysim import Result, SystemFileError, load, simulate
 
-from pysim.cosim.system import SystemFileError, load_system
-from pysim.cosim.master import Master
-
-__all__ = ["SystemFileError", "SimResult", "load", "simulate", "model_values", "fmu_paths", "timing"]
-
-
-@dataclass
-class SimResult:
-    """The subset of the engine's result the batch uses."""
-
-    status: str
-    summary: dict[str, Any] | None
-    error: str | None
-    events: list[dict]
-    time: np.ndarray
-    columns: list[str]
-    data: np.ndarray = field(repr=False)
-
-    def signal(self, label: str) -> np.ndarray:
-        return self.data[:, self.columns.index(label)]
-
-
-def load(path_or_dict: str | Path, overrides: Mapping[str, Any] | None = None,
-         step: float | None = None, stop_time: float | None = None) -> Any:
-    """A checked system; ``overrides`` are typed values keyed ``component.name``."""
-    texts = [f"{k}={json.dumps(v)}" for k, v in (overrides or {}).items()]
-    return load_system(Path(path_or_dict), overrides=texts, step=step, stop_time=stop_time)
-
-
-def simulate(system: Any, out: Path | None = None) -> SimResult:
-    """Run ``system`` in this process; the summary as ``python -m pysim run`` computes it."""
-    result = Master(system).run(out)
-    summary = None
-    if system.analysis and result.rows > 1:
-        plant = system.analysis_plant
-        params = result.model_parameters.get(plant, {}) if plant else {}
-        sig = {k: result.signal(ep.label) for k, ep in system.analysis.items()}
-        from pysim.analysis.summary import summarize
-
-        summary = {"status": result.status,
-                   **summarize(result.time, sig["q_u"], sig["q_a"], sig["p_u"], sig.get("tau"), params,
-                               decisions=result.events)}
-    return SimResult(result.status, summary, result.error, result.events, result.time, result.columns, result.data)
+__all__ = ["SystemFileError", "Result", "load", "simulate", "model_values", "fmu_paths", "timing"]
 
 
 def model_values(system: Any, component: str, roles: tuple[str, ...]) -> dict[str, float]:
-    """Parameter values (by role name) of an FMU component of a loaded system, e.g. for a region."""
-    from pysim.cosim.system import read_model_values
+    """Parameter values (by role name) of an FMU component, e.g. the plant's for a region.
 
-    fmus = system.fmus
-    if component not in fmus:
-        raise KeyError(f"no FMU component '{component}'; FMU components: {', '.join(sorted(fmus)) or '(none)'}")
-    return read_model_values(fmus[component], roles)
+    Read the way the API offers them: from the result of a one-step run of the system
+    (the values the FMU itself reports in initialization mode, overrides applied).
+    """
+    step, _ = timing(system)
+    result = simulate(load(system, stop_time=step))
+    params = result.model_parameters.get(component)
+    if params is None:
+        raise KeyError(f"no FMU component '{component}'; FMU components: {', '.join(sorted(result.model_parameters))}")
+    missing = [r for r in roles if r not in params]
+    if missing:
+        raise KeyError(f"component '{component}' has no parameters {missing}; it has: {', '.join(sorted(params))}")
+    return {r: params[r] for r in roles}
 
 
 def fmu_paths(system: Any) -> dict[str, Path]:
