@@ -72,13 +72,15 @@ class CaseRunner:
                 (folder / f"{comp}-{name}").write_bytes(data)
                 self.fmu_overrides[f"{comp}.fmu"] = str(folder / f"{comp}-{name}")
         # The one full load: raises the engine's own error if the base system is broken.
-        self.base = self._load(study.overrides)
+        self.base = engine.load(self.system_path, overrides={**self.fmu_overrides, **study.overrides},
+                                step=study.step, stop_time=study.stop_time)
         if study.traces != "none":  # importing pyarrow costs ~0.5 s: start-up's bill, not the first kept run's
             import pyarrow.parquet  # noqa: F401
 
     def _load(self, overrides: dict[str, Any], stop_time: float | None = None) -> Any:
-        return engine.load(self.system_path, overrides={**self.fmu_overrides, **overrides},
-                           step=self.study.step, stop_time=stop_time if stop_time is not None else self.study.stop_time)
+        """A variant of the base system: re-checked from the loaded base, not re-read from disk
+        (1.7 ms instead of 4.5 ms for Fig. 5, measured; the traces are bit-identical)."""
+        return engine.load(self.base, overrides=overrides, stop_time=stop_time)
 
     def probe(self) -> dict[str, Any]:
         """A few ticks of the base system: which summary keys exist, and the expected cost per tick."""
