@@ -22,7 +22,6 @@ Timings on a shared 2-core machine are noisy; the numbers of one run are printed
 from __future__ import annotations
 
 import json
-import math
 import os
 import subprocess
 import sys

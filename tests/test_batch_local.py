@@ -13,7 +13,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from pysim.batch.command import EXIT_INTERRUPTED, EXIT_OK, EXIT_SOME_FAILED, run_batch
+from pysim.batch.command import EXIT_OK, EXIT_SOME_FAILED, run_batch
 from pysim.batch.journal import JOURNAL_FILE
 from tests.batch_support import ROOT, crashy_system, fig5_random_study, table_without_wall, write
 
@@ -136,7 +136,7 @@ def test_resume_after_the_parent_is_killed(fmu_dir, tmp_path, sig):
     assert 4 <= done_before < 40, "the batch must be interrupted mid-way for this test to mean anything"
     assert not (out / "results.parquet").exists()
     if sig == signal.SIGTERM:
-        assert proc.returncode == EXIT_INTERRUPTED and "--resume" in err
+        assert proc.returncode == 128 + signal.SIGTERM and "--resume" in err
         assert json.loads((out / "study.json").read_text())["status"] == "interrupted"
     else:
         assert proc.returncode == -signal.SIGKILL

@@ -14,7 +14,8 @@ Order of events, and why:
    ``study.json`` and the report figures.
 
 Exit codes: 0 every run completed, 1 the batch finished but some runs failed,
-crashed or timed out (their rows say why), 2 invalid study, 130 interrupted.
+crashed or timed out (their rows say why), 2 invalid study, 128 + the signal when interrupted
+(130 Ctrl-C, 143 SIGTERM, 129 SIGHUP), as ``python -m pysim run``.
 """
 
 from __future__ import annotations
@@ -151,11 +152,15 @@ def environment(backend: str, workers: int, extra: dict[str, Any]) -> dict[str, 
 
 
 class _Terminated(KeyboardInterrupt):
-    """SIGTERM, handled like Ctrl-C."""
+    """SIGTERM or SIGHUP, handled like Ctrl-C (``signum`` gives the exit code 128 + signum)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
 
 
-def _on_sigterm(signum: int, frame: Any) -> None:
-    raise _Terminated()
+def _on_signal(signum: int, frame: Any) -> None:
+    raise _Terminated(signum)
 
 
 def run_batch(study_path: Path, out_dir: Path, workers: int = 1, dask: str | None = None, resume: bool = False,
@@ -174,7 +179,9 @@ def run_batch(study_path: Path, out_dir: Path, workers: int = 1, dask: str | Non
     extra: dict[str, Any] = {}
     bar: Progress | None = None
     interrupted = False
-    previous = signal.signal(signal.SIGTERM, _on_sigterm) if _main_thread() else None
+    exit_interrupted = EXIT_INTERRUPTED
+    handled = (signal.SIGTERM, signal.SIGHUP)
+    previous = {s: signal.signal(s, _on_signal) for s in handled} if _main_thread() else {}
     try:
         if dask is None:
             from pysim.batch.pool import LocalPool
@@ -207,8 +214,9 @@ def run_batch(study_path: Path, out_dir: Path, workers: int = 1, dask: str | Non
             bar.update(row["status"] != "completed")
 
         backend.run(todo, on_row)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         interrupted = True
+        exit_interrupted = 128 + getattr(exc, "signum", signal.SIGINT)
     finally:
         if bar is not None:
             bar.close()
@@ -217,13 +225,13 @@ def run_batch(study_path: Path, out_dir: Path, workers: int = 1, dask: str | Non
                 extra["memory"] = backend.memory()
             backend.close()
         journal.close()
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     wall = time.perf_counter() - t_start
     done = len(journal.rows)
     if journal._f is None:  # never began: only KeyboardInterrupt during start-up gets here
-        return Outcome(EXIT_INTERRUPTED, dict(counts), wall, done, out_dir, "interrupted before the first run")
-    outcome = Outcome(EXIT_INTERRUPTED if interrupted else EXIT_OK, dict(counts), wall, done, out_dir)
+        return Outcome(exit_interrupted, dict(counts), wall, done, out_dir, "interrupted before the first run")
+    outcome = Outcome(exit_interrupted if interrupted else EXIT_OK, dict(counts), wall, done, out_dir)
     if not interrupted:
         write_results(out_dir, study, journal.rows.values())
         if any(k != "completed" for k in counts):
@@ -287,5 +295,5 @@ def main(study_path: Path, out_dir: Path, workers: int = 1, dask: str | None = N
     except (StudyError, JournalError, WorkerStartError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
-    print(outcome.message, file=sys.stderr if outcome.exit_code == EXIT_INTERRUPTED else sys.stdout)
+    print(outcome.message, file=sys.stderr if outcome.exit_code > EXIT_INVALID else sys.stdout)
     return outcome.exit_code
