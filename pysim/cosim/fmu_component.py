@@ -294,6 +294,9 @@ class FMUComponent:
         self._readers: list[tuple[Any, tuple, Any]] = []  # (fn, args, (numpy dst, numpy src) or None)
         self._writers: list[tuple[np.ndarray, np.ndarray, Any, tuple, Any]] = []
         self._keep: list[Any] = []
+        self._native_out: list[tuple[str, int, Any, Any]] = []  # (kind, n, vr array, int32 buffer or None)
+        self._native_in: list[tuple[str, int, Any, np.ndarray, Any]] = []  # (kind, n, vr, slots, buffer)
+        self._out_start = out_start
         base = signals.ctypes.data
         pos = out_start
         for kind in ("Real", "Integer", "Boolean"):
@@ -310,6 +313,7 @@ class FMUComponent:
                 self._keep.append(buf)
                 dst_addr, copy = ctypes.addressof(buf), (signals[pos:pos + n], np.ctypeslib.as_array(buf))
             args = (c, ctypes.c_void_p(ctypes.addressof(vr)), ctypes.c_size_t(n), ctypes.c_void_p(dst_addr))
+            self._native_out.append((kind, n, vr, None if kind == "Real" else buf))
             self._readers.append((_untyped(self._fns[f"fmi2Get{kind}"]), args, copy, f"fmi2Get{kind}"))
             pos += n
         slot_of = dict(zip(inputs, in_slots))
@@ -327,6 +331,7 @@ class FMUComponent:
             view[:] = self.get(group)  # start from the FMU's current values: an unwritten slot changes nothing
             args = (c, ctypes.c_void_p(ctypes.addressof(vr)), ctypes.c_size_t(n), ctypes.c_void_p(ctypes.addressof(buf)))
             convert = None if kind == "Real" else view
+            self._native_in.append((kind, n, vr, gather, buf))
             self._writers.append((staging, gather, _untyped(self._fns[f"fmi2Set{kind}"]), args, convert, f"fmi2Set{kind}"))
         self._signals = signals
         self._take = signals.take
@@ -380,6 +385,29 @@ class FMUComponent:
                         check(status, label, t)
 
             self.write_inputs = write_inputs
+
+    def native_unit(self) -> dict[str, Any]:
+        """What :mod:`pysim.cosim.native` needs to do this FMU's per-tick calls in C (after bind).
+
+        Why a hook here and not in the component protocol: only an FMU has C functions to hand
+        over; every other component keeps being called through its Python methods.  The arrays
+        are the ones :meth:`bind` allocated (kept alive by this object), so the C core and the
+        Python path exchange exactly the same values.
+        """
+        def addr(fn: Any) -> int:
+            return ctypes.cast(fn, ctypes.c_void_p).value
+
+        return {"instance": self._c if isinstance(self._c, int) else self._c.value,
+                "do_step": addr(self._do_step_fn),
+                "get": {k: addr(self._fns[f"fmi2Get{k}"]) for k in ("Real", "Integer", "Boolean")},
+                "set": {k: addr(self._fns[f"fmi2Set{k}"]) for k in ("Real", "Integer", "Boolean")},
+                "out_start": self._out_start, "outputs": self._native_out, "inputs": self._native_in}
+
+    def native_failed(self, status: int, function: str, t: float) -> None:
+        """Raise the error the Python path raises for ``function`` failing at ``t`` in the C core."""
+        if function == "fmi2DoStep":
+            self._time = t
+        self._check(status, function, t)
 
     # ------------------------------------------------------------ hot path (rebound by bind)
     def read_outputs(self, t: float) -> None:

@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from pysim.cosim import native as native_core
 from pysim.cosim.block_component import BlockComponent
 from pysim.cosim.component import order_by_type
 from pysim.cosim.errors import BlockError, ComponentError, RunInterrupted
@@ -85,8 +86,11 @@ def _failure_info(exc: BaseException) -> dict[str, Any] | None:
 class Master:
     """Runs a validated :class:`SystemDescription` (see module docstring)."""
 
-    def __init__(self, system: SystemDescription) -> None:
+    def __init__(self, system: SystemDescription, native: bool | None = None) -> None:
+        """``native``: run the loop's FMU work in the C core (:mod:`pysim.cosim.native`); None
+        means yes when it is built unless ``PYSIM_NATIVE=0``.  Both loops give the same trace."""
         self.system = system
+        self.native = native_core.wanted(native)
         self.components: dict[str, Any] = {}  # stepped ones (FMUs, Python components), file order
         self.blocks: dict[str, BlockComponent] = {}  # in evaluation order
         self.model_parameters: dict[str, dict[str, float]] = {}
@@ -285,6 +289,9 @@ class Master:
     def _loop(self, data: np.ndarray, flush: Callable[[np.ndarray, int, list[str]], None] | None,
               progress: Callable[[int, int], None] | None, progress_every: int, flush_every: int) -> None:
         """The hot loop; locals are bound up front because attribute lookups dominate at this scale."""
+        if self.native:
+            native_core.NativeLoop(self, data).run(flush, progress, progress_every, flush_every, data)
+            return
         sysd = self.system
         h, n_ticks = sysd.step, sysd.n_ticks
         take = self.s.take  # bound method with mode "clip": ~5x cheaper than np.take(..., out=) (measured)
