@@ -40,6 +40,7 @@ stability margin (a discrete loop needs roughly |pole| h << 1; here 0.04).
 from __future__ import annotations
 
 import math
+from math import atan, cos, isfinite, sin
 from typing import Mapping
 
 import numpy as np
@@ -57,12 +58,18 @@ def constraint_terms(P: AcrobotParams, qbar: float, I: float, q_u: float, q_a: f
     Exposed as a function (not only inside the block) so tests can check the
     analytic derivation against finite differences of an independent plant.
     """
-    k1 = P.k1
-    c_a = math.cos(q_a)
-    s_a = math.sin(q_a)
-    m11 = P.k0 + 2.0 * k1 * c_a
-    m12 = P.k2 + k1 * c_a
-    m22 = P.k2
+    return _constraint_terms(P.k0, P.k1, P.k2, P.gu, P.ga, qbar, I, q_u, q_a, p_u, p_a)
+
+
+def _constraint_terms(k0: float, k1: float, k2: float, gu: float, ga: float, qbar: float, I: float,
+                      q_u: float, q_a: float, p_u: float, p_a: float) -> tuple[float, float, float, float]:
+    """The derivation of the module docstring, on plain floats (the controller binds the
+    plant constants once and calls this directly: no attribute lookups per sample)."""
+    c_a = cos(q_a)
+    s_a = sin(q_a)
+    m11 = k0 + 2.0 * k1 * c_a
+    m12 = k2 + k1 * c_a
+    m22 = k2
     det = m11 * m22 - m12 * m12
     i11, i12, i22 = m22 / det, -m12 / det, m11 / det
     dq_u = i11 * p_u + i12 * p_a
@@ -70,11 +77,11 @@ def constraint_terms(P: AcrobotParams, qbar: float, I: float, q_u: float, q_a: f
     dm11 = -2.0 * k1 * s_a
     dm12 = -k1 * s_a
     q_ua = q_u + q_a
-    s_ua, c_ua = math.sin(q_ua), math.cos(q_ua)
-    V_u = P.gu * math.sin(q_u) + P.ga * s_ua
-    V_a = P.ga * s_ua
-    V_uu = P.gu * math.cos(q_u) + P.ga * c_ua
-    V_ua = P.ga * c_ua
+    s_ua, c_ua = sin(q_ua), cos(q_ua)
+    V_u = gu * sin(q_u) + ga * s_ua
+    V_a = ga * s_ua
+    V_uu = gu * cos(q_u) + ga * c_ua
+    V_ua = ga * c_ua
     dp_u = -V_u
     F_a = 0.5 * (dm11 * dq_u * dq_u + 2.0 * dm12 * dq_u * dq_a) - V_a  # dp_a - tau
     # (dM^-1/dq_a p)_a = -(M^-1 dM dq)_a ; dm22 = 0
@@ -83,7 +90,7 @@ def constraint_terms(P: AcrobotParams, qbar: float, I: float, q_u: float, q_a: f
     ddq_a_free = -(i12 * dMdq_u + i22 * dMdq_a) * dq_a + i12 * dp_u + i22 * F_a
     x = I * p_u
     den = 1.0 + x * x
-    f = qbar * math.atan(x)
+    f = qbar * atan(x)
     f1 = qbar * I / den
     f2 = -2.0 * qbar * I * I * I * p_u / (den * den)
     e = q_a - f
@@ -142,6 +149,9 @@ class VNHCController:
         self._p_u_prev = 0.0
         self._t_last = -math.inf
         self._p_u_last = 0.0
+        # Bound once: step() reads them as locals (2.3 -> see README's speed table, measured).
+        P = self.params
+        self._plant = (P.k0, P.k1, P.k2, P.gu, P.ga)
 
     # -- block protocol -------------------------------------------------
     def reset(self, t0: float, u: np.ndarray) -> None:
@@ -152,21 +162,24 @@ class VNHCController:
         self._t_last = -math.inf
 
     def _momenta(self, u: np.ndarray) -> tuple[float, float]:
-        P = self.params
-        c = P.k1 * math.cos(float(u[1]))
-        dq_u, dq_a = float(u[2]), float(u[3])
-        return (P.k0 + 2.0 * c) * dq_u + (P.k2 + c) * dq_a, (P.k2 + c) * dq_u + P.k2 * dq_a
+        _, q_a, dq_u, dq_a, _ = u.tolist()
+        return self._momenta_of(q_a, dq_u, dq_a)
+
+    def _momenta_of(self, q_a: float, dq_u: float, dq_a: float) -> tuple[float, float]:
+        """p = M(q_a) dq."""
+        k0, k1, k2, _, _ = self._plant
+        c = k1 * cos(q_a)
+        return (k0 + 2.0 * c) * dq_u + (k2 + c) * dq_a, (k2 + c) * dq_u + k2 * dq_a
 
     def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         """Compute the actuator command for sample t (no allocation)."""
-        q_u, q_a = float(u[0]), float(u[1])
-        I = float(u[4])
-        if not math.isfinite(I):
+        q_u, q_a, dq_u, dq_a, I = u.tolist()  # the inputs read once, as Python floats
+        if not isfinite(I):
             raise ValueError(f"VNHCController input I={I!r} is not finite; wire the supervisor's I "
                              "or a constant input (e.g. inputs = { I = 10.0 }) to it")
-        p_u, p_a = self._momenta(u)
+        p_u, p_a = self._momenta_of(q_a, dq_u, dq_a)
         if self.mode == "torque":
-            e, de, E, H = constraint_terms(self.params, self.qbar_a, I, q_u, q_a, p_u, p_a)
+            e, de, E, H = _constraint_terms(*self._plant, self.qbar_a, I, q_u, q_a, p_u, p_a)
             tau = -(E + self.kp * e + self.kd * de) / H
             # comparisons, not min(max()): 0.25 us less per 2 ms step (measured in bench_loops)
             if tau > self.tau_max:
@@ -184,11 +197,11 @@ class VNHCController:
                 self._p_u_prev = self._p_u_last
             self._t_last = t
         self._p_u_last = p_u
-        ref = self.qbar_a * math.atan(I * self._p_u_prev)
+        ref = self.qbar_a * atan(I * self._p_u_prev)
         if ref > self.q_a_limit:
             ref = self.q_a_limit
         elif ref < -self.q_a_limit:
             ref = -self.q_a_limit
         y[0] = ref
         y[1] = p_u
-        y[2] = q_a - self.qbar_a * math.atan(I * p_u)
+        y[2] = q_a - self.qbar_a * atan(I * p_u)
