@@ -28,11 +28,10 @@ import numpy as np
 from pysim.cosim import analysis
 from pysim.cosim.errors import RunFolderError, RunInterrupted
 from pysim.cosim.master import Master, RunTrace
-from pysim.cosim.run_folder import (EVENTS_FILE, SUMMARY_FILE, SYSTEM_FILE, TRACE_FILE, RunFolder,
-                                    write_json_atomic)
+from pysim.cosim.run_folder import EVENTS_FILE, SUMMARY_FILE, SYSTEM_FILE, RunFolder, write_json_atomic
 from pysim.cosim.spec import SystemDescription
 from pysim.cosim.system import build_system, load_system
-from pysim.cosim.trace import TraceWriteError, TraceWriter
+from pysim.cosim.trace import FILE_NAMES, FORMATS, TraceWriteError, open_writer
 
 System = SystemDescription
 
@@ -132,16 +131,18 @@ class _Signals:
 
 
 class _TraceSink:
-    """trace.csv written as the run goes; a write failure stops the run once and is remembered."""
+    """The trace written as the run goes; a write failure stops the run once and is remembered."""
 
-    def __init__(self, path: Path, columns: list[str]) -> None:
-        self.path = path
+    def __init__(self, folder: Path, columns: list[str], fmt: str) -> None:
+        self.path = folder / FILE_NAMES[fmt]
         self.error: TraceWriteError | None = None
-        self.writer: TraceWriter | None = None
+        self.writer: Any = None
         try:  # the header goes out at once: a folder with a run in it always has its trace file
-            self.writer = TraceWriter(path, columns)
+            self.writer = open_writer(folder, columns, fmt)
         except TraceWriteError as exc:
             self.error = exc
+        except OSError as exc:
+            self.error = TraceWriteError(exc.errno, f"cannot write {self.path}: {exc.strerror}")
 
     def __call__(self, data: np.ndarray, rows: int, columns: list[str]) -> None:
         if self.error is not None:
@@ -184,11 +185,19 @@ def _run_info(system: SystemDescription, result: Result) -> dict[str, Any]:
 
 def simulate(system: SystemDescription, out: str | Path | None = None, *, overwrite: bool = False,
              plots: bool = False, title: str | None = None,
-             progress: Callable[[int, int], None] | None = None, progress_every: int | None = None) -> Result:
+             progress: Callable[[int, int], None] | None = None, progress_every: int | None = None,
+             trace: str = "csv", native: bool | None = None) -> Result:
     """Run ``system``; with ``out`` write the run folder (trace.csv, run.json, system.toml,
     events.json, summary.json, plots when asked).  Failures give ``status="failed"``; an
     interrupt (Ctrl-C, SIGTERM, SIGHUP) is re-raised after everything is written, with the
-    partial :class:`Result` attached as ``exc.result``."""
+    partial :class:`Result` attached as ``exc.result``.
+
+    ``trace``: "csv" (trace.csv), "parquet" (trace.parquet) or "none" (no trace file; the
+    result still holds the data).  ``native``: the C stepping core (None: when built, unless
+    ``PYSIM_NATIVE=0``); False runs the pure-Python loop, which gives the same numbers."""
+    if trace not in FORMATS:
+        raise ValueError(f"trace={trace!r}: choose one of {', '.join(FORMATS)}")
+    trace_format = trace
     folder = RunFolder.claim(out, overwrite) if out is not None else None
     sink: _TraceSink | None = None
     try:
@@ -196,12 +205,16 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
             folder.add_files([SYSTEM_FILE])
             folder.write_run_json({"status": "running", "system": system.source, "ticks_planned": system.n_ticks})
             (folder.path / SYSTEM_FILE).write_text(system.to_toml())
-            sink = _TraceSink(folder.path / TRACE_FILE, ["time"] + [ep.label for ep in system.recording])
-            if sink.error is not None:
-                raise RunFolderError(str(folder.path), str(sink.error.strerror))
-        master = Master(system)
+            if trace_format != "none":
+                sink = _TraceSink(folder.path, ["time"] + [ep.label for ep in system.recording], trace_format)
+                folder.add_files([sink.path.name])
+                if sink.error is not None:
+                    raise RunFolderError(str(folder.path), str(sink.error.strerror))
+        master = Master(system, native)
         with _Signals():
             trace = master.run(sink, progress, progress_every or max(1, system.n_ticks // 200))
+        if sink is not None:
+            sink.close()  # the trace is complete on disk before run.json says so
         result = _result(system, trace, folder)
         if sink is not None and sink.error is not None:
             result.status = "failed"
@@ -248,7 +261,7 @@ def _write_outputs(system: SystemDescription, trace: RunTrace, result: Result, f
     if not disk_full:
         try:
             (folder.path / EVENTS_FILE).write_text(json.dumps(analysis.jsonable(result.events), indent=2) + "\n")
-            folder.add_files([EVENTS_FILE, TRACE_FILE])
+            folder.add_files([EVENTS_FILE])
             if result.summary is not None:
                 write_json_atomic(folder.path / SUMMARY_FILE, result.summary)
                 folder.add_files([SUMMARY_FILE])
@@ -265,8 +278,6 @@ def _write_outputs(system: SystemDescription, trace: RunTrace, result: Result, f
                         result.warnings.append(f"component '{name}' could not write its files: {type(exc).__name__}: {exc}")
         except OSError as exc:
             result.status, result.error = "failed", f"cannot write the run's files in {folder.path}: {exc.strerror}"
-    else:
-        folder.add_files([TRACE_FILE])
     try:
         folder.write_run_json(_run_info(system, result))
     except RunFolderError:

@@ -15,7 +15,7 @@ import signal
 import sys
 import traceback
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any, Literal, Optional
 
 import typer
 from rich.console import Console
@@ -38,6 +38,7 @@ err = Console(stderr=True, highlight=False)
 out = Console(highlight=False)
 
 EXIT_FAILED, EXIT_INVALID = 1, 2
+TraceFormat = Literal["csv", "parquet", "none"]
 PROGRESS_MIN_TICKS = 2500  # ~5 s of simulated time at 2 ms: below that a bar is just noise
 
 ScenarioArg = Annotated[Path, typer.Argument(help="System description (TOML), e.g. scenarios/fig5_injection.toml.")]
@@ -108,16 +109,18 @@ def run(
     stop_time: StopOpt = None,
     step: StepOpt = None,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip the PNG figures.")] = False,
+    trace: Annotated[TraceFormat, typer.Option("--trace", help="Trace file: csv (trace.csv), parquet "
+                                               "(trace.parquet) or none.", case_sensitive=False)] = "csv",
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace the run already in --out (never one that "
                                             "is still running).")] = False,
     debug: DebugOpt = False,
 ) -> None:
-    """Simulate a system; write trace.csv, system.toml, run.json, events.json, summary.json and plots into --out."""
+    """Simulate a system; write trace.csv (or trace.parquet), system.toml, run.json, events.json, summary.json and plots into --out."""
     system = _load(scenario, set_, stop_time, step, fmu)
     bar = _Bar(system.n_ticks) if system.n_ticks >= PROGRESS_MIN_TICKS else None
     try:
         result = simulate(system, out_dir, overwrite=overwrite, plots=not no_plots, title=scenario.stem,
-                          progress=bar.update_to if bar else None)
+                          progress=bar.update_to if bar else None, trace=trace)
     except RunFolderError as exc:
         if bar:
             bar.close()

@@ -11,7 +11,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from pysim.acrobot.plots import phase_portrait
 from pysim.acrobot.summary import summarize
 from pysim.cosim.analysis import RunData
 
@@ -46,6 +45,9 @@ class VNHCAnalysis:
         return {key: float(block.parameters[key]), "delta": float(block.parameters["delta"])}
 
     def plot(self, run: RunData, out_dir: Path, title: str) -> list[Path]:
+        # Imported here: matplotlib costs ~0.3 s of import, which a --no-plots run never pays (measured).
+        from pysim.acrobot.plots import phase_portrait
+
         path = Path(out_dir) / "phase_portrait.png"
         phase_portrait(path, run.t, run.signals["q_u"], run.signals["p_u"], run.parameters,
                        decisions=run.events, target=self._target(run), title=title)

@@ -21,6 +21,7 @@ import errno
 import fcntl
 import json
 import os
+import shutil
 import socket
 from collections.abc import Iterable
 from pathlib import Path
@@ -30,11 +31,13 @@ from pysim.cosim.errors import RunFolderError
 
 RUN_FILE = "run.json"
 TRACE_FILE = "trace.csv"
+TRACE_PARQUET = "trace.parquet"
 SYSTEM_FILE = "system.toml"
 EVENTS_FILE = "events.json"
 SUMMARY_FILE = "summary.json"
 LOCK_FILE = ".pysim.lock"
-ENGINE_FILES = (RUN_FILE, TRACE_FILE, SYSTEM_FILE, EVENTS_FILE, SUMMARY_FILE)
+ENGINE_FILES = (RUN_FILE, TRACE_FILE, TRACE_PARQUET, SYSTEM_FILE, EVENTS_FILE, SUMMARY_FILE)
+TRACE_PARTS = TRACE_PARQUET + ".parts"  # a killed Parquet run's flushed parts (see pysim.cosim.trace)
 
 
 def _os_problem(exc: OSError) -> str:
@@ -134,7 +137,8 @@ class RunFolder:
     def _previous_files(self) -> list[Path]:
         info = _read_run_json(self.path) or {}
         names = set(ENGINE_FILES) | set(info.get("files", []))
-        return [self.path / n for n in sorted(names) if (self.path / n).is_file()]
+        return [self.path / n for n in sorted(names) if (self.path / n).is_file()] + \
+            [p for p in [self.path / TRACE_PARTS] if p.is_dir()]
 
     def _clear_previous(self, overwrite: bool) -> None:
         old = self._previous_files()
@@ -149,7 +153,7 @@ class RunFolder:
                                                  "use --overwrite to replace it (overwrite=True in Python), or choose another folder")
         for p in old:
             try:
-                p.unlink()
+                shutil.rmtree(p) if p.is_dir() else p.unlink()
             except OSError as exc:
                 raise RunFolderError(str(self.path), f"cannot remove the old run's {p.name}: {_os_problem(exc)}") from None
 

@@ -1,23 +1,59 @@
-"""trace.csv, written so that it is never torn and never mixes two runs.
+"""The trace on disk (trace.csv or trace.parquet), written so that it is never torn and never
+mixes two runs.
 
 Why so careful: the trace is what a user keeps from a failed run, and a half-written last line
-makes pandas reject the whole file or, worse, read a wrong number.  Each flush appends whole
-lines with one ``os.write`` loop on a descriptor opened by this writer alone; if the disk is
-full midway, the file is truncated back to the last complete line (``ftruncate`` needs no free
-space) and the error says so.
+makes pandas reject the whole file or, worse, read a wrong number.
+
+* CSV: each flush appends whole lines with one ``os.write`` loop on a descriptor opened by this
+  writer alone; if the disk is full midway, the file is truncated back to the last complete
+  line (``ftruncate`` needs no free space) and the error says so.  The numbers are formatted
+  by pyarrow's CSV writer (shortest round-trip strings, like ``repr``, so the file reads back
+  bit-identical): 4-5x cheaper than ``repr`` per value (measured in benchmarks/bench_loops.py).
+* Parquet: a Parquet file is only readable once its footer is written, so each flush goes to
+  a complete part file of its own (written beside it and renamed into
+  ``trace.parquet.parts/``); at the end the parts are joined into ``trace.parquet`` (written
+  beside it and renamed) and removed.  A run killed midway leaves the parts folder, which
+  pyarrow/pandas read as one table (``pd.read_parquet("trace.parquet.parts")``).
+
+pyarrow is imported on the first flush, not at import: a run that writes no trace never pays
+its ~0.1 s import.
 """
 
 from __future__ import annotations
 
 import errno
 import os
+import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+FORMATS = ("csv", "parquet", "none")
+FILE_NAMES = {"csv": "trace.csv", "parquet": "trace.parquet"}
+PARTS_SUFFIX = ".parts"
+
 
 class TraceWriteError(OSError):
-    """Writing trace.csv failed (disk full, folder gone, ...); the file ends at a complete line."""
+    """Writing the trace failed (disk full, folder gone, ...); the file ends at a complete line."""
+
+
+def _disk_problem(exc: OSError, path: Path, kept: int) -> TraceWriteError:
+    what = "the disk is full" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else exc.strerror
+    return TraceWriteError(exc.errno, f"cannot write {path}: {what}; the trace keeps its {kept} complete rows")
+
+
+def _batch(data: np.ndarray, columns: list[str]) -> Any:
+    """Rows of ``data`` as an Arrow record batch, one contiguous float64 column per signal.
+
+    From raw buffers, not ``pa.array``: converting a numpy array makes pyarrow import pandas
+    (0.4 s on this machine, measured), which a CLI run would pay on its first flush."""
+    import pyarrow as pa
+
+    by_column = np.ascontiguousarray(data.T, dtype=np.float64)
+    f64, n = pa.float64(), by_column.shape[1]
+    return pa.RecordBatch.from_arrays([pa.Array.from_buffers(f64, n, [None, pa.py_buffer(c)]) for c in by_column],
+                                      names=columns)
 
 
 class TraceWriter:
@@ -25,13 +61,15 @@ class TraceWriter:
 
     def __init__(self, path: Path, columns: list[str]) -> None:
         self.path = Path(path)
+        self.columns = list(columns)
         self.written = 0
         self.rows_on_disk = 0
         self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self._size = 0
+        self._options: Any = None
         self._append((",".join(columns) + "\n").encode())
 
-    def _append(self, payload: bytes) -> None:
+    def _append(self, payload: Any) -> None:
         view = memoryview(payload)
         try:
             while view:
@@ -39,17 +77,23 @@ class TraceWriter:
                 view = view[n:]
         except OSError as exc:
             os.ftruncate(self._fd, self._size)  # back to the last complete line
-            what = "the disk is full" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else exc.strerror
-            raise TraceWriteError(exc.errno, f"cannot write {self.path}: {what}; the trace keeps its "
-                                             f"{self.rows_on_disk} complete rows") from None
+            raise _disk_problem(exc, self.path, self.rows_on_disk) from None
         self._size += len(payload)
+
+    def _format(self, rows: np.ndarray) -> Any:
+        import pyarrow as pa
+        import pyarrow.csv as pacsv
+
+        if self._options is None:
+            self._options = pacsv.WriteOptions(include_header=False)
+        sink = pa.BufferOutputStream()
+        pacsv.write_csv(_batch(rows, self.columns), sink, self._options)
+        return sink.getvalue()
 
     def flush(self, data: np.ndarray, upto: int) -> None:
         if upto <= self.written:
             return
-        # repr is the shortest string that round-trips, so the CSV is exact.
-        chunk = data[self.written:upto].tolist()
-        self._append("".join(",".join(map(repr, row)) + "\n" for row in chunk).encode())
+        self._append(self._format(data[self.written:upto]))
         self.rows_on_disk += upto - self.written
         self.written = upto
 
@@ -57,3 +101,63 @@ class TraceWriter:
         if self._fd >= 0:
             os.close(self._fd)
             self._fd = -1
+
+
+class ParquetTraceWriter:
+    """The same contract as :class:`TraceWriter` for ``trace.parquet`` (see module docstring)."""
+
+    def __init__(self, path: Path, columns: list[str]) -> None:
+        self.path = Path(path)
+        self.parts = self.path.with_name(self.path.name + PARTS_SUFFIX)
+        self.columns = list(columns)
+        self.written = 0
+        self.rows_on_disk = 0
+        self._n_parts = 0
+        self.path.unlink(missing_ok=True)
+        shutil.rmtree(self.parts, ignore_errors=True)
+        self.parts.mkdir()
+        self._write(np.zeros((0, len(columns))))  # a folder with a run in it always has its trace
+
+    def _write(self, rows: np.ndarray) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        final = self.parts / f"part-{self._n_parts:06d}.parquet"
+        partial = self.parts / f".{final.name}.partial"
+        try:
+            pq.write_table(pa.Table.from_batches([_batch(rows, self.columns)]), partial)
+            os.replace(partial, final)
+        except OSError as exc:
+            partial.unlink(missing_ok=True)
+            raise _disk_problem(exc, self.path, self.rows_on_disk) from None
+        self._n_parts += 1
+
+    def flush(self, data: np.ndarray, upto: int) -> None:
+        if upto <= self.written:
+            return
+        self._write(data[self.written:upto])
+        self.rows_on_disk += upto - self.written
+        self.written = upto
+
+    def close(self) -> None:
+        """Join the parts into trace.parquet; on failure the parts folder stays (nothing lost)."""
+        if not self.parts.is_dir():
+            return
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        partial = self.path.with_name(f".{self.path.name}.partial")
+        try:
+            parts = sorted(self.parts.glob("part-*.parquet"))
+            pq.write_table(pa.concat_tables([pq.read_table(p) for p in parts]), partial)
+            os.replace(partial, self.path)
+        except OSError:
+            partial.unlink(missing_ok=True)
+            return
+        shutil.rmtree(self.parts, ignore_errors=True)
+
+
+def open_writer(folder: Path, columns: list[str], fmt: str) -> TraceWriter | ParquetTraceWriter:
+    """The writer for ``fmt`` ("csv" or "parquet") in a run folder."""
+    path = Path(folder) / FILE_NAMES[fmt]
+    return TraceWriter(path, columns) if fmt == "csv" else ParquetTraceWriter(path, columns)
