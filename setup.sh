@@ -17,6 +17,7 @@ fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 .venv/bin/python -m fmus build
+.venv/bin/python -m pysim.cosim.native build
 if [ "${1:-}" != "--no-run" ]; then
     .venv/bin/python -m pysim run scenarios/fig5_injection.toml --out results/fig5_injection
 fi

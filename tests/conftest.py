@@ -20,6 +20,18 @@ ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = ROOT / "build" / "fmus"
 
 
+@pytest.fixture(scope="session", autouse=True)
+def native_core() -> Path:
+    """The native stepping core, built if missing or older than its source (as setup.sh builds it),
+    so the default runs in every test use it and tests/test_native.py compares it with the Python loop."""
+    from pysim.cosim import native
+
+    if native.is_stale():
+        native.build()
+    assert native.library() is not None
+    return native.LIB_PATH
+
+
 @pytest.fixture(scope="session")
 def fmu_dir() -> Iterator[Path]:
     """Every model built into build/fmus, so the tests always exercise the current sources,

@@ -67,7 +67,9 @@ def build(out: Path = LIB_PATH) -> Path:
     return out
 
 
-def is_stale(lib: Path = LIB_PATH) -> bool:
+def is_stale(lib: Path | None = None) -> bool:
+    """Missing, or older than core.c (then the Python loop runs: never a stale core)."""
+    lib = LIB_PATH if lib is None else lib
     return not lib.is_file() or lib.stat().st_mtime_ns < SOURCE.stat().st_mtime_ns
 
 

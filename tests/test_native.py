@@ -1,0 +1,193 @@
+"""The native stepping core against the pure-Python loop: same traces, same errors, same files.
+
+Why bit-identity rather than a tolerance: the C core does not compute anything the Python loop
+does not; it makes the same FMU calls in the same order on the same buffers.  Any difference,
+even one ulp, means the schedule changed, so the check is exact, on every scenario in
+scenarios/ (whichever are there), on a delayed connection, on Integer/Boolean FMU-to-FMU
+connections, on a Python component among the FMUs, and on a failing FMU.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import pysim
+from pysim.cosim import native
+from pysim.cosim.fmu_component import FMUComponent
+from pysim.cosim.master import Master
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
+H = 0.002
+
+
+def both(system: pysim.System, **kw) -> tuple[pysim.Result, pysim.Result]:
+    return pysim.simulate(system, native=False, **kw), pysim.simulate(system, native=True, **kw)
+
+
+def assert_same(a: pysim.Result, b: pysim.Result) -> None:
+    assert (a.status, a.ticks, a.rows, a.columns, a.error) == (b.status, b.ticks, b.rows, b.columns, b.error)
+    assert a.data.shape == b.data.shape and a.data.tobytes() == b.data.tobytes()  # bit for bit, NaN too
+    assert a.events == b.events
+    assert a.failed_component == b.failed_component
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_every_scenario_gives_the_same_trace_bit_for_bit(fmu_dir, scenario):
+    a, b = both(pysim.load(scenario))
+    assert a.status == "completed", a.error
+    assert_same(a, b)
+
+
+def test_delayed_connections_and_block_chains(fmu_dir):
+    data = {"simulation": {"step": H, "stop_time": 2.0},
+            "components": {"plant": {"fmu": "${FMU_DIR}/Acrobot.fmu", "start": {"q_u": 1.0}},
+                           "src": {"block": "pysim.cosim.blocks:SineBlock",
+                                   "parameters": {"amplitude": 0.01, "frequency": 2.0, "offset": 0.0}},
+                           "echo": {"block": "test_master:Echo"}, "echo_now": {"block": "test_master:Echo"}},
+            "order": ["echo", "echo_now", "src"],
+            "connections": [{"from": "src.y", "to": "echo.u", "delay": 1},
+                            {"from": "plant.q_u", "to": "echo_now.u", "delay": 1},
+                            {"from": "echo.y", "to": "plant.tau"}]}
+    a, b = both(pysim.load(data))
+    assert a.status == "completed", a.error
+    assert np.array_equal(b.signal("echo_now.y")[1:], b.signal("plant.q_u")[:-1])  # the delay is really there
+    assert b.signal("plant.tau")[5] != 0.0  # and the chain drives the plant
+    assert_same(a, b)
+
+
+def test_integer_and_boolean_between_fmus_without_python_in_between(c_fmu_dir):
+    typed = str(c_fmu_dir / "TypedIO.fmu")
+    data = {"simulation": {"step": 0.01, "stop_time": 0.5},
+            "components": {"typed": {"fmu": typed, "parameters": {"threshold": 0.5}}, "second": {"fmu": typed}},
+            "connections": [{"from": "typed.counter", "to": "second.increment"},
+                            {"from": "typed.above", "to": "second.invert"},
+                            {"from": "typed.y", "to": "second.u"}]}
+    a, b = both(pysim.load(data))
+    assert a.status == "completed", a.error
+    first = b.signal("typed.counter")
+    assert np.array_equal(b.signal("second.counter"), np.cumsum(np.r_[0, first[:-1]]))  # Jacobi, as documented
+    above = b.signal("typed.above")
+    assert above[:-1].any() and not above[:-1].all()
+    assert_same(a, b)
+
+
+def test_a_python_component_among_the_fmus(fmu_dir):
+    data = {"simulation": {"step": H, "stop_time": 3.0},
+            "components": {"plant": {"fmu": "${FMU_DIR}/Acrobot.fmu", "start": {"q_u": 1.0, "q_a": 0.4}},
+                           "washout": {"component": "python_washout:PythonWashout", "parameters": {"T": 0.01},
+                                       "interface": "${FMU_DIR}/WashoutFilter.fmu"},
+                           "twin": {"fmu": "${FMU_DIR}/WashoutFilter.fmu"}},
+            "connections": [{"from": "plant.q_u", "to": "washout.q_u"}, {"from": "plant.q_a", "to": "washout.q_a"},
+                            {"from": "plant.q_u", "to": "twin.q_u"}, {"from": "plant.q_a", "to": "twin.q_a"}]}
+    a, b = both(pysim.load(data))
+    assert a.status == "completed", a.error
+    assert np.max(np.abs(b.signal("washout.dq_u"))) > 0.1  # the Python component really ran
+    assert_same(a, b)
+
+
+def crashy(c_fmu_dir: Path, with_block: bool) -> pysim.System:
+    data = {"simulation": {"step": 0.01, "stop_time": 2.0},
+            "components": {"crashy": {"fmu": str(c_fmu_dir / "Crashy.fmu"),
+                                      "parameters": {"x": 2.0, "threshold": 1.0, "t_fault": 0.5, "mode": 3}}}}
+    if with_block:
+        data["components"]["echo"] = {"block": "test_master:Echo"}
+        data["connections"] = [{"from": "crashy.y", "to": "echo.u"}]
+    return pysim.load(data)
+
+
+@pytest.mark.parametrize("with_block", [False, True], ids=["fmus only", "with a block"])
+def test_a_failing_fmu_gives_the_same_error_in_both_loops(c_fmu_dir, tmp_path, with_block):
+    a = pysim.simulate(crashy(c_fmu_dir, with_block), tmp_path / "py", native=False)
+    b = pysim.simulate(crashy(c_fmu_dir, with_block), tmp_path / "c", native=True)
+    assert b.status == "failed" and "crashy" in b.error and "fmi2DoStep" in b.error
+    assert b.failed_component["log"], b.error  # the FMU's own message came through the Python logger
+    assert math.isclose(b.time[-1], 0.5)
+    assert_same(a, b)
+    assert (tmp_path / "py" / "trace.csv").read_bytes() == (tmp_path / "c" / "trace.csv").read_bytes()
+
+
+def test_a_system_of_fmus_only_never_calls_python_per_tick(fmu_dir, monkeypatch):
+    """The whole loop is in C: no FMUComponent method runs per tick, the flushes still come every ~1 s."""
+    calls = {"do_step": 0}
+    original = FMUComponent.do_step
+
+    def counting(self, t, h):
+        calls["do_step"] += 1
+        return original(self, t, h)
+
+    monkeypatch.setattr(FMUComponent, "do_step", counting)
+    system = pysim.load({"simulation": {"step": H, "stop_time": 5.0},
+                         "components": {"plant": {"fmu": "${FMU_DIR}/Acrobot.fmu", "start": {"q_u": 1.0}},
+                                        "washout": {"fmu": "${FMU_DIR}/WashoutFilter.fmu"}},
+                         "connections": [{"from": "plant.q_u", "to": "washout.q_u"},
+                                         {"from": "plant.q_a", "to": "washout.q_a"}]})
+    flushes: dict[bool, list[int]] = {}
+    traces = {}
+    for use in (False, True):
+        flushes[use] = []
+        calls["do_step"] = 0
+        traces[use] = Master(system, native=use).run(lambda data, rows, cols, f=flushes[use]: f.append(rows))
+        assert calls["do_step"] == (0 if use else 2 * system.n_ticks)
+    assert flushes[True] == flushes[False] and len(flushes[True]) == 6  # every 500 ticks, and at the end
+    assert traces[True].data.tobytes() == traces[False].data.tobytes()
+
+
+def test_the_python_loop_is_selected_by_flag_and_the_core_by_default(fmu_dir, monkeypatch):
+    system = pysim.load(ROOT / "scenarios" / "fig5_injection.toml")
+    assert Master(system).native is True
+    monkeypatch.setenv(native.ENV, "0")
+    assert Master(system).native is False
+    assert Master(system, native=True).native is True  # the argument wins over the environment
+
+
+def test_asking_for_a_missing_core_says_how_to_build_it(monkeypatch, tmp_path):
+    monkeypatch.setattr(native, "_lib", None)
+    monkeypatch.setattr(native, "LIB_PATH", tmp_path / "libpysim_core.so")
+    assert native.wanted(None) is False  # the fallback: the Python loop
+    with pytest.raises(RuntimeError, match=r"python -m pysim.cosim.native build"):
+        native.wanted(True)
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet"])
+def test_trace_files_read_back_exactly(fmu_dir, tmp_path, fmt):
+    result = pysim.simulate(pysim.load(ROOT / "scenarios" / "fig5_injection.toml", stop_time=3.0), tmp_path, trace=fmt)
+    path = tmp_path / f"trace.{fmt}"
+    back = pd.read_csv(path) if fmt == "csv" else pd.read_parquet(path)
+    assert list(back.columns) == result.columns
+    assert np.array_equal(back.to_numpy(dtype=float), result.data)
+    assert not (tmp_path / "trace.parquet.parts").exists()
+    assert f"trace.{fmt}" in pysim.folder_status(tmp_path)["files"]
+
+
+def test_no_trace_file_with_trace_none(fmu_dir, tmp_path):
+    result = pysim.simulate(pysim.load(ROOT / "scenarios" / "fig5_injection.toml", stop_time=1.0), tmp_path,
+                            trace="none")
+    assert result.status == "completed" and result.rows == 501
+    assert not list(tmp_path.glob("trace*"))
+    with pytest.raises(ValueError, match="csv, parquet, none"):
+        pysim.simulate(pysim.load(ROOT / "scenarios" / "fig5_injection.toml", stop_time=1.0), trace="feather")
+
+
+def test_a_failed_run_keeps_its_parquet_rows(c_fmu_dir, tmp_path):
+    result = pysim.simulate(crashy(c_fmu_dir, False), tmp_path, trace="parquet")
+    assert result.status == "failed"
+    back = pd.read_parquet(tmp_path / "trace.parquet")
+    assert np.array_equal(back.to_numpy(dtype=float), result.data) and len(back) == result.rows > 10
+
+
+def test_parquet_parts_of_a_killed_run_read_as_one_table(tmp_path):
+    """What a SIGKILL leaves: the flushed parts, each complete, readable together in order."""
+    from pysim.cosim.trace import ParquetTraceWriter
+
+    data = np.arange(3000.0).reshape(1000, 3)
+    writer = ParquetTraceWriter(tmp_path / "trace.parquet", ["time", "a", "b"])
+    for upto in range(100, 1001, 100):
+        writer.flush(data, upto)
+    back = pd.read_parquet(tmp_path / "trace.parquet.parts")  # close() never ran
+    assert np.array_equal(back.to_numpy(), data)
