@@ -1,31 +1,44 @@
-"""Side-by-side cost of our master and of fmpy's own loop.
+"""Side-by-side cost of our master (native core and pure-Python loop) and of fmpy's own loop.
 
-Why: the master is pure Python; this shows what the per-tick overhead is
-(µs/step) and how much faster than real time (real-time factor, simulated
-seconds per wall second) a scenario runs, against ``fmpy.simulate_fmu`` on the
-same FMU as the reference point.  Cases:
+Why: this shows what the per-tick overhead is (µs/step) and how much faster than real time
+(real-time factor, simulated seconds per wall second) a scenario runs, against
+``fmpy.simulate_fmu`` on the same FMU as the reference point, measured in the same run.
+Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Python loop):
 
-  (a)  our master on the injection scenario (Acrobot FMU + Python blocks)
+  (a)  our master on the injection scenario (Acrobot FMU + Python VNHC block)
   (a0) our master on the Acrobot FMU alone (same work as (b))
   (b)  fmpy.simulate_fmu(Acrobot.fmu, step 2 ms, output every 2 ms)
   (c)  our master on the three-FMU bench chain (Acrobot + ServoPID + WashoutFilter + Python blocks)
+  (a-py), (a0-py), (c-py): the same with the pure-Python loop (PYSIM_NATIVE=0)
 
-Run: ``python benchmarks/bench_loops.py [--fig5 PATH] [--bench PATH]``.
+then the recording cost (trace.csv as written now vs the former per-value repr), the VNHC
+controller's step, and the full CLI run of Fig. 5 (--no-plots, trace.csv written, import
+included).  The machine may be shared: each case runs --repeat times and the MEDIAN is
+reported (the best in brackets).  Nothing fails on time.
+
+Run: ``python benchmarks/bench_loops.py [--fig5 PATH] [--bench PATH] [--repeat N]``.
 """
 
 from __future__ import annotations
 
+import statistics
+import subprocess
 import sys
+import tempfile
 import time
+import timeit
 from pathlib import Path
 from typing import Annotated, Callable
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+import numpy as np  # noqa: E402
 import typer  # noqa: E402
 
+from pysim.cosim import native as native_core  # noqa: E402
 from pysim.cosim.master import Master  # noqa: E402
+from pysim.cosim.trace import TraceWriter  # noqa: E402
 from pysim.cosim.spec import SystemDescription  # noqa: E402
 from pysim.cosim.system import build_system, default_fmu_dir, load_system  # noqa: E402
 
@@ -41,50 +54,99 @@ def system_for(path: Path) -> tuple[SystemDescription, str]:
     return load_system(path, stop_time=STOP, step=STEP), str(path.relative_to(REPO) if path.is_relative_to(REPO) else path)
 
 
-def best_of(repeat: int, fn: Callable[[], object]) -> float:
-    best = float("inf")
+def timings(repeat: int, fn: Callable[[], object]) -> list[float]:
+    out = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        out.append(time.perf_counter() - t0)
+    return out
 
 
-def time_master(system: SystemDescription, repeat: int) -> float:
+def time_master(system: SystemDescription, repeat: int, native: bool) -> list[float]:
     def once() -> None:
-        trace = Master(system).run(None)
+        trace = Master(system, native=native).run(None)
         if trace.exception is not None:
             raise trace.exception
 
-    return best_of(repeat, once)
+    return timings(repeat, once)
+
+
+def repr_flush(data: np.ndarray, path: Path) -> None:
+    """The former trace.csv formatter (per-value repr), kept here as the recording baseline."""
+    with open(path, "wb") as fh:
+        for a in range(0, len(data), 500):
+            fh.write("".join(",".join(map(repr, row)) + "\n" for row in data[a:a + 500].tolist()).encode())
+
+
+def writer_flush(data: np.ndarray, columns: list[str], path: Path) -> None:
+    writer = TraceWriter(path, columns)
+    for a in range(500, len(data) + 500, 500):
+        writer.flush(data, min(a, len(data)))
+    writer.close()
 
 
 def main(
     fig5: Annotated[Path, typer.Option(help="Scenario for case (a).")] = REPO / "scenarios/fig5_injection.toml",
     bench: Annotated[Path, typer.Option(help="Scenario for case (c).")] = REPO / "scenarios/bench_servo.toml",
-    repeat: Annotated[int, typer.Option(help="Runs per case; the best is reported.")] = 3,
+    repeat: Annotated[int, typer.Option(help="Runs per case; the median is reported.")] = 5,
 ) -> None:
-    """Print µs/step and real-time factor for the four cases (30 s at 2 ms = 15,000 steps)."""
+    """Print µs/step, ratio to fmpy and real-time factor (30 s at 2 ms = 15,000 steps)."""
     from fmpy import simulate_fmu
 
     fmu = default_fmu_dir() / "Acrobot.fmu"
     if not fmu.is_file():
         raise SystemExit(f"{fmu} not found: build the FMUs first (python -m fmus build)")
+    native = native_core.library() is not None
     n = round(STOP / STEP)
     sys_a, label_a = system_for(fig5)
     sys_c, label_c = system_for(bench)
+    sys_a0 = build_system(alone(), REPO)
+    fmpy_t = timings(repeat, lambda: simulate_fmu(str(fmu), step_size=STEP, stop_time=STOP, output_interval=STEP,
+                                                 start_values={"q_u": 0.3}))
+    loop = "native" if native else "Python (core not built)"
     rows = [
-        ("(a)  our master, injection scenario", label_a, time_master(sys_a, repeat)),
-        ("(a0) our master, Acrobot FMU alone", "no blocks", time_master(build_system(alone(), REPO), repeat)),
-        ("(b)  fmpy.simulate_fmu, Acrobot", "output_interval 2 ms",
-         best_of(repeat, lambda: simulate_fmu(str(fmu), step_size=STEP, stop_time=STOP, output_interval=STEP,
-                                              start_values={"q_u": 0.3}))),
-        ("(c)  our master, 3-FMU bench chain", label_c, time_master(sys_c, repeat)),
+        (f"(a)  {loop}, injection scenario", label_a, time_master(sys_a, repeat, native)),
+        (f"(a0) {loop}, Acrobot FMU alone", "no blocks", time_master(sys_a0, repeat, native)),
+        ("(b)  fmpy.simulate_fmu, Acrobot", "output_interval 2 ms", fmpy_t),
+        (f"(c)  {loop}, 3-FMU bench chain", label_c, time_master(sys_c, repeat, native)),
+        ("(a-py)  Python loop, injection", label_a, time_master(sys_a, repeat, False)),
+        ("(a0-py) Python loop, Acrobot alone", "no blocks", time_master(sys_a0, repeat, False)),
+        ("(c-py)  Python loop, 3-FMU chain", label_c, time_master(sys_c, repeat, False)),
     ]
-    print(f"{n} steps of {STEP * 1e3:g} ms ({STOP:g} s simulated), best of {repeat}")
-    print(f"{'case':38s} {'µs/step':>9s} {'RT factor':>10s} {'wall s':>8s}  system")
-    for name, label, wall in rows:
-        print(f"{name:38s} {wall / n * 1e6:9.2f} {STOP / wall:10.1f} {wall:8.3f}  {label}")
+    base = statistics.median(fmpy_t)
+    print(f"{n} steps of {STEP * 1e3:g} ms ({STOP:g} s simulated), median of {repeat} [best]; "
+          f"ratio = wall / fmpy.simulate_fmu's wall in this run")
+    print(f"{'case':38s} {'µs/step':>9s} {'[best]':>8s} {'x fmpy':>7s} {'RT factor':>10s} {'wall s':>8s}  system")
+    for name, label, walls in rows:
+        wall = statistics.median(walls)
+        print(f"{name:38s} {wall / n * 1e6:9.2f} {min(walls) / n * 1e6:8.2f} {wall / base:7.2f} {STOP / wall:10.1f} "
+              f"{wall:8.3f}  {label}")
+
+    trace = Master(sys_a).run(None)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "trace.csv"
+        ours = timings(repeat, lambda: writer_flush(trace.data, trace.columns, path))
+        old = timings(repeat, lambda: repr_flush(trace.data, path))
+    print(f"\nrecording, Fig. 5's {len(trace.columns) - 1} signals, flushed every 500 rows (µs/step, median [best]):")
+    print(f"  trace.csv, pyarrow formatter      {statistics.median(ours) / n * 1e6:6.2f} [{min(ours) / n * 1e6:.2f}]")
+    print(f"  trace.csv, former per-value repr  {statistics.median(old) / n * 1e6:6.2f} [{min(old) / n * 1e6:.2f}]")
+
+    from pysim.acrobot.dynamics import AcrobotParams
+    from pysim.acrobot.vnhc import VNHCController
+
+    ctl = VNHCController(model=AcrobotParams.table_one().as_dict())
+    u, y = np.array([0.1, 0.2, 0.3, -0.4, 10.0]), np.zeros(3)
+    ctl.reset(0.0, u)
+    per = [t / 100_000 for t in timeit.repeat(lambda: ctl.step(0.1, u, y), number=100_000, repeat=repeat)]
+    print(f"\nVNHC controller step (torque mode): {statistics.median(per) * 1e6:.2f} µs/call [{min(per) * 1e6:.2f}]")
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "pysim", "run", str(fig5), "--out", str(Path(tmp) / "run"), "--no-plots",
+               "--overwrite"]
+        cli = timings(repeat, lambda: subprocess.run(cmd, cwd=REPO, check=True, capture_output=True))
+    print(f"full CLI run of {label_a} (--no-plots, trace.csv written, imports included): "
+          f"{statistics.median(cli):.3f} s [{min(cli):.3f}]")
 
 
 if __name__ == "__main__":

@@ -84,7 +84,7 @@ def library() -> Any:
         core = ctypes.POINTER(_Core)
         for name, args in {"pysim_step": [core, _i64, _i64, _i64], "pysim_read": [core, _i64, _i64, _i64],
                            "pysim_write": [core, _i64, _i64, _i64], "pysim_advance": [core, _i64],
-                           "pysim_between": [core, _i64], "pysim_run": [core, _i64, _i64]}.items():
+                           "pysim_run": [core, _i64, _i64]}.items():
             fn = getattr(lib, name)
             fn.argtypes, fn.restype = args, ctypes.c_int
         lib.pysim_delays.argtypes, lib.pysim_delays.restype = [core], None
@@ -150,6 +150,7 @@ class NativeLoop:
                           _addr(delay_src), master._delay_start, len(rec_idx), _addr(rec_idx), data.ctypes.data,
                           data.shape[1], sysd.step, sysd.n_ticks, 0, 0, -1, 0, 0, 0.0)
         self.ref = ctypes.byref(self.core)
+        self.ptr = ctypes.c_void_p(ctypes.addressof(self.core))  # for the untyped per-tick call
 
     # ------------------------------------------------------------ failures and bookkeeping
     def _check(self, rc: int) -> None:
@@ -209,15 +210,17 @@ class NativeLoop:
         m = self.master
         h, n, columns = m.system.step, m.system.n_ticks, m.columns
         blocks = [(b.write_inputs, b.read_outputs) for b in m.blocks.values()]
-        between, ref, check = self.lib.pysim_between, self.ref, self._check
+        # untyped handle, argument prebuilt: the cheapest foreign call ctypes makes
+        between = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(self.lib.pysim_between, ctypes.c_void_p).value)
+        ptr, check = self.ptr, self._check
         next_flush, next_progress = flush_every, progress_every
-        check(self.lib.pysim_advance(ref, 1))
+        check(self.lib.pysim_advance(self.ref, 1))
         for k in range(1, n + 1):
             t = k * h
             for gather, evaluate in blocks:
                 gather(t)
                 evaluate(t)
-            if between(ref, k):
+            if between(ptr):  # record k; set inputs, step to k+1, delays, get outputs at t_{k+1}
                 check(1)
             if k >= next_flush:
                 if flush is not None:

@@ -153,9 +153,12 @@ int pysim_advance(Core *core, int64_t k) {
     return pysim_read(core, 0, core->n_units, k);
 }
 
-/* The second half of tick k (after the Python blocks) fused with the first half of tick k+1:
- * one foreign call per tick for a system of FMUs and Python blocks. */
-int pysim_between(Core *core, int64_t k) {
+/* The second half of tick k = ticks_done (after the Python blocks) fused with the first half of
+ * tick k+1: one foreign call per tick for a system of FMUs and Python blocks.  The tick comes
+ * from the core, so the call has one argument that Python passes ready-made (0.5 us less per
+ * tick than converting a Python int through argtypes, measured). */
+int pysim_between(Core *core) {
+    const int64_t k = core->ticks_done;
     pysim_record(core, k);
     if (k >= core->n_ticks) return 0;
     if (pysim_write(core, 0, core->n_units, k)) return 1;
