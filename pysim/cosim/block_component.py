@@ -67,6 +67,7 @@ class BlockComponent:
         if tuple(outputs) != self.outputs or tuple(inputs) != self.inputs:
             raise ValueError(f"block '{self.name}': bind all ports in declaration order")
         self._y = signals[out_start:out_start + len(outputs)]
+        self._out_start = out_start
         self._u = np.zeros(len(inputs))
         self._idx = np.array(in_slots, dtype=np.intp)
         take, u, idx, y, name = signals.take, self._u, self._idx, self._y, self.name
@@ -84,6 +85,15 @@ class BlockComponent:
         self._evaluate = read_outputs
         self.write_inputs = write_inputs
         self.read_outputs = self._first_evaluation
+
+    def native_inputs(self) -> tuple[np.ndarray, np.ndarray]:
+        """(input buffer, the signal slots it gathers), after bind: the native core
+        (:mod:`pysim.cosim.native`) fills the buffer itself when no block feeds this one."""
+        return self._u, self._idx
+
+    def native_outputs(self) -> tuple[int, int]:
+        """(first slot, count) of this block's outputs in the signal vector, after bind."""
+        return self._out_start, len(self.outputs)
 
     def _first_evaluation(self, t: float) -> None:
         try:

@@ -48,7 +48,7 @@ class _Unit(ctypes.Structure):
 class _Core(ctypes.Structure):
     _fields_ = [("n_units", _i64), ("units", _p), ("s", _p), ("n_delays", _i64), ("delay_src", _p),
                 ("delay_start", _i64), ("n_rec", _i64), ("rec_idx", _p), ("data", _p), ("n_cols", _i64),
-                ("h", _f64), ("n_ticks", _i64), ("ticks_done", _i64), ("rows_done", _i64),
+                ("n_pre", _i64), ("pre_dst", _p), ("pre_src", _p), ("h", _f64), ("n_ticks", _i64), ("ticks_done", _i64), ("rows_done", _i64),
                 ("fail_unit", _i64), ("fail_function", _i32), ("fail_status", _i32), ("fail_time", _f64)]
 
 
@@ -105,6 +105,10 @@ def wanted(native: bool | None) -> bool:
     return bool(native)
 
 
+def _nothing(t: float) -> None:
+    """A block input gather the C core already did."""
+
+
 def _addr(obj: Any) -> int:
     if obj is None:
         return 0
@@ -145,10 +149,30 @@ class NativeLoop:
         if not (data.flags.c_contiguous and data.dtype == np.float64 and s.flags.c_contiguous):
             raise ValueError("the native core needs C-contiguous float64 signals and trace")
         self._keep += [delay_src, rec_idx, s]
+        # Blocks whose inputs come from no block (FMU outputs, constants, delays) get them from C,
+        # only when no Python stepped component is there (its outputs arrive after the C reads).
+        block_slots = set()
+        for block in master.blocks.values():
+            start, n_out = block.native_outputs()
+            block_slots.update(range(start, start + n_out))
+        self.pre_gathered: set[str] = set()
+        dst: list[int] = []
+        src: list[int] = []
+        if not self.others:
+            for name, block in master.blocks.items():
+                u, slots = block.native_inputs()
+                if not block_slots.intersection(int(i) for i in slots):
+                    self.pre_gathered.add(name)
+                    dst += [u.ctypes.data + 8 * j for j in range(len(u))]
+                    src += [int(i) for i in slots]
+        pre_dst = (ctypes.c_void_p * max(1, len(dst)))(*dst)
+        pre_src = np.array(src, dtype=np.int64)
+        self._keep += [pre_dst, pre_src]
         sysd = master.system
         self.core = _Core(len(self.fmus), ctypes.addressof(units), s.ctypes.data, len(delay_src),
                           _addr(delay_src), master._delay_start, len(rec_idx), _addr(rec_idx), data.ctypes.data,
-                          data.shape[1], sysd.step, sysd.n_ticks, 0, 0, -1, 0, 0, 0.0)
+                          data.shape[1], len(dst), ctypes.addressof(pre_dst), _addr(pre_src), sysd.step,
+                          sysd.n_ticks, 0, 0, -1, 0, 0, 0.0)
         self.ref = ctypes.byref(self.core)
         self.ptr = ctypes.c_void_p(ctypes.addressof(self.core))  # for the untyped per-tick call
 
@@ -209,7 +233,8 @@ class NativeLoop:
         """FMUs and Python blocks: one C call per tick between the blocks."""
         m = self.master
         h, n, columns = m.system.step, m.system.n_ticks, m.columns
-        blocks = [(b.write_inputs, b.read_outputs) for b in m.blocks.values()]
+        blocks = [(_nothing if name in self.pre_gathered else b.write_inputs, b.read_outputs)
+                  for name, b in m.blocks.items()]
         # untyped handle, argument prebuilt: the cheapest foreign call ctypes makes
         between = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(self.lib.pysim_between, ctypes.c_void_p).value)
         ptr, check = self.ptr, self._check

@@ -55,6 +55,10 @@ typedef struct {
     const int64_t *rec_idx;
     double *data;      /* (n_ticks + 1) x n_cols, row-major; column 0 (time) is filled by Python */
     int64_t n_cols;
+    /* block inputs gathered in C right after the FMU outputs (blocks fed by no other block) */
+    int64_t n_pre;
+    double *const *pre_dst;
+    const int64_t *pre_src;
     double h;
     int64_t n_ticks;
     /* progress and failure report (read by Python after each call) */
@@ -145,12 +149,15 @@ void pysim_record(Core *core, int64_t k) {
     core->rows_done = k + 1;
 }
 
-/* The first half of tick k: step all units, delays, read all units. */
+/* The first half of tick k: step all units, delays, read all units, gather the block inputs
+ * that depend on no block (the Python adapter would gather the same slots with numpy.take). */
 int pysim_advance(Core *core, int64_t k) {
     if (pysim_step(core, 0, core->n_units, k)) return 1;
     core->ticks_done = k;
     pysim_delays(core);
-    return pysim_read(core, 0, core->n_units, k);
+    if (pysim_read(core, 0, core->n_units, k)) return 1;
+    for (int64_t j = 0; j < core->n_pre; j++) *core->pre_dst[j] = core->s[core->pre_src[j]];
+    return 0;
 }
 
 /* The second half of tick k = ticks_done (after the Python blocks) fused with the first half of
