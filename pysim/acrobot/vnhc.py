@@ -149,7 +149,9 @@ class VNHCController:
         self._p_u_prev = 0.0
         self._t_last = -math.inf
         self._p_u_last = 0.0
-        # Bound once: step() reads them as locals (2.3 -> see README's speed table, measured).
+        # Bound once, so step() does no attribute lookups into the parameter object.  The step's
+        # cost is its arithmetic (~85 float operations, 1.8 of its ~3.4 us in _constraint_terms on
+        # the loaded shared machine, measured): binding saves no measurable time.
         P = self.params
         self._plant = (P.k0, P.k1, P.k2, P.gu, P.ga)
 

@@ -105,10 +105,6 @@ def wanted(native: bool | None) -> bool:
     return bool(native)
 
 
-def _nothing(t: float) -> None:
-    """A block input gather the C core already did."""
-
-
 def _addr(obj: Any) -> int:
     if obj is None:
         return 0
@@ -233,8 +229,9 @@ class NativeLoop:
         """FMUs and Python blocks: one C call per tick between the blocks."""
         m = self.master
         h, n, columns = m.system.step, m.system.n_ticks, m.columns
-        blocks = [(_nothing if name in self.pre_gathered else b.write_inputs, b.read_outputs)
-                  for name, b in m.blocks.items()]
+        calls: list[Callable[[float], None]] = []  # the blocks in order: gather (unless C did) and evaluate
+        for name, b in m.blocks.items():
+            calls += [b.read_outputs] if name in self.pre_gathered else [b.write_inputs, b.read_outputs]
         # untyped handle, argument prebuilt: the cheapest foreign call ctypes makes
         between = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(self.lib.pysim_between, ctypes.c_void_p).value)
         ptr, check = self.ptr, self._check
@@ -242,9 +239,8 @@ class NativeLoop:
         check(self.lib.pysim_advance(self.ref, 1))
         for k in range(1, n + 1):
             t = k * h
-            for gather, evaluate in blocks:
-                gather(t)
-                evaluate(t)
+            for call in calls:
+                call(t)
             if between(ptr):  # record k; set inputs, step to k+1, delays, get outputs at t_{k+1}
                 check(1)
             if k >= next_flush:
