@@ -10,6 +10,7 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (b)  fmpy.simulate_fmu(Acrobot.fmu, step 2 ms, output every 2 ms)
   (c)  our master on the three-FMU bench chain (Acrobot + ServoPID + WashoutFilter + Python blocks)
   (a-py), (a0-py), (c-py): the same with the pure-Python loop (PYSIM_NATIVE=0)
+  (a-gen) (a) with the controller's torque law as CasADi-generated C (controller.generated = true)
 
 then the recording cost (trace.csv as written now vs the former per-value repr), the VNHC
 controller's step, and the full CLI run of Fig. 5 (--no-plots, trace.csv written, import
@@ -38,7 +39,7 @@ import typer  # noqa: E402
 
 from pysim.cosim import native as native_core  # noqa: E402
 from pysim.cosim.master import Master  # noqa: E402
-from pysim.cosim.trace import TraceWriter  # noqa: E402
+from pysim.cosim.trace import ParquetTraceWriter, TraceWriter  # noqa: E402
 from pysim.cosim.spec import SystemDescription  # noqa: E402
 from pysim.cosim.system import build_system, default_fmu_dir, load_system  # noqa: E402
 
@@ -79,8 +80,8 @@ def repr_flush(data: np.ndarray, path: Path) -> None:
             fh.write("".join(",".join(map(repr, row)) + "\n" for row in data[a:a + 500].tolist()).encode())
 
 
-def writer_flush(data: np.ndarray, columns: list[str], path: Path) -> None:
-    writer = TraceWriter(path, columns)
+def writer_flush(kind: type, data: np.ndarray, columns: list[str], path: Path) -> None:
+    writer = kind(path, columns)
     for a in range(500, len(data) + 500, 500):
         writer.flush(data, min(a, len(data)))
     writer.close()
@@ -114,6 +115,9 @@ def main(
         ("(a0-py) Python loop, Acrobot alone", "no blocks", time_master(sys_a0, repeat, False)),
         ("(c-py)  Python loop, 3-FMU chain", label_c, time_master(sys_c, repeat, False)),
     ]
+    if "controller" in sys_a.blocks:
+        sys_gen = load_system(fig5, {"controller.generated": True}, STEP, STOP)
+        rows.insert(4, ("(a-gen) native, generated controller", label_a, time_master(sys_gen, repeat, native)))
     base = statistics.median(fmpy_t)
     print(f"{n} steps of {STEP * 1e3:g} ms ({STOP:g} s simulated), median of {repeat} [best]; "
           f"ratio = wall / fmpy.simulate_fmu's wall in this run")
@@ -126,20 +130,29 @@ def main(
     trace = Master(sys_a).run(None)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "trace.csv"
-        ours = timings(repeat, lambda: writer_flush(trace.data, trace.columns, path))
+        writer_flush(TraceWriter, trace.data[:600], trace.columns, path)  # imports pyarrow: not the cost per step
+        writer_flush(ParquetTraceWriter, trace.data[:600], trace.columns, path.with_suffix(".parquet"))
+        ours = timings(repeat, lambda: writer_flush(TraceWriter, trace.data, trace.columns, path))
+        pq = timings(repeat, lambda: writer_flush(ParquetTraceWriter, trace.data, trace.columns, path.with_suffix(".parquet")))
         old = timings(repeat, lambda: repr_flush(trace.data, path))
     print(f"\nrecording, Fig. 5's {len(trace.columns) - 1} signals, flushed every 500 rows (µs/step, median [best]):")
     print(f"  trace.csv, pyarrow formatter      {statistics.median(ours) / n * 1e6:6.2f} [{min(ours) / n * 1e6:.2f}]")
+    print(f"  trace.parquet (parts, joined)     {statistics.median(pq) / n * 1e6:6.2f} [{min(pq) / n * 1e6:.2f}]")
     print(f"  trace.csv, former per-value repr  {statistics.median(old) / n * 1e6:6.2f} [{min(old) / n * 1e6:.2f}]")
 
     from pysim.acrobot.dynamics import AcrobotParams
     from pysim.acrobot.vnhc import VNHCController
 
-    ctl = VNHCController(model=AcrobotParams.table_one().as_dict())
     u, y = np.array([0.1, 0.2, 0.3, -0.4, 10.0]), np.zeros(3)
-    ctl.reset(0.0, u)
-    per = [t / 100_000 for t in timeit.repeat(lambda: ctl.step(0.1, u, y), number=100_000, repeat=repeat)]
-    print(f"\nVNHC controller step (torque mode): {statistics.median(per) * 1e6:.2f} µs/call [{min(per) * 1e6:.2f}]")
+    print()
+    for generated in (False, True):
+        ctl = VNHCController(model=AcrobotParams.table_one().as_dict(), generated=generated)
+        ctl.reset(0.0, u)
+        ctl.step(0.1, u, y)  # the generated one compiles (or loads its cached library) here
+        per = [t / 100_000 for t in timeit.repeat(lambda: ctl.step(0.1, u, y), number=100_000, repeat=repeat)]
+        what = "generated C" if generated else "Python"
+        print(f"VNHC controller step (torque mode, {what:11s}): {statistics.median(per) * 1e6:.2f} µs/call "
+              f"[{min(per) * 1e6:.2f}]")
 
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "pysim", "run", str(fig5), "--out", str(Path(tmp) / "run"), "--no-plots",

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 from math import atan, cos, isfinite, sin
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -62,9 +62,13 @@ def constraint_terms(P: AcrobotParams, qbar: float, I: float, q_u: float, q_a: f
 
 
 def _constraint_terms(k0: float, k1: float, k2: float, gu: float, ga: float, qbar: float, I: float,
-                      q_u: float, q_a: float, p_u: float, p_a: float) -> tuple[float, float, float, float]:
+                      q_u: float, q_a: float, p_u: float, p_a: float,
+                      cos: Any = cos, sin: Any = sin, atan: Any = atan) -> tuple[float, float, float, float]:
     """The derivation of the module docstring, on plain floats (the controller binds the
-    plant constants once and calls this directly: no attribute lookups per sample)."""
+    plant constants once and calls this directly: no attribute lookups per sample).
+
+    The functions are parameters so that the same lines, given CasADi's, build the generated C
+    controller (:mod:`pysim.acrobot.vnhc_c`): one statement of the equations for both."""
     c_a = cos(q_a)
     s_a = sin(q_a)
     m11 = k0 + 2.0 * k1 * c_a
@@ -99,6 +103,13 @@ def _constraint_terms(k0: float, k1: float, k2: float, gu: float, ga: float, qba
     return e, de, E, i22
 
 
+def momenta(k0: float, k1: float, k2: float, q_a: float, dq_u: float, dq_a: float,
+            cos: Any = cos) -> tuple[float, float]:
+    """p = M(q_a) dq (the functions as in :func:`_constraint_terms`)."""
+    c = k1 * cos(q_a)
+    return (k0 + 2.0 * c) * dq_u + (k2 + c) * dq_a, (k2 + c) * dq_u + k2 * dq_a
+
+
 class VNHCController:
     """Co-simulation block (contract protocol) enforcing the acrobot VNHC (17).
 
@@ -114,7 +125,7 @@ class VNHCController:
 
     def __init__(self, mode: str = "torque", qbar_a: float = 1.0, kp: float = 400.0, kd: float = 40.0,
                  tau_max: float | None = None, q_a_limit: float = SERVO_LIMIT_RAD,
-                 model: Mapping[str, float] | None = None) -> None:
+                 model: Mapping[str, float] | None = None, generated: bool = False) -> None:
         if mode not in ("torque", "setpoint"):
             raise ValueError(f"VNHCController mode={mode!r}; use 'torque' (eq. 14) or 'setpoint' (bench servo)")
         if not qbar_a > 0.0:
@@ -123,6 +134,8 @@ class VNHCController:
             raise ValueError(f"kp={kp!r}, kd={kd!r} must both be > 0 for a stable error (eq. 14)")
         if tau_max is not None and not tau_max > 0.0:
             raise ValueError(f"tau_max={tau_max!r} must be > 0 or None (no saturation)")
+        if generated and mode != "torque":
+            raise ValueError("generated=true exists for mode='torque' only (the setpoint law is one atan)")
         if not q_a_limit > 0.0:
             raise ValueError(f"q_a_limit={q_a_limit!r} must be > 0")
         if model is None:
@@ -154,6 +167,12 @@ class VNHCController:
         # the loaded shared machine, measured): binding saves no measurable time.
         P = self.params
         self._plant = (P.k0, P.k1, P.k2, P.gu, P.ga)
+        # generated=True: the same torque law as CasADi-generated C (pysim.acrobot.vnhc_c), compiled
+        # on the first step (not at load: a loaded system stays free of libraries and picklable).
+        self.generated = bool(generated)
+        self._law: Any = None
+        if self.generated:
+            self.step = self._step_generated  # type: ignore[method-assign]
 
     # -- block protocol -------------------------------------------------
     def reset(self, t0: float, u: np.ndarray) -> None:
@@ -168,10 +187,8 @@ class VNHCController:
         return self._momenta_of(q_a, dq_u, dq_a)
 
     def _momenta_of(self, q_a: float, dq_u: float, dq_a: float) -> tuple[float, float]:
-        """p = M(q_a) dq."""
         k0, k1, k2, _, _ = self._plant
-        c = k1 * cos(q_a)
-        return (k0 + 2.0 * c) * dq_u + (k2 + c) * dq_a, (k2 + c) * dq_u + k2 * dq_a
+        return momenta(k0, k1, k2, q_a, dq_u, dq_a)
 
     def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         """Compute the actuator command for sample t (no allocation)."""
@@ -207,3 +224,18 @@ class VNHCController:
         y[0] = ref
         y[1] = p_u
         y[2] = q_a - self.qbar_a * atan(I * p_u)
+
+    def _step_generated(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        """:meth:`step` in torque mode, its arithmetic in generated C (one foreign call)."""
+        law = self._law
+        if law is None or law.u is not u or law.y is not y:
+            if law is None:
+                from pysim.acrobot.vnhc_c import GeneratedTorqueLaw
+
+                law = self._law = GeneratedTorqueLaw(self._plant, self.qbar_a, self.kp, self.kd, self.tau_max)
+            law.bind(u, y)
+        I = u[4]
+        if not isfinite(I):
+            raise ValueError(f"VNHCController input I={float(I)!r} is not finite; wire the supervisor's I "
+                             "or a constant input (e.g. inputs = { I = 10.0 }) to it")
+        law()
