@@ -73,7 +73,7 @@ def test_a_non_number_block_parameter_names_block_and_parameter(fmu_dir):
     assert "component 'controller' (pysim.acrobot.vnhc:VNHCController): parameter 'kp' must be a number, got 'abc'" \
         in res.stderr
     res = cli("check", str(FIG5), "--set", "controller.gain=3")
-    assert "unknown parameter 'gain'; parameters: kd, kp, mode, q_a_limit, qbar_a, tau_max" in res.stderr
+    assert "unknown parameter 'gain'; parameters: generated, kd, kp, mode, q_a_limit, qbar_a, tau_max" in res.stderr
 
 
 def test_a_missing_fmu_gives_one_error_not_a_cascade(fmu_dir, tmp_path):

@@ -9,6 +9,10 @@ Two modes, because the paper uses two very different actuators:
   momentum estimate of the *previous* sample as the MCU does, saturated at the
   servo's mechanical range.
 
+``generated = true`` (torque mode) runs the same law as CasADi-generated C
+(:mod:`pysim.acrobot.vnhc_c`, built from the functions below): the same numbers bit
+for bit, a third of the step's cost (measured in benchmarks/bench_loops.py).
+
 Where I comes from (one way only): the input port ``I``.  Wire the
 supervisor's output ``I`` to it, or, for a run without supervisor, give it a
 constant in the system file: ``[components.ctrl.inputs] I = 10`` (Sec. V uses
