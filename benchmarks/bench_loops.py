@@ -12,7 +12,7 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (a-py), (a0-py), (c-py): the same with the pure-Python loop (PYSIM_NATIVE=0)
   (a-gen) (a) with the controller's torque law as CasADi-generated C (controller.generated = true)
 
-then the recording cost (trace.csv as written now vs the former per-value repr), the VNHC
+The cases run round-robin.  Then the recording cost (trace.csv as written now vs the former per-value repr), the VNHC
 controller's step, and the full CLI run of Fig. 5 (--no-plots, trace.csv written, import
 included).  The machine may be shared: each case runs --repeat times and the MEDIAN is
 reported (the best in brackets).  Nothing fails on time.
@@ -64,13 +64,13 @@ def timings(repeat: int, fn: Callable[[], object]) -> list[float]:
     return out
 
 
-def time_master(system: SystemDescription, repeat: int, native: bool) -> list[float]:
+def master_run(system: SystemDescription, native: bool) -> Callable[[], None]:
     def once() -> None:
         trace = Master(system, native=native).run(None)
         if trace.exception is not None:
             raise trace.exception
 
-    return timings(repeat, once)
+    return once
 
 
 def repr_flush(data: np.ndarray, path: Path) -> None:
@@ -103,21 +103,27 @@ def main(
     sys_a, label_a = system_for(fig5)
     sys_c, label_c = system_for(bench)
     sys_a0 = build_system(alone(), REPO)
-    fmpy_t = timings(repeat, lambda: simulate_fmu(str(fmu), step_size=STEP, stop_time=STOP, output_interval=STEP,
-                                                 start_values={"q_u": 0.3}))
     loop = "native" if native else "Python (core not built)"
-    rows = [
-        (f"(a)  {loop}, injection scenario", label_a, time_master(sys_a, repeat, native)),
-        (f"(a0) {loop}, Acrobot FMU alone", "no blocks", time_master(sys_a0, repeat, native)),
-        ("(b)  fmpy.simulate_fmu, Acrobot", "output_interval 2 ms", fmpy_t),
-        (f"(c)  {loop}, 3-FMU bench chain", label_c, time_master(sys_c, repeat, native)),
-        ("(a-py)  Python loop, injection", label_a, time_master(sys_a, repeat, False)),
-        ("(a0-py) Python loop, Acrobot alone", "no blocks", time_master(sys_a0, repeat, False)),
-        ("(c-py)  Python loop, 3-FMU chain", label_c, time_master(sys_c, repeat, False)),
+    cases: list[tuple[str, str, Callable[[], object]]] = [
+        (f"(a)  {loop}, injection scenario", label_a, master_run(sys_a, native)),
+        (f"(a0) {loop}, Acrobot FMU alone", "no blocks", master_run(sys_a0, native)),
+        ("(b)  fmpy.simulate_fmu, Acrobot", "output_interval 2 ms",
+         lambda: simulate_fmu(str(fmu), step_size=STEP, stop_time=STOP, output_interval=STEP, start_values={"q_u": 0.3})),
+        (f"(c)  {loop}, 3-FMU bench chain", label_c, master_run(sys_c, native)),
+        ("(a-py)  Python loop, injection", label_a, master_run(sys_a, False)),
+        ("(a0-py) Python loop, Acrobot alone", "no blocks", master_run(sys_a0, False)),
+        ("(c-py)  Python loop, 3-FMU chain", label_c, master_run(sys_c, False)),
     ]
     if "controller" in sys_a.blocks:
         sys_gen = load_system(fig5, {"controller.generated": True}, STEP, STOP)
-        rows.insert(4, ("(a-gen) native, generated controller", label_a, time_master(sys_gen, repeat, native)))
+        cases.insert(4, ("(a-gen) native, generated controller", label_a, master_run(sys_gen, native)))
+    # Round-robin, so that the load of the shared machine drifts over all cases alike.
+    walls: dict[str, list[float]] = {name: [] for name, _, _ in cases}
+    for _ in range(repeat):
+        for name, _, fn in cases:
+            walls[name] += timings(1, fn)
+    rows = [(name, label, walls[name]) for name, label, _ in cases]
+    fmpy_t = walls[cases[2][0]]
     base = statistics.median(fmpy_t)
     print(f"{n} steps of {STEP * 1e3:g} ms ({STOP:g} s simulated), median of {repeat} [best]; "
           f"ratio = wall / fmpy.simulate_fmu's wall in this run")
