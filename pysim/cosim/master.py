@@ -31,6 +31,12 @@ gathered with ``s.take(index, None, buffer, "clip")``; recording is one more gat
 preallocated trace array.  So the per-tick cost is a fixed number of calls and numpy gathers,
 with no per-tick allocation.
 
+Two loops, one schedule: :meth:`Master._loop` below is the reference; when the native core is
+built, :class:`pysim.cosim.native.NativeLoop` makes the same calls in the same order with the
+FMUs' per-tick work in C (one foreign call per tick, the whole loop in C without Python blocks),
+and both give the same trace bit for bit (tests/test_native.py).  ``PYSIM_NATIVE=0`` or
+``Master(system, native=False)`` selects the reference.
+
 Failures do not raise out of :meth:`Master.run`: they give ``status="failed"`` with the error
 (component, time, log) and the rows so far; an interrupt (Ctrl-C, SIGTERM, SIGHUP) gives
 ``status="interrupted"`` and is re-raised after the caller's ``on_end`` has written the files.
