@@ -12,7 +12,8 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (a-py), (a0-py), (c-py): the same with the pure-Python loop (PYSIM_NATIVE=0)
   (a-gen) (a) with the controller's torque law as CasADi-generated C (controller.generated = true)
 
-The cases run round-robin.  Then the recording cost (trace.csv as written now vs the former per-value repr), the VNHC
+The cases run round-robin.  Then the recording cost (trace.csv as written now, by pyarrow's CSV
+writer and by the former per-value repr), the VNHC
 controller's step, and the full CLI run of Fig. 5 (--no-plots, trace.csv written, import
 included).  The machine may be shared: each case runs --repeat times and the MEDIAN is
 reported (the best in brackets).  Nothing fails on time.
@@ -80,6 +81,22 @@ def repr_flush(data: np.ndarray, path: Path) -> None:
             fh.write("".join(",".join(map(repr, row)) + "\n" for row in data[a:a + 500].tolist()).encode())
 
 
+def pyarrow_flush(data: np.ndarray, columns: list[str], path: Path) -> None:
+    """pyarrow's CSV writer (exact too), the alternative measured against orjson's formatting."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    opts = pacsv.WriteOptions(include_header=False)
+    with open(path, "wb") as fh:
+        for a in range(0, len(data), 500):
+            cols = np.ascontiguousarray(data[a:a + 500].T)
+            batch = pa.RecordBatch.from_arrays([pa.Array.from_buffers(pa.float64(), cols.shape[1], [None, pa.py_buffer(c)])
+                                                for c in cols], names=columns)
+            sink = pa.BufferOutputStream()
+            pacsv.write_csv(batch, sink, opts)
+            fh.write(sink.getvalue())
+
+
 def writer_flush(kind: type, data: np.ndarray, columns: list[str], path: Path) -> None:
     writer = kind(path, columns)
     for a in range(500, len(data) + 500, 500):
@@ -136,13 +153,16 @@ def main(
     trace = Master(sys_a).run(None)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "trace.csv"
-        writer_flush(TraceWriter, trace.data[:600], trace.columns, path)  # imports pyarrow: not the cost per step
+        writer_flush(TraceWriter, trace.data[:600], trace.columns, path)  # first calls import: not the cost per step
+        pyarrow_flush(trace.data[:600], trace.columns, path)
         writer_flush(ParquetTraceWriter, trace.data[:600], trace.columns, path.with_suffix(".parquet"))
         ours = timings(repeat, lambda: writer_flush(TraceWriter, trace.data, trace.columns, path))
         pq = timings(repeat, lambda: writer_flush(ParquetTraceWriter, trace.data, trace.columns, path.with_suffix(".parquet")))
+        arrow = timings(repeat, lambda: pyarrow_flush(trace.data, trace.columns, path))
         old = timings(repeat, lambda: repr_flush(trace.data, path))
     print(f"\nrecording, Fig. 5's {len(trace.columns) - 1} signals, flushed every 500 rows (µs/step, median [best]):")
-    print(f"  trace.csv, pyarrow formatter      {statistics.median(ours) / n * 1e6:6.2f} [{min(ours) / n * 1e6:.2f}]")
+    print(f"  trace.csv, as written (orjson)    {statistics.median(ours) / n * 1e6:6.2f} [{min(ours) / n * 1e6:.2f}]")
+    print(f"  trace.csv by pyarrow's CSV writer {statistics.median(arrow) / n * 1e6:6.2f} [{min(arrow) / n * 1e6:.2f}]")
     print(f"  trace.parquet (parts, joined)     {statistics.median(pq) / n * 1e6:6.2f} [{min(pq) / n * 1e6:.2f}]")
     print(f"  trace.csv, former per-value repr  {statistics.median(old) / n * 1e6:6.2f} [{min(old) / n * 1e6:.2f}]")
 

@@ -165,6 +165,23 @@ def test_trace_files_read_back_exactly(fmu_dir, tmp_path, fmt):
     assert f"trace.{fmt}" in pysim.folder_status(tmp_path)["files"]
 
 
+def test_trace_csv_keeps_nan_infinities_signed_zeros_and_extremes(tmp_path):
+    from pysim.cosim.trace import TraceWriter
+
+    rng = np.random.default_rng(3)
+    data = rng.standard_normal((1000, 4)) * 10.0 ** rng.integers(-300, 300, (1000, 4))
+    data[::7, 1] = np.nan
+    data[3::11, 2] = np.inf
+    data[5::13, 3] = -np.inf
+    data[1, :] = [-0.0, 5e-324, 1.7976931348623157e308, 1e-5]
+    writer = TraceWriter(tmp_path / "trace.csv", ["time", "a", "b", "c"])
+    for upto in (1, 2, 500, 1000):
+        writer.flush(data, upto)
+    writer.close()
+    back = pd.read_csv(tmp_path / "trace.csv").to_numpy(dtype=float)
+    assert back.tobytes() == data.tobytes()
+
+
 def test_no_trace_file_with_trace_none(fmu_dir, tmp_path):
     result = pysim.simulate(pysim.load(ROOT / "scenarios" / "fig5_injection.toml", stop_time=1.0), tmp_path,
                             trace="none")
