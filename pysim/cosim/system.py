@@ -26,6 +26,7 @@ The engine knows no plant family: ``[initial]`` names a start-state provider cla
 from __future__ import annotations
 
 import copy
+import inspect
 import math
 import os
 import tomllib
@@ -260,12 +261,22 @@ class _Builder:
                 section = "parameters" if var is not None and var.causality == "parameter" else "start"
             elif "block" in table:
                 section = "inputs" if name in table.get("inputs", {}) else "parameters"
-            else:
-                section = "start" if name in table.get("start", {}) else "parameters"
+            else:  # a constructor parameter, else a start value of one of its variables
+                section = "parameters" if self._is_constructor_parameter(table.get("component"), name) else "start"
             if not isinstance(table.get(section, {}), dict):
                 self.problems.append(f"override '{key}': components.{comp}.{section} is not a table")
                 continue
             table.setdefault(section, {})[name] = value
+
+    @staticmethod
+    def _is_constructor_parameter(target: Any, name: str) -> bool:
+        cls, problem = import_target(target, "component")
+        if problem:
+            return True  # the import error is reported with the component
+        try:
+            return name in inspect.signature(cls).parameters
+        except (TypeError, ValueError):
+            return True
 
     # -------------------------------------------------------------- components
     def _fmu_path(self, ref: str) -> Path:
@@ -556,8 +567,8 @@ class _Builder:
             self.problems.append("[initial] must be a table: provider = \"module:Class\", component = \"...\", settings")
             return None
         if "provider" not in table:
-            self.problems.append("[initial] needs provider = \"module:Class\" (e.g. provider = "
-                                 "\"pysim.acrobot.manifold:ManifoldStart\"), the class that computes the start state")
+            self.problems.append("[initial] needs provider = \"module:Class\", the class of the plant's package that "
+                                 "computes the start state (see docs/system-format.md)")
             return None
         target = table["provider"]
         cls, problem = import_target(target, "[initial] provider")
@@ -787,8 +798,8 @@ class _Builder:
             self.problems.append("[analysis] must be a table: processor = \"module:Class\", signals = {...}")
             return None
         if "processor" not in table:
-            self.problems.append("[analysis] needs processor = \"module:Class\" (e.g. processor = "
-                                 "\"pysim.acrobot.analysis:VNHCAnalysis\") and signals = { role = \"component.variable\" }")
+            self.problems.append("[analysis] needs processor = \"module:Class\" (the plant package's post-processor) and "
+                                 "signals = { role = \"component.variable\" } (see docs/system-format.md)")
             return None
         target = table["processor"]
         cls, problem = import_target(target, "[analysis] processor")
