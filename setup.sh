@@ -28,6 +28,7 @@ fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 .venv/bin/python -m fmus build
+.venv/bin/python -m pysim.cosim.native build
 if .venv/bin/python -c "import sys; from hil.emulator import emulator_available; sys.exit(bool(emulator_available()))"; then
     .venv/bin/python -m hil.firmware.build && .venv/bin/python -m hil.emulator.build
 fi
