@@ -28,7 +28,7 @@ def fmu_accelerations(open_slave, model: str, plant_cls, q, dq, u, params=None) 
 
 def rho_dd(ctrl, q, dq, ddq) -> np.ndarray:
     m = ctrl.m
-    _, dphi, ddphi = ctrl.constraint.phi(q[m])
+    _, dphi, ddphi = (np.asarray(v) for v in ctrl.constraint.phi(q[m]))
     return ddq[:m] - dphi * ddq[m] - ddphi * dq[m] ** 2
 
 
@@ -52,7 +52,7 @@ def test_vhc_identity_on_the_continuous_model(open_slave, model, plant_cls, ctrl
         uc, rho, drho = ctrl.control(q, dq)
         assert np.linalg.norm(rho) > 1e-2, "off the constraint: the identity is non-trivial"
         ddq_fmu = fmu_accelerations(open_slave, model, plant_cls, q, dq, uc, params)
-        ddq_py = accelerations(ctrl.plant, q, dq, uc)
+        ddq_py = np.asarray(accelerations(ctrl.plant, q, dq, uc))
         assert np.max(np.abs(ddq_fmu - ddq_py)) < 1e-9, "the controller's model is the FMU's"
         residual = rho_dd(ctrl, q, dq, ddq_fmu) + ctrl.kp @ rho + ctrl.kd @ drho
         worst = max(worst, float(np.max(np.abs(residual))))

@@ -7,11 +7,11 @@ with m_p = l = 1 and g written out: eq. 36 has g sin theta).
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from typing import ClassVar, Sequence
 
 import numpy as np
 
-from pysim.icpm.plant import lagrange_bias
+from pysim.icpm.plant import Matrix, Vector, lagrange_bias
 
 
 class CartPendulum:
@@ -25,19 +25,17 @@ class CartPendulum:
     def __init__(self, m_c: float = 1.0, m_p: float = 1.0, l: float = 1.0, g: float = 9.81, b_x: float = 0.0) -> None:
         self.m_c, self.m_p, self.l, self.g, self.b_x = m_c, m_p, l, g, b_x
 
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+    def mass_matrix(self, q: Sequence[float]) -> Matrix:
         c = self.m_p * self.l * math.cos(q[1])
-        return np.array([[self.m_c + self.m_p, c], [c, self.m_p * self.l ** 2]])
+        return [[self.m_c + self.m_p, c], [c, self.m_p * self.l ** 2]]
 
-    def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    def bias(self, q: Sequence[float], dq: Sequence[float]) -> Vector:
         s = self.m_p * self.l * math.sin(q[1])
-        dM = np.zeros((2, 2, 2))
-        dM[0, 1, 1] = dM[1, 0, 1] = -s
-        dV = np.array([0.0, -self.g * s])
-        h = lagrange_bias(dM, dq, dV)
+        h = lagrange_bias({(0, 1, 1): -s, (1, 0, 1): -s}, dq, (0.0, -self.g * s))  # dM_01/dtheta, dV/dq
         h[0] += self.b_x * dq[0]
         return h
 
-    def energy(self, q: np.ndarray, dq: np.ndarray) -> float:
+    def energy(self, q: Sequence[float], dq: Sequence[float]) -> float:
         """Zero upright at rest, like the FMU's E."""
-        return 0.5 * dq @ self.mass_matrix(q) @ dq + self.m_p * self.g * self.l * (math.cos(q[1]) - 1.0)
+        M = np.asarray(self.mass_matrix(q))
+        return 0.5 * np.asarray(dq) @ M @ np.asarray(dq) + self.m_p * self.g * self.l * (math.cos(q[1]) - 1.0)

@@ -19,17 +19,18 @@ class Constraint:
         if kind not in KINDS:
             raise ValueError(f"constraint kind {kind!r} is unknown; use one of {', '.join(KINDS)}")
         self.kind = kind
-        self.c = np.atleast_1d(np.asarray(c, dtype=float))
+        self.c = np.atleast_1d(np.asarray(c, dtype=float)).tolist()  # plain floats: used every tick
 
-    def phi(self, q2: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(Phi, dPhi/dq2, d2Phi/dq2^2) at q2."""
+    def phi(self, q2: float) -> tuple[list[float], list[float], list[float]]:
+        """(Phi, dPhi/dq2, d2Phi/dq2^2) at q2, one entry per active joint."""
+        c = self.c
         if self.kind == "linear":
-            return self.c * q2, self.c.copy(), np.zeros_like(self.c)
+            return [ci * q2 for ci in c], list(c), [0.0] * len(c)
         s, co = math.sin(q2), math.cos(q2)
-        return self.c * s, self.c * co, -self.c * s
+        return [ci * s for ci in c], [ci * co for ci in c], [-ci * s for ci in c]
 
-    def rho(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(rho, drho/dt) for q = (q1, q2)."""
+    def rho(self, q, dq) -> tuple[list[float], list[float]]:
+        """(rho, drho/dt) for q = (q1, q2): rho = q1 - Phi(q2), drho = dq1 - Phi'(q2) dq2."""
         m = len(self.c)
         phi, dphi, _ = self.phi(q[m])
-        return q[:m] - phi, dq[:m] - dphi * dq[m]
+        return [q[i] - phi[i] for i in range(m)], [dq[i] - dphi[i] * dq[m] for i in range(m)]

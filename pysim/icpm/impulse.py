@@ -25,12 +25,13 @@ identity), ``fd_eps`` (the finite-difference steps), ``return_time`` (longest wa
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
 
-from .plant import MechanicalPlant, partition, small_inverse
+from .plant import MechanicalPlant, mat_vec, partition, small_inverse
 from .section import SectionDetector
 from .vhc import gain_matrix
 
@@ -78,6 +79,7 @@ class ICPMImpulse:
         self.mu, self.eps3 = float(mu), float(eps3)
         self.max_duration = 20.0 * self.mu if max_duration is None else float(max_duration)
         self.Lambda = gain_matrix(Lambda, m, "Lambda")
+        self._Lambda = self.Lambda.tolist()  # plain floats for the per-tick code
         self.K = np.zeros((m, 2 * n - 1))
         if self.enabled:
             if K is None and gains is None:
@@ -101,62 +103,71 @@ class ICPMImpulse:
         self._events, self._active, self._t_prev, self._k = [], False, t0, 0
         self._first = True
 
-    def _start(self, tc: float, x_c: np.ndarray, t: float, q: np.ndarray, dq: np.ndarray) -> None:
+    def _start(self, tc: float, x_c: np.ndarray, t: float, q: list[float], dq: list[float]) -> None:
+        m = self.m
         self._k += 1
         z = x_c[self._z_idx]
         e = z - self.z_star
         event = {"t": float(tc), "event": "crossing", "k": self._k, "z": z.tolist(), "e": e.tolist(),
                  "e_norm": float(np.linalg.norm(e))}
         if self.enabled:
-            I = self.K @ e
+            I = (self.K @ e).tolist()
             part = partition(self.plant.mass_matrix(q), self.plant.bias(q, dq))
-            jump = part.B @ I
-            self._dq1_des, self._dq1_start = dq[:self.m] + jump, dq[:self.m].copy()
+            jump = mat_vec(part.B, I)  # eq. (31): the velocity jump of the impulse I
+            self._dq1_start = dq[:m]
+            self._dq1_des = [dq[i] + jump[i] for i in range(m)]
             # eq. (25), the impulse manifold: what an ideal impulse does to the passive velocity
             M = part.M
-            self._dq2_start, self._dq2_ideal = float(dq[self.m]), float(-(M[self.m, :self.m] @ jump) / M[self.m, self.m])
-            self._t_start, self._I_cmd, self._I_acc, self._active = t, I, np.zeros(self.m), True
-            event.update(I=I.tolist(), dq1_jump_desired=jump.tolist())
+            self._dq2_start = dq[m]
+            self._dq2_ideal = -sum(M[m][i] * jump[i] for i in range(m)) / M[m][m]
+            self._t_start, self._I_cmd, self._I_acc, self._active = t, I, [0.0] * m, True
+            event.update(I=I, dq1_jump_desired=jump)
         self._events.append(event)
 
-    def _finish(self, t: float, dq: np.ndarray, reason: str) -> None:
+    def _finish(self, t: float, dq: list[float], reason: str) -> None:
+        m = self.m
         self._active = False
         self._events.append({
             "t": t, "event": "impulse_done", "k": self._k, "reason": reason, "duration": t - self._t_start,
-            "I_commanded": self._I_cmd.tolist(), "I_achieved": self._I_acc.tolist(),
-            "dq1_jump_desired": (self._dq1_des - self._dq1_start).tolist(),
-            "dq1_jump_achieved": (dq[:self.m] - self._dq1_start).tolist(),
-            "passive_velocity_after": float(dq[self.m]),
-            "dq2_jump_achieved": float(dq[self.m]) - self._dq2_start,
+            "I_commanded": list(self._I_cmd), "I_achieved": list(self._I_acc),
+            "dq1_jump_desired": [d - s for d, s in zip(self._dq1_des, self._dq1_start)],
+            "dq1_jump_achieved": [dq[i] - self._dq1_start[i] for i in range(m)],
+            "passive_velocity_after": dq[m],
+            "dq2_jump_achieved": dq[m] - self._dq2_start,
             "dq2_jump_impulse_manifold": self._dq2_ideal,
         })
 
     def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         n, m = self.n, self.m
-        x = u[:2 * n]
-        q, dq, uc = x[:n], x[n:], u[2 * n:]
+        vals = u.tolist()  # one conversion; the per-tick arithmetic is on floats
+        q, dq, uc = vals[:n], vals[n:2 * n], vals[2 * n:]
         h = t - self._t_prev
         self._t_prev = t
         if self._active:
-            self._I_acc += self._u_last_hg * h  # the previous output was held over [t - h, t]
-            err = self._dq1_des - dq[:m]
-            if np.linalg.norm(err) < self.eps3:
+            acc = self._I_acc  # the previous output was held over [t - h, t]
+            for i in range(m):
+                acc[i] += self._u_last_hg[i] * h
+            err = [self._dq1_des[i] - dq[i] for i in range(m)]
+            if math.sqrt(sum(ei * ei for ei in err)) < self.eps3:
                 self._finish(t, dq, "converged")
             elif t - self._t_start >= self.max_duration:
                 self._finish(t, dq, "max_duration")
+        x = vals[:2 * n]
         hit = self.detector.update(t, x)
         if self._first:
             self._first = False
             d = self.detector
             if self.enabled and self.start_on_section and d._s(x) == 0.0 and d.direction * x[d.rate] >= 0.0:
-                hit = (t, x.copy())  # x(t0) is in the section (eq. 16 includes dq2 = 0): fire at once
+                hit = (t, np.array(x))  # x(t0) is in the section (eq. 16 includes dq2 = 0): fire at once
         if hit is not None and not self._active:
             self._start(hit[0], hit[1], t, q, dq)
         if self._active:
+            # eq. (33): u = B^-1 (Lambda (dq1_des - dq1)/mu - A), so that ddq1 = Lambda (dq1_des - dq1)/mu
             part = partition(self.plant.mass_matrix(q), self.plant.bias(q, dq))
-            err = self._dq1_des - dq[:m]
-            total = small_inverse(part.B) @ (self.Lambda @ err / self.mu - part.A)
-            self._u_last_hg = total - uc
+            err = [self._dq1_des[i] - dq[i] for i in range(m)]
+            lam_err = mat_vec(self._Lambda, err)
+            total = mat_vec(small_inverse(part.B), [lam_err[i] / self.mu - part.A[i] for i in range(m)])
+            self._u_last_hg = [total[i] - uc[i] for i in range(m)]
             y[:m] = total
         else:
             y[:m] = uc

@@ -36,7 +36,7 @@ class SectionDetector:
         self.derivatives = dict(derivatives or {})
         if rate is not None:
             self.derivatives.setdefault(signal, rate)
-        self.history: list[tuple[float, np.ndarray]] = []
+        self.history: list[tuple[float, list[float]]] = []
 
     def reset(self) -> None:
         self.history = []
@@ -49,12 +49,13 @@ class SectionDetector:
 
         A start exactly on the section (s = 0) is not a crossing: it needs s < 0 before.
         """
+        x = x.tolist() if isinstance(x, np.ndarray) else list(x)  # floats: the check runs every tick
         if self.history and t == self.history[-1][0]:
-            self.history[-1] = (t, np.array(x, dtype=float))  # the same instant again (reset, then tick 0)
+            self.history[-1] = (t, x)  # the same instant again (reset, then tick 0)
             return None
-        self.history.append((t, np.array(x, dtype=float)))
+        self.history.append((t, x))
         if len(self.history) > 3:
-            self.history.pop(0)
+            del self.history[0]
         if len(self.history) < 2:
             return None
         (t0, x0), (t1, x1) = self.history[-2], self.history[-1]
@@ -90,9 +91,11 @@ class SectionDetector:
 
     def _interpolate(self, tau: float, h: float) -> np.ndarray:
         (t0, x0), (t1, x1) = self.history[-2], self.history[-1]
+        x0, x1 = np.array(x0), np.array(x1)
         out = x0 + tau * (x1 - x0)
         if len(self.history) == 3:  # quadratic through t_{k-2}, t_{k-1}, t_k at t_c
             tm, xm = self.history[0]
+            xm = np.array(xm)
             tc = t0 + tau * h
             lm = (tc - t0) * (tc - t1) / ((tm - t0) * (tm - t1))
             l0 = (tc - tm) * (tc - t1) / ((t0 - tm) * (t0 - t1))

@@ -19,7 +19,7 @@ from typing import ClassVar
 import numpy as np
 
 from .constraint import Constraint
-from .plant import MechanicalPlant, partition, small_inverse
+from .plant import MechanicalPlant, mat_vec, partition, small_inverse
 
 
 def gain_matrix(value, m: int, name: str) -> np.ndarray:
@@ -54,27 +54,31 @@ class VHCController:
             raise ValueError(f"c must have {self.m} entries (one per active joint {P.positions[:self.m]}); got {c!r}")
         self.kp = gain_matrix(kp, self.m, "kp")
         self.kd = gain_matrix(kd, self.m, "kd")
+        self._kp, self._kd = self.kp.tolist(), self.kd.tolist()  # plain floats for the per-tick code
         self.inputs = tuple(P.positions) + tuple(P.velocities)
         self.rho_names = rho_ports(self.m, "rho")
         self.outputs = tuple(P.inputs) + self.rho_names + rho_ports(self.m, "drho")
         self.units = dict(zip(P.inputs, P.input_units))
         self.n = self.m + 1
 
-    def control(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(u_c, rho, drho) at the state (q, dq)."""
+    def control(self, q, dq) -> tuple[list[float], list[float], list[float]]:
+        """(u_c, rho, drho) at the state (q, dq): eq. (9) with the partition of eq. (3)."""
+        m = self.m
         part = partition(self.plant.mass_matrix(q), self.plant.bias(q, dq))
-        _, dphi, ddphi = self.constraint.phi(q[self.m])
+        _, dphi, ddphi = self.constraint.phi(q[m])
         rho, drho = self.constraint.rho(q, dq)
-        G = part.B - np.outer(dphi, part.D)
-        rhs = -part.A + ddphi * dq[self.m] ** 2 + dphi * part.C - self.kp @ rho - self.kd @ drho
-        return small_inverse(G) @ rhs, rho, drho
+        A, B, C, D = part.A, part.B, part.C, part.D
+        G = [[B[i][j] - dphi[i] * D[j] for j in range(m)] for i in range(m)]  # B - Phi' D
+        kp_rho, kd_drho = mat_vec(self._kp, rho), mat_vec(self._kd, drho)
+        dq2_sq = dq[m] * dq[m]
+        rhs = [-A[i] + ddphi[i] * dq2_sq + dphi[i] * C - kp_rho[i] - kd_drho[i] for i in range(m)]
+        return mat_vec(small_inverse(G), rhs), rho, drho
 
     def reset(self, t0: float, u: np.ndarray) -> None:
         pass
 
     def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        n, m = self.n, self.m
-        uc, rho, drho = self.control(u[:n], u[n:])
-        y[:m] = uc
-        y[m:2 * m] = rho
-        y[2 * m:3 * m] = drho
+        n = self.n
+        x = u.tolist()  # one conversion; the rest is float arithmetic
+        uc, rho, drho = self.control(x[:n], x[n:])
+        y[:] = uc + rho + drho  # outputs: u_c, rho, drho (list concatenation)
