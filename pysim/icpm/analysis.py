@@ -33,6 +33,32 @@ def convergence_rate(e_norm: list[float], floor: float = 1e-9) -> float | None:
     return float(np.exp(slope))
 
 
+def desired_orbit(run, block: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """(q2, dq2) of the VHC orbit through z*, or None when the run has no VHC block to take it from.
+
+    Why from the blocks and not from the trace: the orbit the controller aims at is the continuous
+    VHC closed loop through z* (the ICPM block's setting), integrated with the VHC block's own
+    constraint and gains and the plant parameters of this run (scipy, no FMU), so a run that never
+    reaches it still shows where it should be.
+    """
+    from .continuous import ContinuousMap
+    from .impulse import ICPMImpulse
+    from .vhc import VHCController
+
+    blocks = getattr(getattr(run, "system", None), "blocks", {}) or {}
+    icpm = blocks.get(block)
+    vhcs = [s for s in blocks.values() if isinstance(s.cls, type) and issubclass(s.cls, VHCController)]
+    if icpm is None or not issubclass(icpm.cls, ICPMImpulse) or len(vhcs) != 1:
+        return None
+    spec = vhcs[0]
+    model = {k: run.parameters[k] for k in spec.cls.model_parameters if k in run.parameters}
+    ctrl = spec.cls(**{k: v for k, v in spec.parameters.items() if k != "model"}, model=model)
+    level = float(icpm.parameters.get("level", 0.0))
+    _, y = ContinuousMap(ctrl, level=level).orbit(np.asarray(icpm.parameters["z_star"], dtype=float))
+    n = ctrl.n
+    return y[n - 1], y[2 * n - 1]
+
+
 class ICPMAnalysis:
     signals_required: tuple[str, ...] = ("q2",)
     signals_optional: tuple[str, ...] = ("dq2", "rho", "rho1", "rho2", "u")
@@ -90,7 +116,11 @@ class ICPMAnalysis:
         crossings, _ = self._events(run)
         fig, axes = plt.subplots(1, 3, figsize=(14, 4))
         if "dq2" in run.signals:
-            axes[0].plot(run.signals["q2"], run.signals["dq2"], lw=0.7)
+            axes[0].plot(run.signals["q2"], run.signals["dq2"], lw=0.7, label="run")
+            orbit = desired_orbit(run, self.block)
+            if orbit is not None:
+                axes[0].plot(*orbit, "k--", lw=1.2, label="desired orbit (VHC through z*)")
+            axes[0].legend(fontsize=8)
             axes[0].set_xlabel("passive angle [rad]")
             axes[0].set_ylabel("passive velocity [rad/s]")
             axes[0].set_title("phase portrait")

@@ -49,6 +49,13 @@ class ContinuousMap:
         names = (*self.P.positions, *self.P.velocities)
         return np.array([y[names.index(s)] for s in self.P.section_state]), float(t)
 
+    def orbit(self, z: np.ndarray, points: int = 600) -> tuple[np.ndarray, np.ndarray]:
+        """(t, states) over one return from z: the desired orbit when z = z*, for the phase portraits."""
+        _, T = self(z)
+        t = np.linspace(0.0, T, points)
+        sol = solve_ivp(self._rhs, (0.0, T), self.state(z), method="DOP853", rtol=1e-10, atol=1e-10, t_eval=t)
+        return sol.t, sol.y
+
     def jacobians(self, z_star: np.ndarray, eps: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
         """Central-difference A and B (eq. 29, 30) of the continuous map."""
         N, m = len(z_star), self.n - 1

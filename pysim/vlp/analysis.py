@@ -62,7 +62,13 @@ class VLPAnalysis:
         m, g = run.parameters.get("m", 1.0), run.parameters.get("g", 9.81)
         q, p = run.signals["q"], run.signals["p"]
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-        axes[0].plot(np.arctan2(np.sin(q), np.cos(q)), p, lw=0.6)
+        axes[0].plot(np.arctan2(np.sin(q), np.cos(q)), p, lw=0.6, label="run")
+        # the rotation-energy level E_avg = 2 m g l_avg: p = +-2 m l_avg^1.5 sqrt(g) cos(q/2), the separatrix
+        qs = np.linspace(-np.pi, np.pi, 401)
+        p_sep = 2.0 * m * self.l_avg ** 1.5 * np.sqrt(g) * np.cos(qs / 2.0)
+        axes[0].plot(qs, p_sep, "k--", lw=1.0, label="rotation energy (E_avg = 2 m g l_avg)")
+        axes[0].plot(qs, -p_sep, "k--", lw=1.0)
+        axes[0].legend(fontsize=8)
         axes[0].set_xlabel("q [rad]")
         axes[0].set_ylabel("p [kg m2/s]")
         axes[0].set_title("phase portrait")
