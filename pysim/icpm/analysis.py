@@ -78,6 +78,7 @@ class ICPMAnalysis:
             "crossings": len(crossings),
             "t_crossings": [float(c["t"]) for c in crossings],
             "e_norm_per_crossing": e_norm,
+            "e_norm_final": e_norm[-1] if e_norm else None,  # a scalar for batch tables
             "convergence_rate": convergence_rate(e_norm),
             "e_reduction": (e_norm[-1] / e_norm[0]) if len(e_norm) >= 2 and e_norm[0] > 0 else None,
         }
