@@ -52,3 +52,20 @@ def test_the_printed_A_is_not_transposed(lin):
     print("max |A - printed| =", as_printed, " max |A - printed^T| =", transposed)
     assert as_printed < transposed / 2
     assert np.median(np.abs(A - A_PRINTED)) < 0.2
+
+
+def test_icpm_stabilizes_the_tiptoebot_from_a_start_near_z_star(fmu_dir):
+    """The scenario's run (h = 20 us, mu = 0.1 ms, the gains file) for 9 s from a perturbed start in the
+    section: five crossings, ||e(k)|| falling at each, the impulses delivering their jumps (~14 s wall)."""
+    import pysim
+
+    start = {"plant.theta1": 0.0, "plant.theta2": 0.05, "plant.theta3": -0.03, "plant.dtheta1": 3.1,
+             "plant.dtheta2": -6.1, "plant.dtheta3": 0.35, "icpm.start_on_section": True}
+    result = pysim.simulate(pysim.load(SCENARIO, start, stop_time=9.0))
+    s = result.summary
+    e = s["e_norm_per_crossing"]
+    print("||e(k)||:", e, "rate:", s["convergence_rate"])
+    assert result.status == "completed" and s["crossings"] >= 5
+    assert all(b < a for a, b in zip(e, e[1:])), "||e|| falls at every crossing"
+    assert e[-1] < e[0] / 5 and s["convergence_rate"] < 0.8
+    assert min(s["impulses"]["jump_achieved_over_desired"]) > 0.99
