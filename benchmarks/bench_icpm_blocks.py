@@ -105,7 +105,7 @@ def main() -> None:
         for k in [k for k in n if k not in ("wall_s", "status", "e_last", "ticks")]:
             print(f"{case:14s} {k:22s} {b.get(k, float('nan')):12.1f} {n[k]:12.1f} {b.get(k, float('nan')) / n[k]:8.1f}x")
         print(f"{case:14s} {'whole run [s]':22s} {b['wall_s']:12.2f} {n['wall_s']:12.2f} {b['wall_s'] / n['wall_s']:8.1f}x"
-              f"   ({n['ticks']} ticks; last ||e||: {b['e_last']:.3g} vs {n['e_last']:.3g})")
+              f"   ({n['ticks']} ticks; last ||e||: {b['e_last']:.6g} vs {n['e_last']:.6g})")
 
 
 if __name__ == "__main__":

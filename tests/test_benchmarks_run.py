@@ -20,3 +20,19 @@ def test_bench_loops_prints_every_case(fmu_dir):
     for row in rows:
         us_per_step, rtf = map(float, re.findall(r"\s(\d+\.\d+)", row)[:2])
         assert us_per_step > 0 and rtf > 0
+
+
+def test_bench_icpm_blocks_prints_both_sides(fmu_dir):
+    """Baseline (git archive of eef2adb) and this tree, per block and per run; both runs end at the same ||e||."""
+    proc = subprocess.run([sys.executable, "benchmarks/bench_icpm_blocks.py", "--repeat", "1"], capture_output=True,
+                          text=True, cwd=ROOT, env=dict(os.environ, PYSIM_FMU_DIR=str(fmu_dir)), timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    print(proc.stdout)
+    rows = [line for line in proc.stdout.splitlines() if re.match(r"(cart-pendulum|tiptoebot)\s", line)]
+    assert len(rows) == 6, proc.stdout
+    for row in rows:
+        before, after = map(float, re.findall(r"\s(\d+\.\d+)", row)[:2])
+        assert before > 0 and after > 0
+    for row in [r for r in rows if "whole run" in r]:
+        e_before, e_after = map(float, re.search(r"last \|\|e\|\|: (\S+) vs (\S+)\)", row).groups())
+        assert abs(e_before - e_after) < 1e-3 * e_before, "the rewrite computes the same control"
