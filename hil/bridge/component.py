@@ -2,7 +2,8 @@
 
 Life cycle against the component protocol (pysim.cosim.component):
 
-    instantiate()          [port = "virtual": start the virtual bench child] open the port,
+    instantiate()          [port = "virtual" / "emulated": start the virtual bench / the emulated
+                           firmware as a child (hil.bridge.child)] open the port,
                            flush stale bytes, HELLO -> INFO (protocol version checked),
                            SET_ENCODER_ZERO if asked
     setup()                the model parameters; wait for a telemetry frame (values at t_0)
@@ -22,7 +23,8 @@ the wire shows as a skipped tick number one period later. Only silence is timed 
 Why misses are counted, not fatal: a bench loses a frame now and then and the controller copes;
 what must end a run is a pattern (``max_consecutive_misses`` in a row, which is also when the
 device watchdog would trip), a silent link (no byte for ``link_timeout`` = 3 periods), a device
-that left ARMED, rebooted or reports a broken servo. Each ends the run with a ComponentError
+that left ARMED, rebooted or reports a broken servo (error bits at once; no answer for
+``max_consecutive_misses`` ticks in a row, as the position is then stale). Each ends the run with a ComponentError
 whose detail says which, so run.json says why and the partial trace is on disk.
 """
 
@@ -48,9 +50,19 @@ from . import realtime
 from .link import HandshakeError, HostLink, LinkClosed
 from .settings import BenchSettings, parse_settings
 from .timing import FLAG_GAP, FLAG_LATE, FLAG_STALE, ArrivalClock, TimingLog
-from .virtual import VirtualBench
+from .child import ChildDevice, emulated_missing
 
 MAX_EVENTS = 200  # misses beyond this are counted in timing.json, not listed in events.json
+SERVO_NO_ANSWER = 0x100  # ERROR SERVO_FAULT detail: the servo stopped answering (docs/hil-protocol.md)
+DYNAMIXEL_ERRORS = ("input voltage", "angle limit", "overheating", "range", "checksum", "overload", "instruction")
+
+
+def servo_error_text(bits: int) -> str:
+    """Dynamixel Protocol 1.0 status error bits by name (e-manual: bit 0 input voltage ... bit 6 instruction)."""
+    if bits & SERVO_NO_ANSWER:
+        return "no answer"
+    names = [n for i, n in enumerate(DYNAMIXEL_ERRORS) if bits >> i & 1]
+    return ", ".join(names) or "none"
 
 
 class BenchComponent:
@@ -61,10 +73,10 @@ class BenchComponent:
 
     def __init__(self, name: str, port: str, baud: int = 1_000_000, calibration: dict | None = None,
                  timing: dict | None = None, zero_encoder: bool = False, virtual: dict | None = None,
-                 realtime_priority: int = 5) -> None:
+                 realtime_priority: int = 5, emulated: dict | None = None) -> None:
         self.name = name
         self.settings: BenchSettings = parse_settings(port, baud, calibration, timing, zero_encoder, virtual,
-                                                      realtime_priority)
+                                                      realtime_priority, emulated)
         self.variables = variables()
         self.params = {r: float(self.variables[r].start) for r in MODEL_ROLES}
         self._fresh()
@@ -72,7 +84,7 @@ class BenchComponent:
     # ------------------------------------------------------------------ state
     def _fresh(self) -> None:
         self.link: HostLink | None = None
-        self.bench: VirtualBench | None = None
+        self.child: ChildDevice | None = None
         self.info: Info | None = None
         self.log: list[str] = []
         self._events: list[dict] = []
@@ -91,6 +103,8 @@ class BenchComponent:
         self._gap = False
         self._late_prev = False
         self._misses = 0
+        self._servo_silent = 0  # consecutive telemetry with SERVO_TIMEOUT
+        self._servo_fault: int | None = None  # the detail of the device's last ERROR SERVO_FAULT
         self._q_a_ref = 0.0
         self._values: dict[str, float] = {n: 0.0 for n, v in self.variables.items() if v.causality == "output"}
         self._period = 0.002
@@ -98,7 +112,7 @@ class BenchComponent:
         self._clock = ArrivalClock()
         self.shutdown: dict[str, Any] = {}
         self.link_lost: dict[str, Any] | None = None
-        self._virtual_log = ""
+        self._child_log = ""
         self._out_idx: list[tuple[int, str]] = []
         self._in_slot: int | None = None
         self._signals: np.ndarray | None = None
@@ -115,14 +129,18 @@ class BenchComponent:
     def instantiate(self) -> None:
         s = self.settings
         port = s.port
-        if s.is_virtual:
+        if s.child:
+            what = "virtual bench" if s.child == "virtual" else "emulated firmware"
+            why = emulated_missing(s.child_options) if s.child == "emulated" else None
+            if why:
+                raise self._error("instantiate", why)
             try:
-                # the virtual plant is Acrobot.fmu at its defaults (Table I), whatever the model parameters say
-                self.bench = VirtualBench(s.virtual, {r: float(self.variables[r].start) for r in MODEL_ROLES})
+                # the stand-in plant is Acrobot.fmu at its defaults (Table I), whatever the model parameters say
+                self.child = ChildDevice(s.child, s.child_options, {r: float(self.variables[r].start) for r in MODEL_ROLES})
             except Exception as exc:
-                raise self._error("instantiate", f"the virtual bench did not start: {exc}") from None
-            port = self.bench.path
-            self.log.append(f"virtual bench started (pid {self.bench.process.proc.pid}) on {port}, options {self.bench.options}")
+                raise self._error("instantiate", f"the {what} did not start: {exc}") from None
+            port = self.child.path
+            self.log.append(f"{what} started (pid {self.child.process.proc.pid}) on {port}, options {self.child.options}")
         try:
             self.link = HostLink(port, s.baud)
         except LinkClosed as exc:
@@ -234,6 +252,11 @@ class BenchComponent:
         if isinstance(m, Error):
             self.log.append(f"device ERROR {ErrorCode(m.code).name if m.code in ErrorCode._value2member_map_ else m.code} "
                             f"for frame type {m.ref_type} seq {m.ref_seq} (detail {m.detail})")
+            if m.code == ErrorCode.SERVO_FAULT:
+                # the run ends on the telemetry that shows it (error bits, or SERVO_TIMEOUT for a pattern
+                # of ticks): one late servo answer is a miss, not a broken servo
+                self._servo_fault = m.detail
+                self._event("servo fault", detail=m.detail, meaning=servo_error_text(m.detail))
 
     def _other_checked(self, t: float, m: Message) -> None:
         if isinstance(m, Info) and self.info is not None and m.boot_id != self.info.boot_id:
@@ -327,6 +350,21 @@ class BenchComponent:
         if st & Status.SERVO_RANGE:
             raise self._error("telemetry", f"the servo reported position {tel.servo_position}, outside 0..1023: check the "
                                            "servo bus wiring and the servo ID")
+        if tel.servo_error:
+            raise self._error("telemetry", f"servo fault: the servo reported error bits 0x{tel.servo_error:02x} "
+                                           f"({servo_error_text(tel.servo_error)}) at tick {tel.tick}; an overload or "
+                                           "overheating alarm drops its torque: check the load, the supply and its temperature")
+        if st & Status.SERVO_TIMEOUT:
+            self._servo_silent += 1
+            n = self.settings.timing.max_consecutive_misses
+            if self._servo_silent >= n:
+                device = f"; the device reported ERROR SERVO_FAULT ({servo_error_text(self._servo_fault)})" \
+                    if self._servo_fault is not None else ""
+                raise self._error("telemetry", f"servo fault: the servo did not answer for {self._servo_silent} ticks in a row "
+                                               f"(SERVO_TIMEOUT, limit {n}; q_a is stale){device}: check the servo's power "
+                                               "supply, the bus wiring and the servo ID")
+        else:
+            self._servo_silent = 0
 
     def _take(self, tel: Telemetry) -> None:
         self._tel = tel
@@ -415,11 +453,11 @@ class BenchComponent:
         finally:
             if self.link is not None:
                 self.link.close()
-            if self.bench is not None:
-                code = self.bench.stop()
-                self._virtual_log = self.bench.log_text()
-                self.bench.remove()
-                self.log.append(f"virtual bench stopped (exit code {code})")
+            if self.child is not None:
+                code = self.child.stop()
+                self._child_log = self.child.log_text()
+                self.child.remove()
+                self.log.append(f"{self.child.kind.what} stopped (exit code {code})")
             if blocked:
                 try:
                     signal.pthread_sigmask(signal.SIG_UNBLOCK, sigs)
@@ -469,21 +507,22 @@ class BenchComponent:
         if self.info is not None:
             extra["device"] = {"firmware": f"{self.info.fw_major}.{self.info.fw_minor}.{self.info.fw_patch}",
                                "boot_id": f"{self.info.boot_id:08x}", "tick_us": self.info.tick_us}
-        stats = _virtual_stats(self._virtual_log)
-        if stats is not None:
-            extra["virtual_bench"] = stats
+        stats = _child_stats(self._child_log)
+        if stats is not None and self.child is not None:
+            extra[self.child.kind.stats_key] = stats
         return self.timing_log.summary(extra)
 
     def write_artifacts(self, out_dir: Path, plots: bool) -> list[Path]:
-        """timing.csv, timing.json, timing_histogram.png (every HIL run), virtual_bench.log (port = "virtual")."""
+        """timing.csv, timing.json, timing_histogram.png (every HIL run); virtual_bench.log (port = "virtual"),
+        emulator.log (port = "emulated")."""
         out = Path(out_dir)
         paths = [self.timing_log.write_csv(out / "timing.csv"),
                  self.timing_log.write_json(out / "timing.json", self.timing_summary())]
         if self.timing_log.n > 1:
             paths.append(self.timing_log.write_histogram(out / "timing_histogram.png", f"{self.name}: HIL timing"))
-        if self._virtual_log:
-            p = out / "virtual_bench.log"
-            p.write_text(self._virtual_log)
+        if self._child_log and self.child is not None:
+            p = out / self.child.kind.log_name
+            p.write_text(self._child_log)
             paths.append(p)
         return paths
 
@@ -503,7 +542,7 @@ def _describe(reply: Message | None) -> str:
     return type(reply).__name__
 
 
-def _virtual_stats(log: str) -> dict | None:
+def _child_stats(log: str) -> dict | None:
     for line in reversed(log.splitlines()):
         if "STATS " in line:
             try:

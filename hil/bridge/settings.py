@@ -1,4 +1,4 @@
-"""The bench component's settings: port, calibration, timeouts, deadline, virtual-bench options.
+"""The bench component's settings: port, calibration, timeouts, deadline, stand-in device options.
 
 Why one validated dataclass per concern, checked at load: a wrong calibration or a misspelt
 fault option must be refused by ``pysim check`` with every problem listed, before any port opens
@@ -15,7 +15,7 @@ from typing import Any
 from hil.protocol import ENCODER_CPR_DEFAULT, SERVO_CENTER, SERVO_DEG_PER_COUNT, SERVO_MAX, SERVO_MIN
 from hil.protocol.units import encoder_counts_to_rad, rad_to_servo_counts, servo_counts_to_rad
 
-VIRTUAL = "virtual"
+from .child import EMULATED, START_KEYS, VIRTUAL
 
 
 @dataclass(frozen=True)
@@ -89,22 +89,33 @@ def virtual_option_names() -> set[str]:
     return {a.dest for a in parser()._actions if a.dest not in ("help", "link", "log_file")}
 
 
-def virtual_problems(options: dict[str, Any]) -> list[str]:
-    allowed = virtual_option_names()
+def emulated_option_names() -> set[str]:
+    """The emulator's options (hil.emulator.launcher): the keys ``emulated = {...}`` takes, plus
+    ``manifold``. ``link`` and ``duration`` belong to the run, not to the system file."""
+    from hil.emulator.launcher import FIRMWARE_OPTIONS, OPTIONS
+
+    return set(OPTIONS + FIRMWARE_OPTIONS) - {"link", "duration"}
+
+
+def child_problems(kind: str, options: dict[str, Any]) -> list[str]:
+    """Every problem of a ``virtual = {...}`` / ``emulated = {...}`` table (unknown names listed
+    with what the device takes; the start given once)."""
+    allowed = virtual_option_names() if kind == VIRTUAL else emulated_option_names()
+    what = "the virtual bench" if kind == VIRTUAL else "the emulator"
     out = []
     unknown = sorted(set(options) - allowed - {"manifold"})
     if unknown:
-        out.append(f"virtual: unknown option(s) {unknown}; the virtual bench takes: {', '.join(sorted(allowed | {'manifold'}))}")
+        out.append(f"{kind}: unknown option(s) {unknown}; {what} takes: {', '.join(sorted(allowed | {'manifold'}))}")
     for k, v in options.items():
         if k == "manifold":
             if not isinstance(v, dict) or set(v) != set(MANIFOLD_KEYS):
-                out.append(f"virtual.manifold must be a table {{ q_u = ..., p_u = ..., I = ... }}, got {v!r}")
+                out.append(f"{kind}.manifold must be a table {{ q_u = ..., p_u = ..., I = ... }}, got {v!r}")
             elif any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v.values()):
-                out.append(f"virtual.manifold values must be numbers, got {v!r}")
+                out.append(f"{kind}.manifold values must be numbers, got {v!r}")
         elif isinstance(v, (dict, list)):
-            out.append(f"virtual.{k} must be a number, a string or true/false, got {v!r}")
-    if "manifold" in options and any(k in options for k in ("q_u", "q_a", "dq_u", "dq_a")):
-        out.append("virtual: give the start either as manifold = {q_u, p_u, I} or as q_u, q_a, dq_u, dq_a, not both")
+            out.append(f"{kind}.{k} must be a number, a string or true/false, got {v!r}")
+    if "manifold" in options and any(k in options for k in START_KEYS):
+        out.append(f"{kind}: give the start either as manifold = {{q_u, p_u, I}} or as {', '.join(START_KEYS)}, not both")
     return out
 
 
@@ -117,10 +128,16 @@ class BenchSettings:
     zero_encoder: bool = False
     virtual: dict[str, Any] = field(default_factory=dict)
     realtime_priority: int = 5
+    emulated: dict[str, Any] = field(default_factory=dict)
 
     @property
-    def is_virtual(self) -> bool:
-        return self.port == VIRTUAL
+    def child(self) -> str | None:
+        """The stand-in device this run starts ("virtual", "emulated"), or None for a port."""
+        return self.port if self.port in (VIRTUAL, EMULATED) else None
+
+    @property
+    def child_options(self) -> dict[str, Any]:
+        return self.virtual if self.port == VIRTUAL else self.emulated
 
 
 def _table(cls: type, where: str, value: Any, problems: list[str]) -> Any:
@@ -153,11 +170,11 @@ def _table(cls: type, where: str, value: Any, problems: list[str]) -> Any:
 
 
 def parse_settings(port: Any, baud: Any, calibration: Any, timing: Any, zero_encoder: Any, virtual: Any,
-                   realtime_priority: Any = 5) -> BenchSettings:
+                   realtime_priority: Any = 5, emulated: Any = None) -> BenchSettings:
     """Every problem at once (ValueError listing them), else the settings."""
     problems: list[str] = []
     if not isinstance(port, str) or not port:
-        problems.append(f"port must be a device path (e.g. \"/dev/ttyACM0\"), a pty path or \"virtual\", got {port!r}")
+        problems.append(f"port must be a device path (e.g. \"/dev/ttyACM0\"), a pty path, \"virtual\" or \"emulated\", got {port!r}")
         port = VIRTUAL
     if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
         problems.append(f"baud must be a positive integer (default 1000000), got {baud!r}")
@@ -167,17 +184,21 @@ def parse_settings(port: Any, baud: Any, calibration: Any, timing: Any, zero_enc
     problems += cal.problems() + tim.problems()
     if not isinstance(zero_encoder, bool):
         problems.append(f"zero_encoder must be true or false, got {zero_encoder!r}")
-    virtual = dict(virtual or {}) if isinstance(virtual, dict) or virtual is None else virtual
-    if not isinstance(virtual, dict):
-        problems.append(f"virtual must be a table of virtual-bench options, got {virtual!r}")
-        virtual = {}
-    if virtual and port != VIRTUAL:
-        problems.append(f"virtual = {{...}} options are for port = \"virtual\" only (port is {port!r})")
-    elif virtual:
-        problems += virtual_problems(virtual)
+    tables = {}
+    for kind, value in ((VIRTUAL, virtual), (EMULATED, emulated)):
+        table = dict(value or {}) if isinstance(value, dict) or value is None else value
+        what = "virtual-bench" if kind == VIRTUAL else "emulator"
+        if not isinstance(table, dict):
+            problems.append(f"{kind} must be a table of {what} options, got {table!r}")
+            table = {}
+        if table and port != kind:
+            problems.append(f"{kind} = {{...}} options are for port = \"{kind}\" only (port is {port!r})")
+        elif table:
+            problems += child_problems(kind, table)
+        tables[kind] = table
     if isinstance(realtime_priority, bool) or not isinstance(realtime_priority, int) or not 0 <= realtime_priority <= 99:
         problems.append(f"realtime_priority must be an integer 0..99 (0 = off), got {realtime_priority!r}")
         realtime_priority = 0
     if problems:
         raise ValueError("; ".join(problems))
-    return BenchSettings(port, baud, cal, tim, bool(zero_encoder), virtual, realtime_priority)
+    return BenchSettings(port, baud, cal, tim, bool(zero_encoder), tables[VIRTUAL], realtime_priority, tables[EMULATED])

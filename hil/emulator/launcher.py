@@ -18,7 +18,10 @@ from pathlib import Path
 
 import fmpy
 
+from hil.firmware.build import DEFAULT_OUT as FIRMWARE_OUT
 from hil.firmware.build import FirmwareBuildError, build_firmware, missing_tools
+from hil.protocol import PROTOCOL_VERSION
+from hil.virtual_bench.spawn import _terminate_with_parent
 from pysim.cosim.system import FMU_DIR_ENV, default_fmu_dir  # ${FMU_DIR}: one rule for engine, bench and emulator
 
 from .build import EmulatorBuildError, build_emulator, missing
@@ -28,7 +31,9 @@ VALUE_OPTIONS = ("inner_step", "encoder_cpr", "duration", "seed", "link", "rx_dr
                  "stall_after", "disconnect_after", "reboot_after", "servo_silent_after", "servo_error_after", "servo_error_bits", "lift_at",
                  "realtime_priority")
 FLAG_OPTIONS = ("no_throttle", "no_hold", "log_frames")
+FIRMWARE_OPTIONS = ("protocol_version",)  # choose the firmware variant, not a harness option
 PLANT_SETTINGS = ("q_u", "q_a", "dq_u", "dq_a", "b_u", "c_u")  # Acrobot start values and pivot friction
+OPTIONS = VALUE_OPTIONS + FLAG_OPTIONS + PLANT_SETTINGS  # what harness_args takes
 HELP = {
     "inner_step": "plant + servo PID step [s] (default 0.0005)", "encoder_cpr": "encoder counts per revolution (default 4096)",
     "duration": "exit after this many emulated seconds (default: until SIGTERM)", "seed": "fault randomness (default 1)",
@@ -41,6 +46,7 @@ HELP = {
     "servo_error_bits": "error bits for --servo-error-after (default 0x20, overload)", "lift_at": "emulated time the bar is lifted to its start angle (default 0.02 s)",
     "realtime_priority": "SCHED_FIFO priority if permitted, 0 = off (default 10)", "no_throttle": "run as fast as possible (speed measurement)",
     "no_hold": "do not hold the bar until the first torque on", "log_frames": "log every frame both ways with emulated and wall time",
+    "protocol_version": f"run a firmware built to speak this protocol version (default {PROTOCOL_VERSION}; a mismatch test)",
     "q_u": "Acrobot start q_u [rad]", "q_a": "Acrobot start q_a [rad]", "dq_u": "Acrobot start dq_u [rad/s]", "dq_a": "Acrobot start dq_a [rad/s]",
     "b_u": "pivot viscous friction [N m s/rad]", "c_u": "pivot Coulomb friction [N m]",
 }
@@ -49,6 +55,18 @@ HELP = {
 def emulator_available() -> list[str]:
     """Everything missing to run the emulator (empty when it can run)."""
     return missing_tools() + missing()
+
+
+def firmware_for(protocol_version: int | None = None) -> Path:
+    """The firmware ELF (built or brought up to date): the release build, or for another protocol
+    version a variant compiled with -DHP_PROTOCOL_VERSION in its own folder (as an old or newer
+    firmware would be: its frames carry that version, its decoder accepts only it)."""
+    v = PROTOCOL_VERSION if protocol_version is None else int(protocol_version)
+    if not 0 <= v <= 255:
+        raise ValueError(f"protocol_version must lie in 0..255, got {protocol_version}")
+    if v == PROTOCOL_VERSION:
+        return build_firmware().elf
+    return build_firmware(FIRMWARE_OUT.parent / f"firmware_protocol{v}", defines={"HP_PROTOCOL_VERSION": f"{v}u"}).elf
 
 
 def _fmu(path: Path, tmp: Path, name: str) -> tuple[Path, str, str, dict[str, int]]:
@@ -64,9 +82,9 @@ def harness_args(tmp: Path, fmus: Path | None = None, **options) -> list[str]:
     d = fmus or default_fmu_dir()
     pdir, pid, pguid, pvr = _fmu(d / "Acrobot.fmu", tmp, "plant")
     sdir, sid, sguid, svr = _fmu(d / "ServoPID.fmu", tmp, "servo")
-    unknown = sorted(set(options) - set(VALUE_OPTIONS) - set(FLAG_OPTIONS) - set(PLANT_SETTINGS))
+    unknown = sorted(set(options) - set(OPTIONS))
     if unknown:
-        raise TypeError(f"unknown emulator option(s) {', '.join(unknown)}; options: {', '.join(VALUE_OPTIONS + FLAG_OPTIONS + PLANT_SETTINGS)}")
+        raise TypeError(f"unknown emulator option(s) {', '.join(unknown)}; options: {', '.join(OPTIONS)}")
     problems = []
     for key in ("rx_drop", "rx_corrupt", "tx_drop", "tx_corrupt"):
         if options.get(key) is not None and not 0.0 <= float(options[key]) <= 1.0:
@@ -106,14 +124,18 @@ class EmulatorProcess:
         self._log = None
         self.proc = None
         try:
-            elf = firmware or build_firmware().elf
+            version = options.pop("protocol_version", None)
+            elf = firmware or firmware_for(version)
             exe = build_emulator()
             cmd = [str(exe), "--firmware", str(elf), *harness_args(self._tmp, fmus, **options)]
         except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError, ValueError, TypeError):
             shutil.rmtree(self._tmp, ignore_errors=True)
             raise
         self._log = open(self.log_path, "w")
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self._log, text=True)
+        # As the virtual bench: its own session, so a Ctrl-C in the host's terminal leaves the device
+        # there for the host's safe shutdown; SIGTERM when the host process dies, so none is left running.
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self._log, text=True,
+                                     start_new_session=True, preexec_fn=_terminate_with_parent)
         deadline = time.monotonic() + startup_timeout
         line = ""
         while time.monotonic() < deadline:
@@ -164,16 +186,17 @@ def spawn(log_path: Path | None = None, firmware: Path | None = None, **options)
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m hil.emulator", description="The bench firmware on an emulated ATmega2560 behind a pty (prints the pty path, logs to stderr).")
-    for key in VALUE_OPTIONS + PLANT_SETTINGS:
+    for key in VALUE_OPTIONS + FIRMWARE_OPTIONS + PLANT_SETTINGS:
         ap.add_argument("--" + key.replace("_", "-"), dest=key, metavar="V", help=HELP[key])
     for key in FLAG_OPTIONS:
         ap.add_argument("--" + key.replace("_", "-"), dest=key, action="store_true", help=HELP[key])
     ap.add_argument("--firmware", type=Path, help="the firmware ELF (default: build hil/firmware)")
     a = vars(ap.parse_args(argv))
     firmware = a.pop("firmware")
+    version = a.pop("protocol_version")
     tmp = Path(tempfile.mkdtemp(prefix="emulator_"))
     try:
-        elf = firmware or build_firmware().elf
+        elf = firmware or firmware_for(version)
         cmd = [str(build_emulator()), "--firmware", str(elf), *harness_args(tmp, **{k: v for k, v in a.items() if v not in (None, False)})]
     except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError, ValueError) as e:
         print(f"emulator: {e}", file=sys.stderr)

@@ -152,7 +152,14 @@ static dxl_result_t dxl_transaction(const uint8_t *pkt, size_t n, uint8_t n_para
     while (UCSR1B & _BV(UDRIE1)) IDLE_UNLESS(!(UCSR1B & _BV(UDRIE1))); /* the last byte is in UDR1 */
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
     {
+        /* Bounded: TXC1 is due one byte time (20 us) after the last byte entered UDR1. Unbounded, a
+         * TXC1 that never came hung the device with interrupts off (seen once in 3 runs of
+         * hil_emulated under simavr: the servo answered into a bus still driven, then nothing);
+         * after 50 us the bus turns to receive anyway (the emulator logs it if a byte was cut). */
+        uint16_t start = TCNT1;
         while (!(UCSR1A & _BV(TXC1))) {
+            uint16_t now = TCNT1;
+            if ((uint16_t)(now >= start ? now - start : now + 2000u - start) > 100u) break; /* 0.5 us counts */
         }
         PORTA &= (uint8_t)~_BV(PA0); /* D22 low: receive */
     }

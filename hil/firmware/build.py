@@ -86,8 +86,12 @@ def section_sizes(elf: Path) -> dict[str, int]:
     return sizes
 
 
-def build_firmware(out: Path = DEFAULT_OUT) -> FirmwareImage:
-    """Compile the Arduino core and the firmware, link, make the HEX, check the sizes."""
+def build_firmware(out: Path = DEFAULT_OUT, defines: dict[str, str] | None = None) -> FirmwareImage:
+    """Compile the Arduino core and the firmware, link, make the HEX, check the sizes.
+
+    ``defines`` (``-DNAME=VALUE`` for the firmware's own sources, not the core) make a variant, e.g.
+    ``{"HP_PROTOCOL_VERSION": "2u"}`` for a mismatch test; give each variant its own ``out``, since
+    objects are reused by modification time alone."""
     problems = missing_tools()
     if problems:
         raise FirmwareBuildError(f"cannot build the firmware; missing: {'; '.join(problems)}. Install with: apt-get install -y {APT_PACKAGES}")
@@ -103,7 +107,7 @@ def build_firmware(out: Path = DEFAULT_OUT) -> FirmwareImage:
     own_objs = []
     for name in OWN_SOURCES:
         obj = out / (name + ".o")
-        _compile(FIRMWARE_DIR / name, obj, OWN_WARNINGS, includes)
+        _compile(FIRMWARE_DIR / name, obj, [*OWN_WARNINGS, *(f"-D{k}={v}" for k, v in (defines or {}).items())], includes)
         own_objs.append(obj)
     archive = out / "core.a"
     archive.unlink(missing_ok=True)

@@ -9,7 +9,9 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#ifndef HP_PROTOCOL_VERSION /* -DHP_PROTOCOL_VERSION=2u builds a mismatch-test firmware (hil.emulator protocol_version) */
 #define HP_PROTOCOL_VERSION 1u
+#endif
 #define HP_HEADER_SIZE 8u
 #define HP_CRC_SIZE 4u
 #define HP_MAX_FRAME 42u               /* INFO, the largest frame (header + payload + CRC) */
