@@ -91,6 +91,17 @@ class ChildDevice:
         self.path = self.process.path
         self.exit_code: int | None = None
 
+    def start_encoder(self) -> int | None:
+        """The encoder count the device reads once it holds its start, if it does not from boot: the
+        emulated device is powered on hanging at rest (count 0) and its bar is lifted to the start
+        angle after ``lift_at`` (0.02 s), as a hand would. The host takes its initial values
+        (the washout filter's state) only after that, else the lift looks like a 30 rad/s swing."""
+        if self.kind.name != EMULATED or "q_u" not in self.options:
+            return None
+        from hil.protocol import ENCODER_CPR_DEFAULT, rad_to_encoder_counts
+
+        return rad_to_encoder_counts(float(self.options["q_u"]), int(self.options.get("encoder_cpr") or ENCODER_CPR_DEFAULT))
+
     def stop(self) -> int | None:
         if self.exit_code is None:
             self.exit_code = self.process.stop()

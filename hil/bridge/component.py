@@ -184,13 +184,20 @@ class BenchComponent:
         got = self._wait_telemetry_any(self.settings.timing.handshake_timeout)
         if got is None:
             raise self._error("setup", "no telemetry from the device after the handshake")
+        start = self.child.start_encoder() if self.child is not None else None
+        if start is not None and got[1].encoder != start:
+            got = self._wait_telemetry_any(self.settings.timing.handshake_timeout, lambda m: m.encoder == start)
+            if got is None:
+                raise self._error("setup", f"the emulated bar did not reach its start (encoder count {start}) within "
+                                           f"{self.settings.timing.handshake_timeout:g} s: is lift_at later than that?")
+            self.log.append(f"the emulated bar was lifted to its start (encoder count {start}) at device tick {got[1].tick}")
         self._take(got[1])
         self.timing_log = TimingLog(self._period, capacity=int(math.ceil((stop_time - start_time) / self._period)) + 8)
 
-    def _wait_telemetry_any(self, timeout: float) -> tuple[float, Message] | None:
+    def _wait_telemetry_any(self, timeout: float, more=lambda m: True) -> tuple[float, Message] | None:
         assert self.link is not None
         try:
-            return self.link.wait_for(lambda m: isinstance(m, Telemetry), timeout, self._other)
+            return self.link.wait_for(lambda m: isinstance(m, Telemetry) and more(m), timeout, self._other)
         except LinkClosed as exc:
             raise self._error("setup", f"link lost: {exc}") from None
 
