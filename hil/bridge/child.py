@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -19,6 +20,10 @@ from typing import Any, Callable
 VIRTUAL = "virtual"
 EMULATED = "emulated"
 START_KEYS = ("q_u", "q_a", "dq_u", "dq_a")  # what manifold = {...} becomes (both devices take them)
+# A real device runs on after the host leaves: the firmware sends a MODE's ACK at once and writes the
+# servo at its next tick, so the stand-in is stopped 3 ticks after the host is done (the emulated
+# servo's log then shows the torque-off the device acknowledged).
+LINGER_S = 0.006
 
 
 @dataclass(frozen=True)
@@ -104,6 +109,7 @@ class ChildDevice:
 
     def stop(self) -> int | None:
         if self.exit_code is None:
+            time.sleep(LINGER_S)
             self.exit_code = self.process.stop()
             if hasattr(self.process, "cleanup"):  # the emulator's extracted FMUs
                 self.process.cleanup()

@@ -52,6 +52,7 @@ from .settings import BenchSettings, parse_settings
 from .timing import FLAG_GAP, FLAG_LATE, FLAG_STALE, ArrivalClock, TimingLog
 from .child import ChildDevice, emulated_missing
 
+HP_MAX_WIRE = 45  # the longest frame on the wire (INFO, COBS and both delimiters; hil/firmware/protocol.h)
 MAX_EVENTS = 200  # misses beyond this are counted in timing.json, not listed in events.json
 SERVO_NO_ANSWER = 0x100  # ERROR SERVO_FAULT detail: the servo stopped answering (docs/hil-protocol.md)
 DYNAMIXEL_ERRORS = ("input voltage", "angle limit", "overheating", "range", "checksum", "overload", "instruction")
@@ -299,7 +300,7 @@ class BenchComponent:
             now = time.perf_counter()
             try:
                 # Read first, judge after: bytes already waiting (the host was busy) are not a lost link.
-                msgs = link.read(link.last_byte + tm.link_timeout - now)
+                msgs = link.read(link.last_frame + tm.link_timeout - now)
             except LinkClosed as exc:
                 now = time.perf_counter()
                 self.link_lost = {"cause": "closed", "ms_since_last_byte": (now - link.last_byte) * 1e3}
@@ -311,6 +312,18 @@ class BenchComponent:
                     raise self._error("telemetry", f"link lost: no bytes for {(now - link.last_byte) * 1e3:.1f} ms "
                                                    f"({tm.link_timeout / self._period:g} periods); the device is stalled, "
                                                    "unplugged or powered off")
+                if now >= link.last_frame + tm.link_timeout:
+                    # bytes that make no frame: less than a frame's worth is a device that stopped mid-way
+                    # (a stall cuts a frame after its delimiter); more is noise on the line
+                    n = link.bytes_since_frame
+                    noise = n >= HP_MAX_WIRE
+                    self.link_lost = {"cause": "noise" if noise else "silent", "ms_since_last_frame": (now - link.last_frame) * 1e3,
+                                      "ms_since_last_byte": (now - link.last_byte) * 1e3, "bytes_since_last_frame": n}
+                    why = (f"{n} bytes but no valid frame (decoder rejected {dict(link.decoder.rejected)}): check the baud "
+                           "rate, the cable and that the device runs the bench firmware") if noise else \
+                        f"only {n} byte(s) since, no frame; the device is stalled, unplugged or powered off"
+                    raise self._error("telemetry", f"link lost: no frame for {(now - link.last_frame) * 1e3:.1f} ms "
+                                                   f"({tm.link_timeout / self._period:g} periods): {why}")
                 continue
             for a, m in msgs:
                 if isinstance(m, Telemetry):

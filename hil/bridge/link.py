@@ -37,6 +37,8 @@ class HostLink:
         self.seq = 0
         self.t0 = time.perf_counter()
         self.last_byte = self.t0
+        self.last_frame = self.t0  # the last valid frame: bytes that make none (noise) are no sign of a device
+        self.bytes_since_frame = 0
         self.bytes_in = 0
         self.closed = False
 
@@ -81,10 +83,20 @@ class HostLink:
         if not r:
             return []
         data = self._read_raw()
+        if not data:
+            # readable but nothing to read (EAGAIN: seen on the emulator's pty while its device was
+            # stalled): not a byte, so not a sign of life; counting it kept a stalled link "alive"
+            return []
         now = time.perf_counter()
         self.last_byte = now
         self.bytes_in += len(data)
-        return [(now, m) for m in self.decoder.feed(data)]
+        msgs = [(now, m) for m in self.decoder.feed(data)]
+        if msgs:
+            self.last_frame = now
+            self.bytes_since_frame = 0
+        else:
+            self.bytes_since_frame += len(data)
+        return msgs
 
     def wait_for(self, pred: Callable[[Message], bool], timeout: float,
                  other: Callable[[float, Message], None] | None = None) -> tuple[float, Message] | None:

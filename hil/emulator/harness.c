@@ -276,7 +276,8 @@ static void uart0_out_cb(struct avr_irq_t *irq, uint32_t value, void *param)
         }
         if (cfg.log_frames) logf_("DEVICE frame of %zu bytes wall %.6f%s", d2h_n, mono() - wall0, fate);
     }
-    if (!*fate || strcmp(fate, " corrupted") == 0) d2h_write(d2h_frame, d2h_n);
+    /* stalled: nothing at all (a lone leading delimiter leaked, one 0x00 per frame, and kept a host's silence timer from running out) */
+    if (!stalled && (!*fate || strcmp(fate, " corrupted") == 0)) d2h_write(d2h_frame, d2h_n);
     d2h_n = 0;
 }
 
