@@ -2,7 +2,7 @@
 
     [components.bench]
     component = "hil.bridge:BenchComponent"
-    parameters = { port = "virtual" }      # or "/dev/ttyACM0", or a pty path
+    parameters = { port = "virtual" }      # or "emulated" (the firmware on simavr), "/dev/ttyACM0", a pty path
 
 See hil/README.md ("Running a HIL session") and hil.bridge.component for the life cycle.
 """
