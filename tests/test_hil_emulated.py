@@ -166,21 +166,30 @@ def test_reboot_is_a_named_error(built, fmu_dir, tmp_path):
 def test_stall_trips_the_device_watchdog_and_the_host_timeout(built, fmu_dir, tmp_path):
     """The device stops sending 0.5 s into the run (host -> device still works). The host's link
     timeout is set to 15 periods here so that the firmware's watchdog (5 periods) acts first: the
-    servo receives legs straight 10-12 ms after the last setpoint, from the firmware alone; then
-    the host ends the run with the named error and its own safe shutdown."""
-    result, out = hil(tmp_path, 3.0, "stall", {"stall_after": 0.5, "log_frames": True},
-                      {"max_consecutive_misses": 20, "link_timeout": 0.03})
-    assert result.status == "failed" and "link lost: no " in result.error and "the device is stalled" in result.error
-    t = read(out, "timing.json")
-    since = t["link_lost"].get("ms_since_last_frame", t["link_lost"]["ms_since_last_byte"])
-    assert t["link_lost"]["cause"] == "silent" and 30.0 <= since < 40.0
-    assert 0.49 < result.time[-1] < 0.6
-    log = (out / "emulator.log").read_text()
-    stall = fault_time(log, "stall")
-    straight = next(t for t, g in servo_writes(log, "Goal Position") if t > stall + 0.004 and g == 512)
-    host = [(float(t), int(n)) for t, n in re.findall(r"^t=([0-9.]+) HOST frame of (\d+) bytes", log, re.M)]
-    last = max(t for t, _ in host if t < straight)
-    safe = next(t for t, n in host if t > stall and n == 15)  # the host's MODE SAFE (a 15-byte frame; setpoints are 20)
+    servo receives legs straight at least 10 ms after the last setpoint and before the host's own
+    MODE SAFE arrives, from the firmware alone; then the host ends the run with the named error.
+    A run whose last setpoint happened to be 512 (legs straight already: the watchdog has nothing
+    to write to the servo; seen once) is repeated, up to 3 runs."""
+    for attempt in range(3):
+        result, out = hil(tmp_path, 3.0, f"stall{attempt}", {"stall_after": 0.5, "log_frames": True},
+                          {"max_consecutive_misses": 20, "link_timeout": 0.03})
+        assert result.status == "failed" and "link lost: no " in result.error and "the device is stalled" in result.error
+        t = read(out, "timing.json")
+        since = t["link_lost"].get("ms_since_last_frame", t["link_lost"]["ms_since_last_byte"])
+        assert t["link_lost"]["cause"] == "silent" and 30.0 <= since < 40.0
+        assert 0.49 < result.time[-1] < 0.6
+        log = (out / "emulator.log").read_text()
+        stall = fault_time(log, "stall")
+        host = [(float(t), int(n)) for t, n in re.findall(r"^t=([0-9.]+) HOST frame of (\d+) bytes", log, re.M)]
+        safe = next(t for t, n in host if t > stall and n == 15)  # the host's MODE SAFE (a 15-byte frame; setpoints are 20)
+        last = max(t for t, n in host if t < safe and n == 20)  # the last setpoint
+        goals = servo_writes(log, "Goal Position")
+        before = [g for t, g in goals if t <= last + 0.002]  # the last setpoint's goal is written within 2 ms
+        if before[-1] != 512:
+            break
+    else:
+        pytest.fail("the last setpoint was 512 in 3 runs")
+    straight = next(t for t, g in goals if t > last + 0.002 and g == 512)
     # the watchdog: not before 5 periods after the last setpoint, and before the host's SAFE arrived
     # (measured 16 ms after the last setpoint's arrival in one run; the firmware's own test sees 10-12 ms)
     assert 0.010 - 1e-4 <= straight - last <= 0.020 and straight < safe, (stall, last, straight, safe)
