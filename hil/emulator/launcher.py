@@ -9,11 +9,9 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import fmpy
@@ -21,7 +19,7 @@ import fmpy
 from hil.firmware.build import DEFAULT_OUT as FIRMWARE_OUT
 from hil.firmware.build import FirmwareBuildError, build_firmware, missing_tools
 from hil.protocol import PROTOCOL_VERSION
-from hil.virtual_bench.spawn import _terminate_with_parent
+from hil.stand_in import StandInProcess
 from pysim.cosim.system import FMU_DIR_ENV, default_fmu_dir  # ${FMU_DIR}: one rule for engine, bench and emulator
 
 from .build import EmulatorBuildError, build_emulator, missing
@@ -114,9 +112,11 @@ def harness_args(tmp: Path, fmus: Path | None = None, **options) -> list[str]:
     return args
 
 
-class EmulatorProcess:
+class EmulatorProcess(StandInProcess):
     """A running emulator. ``path``: its pty; ``log_path``: its log (servo writes, faults, LAG lines,
     the final STATS line); ``stop()`` ends it with SIGTERM and returns its exit code."""
+
+    what = "emulator"
 
     def __init__(self, firmware: Path | None = None, log_path: Path | None = None, startup_timeout: float = 30.0, fmus: Path | None = None, **options) -> None:
         self._tmp = Path(tempfile.mkdtemp(prefix="emulator_"))
@@ -131,51 +131,12 @@ class EmulatorProcess:
         except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError, ValueError, TypeError):
             shutil.rmtree(self._tmp, ignore_errors=True)
             raise
-        self._log = open(self.log_path, "w")
-        # As the virtual bench: its own session, so a Ctrl-C in the host's terminal leaves the device
-        # there for the host's safe shutdown; SIGTERM when the host process dies, so none is left running.
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self._log, text=True,
-                                     start_new_session=True, preexec_fn=_terminate_with_parent)
-        deadline = time.monotonic() + startup_timeout
-        line = ""
-        while time.monotonic() < deadline:
-            line = self.proc.stdout.readline()
-            if line or self.proc.poll() is not None:
-                break
-        if not line.startswith("/"):
-            self.stop()
-            raise RuntimeError(f"emulator did not start (exit {self.proc.returncode}); its log {self.log_path}:\n{self.log_text()}")
-        self.path = line.strip()
-
-    def log_text(self) -> str:
-        if self._log is not None and not self._log.closed:
-            self._log.flush()
-        return self.log_path.read_text() if self.log_path.exists() else ""
-
-    def stop(self, timeout: float = 5.0) -> int | None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        if self._log is not None:
-            self._log.close()
-        if self.proc is not None and self.proc.stdout:
-            self.proc.stdout.close()
-        return self.proc.returncode if self.proc is not None else None
+        self._start(cmd, startup_timeout)
 
     def cleanup(self) -> None:
         """Remove the extracted FMUs (and the log, if it was the default one)."""
         self.stop()
         shutil.rmtree(self._tmp, ignore_errors=True)
-
-    def __enter__(self) -> "EmulatorProcess":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
 
 
 def spawn(log_path: Path | None = None, firmware: Path | None = None, **options) -> EmulatorProcess:
