@@ -54,6 +54,7 @@ import numpy as np
 
 from pysim.cosim import native as native_core
 from pysim.cosim.block_component import BlockComponent
+from pysim.cosim.checkpoints import Checkpoints
 from pysim.cosim.component import order_by_type
 from pysim.cosim.errors import BlockError, ComponentError, RunInterrupted
 from pysim.cosim.fmu_component import FMUComponent
@@ -295,8 +296,9 @@ class Master:
     def _loop(self, data: np.ndarray, flush: Callable[[np.ndarray, int, list[str]], None] | None,
               progress: Callable[[int, int], None] | None, progress_every: int, flush_every: int) -> None:
         """The hot loop; locals are bound up front because attribute lookups dominate at this scale."""
+        points = Checkpoints(self.system.n_ticks, data, self.columns, flush, flush_every, progress, progress_every)
         if self.native:
-            native_core.NativeLoop(self, data).run(flush, progress, progress_every, flush_every, data)
+            native_core.NativeLoop(self, data).run(points)
             return
         sysd = self.system
         h, n_ticks = sysd.step, sysd.n_ticks
@@ -310,10 +312,8 @@ class Master:
         rec = data[:, 1:]
         has_delays = len(self._delay_src) > 0
         update_delays = self._update_delays
-        columns = self.columns
         self._ticks_done = 0
-        next_flush = flush_every
-        next_progress = progress_every
+        next_point = points.next
         t_prev = 0.0
         for k in range(1, n_ticks + 1):
             t = k * h
@@ -333,16 +333,10 @@ class Master:
             if k < n_ticks:
                 for write in writers:
                     write(t)
-            if k >= next_flush:
-                if flush is not None:
-                    flush(data, k + 1, columns)
-                next_flush += flush_every
-            if progress is not None and k >= next_progress:
-                progress(k, n_ticks)
-                next_progress += progress_every
+            if k >= next_point:
+                next_point = points.reach(k)
             t_prev = t
-        if progress is not None:
-            progress(n_ticks, n_ticks)
+        points.finish()
 
     # ------------------------------------------------------------ outputs
     def _events(self) -> list[dict]:

@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from pysim.cosim.checkpoints import Checkpoints
+
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "core.c"
 LIB_PATH = HERE.parents[2] / "build" / "native" / "libpysim_core.so"
@@ -191,51 +193,43 @@ class NativeLoop:
                 comp._time = t_last
 
     # ------------------------------------------------------------ the loops
-    def run(self, flush: Callable[[np.ndarray, int, list[str]], None] | None,
-            progress: Callable[[int, int], None] | None, progress_every: int, flush_every: int,
-            data: np.ndarray) -> None:
+    def run(self, points: Checkpoints) -> None:
         m = self.master
         m._ticks_done = 0
         try:
             if self.others:
-                self._run_mixed(flush, progress, progress_every, flush_every, data)
+                self._run_mixed(points)
             elif m.blocks:
-                self._run_blocks(flush, progress, progress_every, flush_every, data)
+                self._run_blocks(points)
             else:
-                self._run_c(flush, progress, progress_every, flush_every, data)
+                self._run_c(points)
         finally:
             self._sync()
-        if progress is not None:
-            progress(m.system.n_ticks, m.system.n_ticks)
+        points.finish()
 
-    def _run_c(self, flush, progress, progress_every, flush_every, data) -> None:  # noqa: ANN001
+    def _run_c(self, points: Checkpoints) -> None:
         """No Python between the FMUs: C runs up to the next flush or progress point."""
-        n, columns = self.master.system.n_ticks, self.master.columns
+        n = self.master.system.n_ticks
         run, ref, check = self.lib.pysim_run, self.ref, self._check
-        next_flush, next_progress, k = flush_every, progress_every, 1
+        k = 1
         while k <= n:
-            stop = min(n, next_flush, next_progress if progress is not None else n)
+            stop = min(n, points.next)
             check(run(ref, k, stop))
             k = stop + 1
-            if stop >= next_flush:
-                if flush is not None:
-                    flush(data, stop + 1, columns)
-                next_flush += flush_every
-            if progress is not None and stop >= next_progress:
-                progress(stop, n)
-                next_progress += progress_every
+            if stop >= points.next:
+                points.reach(stop)
 
-    def _run_blocks(self, flush, progress, progress_every, flush_every, data) -> None:  # noqa: ANN001
+    def _run_blocks(self, points: Checkpoints) -> None:
         """FMUs and Python blocks: one C call per tick between the blocks."""
         m = self.master
-        h, n, columns = m.system.step, m.system.n_ticks, m.columns
+        h, n = m.system.step, m.system.n_ticks
         calls: list[Callable[[float], None]] = []  # the blocks in order: gather (unless C did) and evaluate
         for name, b in m.blocks.items():
             calls += [b.read_outputs] if name in self.pre_gathered else [b.write_inputs, b.read_outputs]
         # untyped handle, argument prebuilt: the cheapest foreign call ctypes makes
         between = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(self.lib.pysim_between, ctypes.c_void_p).value)
         ptr, check = self.ptr, self._check
-        next_flush, next_progress = flush_every, progress_every
+        next_point = points.next
         check(self.lib.pysim_advance(self.ref, 1))
         for k in range(1, n + 1):
             t = k * h
@@ -243,19 +237,14 @@ class NativeLoop:
                 call(t)
             if between(ptr):  # record k; set inputs, step to k+1, delays, get outputs at t_{k+1}
                 check(1)
-            if k >= next_flush:
-                if flush is not None:
-                    flush(data, k + 1, columns)
-                next_flush += flush_every
-            if progress is not None and k >= next_progress:
-                progress(k, n)
-                next_progress += progress_every
+            if k >= next_point:
+                next_point = points.reach(k)
 
-    def _run_mixed(self, flush, progress, progress_every, flush_every, data) -> None:  # noqa: ANN001
+    def _run_mixed(self, points: Checkpoints) -> None:
         """Python stepped components among the FMUs: each phase in file order, consecutive FMUs
         in one C call, the others through their own methods."""
         m, lib, ref, check, core = self.master, self.lib, self.ref, self._check, self.core
-        h, n, columns = m.system.step, m.system.n_ticks, m.columns
+        h, n = m.system.step, m.system.n_ticks
         unit_of = {id(c): i for i, c in enumerate(self.fmus)}
         segments: list[tuple[int, int] | Any] = []
         for comp in m.components.values():
@@ -281,7 +270,7 @@ class NativeLoop:
         steps, reads, writes = phase(lib.pysim_step, "do_step"), phase(lib.pysim_read, "read_outputs"), \
             phase(lib.pysim_write, "write_inputs")
         blocks = [(b.write_inputs, b.read_outputs) for b in m.blocks.values()]
-        next_flush, next_progress = flush_every, progress_every
+        next_point = points.next
         t_prev = 0.0
         for k in range(1, n + 1):
             t = k * h
@@ -300,11 +289,6 @@ class NativeLoop:
             if k < n:
                 for call in writes:
                     call(k, t_prev, t, dt)
-            if k >= next_flush:
-                if flush is not None:
-                    flush(data, k + 1, columns)
-                next_flush += flush_every
-            if progress is not None and k >= next_progress:
-                progress(k, n)
-                next_progress += progress_every
+            if k >= next_point:
+                next_point = points.reach(k)
             t_prev = t
