@@ -29,7 +29,7 @@ from pysim.cosim import analysis
 from pysim.cosim.errors import RunFolderError, RunInterrupted
 from pysim.cosim.master import Master, RunTrace
 from pysim.cosim.run_folder import EVENTS_FILE, SUMMARY_FILE, SYSTEM_FILE, RunFolder, write_json_atomic
-from pysim.cosim.spec import SystemDescription
+from pysim.cosim.spec import ClassSpec, SystemDescription
 from pysim.cosim.system import build_system, load_system
 from pysim.cosim.trace import FILE_NAMES, FORMATS, TraceWriteError, open_writer
 
@@ -230,7 +230,7 @@ def _flush_seconds(system: SystemDescription) -> float:
     (``flush_seconds``): a device-clocked bench needs each flush to fit the idle time between two
     ticks (500 rows of 23 columns took 15 ms, 10 rows 0.12 ms, measured), not one long pause a second."""
     asked = [getattr(spec.cls, "flush_seconds", None) for spec in system.stepped.values()
-             if getattr(spec, "kind", "") == "class"]
+             if isinstance(spec, ClassSpec)]
     return min([1.0] + [float(x) for x in asked if isinstance(x, (int, float)) and x > 0])
 
 
@@ -270,7 +270,7 @@ def _write_outputs(system: SystemDescription, trace: RunTrace, result: Result, f
                     try:
                         folder.add_files(Path(p).name for p in write(folder.path, plots) or [])
                     except OSError:
-                        raise
+                        raise  # a disk problem is the run's, reported below, not the component's
                     except Exception as exc:
                         result.warnings.append(f"component '{name}' could not write its files: {type(exc).__name__}: {exc}")
         except OSError as exc:

@@ -51,8 +51,6 @@ class FMUSpec(_Common):
     parameters: dict[str, Any] = field(default_factory=dict)  # FMU variable names
     start: dict[str, Any] = field(default_factory=dict)  # FMU variable names
 
-    kind = "fmu"
-
     @property
     def initial_values(self) -> dict[str, Any]:
         """Everything set before initialization (parameters, then start values)."""
@@ -73,8 +71,6 @@ class ClassSpec(_Common):
     parameters: dict[str, Any] = field(default_factory=dict)
     start: dict[str, Any] = field(default_factory=dict)
     interface: Path | None = None
-
-    kind = "class"
 
     @property
     def initial_values(self) -> dict[str, Any]:
@@ -101,8 +97,6 @@ class BlockSpec(_Common):
     outputs: tuple[str, ...] = ()
     model_parameters: tuple[str, ...] = ()
     max_step: float | None = None  # the block's declared largest sensible communication step (s)
-
-    kind = "block"
 
     def create(self, model: dict[str, float] | None = None) -> Any:
         """Construct the block; ``model`` is passed only if it declares model parameters."""
