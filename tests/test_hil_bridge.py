@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.hil_support import check_and_its_children
 import pysim
 from hil.bridge import BenchComponent
 from hil.bridge.interface import model_description_xml
@@ -65,21 +66,10 @@ def test_check_opens_no_port(fmu_dir, tmp_path):
 
 def test_check_virtual_starts_no_bench(fmu_dir):
     """`pysim check` on hil_virtual.toml: ok, and no virtual bench child was started."""
-    proc = subprocess.Popen([sys.executable, "-m", "pysim", "check", str(SCENARIO)], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    commands: dict[str, str] = {}
-    while proc.poll() is None:  # watch the check's children while it runs (the FMU binary probe has some)
-        for f in Path(f"/proc/{proc.pid}/task").glob("*/children"):
-            try:
-                for pid in f.read_text().split():
-                    commands.setdefault(pid, Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode())
-            except OSError:
-                pass
-        time.sleep(0.002)
-    out = proc.stdout.read()
-    assert proc.returncode == 0, out
+    code, out, commands = check_and_its_children(SCENARIO)
+    assert code == 0, out
     assert "class bench: hil.bridge:BenchComponent" in out and out.rstrip().endswith("ok")
-    benches = [c for c in commands.values() if "virtual_bench" in c]
+    benches = [c for c in commands if "virtual_bench" in c]
     assert benches == [], f"pysim check started a virtual bench: {benches}"
 
 

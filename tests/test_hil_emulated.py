@@ -14,14 +14,12 @@ from __future__ import annotations
 import json
 import os
 import re
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests.hil_support import check_and_its_children
 import pysim
 from hil.bridge import BenchComponent
 
@@ -73,21 +71,10 @@ def fault_time(log: str, fault: str) -> float:
 # ---------------------------------------------------------------------------- at load and at start
 def test_check_starts_no_emulator(fmu_dir):
     """`pysim check` on hil_emulated.toml: ok, and neither the emulator nor a firmware build was started."""
-    proc = subprocess.Popen([sys.executable, "-m", "pysim", "check", str(SCENARIO)], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    commands: dict[str, str] = {}
-    while proc.poll() is None:
-        for f in Path(f"/proc/{proc.pid}/task").glob("*/children"):
-            try:
-                for pid in f.read_text().split():
-                    commands.setdefault(pid, Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode())
-            except OSError:
-                pass
-        time.sleep(0.002)
-    out = proc.stdout.read()
-    assert proc.returncode == 0, out
+    code, out, commands = check_and_its_children(SCENARIO)
+    assert code == 0, out
     assert out.rstrip().endswith("ok")
-    started = [c for c in commands.values() if "acrobot_emulator" in c or "avr-" in c or "hil.emulator" in c]
+    started = [c for c in commands if "acrobot_emulator" in c or "avr-" in c or "hil.emulator" in c]
     assert started == [], f"pysim check started: {started}"
 
 
