@@ -40,6 +40,7 @@ from pysim.cosim.block_component import block_interface
 from pysim.cosim.blocks import check_block_instance
 from pysim.cosim.component import NUMERIC_TYPES, Variable, coerce, protocol_problems
 from pysim.cosim.errors import SystemFileError
+from pysim.cosim.fmu_binary import binary_problems
 from pysim.cosim.fmu_component import interface_of
 from pysim.cosim.plugins import import_target, kwargs_problems, listing
 from pysim.cosim.spec import (AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec,
@@ -391,7 +392,7 @@ class _Builder:
             self.problems.append(f"component '{name}': {path.name} is not a co-simulation FMU (it only offers Model "
                                  "Exchange); rebuild it with the Co-Simulation interface")
             return
-        binary = self._binary_problems(path, md)
+        binary = binary_problems(path, md)
         if binary:
             self.problems += [f"component '{name}': {p}" for p in binary]
             return
@@ -401,14 +402,6 @@ class _Builder:
         self._typed(name, spec, "parameters", table.get("parameters", {}))
         self._typed(name, spec, "start", table.get("start", {}))
         self.components[name] = spec
-
-    def _binary_problems(self, path: Path, md: ModelDescription) -> list[str]:
-        """Is the FMU's shared library there for this platform and loadable (probed without risk)."""
-        try:
-            from pysim.cosim.fmu_binary import binary_problems
-        except ImportError:  # pragma: no cover - checked module added separately
-            return []
-        return binary_problems(path, md)
 
     def _class_component(self, name: str, table: dict[str, Any]) -> None:
         unknown = set(table) - CLASS_KEYS
