@@ -17,6 +17,7 @@ import pandas as pd
 import pytest
 
 import pysim
+from pysim.cosim.spec import ClassSpec
 from pysim.cosim import native
 from pysim.cosim.fmu_component import FMUComponent
 from pysim.cosim.master import Master
@@ -40,7 +41,7 @@ def assert_same(a: pysim.Result, b: pysim.Result) -> None:
 @pytest.mark.parametrize("scenario", SCENARIOS, ids=[p.stem for p in SCENARIOS])
 def test_every_scenario_gives_the_same_trace_bit_for_bit(fmu_dir, scenario):
     system = pysim.load(scenario)
-    if any(getattr(spec, "kind", "") == "class" for spec in system.stepped.values()):
+    if any(isinstance(spec, ClassSpec) for spec in system.stepped.values()):
         system = pysim.load(scenario, stop_time=min(system.stop_time, 2.0))  # a device may be the clock: real time
     a, b = both(system)
     if a.status != "completed":  # e.g. a bench on a serial port this machine does not have
