@@ -27,6 +27,11 @@ fi
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+# Bytecode for the project's own modules, as pip writes it for the installed packages: where
+# PYTHONDONTWRITEBYTECODE=1 is set (as in this machine's shells), Python would otherwise compile
+# ~30 of them again on every run (0.17 s of a 0.9 s CLI run, measured).  An edited module is
+# simply compiled again in memory (the cache records the source's mtime).
+.venv/bin/python -m compileall -q pysim hil fmus >/dev/null
 .venv/bin/python -m fmus build
 .venv/bin/python -m pysim.cosim.native build
 if .venv/bin/python -c "import sys; from hil.emulator import emulator_available; sys.exit(bool(emulator_available()))"; then

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import signal
 import sys
+import time
 import traceback
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional
@@ -185,21 +186,32 @@ def batch(
 
 
 class _Bar:
-    """tqdm wrapper that takes absolute tick counts (the master reports every N ticks)."""
+    """A tqdm bar over absolute tick counts (the master reports every N ticks), created only once
+    a run has lasted ``DELAY`` seconds of wall time: a run that ends sooner shows no bar and never
+    imports tqdm (~15-40 ms of a 0.4 s CLI run, measured)."""
+
+    DELAY = 1.0
 
     def __init__(self, total: int) -> None:
-        from tqdm import tqdm
-
-        self._bar = tqdm(total=total, unit="tick", unit_scale=True, delay=1.0, mininterval=0.5,
-                         file=sys.stderr, dynamic_ncols=True)
+        self._total = total
+        self._start = time.monotonic()
+        self._bar: Any = None
         self._done = 0
 
     def update_to(self, k: int, total: int) -> None:
+        if self._bar is None:
+            if time.monotonic() - self._start < self.DELAY:
+                return
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=self._total, unit="tick", unit_scale=True, mininterval=0.5,
+                             file=sys.stderr, dynamic_ncols=True)
         self._bar.update(k - self._done)
         self._done = k
 
     def close(self) -> None:
-        self._bar.close()
+        if self._bar is not None:
+            self._bar.close()
 
 
 def main() -> None:
