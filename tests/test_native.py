@@ -122,6 +122,51 @@ def test_a_failing_fmu_gives_the_same_error_in_both_loops(c_fmu_dir, tmp_path, w
     assert (tmp_path / "py" / "trace.csv").read_bytes() == (tmp_path / "c" / "trace.csv").read_bytes()
 
 
+@pytest.mark.parametrize("error", ["ValueError", "KeyboardInterrupt"])
+def test_a_raising_block_gives_the_same_result_in_both_loops(fmu_dir, tmp_path, error):
+    """The C loop calls the blocks itself: a block's exception still becomes the Python loop's
+    BlockError (block, time, cause), and Ctrl-C inside a block still interrupts the run."""
+    data = {"simulation": {"step": H, "stop_time": 2.0},
+            "components": {"plant": {"fmu": "${FMU_DIR}/Acrobot.fmu", "start": {"q_u": 1.0}},
+                           "echo": {"block": "test_master:Echo"},
+                           "probe": {"block": "test_master:Raiser", "parameters": {"t_fail": 0.5, "error": error}}},
+            "connections": [{"from": "plant.q_u", "to": "echo.u"}, {"from": "echo.y", "to": "plant.tau"}]}
+    system = pysim.load(data)
+    if error == "KeyboardInterrupt":
+        for use in (False, True):
+            with pytest.raises(KeyboardInterrupt):
+                pysim.simulate(system, tmp_path / str(use), native=use)
+            assert pysim.folder_status(tmp_path / str(use))["status"] == "interrupted"
+        return
+    a, b = both(system)
+    assert b.status == "failed" and "block 'probe' raised at t=0.5 s: ValueError: boom" in b.error
+    assert b.rows == 250 and b.failed_component["component"] == "probe"
+    assert_same(a, b)
+
+
+@pytest.mark.parametrize("chunk_rows", [1, 7, 500, 501])
+@pytest.mark.parametrize("scenario", ["fig5_injection", "bench_servo", "hil_virtual"])
+def test_trace_chunk_boundaries_change_nothing(fmu_dir, monkeypatch, scenario, chunk_rows):
+    """Rows land in their chunks whatever the chunk size, in every loop: FMUs and blocks (fig5),
+    FMU chains (bench_servo), a Python stepped component (hil_virtual: compared by shape only,
+    it is device-clocked); the flushes see the same rows."""
+    from pysim.cosim import trace_buffer
+
+    system = pysim.load(ROOT / "scenarios" / f"{scenario}.toml", stop_time=1.5)
+    reference = Master(system, native=False).run(None)
+    monkeypatch.setattr(trace_buffer, "CHUNK_ROWS", chunk_rows)
+    for use in (False, True):
+        flushed: list[int] = []
+        trace = Master(system, native=use).run(lambda buf, rows, cols: flushed.append(len(buf[:rows])))
+        assert trace.status == "completed" and trace.rows == 751
+        assert flushed == [501, 751]
+        if scenario == "hil_virtual":
+            assert trace.data.shape == reference.data.shape
+            assert np.array_equal(trace.data[:, 0], reference.data[:, 0])
+        else:
+            assert trace.data.tobytes() == reference.data.tobytes()
+
+
 def test_a_system_of_fmus_only_never_calls_python_per_tick(fmu_dir, monkeypatch):
     """The whole loop is in C: no FMUComponent method runs per tick, the flushes still come every ~1 s."""
     calls = {"do_step": 0}

@@ -86,14 +86,12 @@ class BlockComponent:
         self.write_inputs = write_inputs
         self.read_outputs = self._first_evaluation
 
-    def native_inputs(self) -> tuple[np.ndarray, np.ndarray]:
-        """(input buffer, the signal slots it gathers), after bind: the native core
-        (:mod:`pysim.cosim.native`) fills the buffer itself when no block feeds this one."""
-        return self._u, self._idx
-
-    def native_outputs(self) -> tuple[int, int]:
-        """(first slot, count) of this block's outputs in the signal vector, after bind."""
-        return self._out_start, len(self.outputs)
+    def native_block(self) -> tuple[Callable[..., Any], np.ndarray, np.ndarray, np.ndarray]:
+        """(the block's own ``step``, its input buffer, its output view, the signal slots the input
+        gathers), after bind and the first evaluation: the native core (:mod:`pysim.cosim.native`)
+        gathers and calls these itself, and a failure is turned into a :class:`BlockError` by
+        its caller, as :meth:`read_outputs` would."""
+        return self.block.step, self._u, self._y, self._idx
 
     def _first_evaluation(self, t: float) -> None:
         try:

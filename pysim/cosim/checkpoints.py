@@ -1,9 +1,11 @@
-"""When a loop flushes the trace and reports progress: one schedule for every loop of the master.
+"""When a loop flushes the trace, reports progress and moves to the next trace chunk: one schedule
+for every loop of the master.
 
-Why one class: the Python loop and the native core's three loops all flush every ~1 s of simulated
-time and report progress every N ticks, flush first; four copies of that bookkeeping could drift.
-A loop keeps one comparison per tick (``if k >= checkpoints.next``) and calls :meth:`reach` only
-when something is due, so the hot path gets no extra call.
+Why one class: the Python loop and the native core's loops all flush every ~1 s of simulated
+time, report progress every N ticks (the flush first) and start a new chunk of the trace buffer
+after the last row of the current one; copies of that bookkeeping could drift.  A loop keeps one
+comparison per tick (``if k >= checkpoints.next``) and calls :meth:`reach` only when something is
+due, so the hot path gets no extra call; after it, the loop records into ``buffer.current``.
 """
 
 from __future__ import annotations
@@ -11,31 +13,37 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-import numpy as np
+from pysim.cosim.trace_buffer import TraceBuffer
+
+Flush = Callable[[TraceBuffer, int, list[str]], None]
 
 
 class Checkpoints:
-    """The flush and progress points of a run of ``n`` ticks over the trace array ``data``."""
+    """The flush, progress and chunk points of a run of ``n`` ticks over the trace ``buffer``."""
 
-    def __init__(self, n: int, data: np.ndarray, columns: list[str],
-                 flush: Callable[[np.ndarray, int, list[str]], None] | None, flush_every: int,
+    def __init__(self, n: int, buffer: TraceBuffer, flush: Flush | None, flush_every: int,
                  progress: Callable[[int, int], None] | None, progress_every: int) -> None:
-        self.n, self.data, self.columns = n, data, columns
+        self.n, self.buffer = n, buffer
         self.flush, self.flush_every, self.next_flush = flush, flush_every, flush_every
         self.progress, self.progress_every = progress, progress_every
         self.next_progress = progress_every if progress is not None else math.inf
-        self.next = min(self.next_flush, self.next_progress)
+        if buffer.last_row < 1 and n >= 1:  # row 0, recorded before the loop, filled the first chunk
+            buffer.next_chunk()
+        self.next = min(self.next_flush, self.next_progress, buffer.last_row)
 
     def reach(self, k: int) -> int:
         """Do what is due once tick ``k`` is recorded (the flush first); return the next point."""
+        buffer = self.buffer
         if k >= self.next_flush:
             if self.flush is not None:
-                self.flush(self.data, k + 1, self.columns)
+                self.flush(buffer, k + 1, buffer.columns)
             self.next_flush += self.flush_every
         if k >= self.next_progress:
             self.progress(k, self.n)
             self.next_progress += self.progress_every
-        self.next = min(self.next_flush, self.next_progress)
+        if k >= buffer.last_row and k < self.n:
+            buffer.next_chunk()
+        self.next = min(self.next_flush, self.next_progress, buffer.last_row)
         return self.next
 
     def finish(self) -> None:

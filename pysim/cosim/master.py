@@ -23,12 +23,14 @@ Semantics (the shared contract):
 * A delayed input reads, at tick 0, the source's initial value for a stepped output and 0.0
   for a block output (no block has run before t_0).
 * Recording row k holds every recorded signal at t_k (rows 0..N for N steps).  A recorded
-  input of a stepped component shows the value the master set for [t_k, t_{k+1}].
+  input of a stepped component shows the value the master set for [t_k, t_{k+1}].  The rows
+  live in the chunks of a :class:`~pysim.cosim.trace_buffer.TraceBuffer`, allocated as the run
+  reaches them.
 
 Why the data layout: all signals live in one float64 vector ``s``.  Stepped components write
 their outputs straight into slices of ``s``; block outputs are slices of ``s``; inputs are
 gathered with ``s.take(index, None, buffer, "clip")``; recording is one more gather into the
-preallocated trace array.  So the per-tick cost is a fixed number of calls and numpy gathers,
+current preallocated trace chunk.  So the per-tick cost is a fixed number of calls and numpy gathers,
 with no per-tick allocation.
 
 Two loops, one schedule: :meth:`Master._loop` below is the reference; when the native core is
@@ -48,17 +50,19 @@ import time as wallclock
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from pysim.cosim import native as native_core
 from pysim.cosim.block_component import BlockComponent
-from pysim.cosim.checkpoints import Checkpoints
+from pysim.cosim.checkpoints import Checkpoints, Flush
 from pysim.cosim.component import order_by_type
 from pysim.cosim.errors import BlockError, ComponentError, RunInterrupted
 from pysim.cosim.fmu_component import FMUComponent
 from pysim.cosim.spec import BlockSpec, ClassSpec, Endpoint, FMUSpec, SystemDescription
+from pysim.cosim.trace_buffer import TraceBuffer
 
 PARAMETER_CAUSALITIES = ("parameter", "calculatedParameter")
 
@@ -80,13 +84,24 @@ class RunTrace:
     failed_component: dict[str, Any] | None = None
 
 
+ENGINE_DIR = str(Path(__file__).resolve().parent)
+
+
+def _block_traceback(exc: BaseException) -> list[str]:
+    """The last two frames of the block's own code and the exception: the engine's frames (the
+    Python loop's adapter, or the native loop's call) say nothing about the user's bug, and
+    differ between the loops."""
+    frames = [f for f in traceback.extract_tb(exc.__traceback__) if not f.filename.startswith(ENGINE_DIR)]
+    return traceback.format_list(frames[-2:]) + traceback.format_exception_only(exc)
+
+
 def _failure_info(exc: BaseException) -> dict[str, Any] | None:
     if isinstance(exc, ComponentError):
         return {"component": exc.component, "time": exc.time, "function": exc.function, "status": exc.status,
                 "log": exc.log}
     if isinstance(exc, BlockError):
         return {"component": exc.component, "time": exc.time,
-                "traceback": traceback.format_exception(exc.__cause__)[-3:] if exc.__cause__ else [exc.cause_text]}
+                "traceback": _block_traceback(exc.__cause__) if exc.__cause__ else [exc.cause_text]}
     return None
 
 
@@ -246,27 +261,26 @@ class Master:
             c.write_inputs(t0)
 
     # ------------------------------------------------------------ run
-    def run(self, flush: Callable[[np.ndarray, int, list[str]], None] | None = None,
-            progress: Callable[[int, int], None] | None = None, progress_every: int = 500,
-            flush_seconds: float = 1.0) -> RunTrace:
-        """Simulate.  ``flush(data, rows, columns)`` is called every ~``flush_seconds`` of simulated
-        time and at the end (also after a failure), so a caller can keep the trace on disk."""
+    def run(self, flush: Flush | None = None, progress: Callable[[int, int], None] | None = None,
+            progress_every: int = 500, flush_seconds: float = 1.0) -> RunTrace:
+        """Simulate.  ``flush(buffer, rows, columns)`` is called every ~``flush_seconds`` of simulated
+        time and at the end (also after a failure), so a caller can keep the trace on disk:
+        ``buffer[a:b]`` are rows a..b-1 (:class:`TraceBuffer`)."""
         sysd = self.system
         h, n_ticks = sysd.step, sysd.n_ticks
         wall_start = wallclock.perf_counter()
         status, error, exc_kept, failed = "completed", None, None, None
-        data = np.zeros((0, 1))
+        buffer: TraceBuffer | None = None
         interrupted: BaseException | None = None
         self.columns = ["time"] + [ep.label for ep in sysd.recording]
         try:
             self._instantiate()
             self._layout()
-            data = np.empty((n_ticks + 1, len(self.columns)))
-            data[:, 0] = np.arange(n_ticks + 1) * h
+            buffer = TraceBuffer(self.columns, n_ticks + 1, h)
             self._initialize()
-            self.s.take(self._rec_idx, None, data[0, 1:], "clip")
+            self.s.take(self._rec_idx, None, buffer.current[0, 1:], "clip")
             self._rows_done = 1
-            self._loop(data, flush, progress, progress_every, max(1, round(flush_seconds / h)))
+            self._loop(buffer, flush, progress, progress_every, max(1, round(flush_seconds / h)))
         except (ComponentError, BlockError) as exc:
             status, error, exc_kept, failed = "failed", str(exc), exc, _failure_info(exc)
         except (KeyboardInterrupt, RunInterrupted) as exc:
@@ -276,11 +290,12 @@ class Master:
             status, error, exc_kept = "failed", f"{type(exc).__name__}: {exc}", exc
         finally:
             self._close()
-        rows = self._rows_done
+        rows = self._rows_done if buffer is not None else 0
         wall = wallclock.perf_counter() - wall_start
         if flush is not None and rows:
-            flush(data, rows, self.columns)
-        trace = RunTrace(status, self._ticks_done, rows, self.columns, data[:rows], wall, self.model_parameters,
+            flush(buffer, rows, self.columns)
+        data = buffer.rows(0, rows) if buffer is not None else np.zeros((0, len(self.columns)))
+        trace = RunTrace(status, self._ticks_done, rows, self.columns, data, wall, self.model_parameters,
                          self._events(), error, exc_kept, failed)
         if interrupted is not None:
             trace.exception = interrupted
@@ -293,12 +308,12 @@ class Master:
             except Exception:  # pragma: no cover - freeing must not hide the real error
                 pass
 
-    def _loop(self, data: np.ndarray, flush: Callable[[np.ndarray, int, list[str]], None] | None,
-              progress: Callable[[int, int], None] | None, progress_every: int, flush_every: int) -> None:
+    def _loop(self, buffer: TraceBuffer, flush: Flush | None, progress: Callable[[int, int], None] | None,
+              progress_every: int, flush_every: int) -> None:
         """The hot loop; locals are bound up front because attribute lookups dominate at this scale."""
-        points = Checkpoints(self.system.n_ticks, data, self.columns, flush, flush_every, progress, progress_every)
+        points = Checkpoints(self.system.n_ticks, buffer, flush, flush_every, progress, progress_every)
         if self.native:
-            native_core.NativeLoop(self, data).run(points)
+            native_core.NativeLoop(self, buffer).run(points)
             return
         sysd = self.system
         h, n_ticks = sysd.step, sysd.n_ticks
@@ -309,7 +324,7 @@ class Master:
         writers = [c.write_inputs for c in comps]
         blocks = [(b.write_inputs, b.read_outputs) for b in self.blocks.values()]
         rec_idx = self._rec_idx
-        rec = data[:, 1:]
+        rec, row0 = buffer.current[:, 1:], buffer.row0
         has_delays = len(self._delay_src) > 0
         update_delays = self._update_delays
         self._ticks_done = 0
@@ -328,13 +343,14 @@ class Master:
             for gather, evaluate in blocks:
                 gather(t)
                 evaluate(t)
-            take(rec_idx, None, rec[k], "clip")
+            take(rec_idx, None, rec[k - row0], "clip")
             self._rows_done = k + 1
             if k < n_ticks:
                 for write in writers:
                     write(t)
             if k >= next_point:
                 next_point = points.reach(k)
+                rec, row0 = buffer.current[:, 1:], buffer.row0
             t_prev = t
         points.finish()
 

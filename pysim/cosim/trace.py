@@ -61,7 +61,8 @@ def _batch(data: np.ndarray, columns: list[str]) -> Any:
 
 
 class TraceWriter:
-    """Appends rows ``data[written:upto]`` to a CSV file (header written at creation)."""
+    """Appends rows ``data[written:upto]`` to a CSV file (header written at creation); ``data`` is
+    the run's :class:`~pysim.cosim.trace_buffer.TraceBuffer` or any array of its rows."""
 
     def __init__(self, path: Path, columns: list[str]) -> None:
         self.path = Path(path)

@@ -1,20 +1,23 @@
-"""The native stepping core (``core.c``) and its thin ctypes binding; the master's fast loop.
+"""The native stepping core (``core.c``, ``python_blocks.c``) and its thin ctypes binding; the
+master's fast loop.
 
 Why: see ``core.c``.  The master's semantics are not re-implemented here, only re-scheduled:
-the C core does what each FMUComponent's ``do_step``/``read_outputs``/``write_inputs`` would do,
-in the same order, on the same buffers, and everything else (Python blocks, Python components
-such as the HIL bench, initialization, flushing, progress) stays in Python.  Three schedules:
+the C core does what each FMUComponent's ``do_step``/``read_outputs``/``write_inputs`` and each
+BlockComponent's ``write_inputs``/``read_outputs`` would do, in the same order, on the same
+buffers, and everything else (initialization, flushing, progress, Python stepped components such
+as the HIL bench) stays in Python.  Two schedules:
 
-* only FMUs: ``pysim_run`` over stretches of ticks up to the next flush/progress point, with
-  the GIL released (ctypes.CDLL releases it around every call);
-* FMUs and Python blocks: per tick the blocks in Python, then one ``pysim_between`` call
-  (record k, set inputs, step to k+1, delays, get outputs at t_{k+1});
+* FMUs and Python blocks (or FMUs only): ``pysim_run`` over stretches of ticks up to the next
+  flush, progress or trace-chunk point, one foreign call per stretch; the blocks are called from C
+  through the C API, and without blocks the stretch runs with the GIL released;
 * FMUs and Python stepped components: per tick the phases in file order, consecutive FMUs in
   one C call per phase, the others through their Python methods.
 
 The pure-Python loop stays the reference and the fallback: used when the library is not built,
 or when asked for (``PYSIM_NATIVE=0`` or ``pysim.simulate(..., native=False)``).  Build with
-``python -m pysim.cosim.native build`` (setup.sh and the tests do).
+``python -m pysim.cosim.native build`` (setup.sh and the tests do); it needs the C compiler the
+FMUs need and Python's own C headers (``Python.h``, part of every CPython install but Debian's,
+where they are the ``python3.11-dev`` package).
 """
 
 from __future__ import annotations
@@ -29,14 +32,18 @@ from typing import Any
 import numpy as np
 
 from pysim.cosim.checkpoints import Checkpoints
+from pysim.cosim.errors import BlockError
+from pysim.cosim.trace_buffer import TraceBuffer
 
 HERE = Path(__file__).resolve().parent
-SOURCE = HERE / "core.c"
+SOURCES = (HERE / "core.c", HERE / "python_blocks.c")
+HEADERS = (HERE / "core.h",)
 LIB_PATH = HERE.parents[2] / "build" / "native" / "libpysim_core.so"
 ENV = "PYSIM_NATIVE"
 KINDS = ("Real", "Integer", "Boolean")
 FUNCTIONS = ["fmi2DoStep"] + [f"fmi2Get{k}" for k in KINDS] + [f"fmi2Set{k}" for k in KINDS]
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
+_BLOCK_ERROR = 2  # pysim_run: a Python block raised (its exception is set)
 
 _p, _i64, _i32, _f64 = ctypes.c_void_p, ctypes.c_int64, ctypes.c_int32, ctypes.c_double
 
@@ -49,18 +56,36 @@ class _Unit(ctypes.Structure):
 
 class _Core(ctypes.Structure):
     _fields_ = [("n_units", _i64), ("units", _p), ("s", _p), ("n_delays", _i64), ("delay_src", _p),
-                ("delay_start", _i64), ("n_rec", _i64), ("rec_idx", _p), ("data", _p), ("n_cols", _i64),
-                ("n_pre", _i64), ("pre_dst", _p), ("pre_src", _p), ("h", _f64), ("n_ticks", _i64), ("ticks_done", _i64), ("rows_done", _i64),
+                ("delay_start", _i64), ("n_rec", _i64), ("rec_idx", _p), ("data", _p), ("row0", _i64),
+                ("n_cols", _i64), ("h", _f64), ("n_ticks", _i64), ("ticks_done", _i64), ("rows_done", _i64),
                 ("fail_unit", _i64), ("fail_function", _i32), ("fail_status", _i32), ("fail_time", _f64)]
 
 
+class _PyBlock(ctypes.Structure):
+    _fields_ = [("step", ctypes.py_object), ("u", ctypes.py_object), ("y", ctypes.py_object), ("u_data", _p),
+                ("n_in", _i64), ("in_slot", _p)]
+
+
+class _PyBlocks(ctypes.Structure):
+    _fields_ = [("n_blocks", _i64), ("blocks", _p), ("fail_block", _i64), ("fail_time", _f64)]
+
+
 def build(out: Path = LIB_PATH) -> Path:
-    """Compile core.c with the system C compiler against fmpy's FMI 2.0 headers (as the FMUs)."""
+    """Compile the core with the system C compiler against fmpy's FMI 2.0 headers (as the FMUs)
+    and this Python's C headers."""
+    import sysconfig
+
     from fmus.build import BuildError, c_compiler, fmi2_headers
 
+    python_include = Path(sysconfig.get_paths()["include"])
+    if not (python_include / "Python.h").is_file():
+        raise BuildError(f"building the native core needs Python's C headers, and {python_include} has no "
+                         "Python.h; install them (Debian/Ubuntu: apt-get install python3.11-dev), or run "
+                         "without the core (the Python loop: PYSIM_NATIVE=0)")
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_name(f".{out.name}.{os.getpid()}.partial")
-    cmd = [c_compiler(), *CFLAGS, "-I", str(fmi2_headers()), str(SOURCE), "-o", str(partial)]
+    cmd = [c_compiler(), *CFLAGS, "-I", str(fmi2_headers()), "-I", str(python_include),
+           *map(str, SOURCES), "-o", str(partial)]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         partial.unlink(missing_ok=True)
@@ -70,27 +95,33 @@ def build(out: Path = LIB_PATH) -> Path:
 
 
 def is_stale(lib: Path | None = None) -> bool:
-    """Missing, or older than core.c (then the Python loop runs: never a stale core)."""
+    """Missing, or older than one of its sources (then the Python loop runs: never a stale core)."""
     lib = LIB_PATH if lib is None else lib
-    return not lib.is_file() or lib.stat().st_mtime_ns < SOURCE.stat().st_mtime_ns
+    return not lib.is_file() or any(lib.stat().st_mtime_ns < src.stat().st_mtime_ns for src in SOURCES + HEADERS)
 
 
 _lib: Any = None
 
 
 def library() -> Any:
-    """The loaded core, or None when it is not built (or is older than core.c)."""
+    """The loaded core, or None when it is not built (or is older than its sources).
+
+    Loaded twice, as one library: through ctypes.CDLL for the per-phase calls (which release the
+    GIL) and through ctypes.PyDLL for ``pysim_run``, which calls Python blocks and so needs the
+    GIL held and any exception they raise passed on (``run``)."""
     global _lib
     if _lib is None and not is_stale():
         lib = ctypes.CDLL(str(LIB_PATH))
         core = ctypes.POINTER(_Core)
         for name, args in {"pysim_step": [core, _i64, _i64, _i64], "pysim_read": [core, _i64, _i64, _i64],
-                           "pysim_write": [core, _i64, _i64, _i64], "pysim_advance": [core, _i64],
-                           "pysim_run": [core, _i64, _i64]}.items():
+                           "pysim_write": [core, _i64, _i64, _i64]}.items():
             fn = getattr(lib, name)
             fn.argtypes, fn.restype = args, ctypes.c_int
         lib.pysim_delays.argtypes, lib.pysim_delays.restype = [core], None
         lib.pysim_record.argtypes, lib.pysim_record.restype = [core, _i64], None
+        run = ctypes.PyDLL(str(LIB_PATH)).pysim_run
+        run.argtypes, run.restype = [core, _i64, _i64, ctypes.POINTER(_PyBlocks)], ctypes.c_int
+        lib.run = run
         _lib = lib
     return _lib
 
@@ -102,7 +133,7 @@ def wanted(native: bool | None) -> bool:
     if native is None:
         return os.environ.get(ENV, "1").strip().lower() not in ("0", "false", "no", "off") and library() is not None
     if native and library() is None:
-        raise RuntimeError(f"the native core is not built ({LIB_PATH} is missing or older than {SOURCE.name}); "
+        raise RuntimeError(f"the native core is not built ({LIB_PATH} is missing or older than its sources); "
                            "build it with `python -m pysim.cosim.native build`, or run with native=False")
     return bool(native)
 
@@ -116,18 +147,20 @@ def _addr(obj: Any) -> int:
 
 
 class NativeLoop:
-    """The master's ``_loop`` with the FMU work in C (see module docstring).
+    """The master's ``_loop`` with the FMU and block work in C (see module docstring).
 
-    Built after :meth:`Master._layout` (the components are bound, the buffers exist)."""
+    Built after :meth:`Master._layout` and initialization (the components are bound, the blocks
+    have had their first evaluation, the buffers exist)."""
 
-    def __init__(self, master: Any, data: np.ndarray) -> None:
+    def __init__(self, master: Any, buffer: TraceBuffer) -> None:
         self.lib = library()
         self.master = master
+        self.buffer = buffer
         comps = list(master.components.values())
         self.fmus = [c for c in comps if callable(getattr(c, "native_unit", None))]
         self.others = [c for c in comps if c not in self.fmus]
         units = (_Unit * max(1, len(self.fmus)))()
-        self._keep: list[Any] = [units, data]
+        self._keep: list[Any] = [units]
         for unit, comp in zip(units, self.fmus):
             info = comp.native_unit()
             unit.instance, unit.do_step, unit.out_start = info["instance"], info["do_step"], info["out_start"]
@@ -144,35 +177,34 @@ class NativeLoop:
         s = master.s
         delay_src = np.ascontiguousarray(master._delay_src, dtype=np.int64)
         rec_idx = np.ascontiguousarray(master._rec_idx, dtype=np.int64)
-        if not (data.flags.c_contiguous and data.dtype == np.float64 and s.flags.c_contiguous):
-            raise ValueError("the native core needs C-contiguous float64 signals and trace")
+        if not s.flags.c_contiguous:
+            raise ValueError("the native core needs a C-contiguous float64 signal vector")
         self._keep += [delay_src, rec_idx, s]
-        # Blocks whose inputs come from no block (FMU outputs, constants, delays) get them from C,
-        # only when no Python stepped component is there (its outputs arrive after the C reads).
-        block_slots = set()
-        for block in master.blocks.values():
-            start, n_out = block.native_outputs()
-            block_slots.update(range(start, start + n_out))
-        self.pre_gathered: set[str] = set()
-        dst: list[int] = []
-        src: list[int] = []
-        if not self.others:
-            for name, block in master.blocks.items():
-                u, slots = block.native_inputs()
-                if not block_slots.intersection(int(i) for i in slots):
-                    self.pre_gathered.add(name)
-                    dst += [u.ctypes.data + 8 * j for j in range(len(u))]
-                    src += [int(i) for i in slots]
-        pre_dst = (ctypes.c_void_p * max(1, len(dst)))(*dst)
-        pre_src = np.array(src, dtype=np.int64)
-        self._keep += [pre_dst, pre_src]
+        self.block_names = list(master.blocks)
+        table = (_PyBlock * max(1, len(self.block_names)))()
+        for entry, block in zip(table, master.blocks.values()):
+            step, u, y, slots = block.native_block()
+            if not (u.flags.c_contiguous and u.dtype == np.float64):
+                raise ValueError(f"block '{block.name}': the native core needs a C-contiguous float64 input buffer")
+            slots = np.ascontiguousarray(slots, dtype=np.int64)
+            self._keep.append(slots)
+            entry.step, entry.u, entry.y = step, u, y
+            entry.u_data, entry.n_in, entry.in_slot = _addr(u), len(u), _addr(slots)
+        self.blocks = _PyBlocks(len(self.block_names), ctypes.addressof(table), -1, 0.0)
+        self._keep.append(table)
         sysd = master.system
         self.core = _Core(len(self.fmus), ctypes.addressof(units), s.ctypes.data, len(delay_src),
-                          _addr(delay_src), master._delay_start, len(rec_idx), _addr(rec_idx), data.ctypes.data,
-                          data.shape[1], len(dst), ctypes.addressof(pre_dst), _addr(pre_src), sysd.step,
-                          sysd.n_ticks, 0, 0, -1, 0, 0, 0.0)
+                          _addr(delay_src), master._delay_start, len(rec_idx), _addr(rec_idx), 0, 0,
+                          len(buffer.columns), sysd.step, sysd.n_ticks, 0, 0, -1, 0, 0, 0.0)
+        self._follow()
         self.ref = ctypes.byref(self.core)
-        self.ptr = ctypes.c_void_p(ctypes.addressof(self.core))  # for the untyped per-tick call
+
+    def _follow(self) -> None:
+        """Point the core at the buffer's current chunk (after a checkpoint may have started one)."""
+        chunk = self.buffer.current
+        if not (chunk.flags.c_contiguous and chunk.dtype == np.float64):  # pragma: no cover - TraceBuffer makes them so
+            raise ValueError("the native core needs C-contiguous float64 trace chunks")
+        self.core.data, self.core.row0 = chunk.ctypes.data, self.buffer.row0
 
     # ------------------------------------------------------------ failures and bookkeeping
     def _check(self, rc: int) -> None:
@@ -199,46 +231,29 @@ class NativeLoop:
         try:
             if self.others:
                 self._run_mixed(points)
-            elif m.blocks:
-                self._run_blocks(points)
             else:
-                self._run_c(points)
+                self._run_stretches(points)
         finally:
             self._sync()
         points.finish()
 
-    def _run_c(self, points: Checkpoints) -> None:
-        """No Python between the FMUs: C runs up to the next flush or progress point."""
+    def _run_stretches(self, points: Checkpoints) -> None:
+        """FMUs and Python blocks: C runs up to the next checkpoint, calling the blocks itself."""
         n = self.master.system.n_ticks
-        run, ref, check = self.lib.pysim_run, self.ref, self._check
+        run, ref, check, blocks = self.lib.run, self.ref, self._check, ctypes.byref(self.blocks)
         k = 1
         while k <= n:
             stop = min(n, points.next)
-            check(run(ref, k, stop))
+            try:
+                rc = run(ref, k, stop, blocks)
+            except Exception as exc:  # what BlockComponent.read_outputs does with a block's exception
+                self._sync()
+                raise BlockError(self.block_names[self.blocks.fail_block], self.blocks.fail_time, exc) from exc
+            check(rc)
             k = stop + 1
             if stop >= points.next:
                 points.reach(stop)
-
-    def _run_blocks(self, points: Checkpoints) -> None:
-        """FMUs and Python blocks: one C call per tick between the blocks."""
-        m = self.master
-        h, n = m.system.step, m.system.n_ticks
-        calls: list[Callable[[float], None]] = []  # the blocks in order: gather (unless C did) and evaluate
-        for name, b in m.blocks.items():
-            calls += [b.read_outputs] if name in self.pre_gathered else [b.write_inputs, b.read_outputs]
-        # untyped handle, argument prebuilt: the cheapest foreign call ctypes makes
-        between = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(self.lib.pysim_between, ctypes.c_void_p).value)
-        ptr, check = self.ptr, self._check
-        next_point = points.next
-        check(self.lib.pysim_advance(self.ref, 1))
-        for k in range(1, n + 1):
-            t = k * h
-            for call in calls:
-                call(t)
-            if between(ptr):  # record k; set inputs, step to k+1, delays, get outputs at t_{k+1}
-                check(1)
-            if k >= next_point:
-                next_point = points.reach(k)
+                self._follow()
 
     def _run_mixed(self, points: Checkpoints) -> None:
         """Python stepped components among the FMUs: each phase in file order, consecutive FMUs
@@ -291,4 +306,5 @@ class NativeLoop:
                     call(k, t_prev, t, dt)
             if k >= next_point:
                 next_point = points.reach(k)
+                self._follow()
             t_prev = t

@@ -1,0 +1,74 @@
+/* The Python blocks inside the native core's tick loop, through the CPython C API.
+ *
+ * Why: with the blocks evaluated by a Python loop, each tick of a system of FMUs and Python blocks
+ * cost one ctypes call into the core (~0.3-0.5 us, more than the FMU work it wrapped), a closure
+ * per block and the loop's own bytecode.  Here the loop is C (core.c's pysim_ticks) and each block
+ * is one vectorcall of its own step(t, u, y), with u gathered from the signal vector in C first:
+ * exactly what BlockComponent.write_inputs and read_outputs do, in the same order, so the trace is
+ * the same bit for bit.
+ *
+ * pysim_run is called through ctypes.PyDLL, so the GIL is held and a Python exception left set
+ * here is raised by ctypes in the caller; which block raised, and when, is kept in the block table
+ * for the caller's BlockError.  Without blocks the stretch runs with the GIL released, as before. */
+
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include "core.h"
+
+typedef struct {
+    PyObject *step;          /* the block's own step(t, u, y), bound */
+    PyObject *u;             /* its input array (what step receives) ... */
+    PyObject *y;             /* ... and its output view of the signal vector */
+    double *u_data;          /* u's buffer */
+    int64_t n_in;
+    const int64_t *in_slot;  /* the slots of s that u gathers */
+} PyBlock;
+
+typedef struct {
+    int64_t n_blocks;
+    PyBlock *blocks;         /* in evaluation order */
+    int64_t fail_block;      /* set when a block raised */
+    double fail_time;
+} PyBlocks;
+
+static int evaluate_blocks(Core *core, int64_t k, void *context) {
+    PyBlocks *table = (PyBlocks *)context;
+    const double t = (double)k * core->h; /* what the Python loop computes as k * h */
+    const double *s = core->s;
+    PyObject *time = PyFloat_FromDouble(t);
+    if (!time) return 1;
+    /* argv[0] is scratch for the callee (PY_VECTORCALL_ARGUMENTS_OFFSET: a bound method puts
+     * self there instead of building a new tuple) */
+    PyObject *argv[4] = {NULL, time, NULL, NULL};
+    for (int64_t b = 0; b < table->n_blocks; b++) {
+        PyBlock *blk = &table->blocks[b];
+        for (int64_t j = 0; j < blk->n_in; j++) blk->u_data[j] = s[blk->in_slot[j]];
+        argv[2] = blk->u;
+        argv[3] = blk->y;
+        PyObject *res = PyObject_Vectorcall(blk->step, argv + 1, 3 | PY_VECTORCALL_ARGUMENTS_OFFSET, NULL);
+        if (!res) {
+            table->fail_block = b;
+            table->fail_time = t;
+            Py_DECREF(time);
+            return 1;
+        }
+        Py_DECREF(res);
+    }
+    Py_DECREF(time);
+    return 0;
+}
+
+/* Ticks k0..k1: 0 done, 1 an FMU failed (core->fail_*), 2 a block raised (table->fail_*, the
+ * exception set). */
+int pysim_run(Core *core, int64_t k0, int64_t k1, PyBlocks *table) {
+    int rc;
+    if (table->n_blocks == 0) {
+        Py_BEGIN_ALLOW_THREADS
+        rc = pysim_ticks(core, k0, k1, NULL, NULL);
+        Py_END_ALLOW_THREADS
+    } else {
+        rc = pysim_ticks(core, k0, k1, evaluate_blocks, table);
+    }
+    return rc;
+}
