@@ -20,9 +20,9 @@ TABLE_I = AcrobotParams.table_one().as_dict()
 def test_state_is_on_the_manifold_with_the_requested_momentum(q_u, p_u, I):
     x = on_manifold(TABLE_I, q_u, p_u, I)
     P = AcrobotParams.from_mapping(TABLE_I)
-    pu, pa = momenta(P, x["q_u"], x["q_a"], x["dq_u"], x["dq_a"])
+    pu, _ = momenta(P, x["q_u"], x["q_a"], x["dq_u"], x["dq_a"])
     assert x["q_u"] == q_u and pu == pytest.approx(p_u, abs=1e-15)
-    e, de, _, _ = constraint_terms(P, 1.0, I, x["q_u"], x["q_a"], pu, pa)
+    e, de, _, _ = constraint_terms(P, 1.0, I, x["q_u"], x["q_a"], x["dq_u"], x["dq_a"])
     assert abs(e) < 1e-15 and abs(de) < 1e-12
 
 

@@ -74,8 +74,7 @@ def test_E_H_match_finite_differences_of_independent_plant():
         x0 = [float(rng.uniform(-3, 3)), float(rng.uniform(-1, 1)), float(rng.uniform(-5, 5)),
               float(rng.uniform(-5, 5))]
         m11, m12, m22 = M_of(x0[1])
-        pu, pa = m11 * x0[2] + m12 * x0[3], m12 * x0[2] + m22 * x0[3]
-        e, de, E, H = constraint_terms(P, qbar, I, x0[0], x0[1], pu, pa)
+        e, de, E, H = constraint_terms(P, qbar, I, *x0)
         for tau in (0.0, 0.3):
             # integrate forwards and backwards from x0 for a central difference
             hstep = 1e-4

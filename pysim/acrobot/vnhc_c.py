@@ -2,7 +2,7 @@
 
 Why: the Python controller's step is ~85 float operations of interpreted arithmetic, the largest
 cost left in the Fig. 5 loop once the FMU calls are in C (see pysim.cosim.native).  The same
-lines of :func:`pysim.acrobot.vnhc._constraint_terms` and :func:`~pysim.acrobot.vnhc.momenta`,
+lines of :func:`pysim.acrobot.vnhc._constraint_terms`,
 given CasADi's cos/sin/atan instead of math's, build a symbolic expression; CasADi writes it as
 plain C, compiled once per set of constants and cached under ``build/vnhc/``.  The Python
 controller stays the reference (tests compare the two); this one is used only when asked for
@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from pysim.acrobot.vnhc import _constraint_terms, momenta
+from pysim.acrobot.vnhc import _constraint_terms
 
 CACHE_DIR = Path(__file__).resolve().parents[2] / "build" / "vnhc"
 NAME = "vnhc_torque"
@@ -34,9 +34,8 @@ def torque_law(plant: tuple[float, ...], qbar: float, kp: float, kd: float, tau_
     u = ca.SX.sym("u", 5)
     q_u, q_a, dq_u, dq_a, I = (u[i] for i in range(5))
     k0, k1, k2, gu, ga = plant
-    p_u, p_a = momenta(k0, k1, k2, q_a, dq_u, dq_a, cos=ca.cos)
-    e, de, E, H = _constraint_terms(k0, k1, k2, gu, ga, qbar, I, q_u, q_a, p_u, p_a,
-                                    cos=ca.cos, sin=ca.sin, atan=ca.atan)
+    e, de, E, H, p_u = _constraint_terms(k0, k1, k2, gu, ga, qbar, I, q_u, q_a, dq_u, dq_a,
+                                         cos=ca.cos, sin=ca.sin, atan=ca.atan)
     tau = -(E + kp * e + kd * de) / H
     if math.isfinite(tau_max):
         tau = ca.fmin(ca.fmax(tau, -tau_max), tau_max)
