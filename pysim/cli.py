@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Optional
 
 import typer
-from rich.console import Console
 
 from pysim.api import load, simulate
 from pysim.cosim.errors import RunFolderError, RunInterrupted, SystemFileError
@@ -35,8 +34,16 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-err = Console(stderr=True, highlight=False)
-out = Console(highlight=False)
+
+
+def say(text: str) -> None:
+    """A line to stdout, as written: plain print, not rich (whose import was 30 ms of a run)."""
+    print(text, flush=True)
+
+
+def tell(text: str) -> None:
+    """A line to stderr, as written (no markup: ``[simulation]`` survives)."""
+    print(text, file=sys.stderr, flush=True)
 
 EXIT_FAILED, EXIT_INVALID = 1, 2
 TraceFormat = Literal["csv", "parquet", "none"]
@@ -57,7 +64,7 @@ DebugOpt = Annotated[bool, typer.Option("--debug", help="Show Python tracebacks 
 
 
 def _error(text: str) -> None:
-    err.print("error: " + text, markup=False, soft_wrap=True)
+    tell("error: " + text)
 
 
 def _overrides(set_: list[str] | None, fmu: list[str] | None) -> dict[str, Any]:
@@ -87,7 +94,7 @@ def _load(scenario: Path, set_: list[str] | None, stop_time: float | None, step:
         _error(str(exc))
         raise typer.Exit(EXIT_INVALID) from None
     for w in system.warnings:
-        err.print("warning: " + w, markup=False, soft_wrap=True)
+        tell("warning: " + w)
     return system
 
 
@@ -96,8 +103,8 @@ def check(scenario: ScenarioArg, set_: SetOpt = None, fmu: FmuOpt = None, stop_t
           step: StepOpt = None) -> None:
     """Load and validate a system description, print its wiring, run nothing (no port is opened)."""
     system = _load(scenario, set_, stop_time, step, fmu)
-    out.print(system.wiring(), markup=False)
-    out.print("ok", style="green")
+    say(system.wiring())
+    typer.secho("ok", fg="green")
 
 
 @app.command()
@@ -131,8 +138,8 @@ def run(
         if bar:
             bar.close()
         name = exc.signal_name if isinstance(exc, RunInterrupted) else "SIGINT"
-        err.print(f"interrupted by {name}: partial results in {out_dir} (trace.csv, run.json, events.json, "
-                  "summary.json where it could be computed)", markup=False)
+        tell(f"interrupted by {name}: partial results in {out_dir} (trace.csv, run.json, events.json, "
+             "summary.json where it could be computed)")
         raise typer.Exit(128 + int(getattr(signal, name, signal.SIGINT))) from None
     except Exception:
         if bar:
@@ -144,15 +151,15 @@ def run(
     if bar:
         bar.close()
     for w in result.warnings[len(system.warnings):]:
-        err.print("warning: " + w, markup=False, soft_wrap=True)
+        tell("warning: " + w)
     if result.status != "completed":
         t_last = result.time[-1] if result.rows else 0.0
-        err.print(f"run failed after {result.ticks} of {system.n_ticks} steps (trace up to t={t_last:.6g} s "
-                  f"in {out_dir}/trace.csv):", markup=False)
-        err.print(result.error or "", markup=False, soft_wrap=True)
+        tell(f"run failed after {result.ticks} of {system.n_ticks} steps (trace up to t={t_last:.6g} s "
+             f"in {out_dir}/trace.csv):")
+        tell(result.error or "")
     rtf = result.ticks * system.step / result.wall_time if result.wall_time else float("nan")
-    out.print(f"{result.status}: {result.ticks} steps, {result.wall_time:.3g} s wall, "
-              f"{rtf:.1f}x real time -> {out_dir}", markup=False)
+    say(f"{result.status}: {result.ticks} steps, {result.wall_time:.3g} s wall, "
+        f"{rtf:.1f}x real time -> {out_dir}")
     if result.status != "completed":
         raise typer.Exit(EXIT_FAILED)
 
@@ -165,7 +172,7 @@ def status(folder: Annotated[Path, typer.Argument(help="A run folder (the --out 
         _error(f"{folder} holds no run (no run.json)")
         raise typer.Exit(EXIT_FAILED)
     keys = ("status", "error", "system", "started", "pid", "host", "ticks_done", "ticks_planned", "t_last_recorded")
-    out.print(json.dumps({k: info.get(k) for k in keys if k in info}, indent=2), markup=False)
+    say(json.dumps({k: info.get(k) for k in keys if k in info}, indent=2))
     if info["status"] not in ("completed", "running"):
         raise typer.Exit(EXIT_FAILED)
 
