@@ -26,7 +26,7 @@ from hil.bridge import BenchComponent
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "hil_emulated.toml"
 START = {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}}
-LOOSE_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.02}
+LOOSE_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.1}  # as scenarios/hil_emulated.toml, which says why
 
 
 @pytest.fixture(scope="module")

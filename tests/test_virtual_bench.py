@@ -229,11 +229,14 @@ def test_out_of_range_servo_reply_is_flagged(bench_factory):
 
 def test_latency_fault_delays_replies(bench_factory):
     def rtt(client):
-        """Round trips of MODE TORQUE_OFF -> its ACK (matched by seq, so no stale reply counts)."""
+        """Round trips of MODE TORQUE_OFF -> its ACK (matched by seq, so no stale reply counts),
+        timed from before the write: send() returns after it, and on a slow machine the bench had
+        sometimes read the frame by then (r3 = 1.08 ms < the 1.36 ms of wire time, seen)."""
         t = []
         for _ in range(5):
             cmd = ModeCommand(mode=Mode.TORQUE_OFF)
-            sent = client.send(cmd)
+            sent = time.monotonic()
+            client.send(cmd)
             arrived, _ = client.wait_for(lambda m: isinstance(m, Ack) and m.acked_seq == cmd.seq, 1.0)
             t.append(arrived - sent)
         return min(t)
