@@ -150,3 +150,25 @@ def test_results_are_cached_by_path_size_and_mtime(typed_io, tmp_path, monkeypat
 
 def test_the_module_names_no_plant():
     assert "acrobot" not in open(fmu_binary.__file__).read().lower()
+
+
+def test_a_library_that_passed_is_not_probed_again_by_the_next_process(typed_io, tmp_path, monkeypatch):
+    """The disk cache: keyed by the library's bytes, it holds passes only."""
+    monkeypatch.setenv(fmu_binary.PROBE_CACHE_ENV, str(tmp_path / "cache"))
+    children = []
+    real_run = fmu_binary.subprocess.run
+    monkeypatch.setattr(fmu_binary.subprocess, "run",  # counts the probes (not the compiler run below)
+                        lambda cmd, **k: (children.append(cmd) if fmu_binary._PROBE in cmd else None) or real_run(cmd, **k))
+    md = fmpy.read_model_description(typed_io)
+    fmu_binary._cached.cache_clear()
+    assert binary_problems(typed_io, md) == [] and len(children) == 1
+    fmu_binary._cached.cache_clear()  # as in a new process
+    assert binary_problems(typed_io, md) == [] and len(children) == 1  # remembered: no child
+    assert len(list((tmp_path / "cache").iterdir())) == 1
+    lib = _compile(tmp_path, "partial", "const char *fmi2GetVersion(void) { return \"2.0\"; }\n")
+    data = lib.read_bytes()
+    partial = rewrite_fmu(typed_io, tmp_path / "partial.fmu", lambda m, d: data if m == SO else d)
+    for _ in range(2):  # a failure is probed again each time, never remembered
+        fmu_binary._cached.cache_clear()
+        assert "does not export the FMI functions" in binary_problems(partial, md)[0]
+    assert len(children) == 3 and len(list((tmp_path / "cache").iterdir())) == 1

@@ -29,7 +29,12 @@ loadable-segment check; cut by 1 or 2000 bytes it still loads (only the section 
 table, which the linker writes last, is lost) but fails the section-header check. So the
 probe runs only when the ELF checks pass: it is then the one check that can find a missing
 dependency or symbol. Results are cached per (path, size, mtime), so a batch that loads one system many
-times pays once.
+times pays once; and a library that passed the probe is remembered on disk by the SHA-256 of its
+bytes (with the FMI functions and this interpreter), so the next process, e.g. the next
+``pysim run``, skips the child: 37 ms of a 0.6-0.8 s CLI run of Fig. 5 here, 110 ms for the
+3-FMU bench chain.  Only passes are remembered: a library that failed is probed again each time,
+and a changed file has another hash.  The folder is ``$PYSIM_PROBE_CACHE``, else
+``$XDG_CACHE_HOME/pysim/loadable`` (``~/.cache/pysim/loadable``); deleting it is always safe.
 
 The ELF header is read with ``struct``: the checks need only its fixed fields (the ELF
 specification's 52/64-byte layout) and the program header table, and they must work on
@@ -39,6 +44,8 @@ exactly the damaged files an ELF library raises on.
 from __future__ import annotations
 
 import functools
+import hashlib
+import os
 import platform
 import signal
 import struct
@@ -52,6 +59,7 @@ import fmpy
 from fmpy.fmi2 import FMU2Model, FMU2Slave
 
 PROBE_TIMEOUT_S = 30.0
+PROBE_CACHE_ENV = "PYSIM_PROBE_CACHE"
 
 # e_machine values (ELF specification / <elf.h>) of the machines Linux FMUs are built for.
 MACHINES = {3: "x86 (i386)", 8: "MIPS", 20: "PowerPC", 21: "PowerPC64", 22: "IBM S/390", 40: "ARM (32-bit)",
@@ -133,7 +141,33 @@ def _problems(fmu: Path, identifier: str, functions: tuple[str, ...]) -> list[st
         problems = _elf_problems(data, where, plat, host)
         if problems:
             return problems
-    return _probe(data, where, host, functions)
+    return _remembered_probe(data, where, host, functions)
+
+
+def probe_cache_dir() -> Path:
+    """Where libraries that passed the probe are remembered (see module docstring)."""
+    if os.environ.get(PROBE_CACHE_ENV):
+        return Path(os.environ[PROBE_CACHE_ENV])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "pysim" / "loadable"
+
+
+def _remembered_probe(data: bytes, where: str, host: str, functions: tuple[str, ...]) -> list[str]:
+    """:func:`_probe`, skipped for bytes that passed it before with this interpreter."""
+    key = hashlib.sha256(b"\0".join([data, sys.executable.encode(), fmpy.platform.encode(),
+                                      " ".join(functions).encode()])).hexdigest()
+    mark = probe_cache_dir() / key
+    if mark.is_file():
+        return []
+    problems = _probe(data, where, host, functions)
+    if not problems:
+        try:  # a cache that cannot be written only costs the next run its probe
+            mark.parent.mkdir(parents=True, exist_ok=True)
+            partial = mark.with_name(f".{key}.{os.getpid()}")
+            partial.write_text(where + "\n")
+            os.replace(partial, mark)
+        except OSError:
+            pass
+    return problems
 
 
 def _elf_problems(data: bytes, where: str, plat: str, host: str) -> list[str]:
