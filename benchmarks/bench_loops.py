@@ -182,9 +182,14 @@ def main(
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "pysim", "run", str(fig5), "--out", str(Path(tmp) / "run"), "--no-plots",
                "--overwrite"]
-        cli = timings(repeat, lambda: subprocess.run(cmd, cwd=REPO, check=True, capture_output=True))
+        cli, floor = [], []  # round-robin, as the loops: the machine's speed drifts
+        for _ in range(repeat):
+            cli += timings(1, lambda: subprocess.run(cmd, cwd=REPO, check=True, capture_output=True))
+            floor += timings(1, lambda: subprocess.run([sys.executable, "-c", "import numpy, fmpy"], check=True))
     print(f"full CLI run of {label_a} (--no-plots, trace.csv written, imports included): "
           f"{statistics.median(cli):.3f} s [{min(cli):.3f}]")
+    print(f"  the floor: a Python that only imports numpy and fmpy: {statistics.median(floor):.3f} s "
+          f"[{min(floor):.3f}]; the CLI run is {statistics.median(cli) / statistics.median(floor):.2f}x that")
 
 
 if __name__ == "__main__":
