@@ -22,7 +22,7 @@ import fcntl
 import json
 import os
 import shutil
-import socket
+import platform
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -158,7 +158,7 @@ class RunFolder:
                 raise RunFolderError(str(self.path), f"cannot remove the old run's {p.name}: {_os_problem(exc)}") from None
 
     def write_run_json(self, info: dict[str, Any]) -> None:
-        payload = {"pid": os.getpid(), "host": socket.gethostname(), "started": self.started, **info,
+        payload = {"pid": os.getpid(), "host": platform.node(), "started": self.started, **info,
                    "files": sorted(set(self.files) | {RUN_FILE})}
         try:
             write_json_atomic(self.path / RUN_FILE, payload)
