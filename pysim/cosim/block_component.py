@@ -71,7 +71,7 @@ class BlockComponent:
         self._u = np.zeros(len(inputs))
         self._idx = np.array(in_slots, dtype=np.intp)
         take, u, idx, y, name = signals.take, self._u, self._idx, self._y, self.name
-        step = self.block.step
+        step = self._step = self.block.step  # the one both loops call (a step replaced later is not seen)
 
         def write_inputs(t: float) -> None:
             take(idx, None, u, "clip")  # mode "clip": ~5x cheaper than np.take(out=) (measured)
@@ -91,7 +91,7 @@ class BlockComponent:
         gathers), after bind and the first evaluation: the native core (:mod:`pysim.cosim.native`)
         gathers and calls these itself, and a failure is turned into a :class:`BlockError` by
         its caller, as :meth:`read_outputs` would."""
-        return self.block.step, self._u, self._y, self._idx
+        return self._step, self._u, self._y, self._idx
 
     def _first_evaluation(self, t: float) -> None:
         try:
