@@ -23,7 +23,7 @@ import typer
 from pysim.api import load, simulate
 from pysim.cosim.errors import RunFolderError, RunInterrupted, SystemFileError
 from pysim.cosim.run_folder import folder_status
-from pysim.cosim.spec import SystemDescription
+from pysim.cosim.spec import ClassSpec, SystemDescription
 from pysim.cosim.system import parse_override
 
 app = typer.Typer(
@@ -125,7 +125,8 @@ def run(
 ) -> None:
     """Simulate a system; write trace.csv (or trace.parquet), system.toml, run.json, events.json, summary.json and plots into --out."""
     system = _load(scenario, set_, stop_time, step, fmu)
-    bar = _Bar(system.n_ticks) if system.n_ticks >= PROGRESS_MIN_TICKS else None
+    device_clocked = any(isinstance(spec, ClassSpec) for spec in system.stepped.values())
+    bar = _Bar(system.n_ticks, eager=device_clocked) if system.n_ticks >= PROGRESS_MIN_TICKS else None
     try:
         result = simulate(system, out_dir, overwrite=overwrite, plots=not no_plots, title=scenario.stem,
                           progress=bar.update_to if bar else None, trace=trace)
@@ -193,26 +194,35 @@ def batch(
 
 
 class _Bar:
-    """A tqdm bar over absolute tick counts (the master reports every N ticks), created only once
-    a run has lasted ``DELAY`` seconds of wall time: a run that ends sooner shows no bar and never
-    imports tqdm (~15-40 ms of a 0.4 s CLI run, measured)."""
+    """A tqdm bar over absolute tick counts (the master reports every N ticks), shown once a run
+    has lasted ``DELAY`` seconds of wall time: a run that ends sooner shows no bar and, unless
+    ``eager``, never imports tqdm (~15-40 ms of a 0.4-0.9 s CLI run, measured).  ``eager``
+    imports it before the run: for a run a device may clock, where an import in the middle of
+    the loop is a stall of as much (it ended a hil_virtual run with 20 missed ticks in CI)."""
 
     DELAY = 1.0
 
-    def __init__(self, total: int) -> None:
+    def __init__(self, total: int, eager: bool = False) -> None:
         self._total = total
         self._start = time.monotonic()
         self._bar: Any = None
+        self._tqdm: Any = None
         self._done = 0
+        if eager:
+            from tqdm import tqdm
+
+            self._tqdm = tqdm
 
     def update_to(self, k: int, total: int) -> None:
         if self._bar is None:
             if time.monotonic() - self._start < self.DELAY:
                 return
-            from tqdm import tqdm
+            if self._tqdm is None:
+                from tqdm import tqdm
 
-            self._bar = tqdm(total=self._total, unit="tick", unit_scale=True, mininterval=0.5,
-                             file=sys.stderr, dynamic_ncols=True)
+                self._tqdm = tqdm
+            self._bar = self._tqdm(total=self._total, unit="tick", unit_scale=True, mininterval=0.5,
+                                   file=sys.stderr, dynamic_ncols=True)
         self._bar.update(k - self._done)
         self._done = k
 

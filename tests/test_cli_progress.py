@@ -25,3 +25,13 @@ def test_bar_after_the_delay_counts_absolute_ticks(capsys, monkeypatch) -> None:
     assert bar._bar is not None and bar._bar.n == 1000
     bar.close()
     assert "1.00k/1.00k" in capsys.readouterr().err
+
+
+def test_an_eager_bar_imports_tqdm_before_the_run(monkeypatch) -> None:
+    """For a device-clocked run: no import inside the loop."""
+    monkeypatch.delitem(sys.modules, "tqdm", raising=False)
+    bar = cli._Bar(1000, eager=True)
+    assert "tqdm" in sys.modules
+    bar.update_to(10, 1000)  # within the delay: still no bar shown
+    assert bar._bar is None
+    bar.close()

@@ -155,8 +155,13 @@ def test_stall_trips_the_device_watchdog_and_the_host_timeout(built, fmu_dir, tm
     timeout is set to 15 periods here so that the firmware's watchdog (5 periods) acts first: the
     servo receives legs straight at least 10 ms after the last setpoint and before the host's own
     MODE SAFE arrives, from the firmware alone; then the host ends the run with the named error.
-    A run whose last setpoint happened to be 512 (legs straight already: the watchdog has nothing
-    to write to the servo; seen once) is repeated, up to 3 runs."""
+
+    Which goal write is the watchdog's: the last one before SAFE, if it is 512 and 10 ms or more
+    after the last setpoint.  The setpoints' own goals are written some ticks after their frames
+    (2 ms, and up to 6 ms when simavr lags: seen in CI, where a last setpoint of 512 written 6 ms
+    late was once taken for the watchdog).  A run whose last setpoint was 512 already (the
+    watchdog then has nothing to write) is repeated, up to 3 runs; a watchdog that acted early
+    would write 512 early in every run, and fail that way."""
     for attempt in range(3):
         result, out = hil(tmp_path, 3.0, f"stall{attempt}", {"stall_after": 0.5, "log_frames": True},
                           {"max_consecutive_misses": 20, "link_timeout": 0.03})
@@ -171,15 +176,19 @@ def test_stall_trips_the_device_watchdog_and_the_host_timeout(built, fmu_dir, tm
         safe = next(t for t, n in host if t > stall and n == 15)  # the host's MODE SAFE (a 15-byte frame; setpoints are 20)
         last = max(t for t, n in host if t < safe and n == 20)  # the last setpoint
         goals = servo_writes(log, "Goal Position")
-        before = [g for t, g in goals if t <= last + 0.002]  # the last setpoint's goal is written within 2 ms
-        if before[-1] != 512:
+        after = [(t, g) for t, g in goals if last < t < safe]
+        assert len([1 for t, _ in after if t < last + 0.010 - 1e-4]) <= 4  # the setpoints still in flight, no more
+        watchdog = [(t, g) for t, g in after if t >= last + 0.010 - 1e-4]
+        if watchdog:
             break
+        assert after and after[-1][1] == 512, (last, after)  # else nothing wrote legs straight before SAFE
     else:
         pytest.fail("the last setpoint was 512 in 3 runs")
-    straight = next(t for t, g in goals if t > last + 0.002 and g == 512)
+    straight = watchdog[-1][0]
     # the watchdog: not before 5 periods after the last setpoint, and before the host's SAFE arrived
     # (measured 16 ms after the last setpoint's arrival in one run; the firmware's own test sees 10-12 ms)
-    assert 0.010 - 1e-4 <= straight - last <= 0.020 and straight < safe, (stall, last, straight, safe)
+    assert len(watchdog) == 1 and watchdog[0][1] == 512, (last, watchdog, safe)
+    assert straight - last <= 0.020 and straight < safe, (stall, last, straight, safe)
     assert any(t > straight and v == 0 for t, v in servo_writes(log, "Torque Enable"))
 
 
