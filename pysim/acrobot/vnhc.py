@@ -200,23 +200,12 @@ class VNHCController:
         return momenta(k0, k1, k2, q_a, dq_u, dq_a)
 
     def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """Compute the actuator command for sample t (no allocation)."""
+        """Compute the servo setpoint for sample t (no allocation).  A torque-mode controller
+        replaces this in ``__init__`` by :meth:`_step_torque` (or :meth:`_step_generated`)."""
         q_u, q_a, dq_u, dq_a, I = u.tolist()  # the inputs read once, as Python floats
         if not isfinite(I):
             raise ValueError(f"VNHCController input I={I!r} is not finite; wire the supervisor's I "
                              "or a constant input (e.g. inputs = { I = 10.0 }) to it")
-        if self.mode == "torque":
-            e, de, E, H, p_u = _constraint_terms(*self._plant, self.qbar_a, I, q_u, q_a, dq_u, dq_a)
-            tau = -(E + self.kp * e + self.kd * de) / H
-            # comparisons, not min(max()): 0.25 us less per 2 ms step (measured in bench_loops)
-            if tau > self.tau_max:
-                tau = self.tau_max
-            elif tau < -self.tau_max:
-                tau = -self.tau_max
-            y[0] = tau
-            y[1] = p_u
-            y[2] = e
-            return
         p_u, _ = self._momenta_of(q_a, dq_u, dq_a)
         # setpoint: use p_u of the previous sample; repeated calls at the same t
         # (e.g. master initialisation passes) must not shift the memory.
@@ -235,8 +224,8 @@ class VNHCController:
         y[2] = q_a - self.qbar_a * atan(I * p_u)
 
     def _step_torque(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """:meth:`step` in torque mode (eq. 14), with the plant constants as locals: the same
-        arithmetic in the same order, so the same bits; 0.2 us cheaper per sample (measured)."""
+        """The block's step in torque mode (eq. 14), the plant constants as locals (0.2 us
+        cheaper per sample than attribute lookups, measured)."""
         q_u, q_a, dq_u, dq_a, I = u.tolist()
         if not isfinite(I):
             raise ValueError(f"VNHCController input I={I!r} is not finite; wire the supervisor's I "
