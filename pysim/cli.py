@@ -206,23 +206,18 @@ class _Bar:
         self._total = total
         self._start = time.monotonic()
         self._bar: Any = None
-        self._tqdm: Any = None
         self._done = 0
         if eager:
-            from tqdm import tqdm
-
-            self._tqdm = tqdm
+            import tqdm  # noqa: F401  (update_to's import is then a lookup)
 
     def update_to(self, k: int, total: int) -> None:
         if self._bar is None:
             if time.monotonic() - self._start < self.DELAY:
                 return
-            if self._tqdm is None:
-                from tqdm import tqdm
+            from tqdm import tqdm
 
-                self._tqdm = tqdm
-            self._bar = self._tqdm(total=self._total, unit="tick", unit_scale=True, mininterval=0.5,
-                                   file=sys.stderr, dynamic_ncols=True)
+            self._bar = tqdm(total=self._total, unit="tick", unit_scale=True, mininterval=0.5,
+                             file=sys.stderr, dynamic_ncols=True)
         self._bar.update(k - self._done)
         self._done = k
 

@@ -27,9 +27,13 @@ class Checkpoints:
         self.flush, self.flush_every, self.next_flush = flush, flush_every, flush_every
         self.progress, self.progress_every = progress, progress_every
         self.next_progress = progress_every if progress is not None else math.inf
-        if buffer.last_row < 1 and n >= 1:  # row 0, recorded before the loop, filled the first chunk
-            buffer.next_chunk()
+        self._chunk_after(0)  # row 0 is recorded before the loop: it may have filled the first chunk
         self.next = min(self.next_flush, self.next_progress, buffer.last_row)
+
+    def _chunk_after(self, k: int) -> None:
+        """Row ``k`` is recorded: start the next chunk if it was the current one's last row."""
+        if k >= self.buffer.last_row and k < self.n:
+            self.buffer.next_chunk()
 
     def reach(self, k: int) -> int:
         """Do what is due once tick ``k`` is recorded (the flush first); return the next point."""
@@ -41,8 +45,7 @@ class Checkpoints:
         if k >= self.next_progress:
             self.progress(k, self.n)
             self.next_progress += self.progress_every
-        if k >= buffer.last_row and k < self.n:
-            buffer.next_chunk()
+        self._chunk_after(k)
         self.next = min(self.next_flush, self.next_progress, buffer.last_row)
         return self.next
 

@@ -43,7 +43,6 @@ ENV = "PYSIM_NATIVE"
 KINDS = ("Real", "Integer", "Boolean")
 FUNCTIONS = ["fmi2DoStep"] + [f"fmi2Get{k}" for k in KINDS] + [f"fmi2Set{k}" for k in KINDS]
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
-_BLOCK_ERROR = 2  # pysim_run: a Python block raised (its exception is set)
 
 _p, _i64, _i32, _f64 = ctypes.c_void_p, ctypes.c_int64, ctypes.c_int32, ctypes.c_double
 
@@ -247,7 +246,6 @@ class NativeLoop:
             try:
                 rc = run(ref, k, stop, blocks)
             except Exception as exc:  # what BlockComponent.read_outputs does with a block's exception
-                self._sync()
                 raise BlockError(self.block_names[self.blocks.fail_block], self.blocks.fail_time, exc) from exc
             check(rc)
             k = stop + 1
