@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 from tests.hil_support import check_and_its_children
+from tests.realtime import realtime
 import pysim
 from hil.bridge import BenchComponent
 from hil.bridge.interface import model_description_xml
@@ -104,6 +105,7 @@ def test_bad_settings_listed_at_load():
 
 
 # ---------------------------------------------------------------------------- a run
+@realtime(stall_ms=10)
 def test_virtual_run_resembles_cosimulated_chain(fmu_dir, tmp_path):
     """10 s against the virtual bench vs bench_servo's co-simulation from the same start.
 
@@ -148,6 +150,7 @@ def test_virtual_run_resembles_cosimulated_chain(fmu_dir, tmp_path):
 
 
 # ---------------------------------------------------------------------------- faults
+@realtime(stall_ms=10)
 def test_one_percent_drops_complete_and_are_counted(fmu_dir, tmp_path):
     result, out = hil(tmp_path, 4.0, "drops", {**LOOSE_DEVICE, "drop": 0.01, "seed": 3}, LOOSE_TIMING)
     assert result.status == "completed", result.error
@@ -161,6 +164,7 @@ def test_one_percent_drops_complete_and_are_counted(fmu_dir, tmp_path):
     assert t["link"]["crc_errors"] == 0
 
 
+@realtime(stall_ms=10)
 def test_corruption_is_rejected_by_crc_and_counted(fmu_dir, tmp_path):
     result, out = hil(tmp_path, 4.0, "corrupt", {**LOOSE_DEVICE, "corrupt": 0.01, "seed": 5}, LOOSE_TIMING)
     assert result.status == "completed", result.error
@@ -174,6 +178,7 @@ def test_corruption_is_rejected_by_crc_and_counted(fmu_dir, tmp_path):
     assert t["counts"]["lost_telemetry"] <= corrupted
 
 
+@realtime(stall_ms=3)
 def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
     """The device stops sending after 0.5 s: the host ends the run after 3 periods of silence (its
     default link timeout) with a named error, and the device is in SAFE at once: the host's safe command
@@ -191,6 +196,7 @@ def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
     assert "MODE SAFE" in log[stall:] and "MODE TORQUE_OFF" in log[stall:]
 
 
+@realtime(stall_ms=5)
 def test_disconnect_ends_run_within_10ms_with_partial_results(fmu_dir, tmp_path):
     """The bench closes its pty and exits after 1 s. The host learns it either from the port
     (EIO: "the port was closed") or, if the device went quiet a few ms before its port closed (as
@@ -206,6 +212,7 @@ def test_disconnect_ends_run_within_10ms_with_partial_results(fmu_dir, tmp_path)
     assert not t["shutdown"].get("torque_off_acknowledged")  # nobody there to answer
 
 
+@realtime(stall_ms=10)
 def test_device_reboot_is_a_named_error(fmu_dir, tmp_path):
     result, out = hil(tmp_path, 5.0, "reboot", {**LOOSE_DEVICE, "reboot_after": 1.0}, LOOSE_TIMING)
     assert result.status == "failed"
@@ -220,6 +227,7 @@ def test_version_mismatch_refused_at_handshake(fmu_dir, tmp_path):
     assert run_json(out)["failed_component"]["function"] == "handshake"
 
 
+@realtime(stall_ms=10)
 def test_out_of_range_servo_is_a_named_error(fmu_dir, tmp_path):
     result, _ = hil(tmp_path, 5.0, "servo", {**LOOSE_DEVICE, "bad_servo_after": 0.5}, LOOSE_TIMING)
     assert result.status == "failed" and "outside 0..1023" in result.error
@@ -227,6 +235,7 @@ def test_out_of_range_servo_is_a_named_error(fmu_dir, tmp_path):
 
 # ---------------------------------------------------------------------------- stopping safely
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@realtime(stall_ms=10)
 def test_interrupt_sends_legs_straight_then_torque_off(fmu_dir, tmp_path, sig):
     """A real `python -m pysim run` child, interrupted mid-run: the bench's own log shows SAFE
     (legs straight) by command, then TORQUE_OFF by command, and the run folder says interrupted."""
@@ -254,6 +263,35 @@ def test_interrupt_sends_legs_straight_then_torque_off(fmu_dir, tmp_path, sig):
     t = timing(out)
     assert t["shutdown"]["safe_acknowledged"] and t["shutdown"]["torque_off_acknowledged"]
     assert t["shutdown"]["legs_straight_after_s"] is not None
+
+
+def test_a_frozen_host_trips_the_device_watchdog_named_with_its_own_count(fmu_dir, tmp_path):
+    """A `python -m pysim run` child stopped (SIGSTOP) for 0.2 s mid-run: the device's watchdog (25
+    periods here) trips, and the run fails naming the watchdog with the count the device's INFO gave,
+    its trace so far on disk. The host's own limits are set wider than the freeze, so that it is the
+    device that acts."""
+    out = tmp_path / "run"
+    overrides = ["--set", "bench.virtual={manifold = {q_u = 0.39269908169872414, p_u = 0.0, I = 10.0}, watchdog_ticks = 25}",
+                 "--set", "bench.timing={max_consecutive_misses = 500, link_timeout = 2.0}"]
+    proc = subprocess.Popen([sys.executable, "-m", "pysim", "run", str(SCENARIO), "--stop-time", "20", "--out", str(out),
+                             "--no-plots", *overrides], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    trace = out / "trace.csv"
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and proc.poll() is None:
+        if trace.exists() and len(trace.read_text().splitlines()) > 500:  # ~1 s into the run
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stdout.read()
+    proc.send_signal(signal.SIGSTOP)
+    time.sleep(0.2)
+    proc.send_signal(signal.SIGCONT)
+    text, _ = proc.communicate(timeout=30)
+    run = run_json(out)
+    assert run["status"] == "failed", text
+    assert "its watchdog tripped (no valid command for 25 periods)" in run["error"], run["error"]
+    assert len(trace.read_text().splitlines()) > 500
+    assert "WATCHDOG tripped" in (out / "virtual_bench.log").read_text()
 
 
 def test_virtual_bench_ends_when_the_host_is_killed(fmu_dir, tmp_path):

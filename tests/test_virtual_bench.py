@@ -31,6 +31,7 @@ from hil.protocol import (
     rad_to_encoder_counts,
 )
 from hil.virtual_bench import spawn
+from tests.realtime import realtime
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -60,6 +61,7 @@ def answer(client: BenchClient, seconds: float, goal) -> list[Telemetry]:
     return out
 
 
+@realtime(stall_ms=10)
 def test_handshake_zero_arm_and_track_a_step(bench_factory):
     """The watchdog is relaxed to 50 periods here: the host is this test process at normal
     priority on a shared machine, and this test is about tracking, not about its deadlines."""
@@ -82,7 +84,10 @@ def test_handshake_zero_arm_and_track_a_step(bench_factory):
     assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), "telemetry skipped or repeated a tick"
     assert len(tels) >= 900  # every 2 ms for 2 s, less the ~0.1 s before the first
     dt = [(b2.timestamp_us - a.timestamp_us) for a, b2 in zip(tels, tels[1:])]
-    assert sum(dt) / len(dt) == pytest.approx(2000, abs=20)  # the device's own clock
+    # the device's own clock: the median period, as a tick later than a whole period re-anchors the
+    # clock instead of catching up (hil/virtual_bench/pacing.py), so that machine stalls (seen in CI:
+    # 200 ms of them in 2 s) lengthen the mean, not the clock
+    assert sorted(dt)[len(dt) // 2] == pytest.approx(2000, abs=20)
     assert all(t.status & Status.ARMED and t.status & Status.TORQUE_ENABLED and not t.status & Status.WATCHDOG for t in tels)
     step = next(i for i, t in enumerate(tels) if t.goal_position == 662)
     assert abs(tels[step - 1].servo_position - 512) <= 2
@@ -139,6 +144,7 @@ def test_watchdog_trips_after_5_periods_then_torque_off_and_arm_recovers(bench_f
     assert log.count("MODE ARM") == attempt + 2
 
 
+@realtime(stall_ms=5)
 def test_drops_and_corruption_are_counted_not_accepted(bench_factory):
     b = bench_factory(drop=0.05, corrupt=0.05, seed=3)
     c = BenchClient(b.path)
@@ -177,6 +183,7 @@ def test_disconnect_closes_the_pty_and_removes_the_link(bench_factory, tmp_path)
     assert "FAULT disconnect" in b.log_text()
 
 
+@realtime(stall_ms=5)
 def test_reboot_sends_a_new_info_and_comes_up_limp(bench_factory):
     b = bench_factory(reboot_after=0.3)
     c = BenchClient(b.path)
@@ -197,6 +204,7 @@ def test_reboot_sends_a_new_info_and_comes_up_limp(bench_factory):
     assert "FAULT reboot" in b.log_text()
 
 
+@realtime(stall_ms=5)
 def test_stall_stops_telemetry_and_the_device_watchdog_trips(bench_factory):
     b = bench_factory(stall_after=0.3)
     c = BenchClient(b.path)
@@ -216,6 +224,7 @@ def test_stall_stops_telemetry_and_the_device_watchdog_trips(bench_factory):
     assert 10.0 < ms <= 12.0 + 0.5  # 5 periods, seen at the next tick
 
 
+@realtime(stall_ms=5)
 def test_out_of_range_servo_reply_is_flagged(bench_factory):
     b = bench_factory(bad_servo_after=0.2)
     c = BenchClient(b.path)
@@ -227,6 +236,7 @@ def test_out_of_range_servo_reply_is_flagged(bench_factory):
     assert all(t.servo_position <= 1023 for t in tels if not t.status & Status.SERVO_RANGE)
 
 
+@realtime(stall_ms=5)
 def test_latency_fault_delays_replies(bench_factory):
     def rtt(client):
         """Round trips of MODE TORQUE_OFF -> its ACK (matched by seq, so no stale reply counts),

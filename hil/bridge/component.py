@@ -364,7 +364,7 @@ class BenchComponent:
         self._take(tel)
         st = tel.status
         if not st & Status.ARMED:
-            why = "its watchdog tripped (no valid command for 5 periods)" if st & Status.WATCHDOG else \
+            why = f"its watchdog tripped (no valid command for {self.info.watchdog_ticks} periods)" if st & Status.WATCHDOG else \
                 "it is in SAFE (legs straight)" if st & Status.SAFE else "its torque is off"
             raise self._error("telemetry", f"the device left ARMED at tick {tel.tick}: {why}")
         if st & Status.SERVO_RANGE:
