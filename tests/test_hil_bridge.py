@@ -49,6 +49,12 @@ def timing(out: Path) -> dict:
     return json.loads((out / "timing.json").read_text())
 
 
+def device_seconds(out: Path) -> float:
+    """From the first to the last telemetry of the run, on the device's own clock (timing.csv)."""
+    stamps = [int(r.split(",")[2]) for r in (out / "timing.csv").read_text().splitlines()[1:] if r.split(",")[2]]
+    return (stamps[-1] - stamps[0]) * 1e-6
+
+
 def run_json(out: Path) -> dict:
     return json.loads((out / "run.json").read_text())
 
@@ -189,7 +195,8 @@ def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
     t = timing(out)
     assert t["link_lost"]["cause"] == "silent"
     assert 6.0 <= t["link_lost"]["ms_since_last_byte"] < 10.0
-    assert 0.49 < result.time[-1] < 0.6
+    device_s = device_seconds(out)  # the stall's 0.5 s run on the device's clock (see the reboot test)
+    assert 0.49 < device_s < 0.6 and 0.4 < result.time[-1] <= device_s + 1e-9, device_s
     assert run_json(out)["status"] == "failed" and "link lost" in run_json(out)["error"]
     log = (out / "virtual_bench.log").read_text()
     stall = log.index("FAULT stall")
@@ -217,7 +224,12 @@ def test_device_reboot_is_a_named_error(fmu_dir, tmp_path):
     result, out = hil(tmp_path, 5.0, "reboot", {**LOOSE_DEVICE, "reboot_after": 1.0}, LOOSE_TIMING)
     assert result.status == "failed"
     assert "the device rebooted" in result.error
-    assert 0.99 < result.time[-1] < 1.1
+    # the reboot comes 1 s after arming on the device's clock; the run's t counts the device's ticks,
+    # which fall behind its clock by each overrun (the virtual bench re-anchors its 2 ms deadlines
+    # instead of catching up: hil/virtual_bench/pacing.py; seen here: t = 0.986 s at the reboot)
+    device_s = device_seconds(out)
+    assert 0.99 < device_s < 1.1, device_s
+    assert 0.9 < result.time[-1] <= device_s + 1e-9
 
 
 def test_version_mismatch_refused_at_handshake(fmu_dir, tmp_path):
