@@ -42,15 +42,12 @@ def assert_same(a: pysim.Result, b: pysim.Result) -> None:
 def test_every_scenario_gives_the_same_trace_bit_for_bit(fmu_dir, scenario):
     system = pysim.load(scenario)
     if any(isinstance(spec, ClassSpec) for spec in system.stepped.values()):
-        system = pysim.load(scenario, stop_time=min(system.stop_time, 2.0))  # a device may be the clock: real time
+        # a device's own clock (HIL): no run repeats itself, in either loop (seen: every hil_virtual
+        # and hil_emulated pair differed); both loops' HIL runs are tested by the chunk test below
+        # and tests/test_hil_*.py, a missing bench by tests/test_hil_bridge.py
+        pytest.skip(f"{scenario.name}: a device's clock, not bit-repeatable")
     a, b = both(system)
-    if a.status != "completed":  # e.g. a bench on a serial port this machine does not have
-        assert a.ticks == b.ticks == 0 and a.error == b.error, (a.error, b.error)
-        pytest.skip(f"{scenario.name} cannot run here: {a.error}")
-    if a.data.tobytes() != b.data.tobytes():
-        again = pysim.simulate(system, native=False)
-        if again.data.tobytes() != a.data.tobytes():  # e.g. a device with its own clock
-            pytest.skip(f"{scenario.name} does not repeat itself even in the Python loop")
+    assert a.status == "completed", a.error
     assert_same(a, b)
 
 
@@ -152,7 +149,11 @@ def test_trace_chunk_boundaries_change_nothing(fmu_dir, monkeypatch, scenario, c
     it is device-clocked); the flushes see the same rows."""
     from pysim.cosim import trace_buffer
 
-    system = pysim.load(ROOT / "scenarios" / f"{scenario}.toml", stop_time=1.5)
+    # hil_virtual: the run's limits lifted (as benchmarks/bench_hil.py does), since this test is about
+    # rows, and a stop of this VM (up to 28 ms seen in CI) must not end it
+    loose = {"bench.timing": {"max_consecutive_misses": 10**6, "link_timeout": 0.5},
+             "bench.virtual": {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}, "watchdog_ticks": 255}}
+    system = pysim.load(ROOT / "scenarios" / f"{scenario}.toml", stop_time=1.5, overrides=loose if scenario == "hil_virtual" else None)
     reference = Master(system, native=False).run(None)
     monkeypatch.setattr(trace_buffer, "CHUNK_ROWS", chunk_rows)
     for use in (False, True):

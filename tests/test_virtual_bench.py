@@ -36,18 +36,29 @@ from tests.realtime import realtime
 ROOT = Path(__file__).resolve().parent.parent
 
 
-@pytest.fixture
-def bench_factory(fmu_dir, tmp_path):
-    started = []
+class BenchFactory:
+    """``bench_factory(**options)`` starts a virtual bench logging to ``tmp_path/bench<n>.log``;
+    every bench still running is stopped at the end (and by ``stop_all()``, for tests/realtime.py)."""
 
-    def _start(**options):
-        b = spawn(log_path=tmp_path / f"bench{len(started)}.log", **options)
-        started.append(b)
+    def __init__(self, tmp_path: Path) -> None:
+        self.tmp_path = tmp_path
+        self.started: list = []
+
+    def __call__(self, **options):
+        b = spawn(log_path=self.tmp_path / f"bench{len(self.started)}.log", **options)
+        self.started.append(b)
         return b
 
-    yield _start
-    for b in started:
-        b.stop()
+    def stop_all(self) -> None:
+        for b in self.started:
+            b.stop()
+
+
+@pytest.fixture
+def bench_factory(fmu_dir, tmp_path):
+    factory = BenchFactory(tmp_path)
+    yield factory
+    factory.stop_all()
 
 
 def answer(client: BenchClient, seconds: float, goal) -> list[Telemetry]:
@@ -96,6 +107,9 @@ def test_handshake_zero_arm_and_track_a_step(bench_factory):
     # the bar swings in reaction to the leg: plausible, bounded angles
     q = [2 * math.pi * t.encoder / 4096 for t in tels]
     assert max(q) - min(q) > 0.05 and max(abs(x + q_u0) for x in q) < math.pi
+    # armed (again: this process, at normal priority, once took over 100 ms to get through the checks
+    # above, and the watchdog rightly tripped meanwhile; ARM is accepted from every state), zeroing is refused
+    assert isinstance(c.mode(Mode.ARM), Ack)
     err = c.mode(Mode.SET_ENCODER_ZERO)
     assert isinstance(err, Error) and err.code == ErrorCode.BAD_STATE
     assert isinstance(c.mode(Mode.SAFE), Ack)
