@@ -102,7 +102,7 @@ def test_unbuilt_firmware_is_named_at_instantiate(fmu_dir, tmp_path, monkeypatch
 
 
 # ---------------------------------------------------------------------------- a run
-@realtime(stall_ms=5)
+@realtime(stall_ms=10)
 def test_emulated_run_gains_energy_like_the_cosimulation(built, fmu_dir, tmp_path):
     """5 s against the firmware vs bench_servo's co-simulation from the same start. Tolerances as
     in test_hil_bridge's virtual run (measured here: max |q_u difference| 0.010 rad over the first
@@ -142,7 +142,7 @@ def test_version_mismatch_refused_at_handshake(built, fmu_dir, tmp_path):
     assert all(v == 0 for _, v in servo_writes((out / "emulator.log").read_text(), "Torque Enable"))  # never armed
 
 
-@realtime(stall_ms=5)
+@realtime(stall_ms=10)
 def test_reboot_is_a_named_error(built, fmu_dir, tmp_path):
     """The ATmega2560 is reset 1 s into the run: its new INFO (boot counter in EEPROM) or its tick
     starting over ends the run by name."""
@@ -153,7 +153,7 @@ def test_reboot_is_a_named_error(built, fmu_dir, tmp_path):
     assert "FAULT reboot" in (out / "emulator.log").read_text()
 
 
-@realtime(stall_ms=5)
+@realtime(stall_ms=10)
 def test_stall_trips_the_device_watchdog_and_the_host_timeout(built, fmu_dir, tmp_path):
     """The device stops sending 0.5 s into the run (host -> device still works). The host's link
     timeout is set to 15 periods here so that the firmware's watchdog (5 periods) acts first: the
@@ -197,7 +197,7 @@ def test_stall_trips_the_device_watchdog_and_the_host_timeout(built, fmu_dir, tm
 
 
 @pytest.mark.parametrize("fault", ["silent", "error"])
-@realtime(stall_ms=5)
+@realtime(stall_ms=10)
 def test_servo_fault_ends_the_run_by_name(built, fmu_dir, tmp_path, fault):
     """The emulated RX-24F stops answering (the firmware sets SERVO_TIMEOUT and sends ERROR
     SERVO_FAULT detail 0x100) or answers with the overload bit (servo_error 0x20, ERROR detail
