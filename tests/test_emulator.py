@@ -81,8 +81,12 @@ def host_frames(log: str) -> list[float]:
 
 def torque_off_delay_ok(log: str, straight: float, limp: float) -> None:
     """Torque off comes 1 s after the later of legs-straight and the last host frame (setpoints in
-    flight when the watchdog tripped still count as host frames), within a tick and a frame's bytes."""
-    last = max([t for t in host_frames(log) if t < limp] + [straight])
+    flight when the watchdog tripped still count as host frames), within a tick and a frame's bytes.
+    A host frame in the tick of the torque-off write came after the decision: the firmware sends that
+    tick's telemetry (torque off) first and writes the servo after it, so a quick host can answer in
+    between (seen in CI: an ARM 0.23 ms before the torque-off packet ended). No earlier frame can be in
+    that tick: it would have put the torque-off 1 s later."""
+    last = max([t for t in host_frames(log) if t < limp - 0.002] + [straight])
     # (the log stamps a write when its packet ends: legs straight is 9 bytes, torque off 8, 22 us each)
     assert 1.0 - 1e-4 <= limp - max(straight, last) <= 1.0 + 0.003, (straight, last, limp)
 

@@ -203,7 +203,7 @@ def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
     assert "MODE SAFE" in log[stall:] and "MODE TORQUE_OFF" in log[stall:]
 
 
-@realtime(stall_ms=5)
+@realtime(stall_ms=3)  # the default 6 ms link timeout: half of it (seen in CI: a 6 ms silence at t = 0.12 s, the bench 4.4 ms late)
 def test_disconnect_ends_run_within_10ms_with_partial_results(fmu_dir, tmp_path):
     """The bench closes its pty and exits after 1 s. The host learns it either from the port
     (EIO: "the port was closed") or, if the device went quiet a few ms before its port closed (as
