@@ -302,8 +302,10 @@ def test_encoder_edges_follow_the_swinging_bar(emulator):
 def test_device_to_host_faults_are_counted_by_the_host_decoder(emulator):
     """Frame by frame (the harness logs each device frame and its fate; the firmware numbers its
     frames from 0 at boot): up to the last frame the host decoded, the host decoded exactly the
-    frames neither dropped nor corrupted, and rejected every corrupted one. The port is read from
-    its first byte, with no flush."""
+    frames neither dropped nor corrupted, and rejected every corrupted one. The count starts at the
+    first frame decoded: pyserial's open() flushes what the pty held before it (seen in CI: frames
+    0-5, sent before this process got the port open), and a frame cut by that flush leaves a tail for
+    the decoder to reject."""
     import serial
 
     from hil.protocol import Decoder
@@ -322,11 +324,12 @@ def test_device_to_host_faults_are_counted_by_the_host_decoder(emulator):
     port.close()
     e.stop()
     fates = re.findall(r"^t=[0-9.]+ DEVICE frame of \d+ bytes wall [0-9.]+( dropped| corrupted)?$", e.log_text(), re.M)
-    last = seqs[-1]
+    first, last = seqs[0], seqs[-1]
+    assert first < 250  # the port was open within 0.5 s of the boot
     upto = fates[: last + 1]
-    assert upto.count(" dropped") > 0 and upto.count(" corrupted") > 0
-    assert seqs == [i for i, f in enumerate(upto) if f == ""]
-    assert upto.count(" corrupted") <= sum(dec.rejected.values()) <= fates.count(" corrupted")
+    assert upto[first:].count(" dropped") > 0 and upto[first:].count(" corrupted") > 0
+    assert seqs == [i for i, f in enumerate(upto) if f == "" and i >= first]
+    assert upto[first:].count(" corrupted") <= sum(dec.rejected.values()) <= fates.count(" corrupted") + (first > 0)
 
 
 def test_disconnect_closes_the_port(emulator):
