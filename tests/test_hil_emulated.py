@@ -28,6 +28,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "hil_emulated.toml"
 START = {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}}
 LOOSE_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.1}  # as scenarios/hil_emulated.toml, which says why
+LOOSE_DEVICE = {"watchdog_ticks": 25}  # the scenario's firmware variant (it says why); the stall test runs the release build
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +110,7 @@ def test_emulated_run_gains_energy_like_the_cosimulation(built, fmu_dir, tmp_pat
     second, swing envelopes within 10%); the setpoint reaches the emulated servo about 1.8 ms after
     its tick (simavr paces received bytes at half the wire rate; hil/README.md), not 0.25 ms."""
     cosim = pysim.simulate(pysim.load(ROOT / "scenarios" / "bench_servo.toml", stop_time=5.0))
-    result, out = hil(tmp_path, 5.0, "run")
+    result, out = hil(tmp_path, 5.0, "run", LOOSE_DEVICE)
     assert result.status == "completed", result.error
     assert result.ticks == 2500
     a, b = cosim.signal("plant.q_u"), result.signal("bench.q_u")
@@ -146,7 +147,7 @@ def test_version_mismatch_refused_at_handshake(built, fmu_dir, tmp_path):
 def test_reboot_is_a_named_error(built, fmu_dir, tmp_path):
     """The ATmega2560 is reset 1 s into the run: its new INFO (boot counter in EEPROM) or its tick
     starting over ends the run by name."""
-    result, out = hil(tmp_path, 3.0, "reboot", {"reboot_after": 1.0})
+    result, out = hil(tmp_path, 3.0, "reboot", {**LOOSE_DEVICE, "reboot_after": 1.0})
     assert result.status == "failed"
     assert "the device rebooted" in result.error or "it rebooted" in result.error, result.error
     assert 0.98 < result.time[-1] < 1.1
@@ -170,6 +171,7 @@ def test_stall_trips_the_device_watchdog_and_the_host_timeout(built, fmu_dir, tm
         result, out = hil(tmp_path, 3.0, f"stall{attempt}", {"stall_after": 0.5, "log_frames": True},
                           {"max_consecutive_misses": 20, "link_timeout": 0.03})
         assert result.status == "failed" and "link lost: no " in result.error and "the device is stalled" in result.error
+        assert "tick 2000 us, watchdog 5 ticks" in result.error  # the release build
         t = read(out, "timing.json")
         since = t["link_lost"].get("ms_since_last_frame", t["link_lost"]["ms_since_last_byte"])
         assert t["link_lost"]["cause"] == "silent" and 30.0 <= since < 40.0
@@ -203,8 +205,9 @@ def test_servo_fault_ends_the_run_by_name(built, fmu_dir, tmp_path, fault):
     SERVO_FAULT detail 0x100) or answers with the overload bit (servo_error 0x20, ERROR detail
     0x20): the host ends the run with a named servo fault, the trace so far on disk."""
     options = {"servo_silent_after": 0.5} if fault == "silent" else {"servo_error_after": 0.5, "servo_error_bits": 0x20}
-    result, out = hil(tmp_path, 3.0, fault, options)
+    result, out = hil(tmp_path, 3.0, fault, {**LOOSE_DEVICE, **options})
     assert result.status == "failed" and "servo fault: " in result.error, result.error
+    assert "tick 2000 us, watchdog 25 ticks" in result.error  # the variant's own INFO
     events = [e for e in read(out, "events.json") if e["event"] == "servo fault"]  # the device's ERROR SERVO_FAULT
     if fault == "silent":
         assert "did not answer for 20 ticks in a row" in result.error

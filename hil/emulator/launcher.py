@@ -29,7 +29,8 @@ VALUE_OPTIONS = ("inner_step", "encoder_cpr", "duration", "seed", "link", "rx_dr
                  "stall_after", "disconnect_after", "reboot_after", "servo_silent_after", "servo_error_after", "servo_error_bits", "lift_at",
                  "realtime_priority")
 FLAG_OPTIONS = ("no_throttle", "no_hold", "log_frames")
-FIRMWARE_OPTIONS = ("protocol_version",)  # choose the firmware variant, not a harness option
+WATCHDOG_TICKS = 5  # the release firmware's (HP_WATCHDOG_TICKS in hil/firmware/acrobot_bench.cpp)
+FIRMWARE_OPTIONS = ("protocol_version", "watchdog_ticks")  # choose the firmware variant, not a harness option
 PLANT_SETTINGS = ("q_u", "q_a", "dq_u", "dq_a", "b_u", "c_u")  # Acrobot start values and pivot friction
 OPTIONS = VALUE_OPTIONS + FLAG_OPTIONS + PLANT_SETTINGS  # what harness_args takes
 HELP = {
@@ -45,6 +46,7 @@ HELP = {
     "realtime_priority": "SCHED_FIFO priority if permitted, 0 = off (default 10)", "no_throttle": "run as fast as possible (speed measurement)",
     "no_hold": "do not hold the bar until the first torque on", "log_frames": "log every frame both ways with emulated and wall time",
     "protocol_version": f"run a firmware built to speak this protocol version (default {PROTOCOL_VERSION}; a mismatch test)",
+    "watchdog_ticks": f"run a firmware built with this watchdog, in periods (default {WATCHDOG_TICKS}, the release build's)",
     "q_u": "Acrobot start q_u [rad]", "q_a": "Acrobot start q_a [rad]", "dq_u": "Acrobot start dq_u [rad/s]", "dq_a": "Acrobot start dq_a [rad/s]",
     "b_u": "pivot viscous friction [N m s/rad]", "c_u": "pivot Coulomb friction [N m]",
 }
@@ -55,16 +57,23 @@ def emulator_available() -> list[str]:
     return missing_tools() + missing()
 
 
-def firmware_for(protocol_version: int | None = None) -> Path:
-    """The firmware ELF (built or brought up to date): the release build, or for another protocol
-    version a variant compiled with -DHP_PROTOCOL_VERSION in its own folder (as an old or newer
-    firmware would be: its frames carry that version, its decoder accepts only it)."""
+def firmware_for(protocol_version: int | None = None, watchdog_ticks: int | None = None) -> Path:
+    """The firmware ELF (built or brought up to date): the release build, or a variant compiled in
+    its own folder: for another protocol version with -DHP_PROTOCOL_VERSION (as an old or newer
+    firmware would be: its frames carry that version, its decoder accepts only it); for another
+    watchdog with -DHP_WATCHDOG_TICKS (its INFO says so). Why a wider watchdog: the emulator is a
+    process on the host's own machine, and a stop of this VM delays the host's commands past the
+    release build's 10 ms as no separate MCU would see them (scenarios/hil_emulated.toml)."""
     v = PROTOCOL_VERSION if protocol_version is None else int(protocol_version)
-    if not 0 <= v <= 255:
-        raise ValueError(f"protocol_version must lie in 0..255, got {protocol_version}")
-    if v == PROTOCOL_VERSION:
+    w = WATCHDOG_TICKS if watchdog_ticks is None else int(watchdog_ticks)
+    problems = [f"protocol_version must lie in 0..255, got {protocol_version}"] if not 0 <= v <= 255 else []
+    problems += [f"watchdog_ticks must lie in 1..255, got {watchdog_ticks}"] if not 1 <= w <= 255 else []
+    if problems:
+        raise ValueError("; ".join(problems))
+    if (v, w) == (PROTOCOL_VERSION, WATCHDOG_TICKS):
         return build_firmware().elf
-    return build_firmware(FIRMWARE_OUT.parent / f"firmware_protocol{v}", defines={"HP_PROTOCOL_VERSION": f"{v}u"}).elf
+    name = "firmware" + (f"_protocol{v}" if v != PROTOCOL_VERSION else "") + (f"_watchdog{w}" if w != WATCHDOG_TICKS else "")
+    return build_firmware(FIRMWARE_OUT.parent / name, defines={"HP_PROTOCOL_VERSION": f"{v}u", "HP_WATCHDOG_TICKS": f"{w}u"}).elf
 
 
 def _fmu(path: Path, tmp: Path, name: str) -> tuple[Path, str, str, dict[str, int]]:
@@ -124,8 +133,8 @@ class EmulatorProcess(StandInProcess):
         self._log = None
         self.proc = None
         try:
-            version = options.pop("protocol_version", None)
-            elf = firmware or firmware_for(version)
+            version, watchdog = options.pop("protocol_version", None), options.pop("watchdog_ticks", None)
+            elf = firmware or firmware_for(version, watchdog)
             exe = build_emulator()
             cmd = [str(exe), "--firmware", str(elf), *harness_args(self._tmp, fmus, **options)]
         except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError, ValueError, TypeError):
@@ -154,10 +163,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--firmware", type=Path, help="the firmware ELF (default: build hil/firmware)")
     a = vars(ap.parse_args(argv))
     firmware = a.pop("firmware")
-    version = a.pop("protocol_version")
+    version, watchdog = a.pop("protocol_version"), a.pop("watchdog_ticks")
     tmp = Path(tempfile.mkdtemp(prefix="emulator_"))
     try:
-        elf = firmware or firmware_for(version)
+        elf = firmware or firmware_for(version, watchdog)
         cmd = [str(build_emulator()), "--firmware", str(elf), *harness_args(tmp, **{k: v for k, v in a.items() if v not in (None, False)})]
     except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError, ValueError) as e:
         print(f"emulator: {e}", file=sys.stderr)

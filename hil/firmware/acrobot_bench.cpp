@@ -238,9 +238,13 @@ static uint32_t next_boot_id(void)
     return n * 2654435761UL; /* spread the counter over 32 bits (Knuth's multiplicative hash) */
 }
 
+#ifndef HP_WATCHDOG_TICKS
+#define HP_WATCHDOG_TICKS 5 /* the release build's; a variant for a stand-in on a stalling host may widen it */
+#endif
+
 void setup()
 {
-    static const dev_config_t cfg = {2000, 5, 1000, 4096, HP_PROTOCOL_VERSION};
+    static const dev_config_t cfg = {2000, HP_WATCHDOG_TICKS, 1000, 4096, HP_PROTOCOL_VERSION};
     hp_msg_t m;
     pinMode(PIN_LED, OUTPUT);
     pinMode(PIN_DXL_DIR, OUTPUT);
