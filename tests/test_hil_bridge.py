@@ -188,19 +188,23 @@ def test_corruption_is_rejected_by_crc_and_counted(fmu_dir, tmp_path):
     assert t["counts"]["lost_telemetry"] <= corrupted
 
 
-@realtime(stall_ms=3)
+@realtime(stall_ms=3, attempts=5)
 def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
-    """The device stops sending after 0.5 s: the host ends the run after 3 periods of silence (its
+    """The device stops sending after 0.1 s: the host ends the run after 3 periods of silence (its
     default link timeout) with a named error, and the device is in SAFE at once: the host's safe command
-    (the link still works host -> device) arrives before the device watchdog's 5 periods."""
-    result, out = hil(tmp_path, 5.0, "stall", {**LOOSE_DEVICE, "stall_after": 0.5}, {"max_consecutive_misses": 20})
+    (the link still works host -> device) arrives before the device watchdog's 5 periods.
+
+    Why 0.1 s and 5 attempts: on the default 6 ms timeout, a stop of this VM before the fault ends
+    the run first (seen in CI: 3 attempts in a row at 0.08, 0.10 and 0.48 s of a 0.5 s wait, the
+    bench 7.5-10 ms late each time); a shorter wait gives such a stop less time to come."""
+    result, out = hil(tmp_path, 2.0, "stall", {**LOOSE_DEVICE, "stall_after": 0.1}, {"max_consecutive_misses": 20})
     assert result.status == "failed"
     assert "link lost: no bytes for" in result.error
     t = timing(out)
     assert t["link_lost"]["cause"] == "silent"
     assert 6.0 <= t["link_lost"]["ms_since_last_byte"] < 10.0
-    device_s = device_seconds(out)  # the stall's 0.5 s run on the device's clock (see the reboot test)
-    assert 0.49 < device_s < 0.6 and 0.4 < result.time[-1] <= device_s + 1e-9, device_s
+    device_s = device_seconds(out)  # the stall's 0.1 s run on the device's clock (see the reboot test)
+    assert 0.095 < device_s < 0.15 and 0.08 < result.time[-1] <= device_s + 1e-9, device_s
     assert run_json(out)["status"] == "failed" and "link lost" in run_json(out)["error"]
     log = (out / "virtual_bench.log").read_text()
     stall = log.index("FAULT stall")
