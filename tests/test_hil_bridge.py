@@ -253,15 +253,11 @@ def test_out_of_range_servo_is_a_named_error(fmu_dir, tmp_path):
     assert result.status == "failed" and "outside 0..1023" in result.error
 
 
-# ---------------------------------------------------------------------------- stopping safely
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-@realtime(stall_ms=10)
-def test_interrupt_sends_legs_straight_then_torque_off(fmu_dir, tmp_path, sig):
-    """A real `python -m pysim run` child, interrupted mid-run: the bench's own log shows SAFE
-    (legs straight) by command, then TORQUE_OFF by command, and the run folder says interrupted."""
-    out = tmp_path / "run"
+def cli_run_one_second_in(out: Path, timing_table: str) -> subprocess.Popen:
+    """A real `python -m pysim run` child of hil_virtual.toml (20 s, the device's watchdog at 25
+    periods, the host's ``bench.timing`` as given), returned once its trace on disk passes 1 s."""
     overrides = ["--set", "bench.virtual={manifold = {q_u = 0.39269908169872414, p_u = 0.0, I = 10.0}, watchdog_ticks = 25}",
-                 "--set", "bench.timing={max_consecutive_misses = 20, link_timeout = 0.02}"]
+                 "--set", f"bench.timing={{{timing_table}}}"]
     proc = subprocess.Popen([sys.executable, "-m", "pysim", "run", str(SCENARIO), "--stop-time", "20", "--out", str(out),
                              "--no-plots", *overrides], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env={**os.environ, "PYTHONPATH": str(ROOT)})
@@ -272,6 +268,17 @@ def test_interrupt_sends_legs_straight_then_torque_off(fmu_dir, tmp_path, sig):
             break
         time.sleep(0.05)
     assert proc.poll() is None, proc.stdout.read()
+    return proc
+
+
+# ---------------------------------------------------------------------------- stopping safely
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@realtime(stall_ms=10)
+def test_interrupt_sends_legs_straight_then_torque_off(fmu_dir, tmp_path, sig):
+    """A real `python -m pysim run` child, interrupted mid-run: the bench's own log shows SAFE
+    (legs straight) by command, then TORQUE_OFF by command, and the run folder says interrupted."""
+    out = tmp_path / "run"
+    proc = cli_run_one_second_in(out, "max_consecutive_misses = 20, link_timeout = 0.02")
     proc.send_signal(sig)
     text, _ = proc.communicate(timeout=30)
     assert run_json(out)["status"] == "interrupted", text
@@ -291,18 +298,8 @@ def test_a_frozen_host_trips_the_device_watchdog_named_with_its_own_count(fmu_di
     its trace so far on disk. The host's own limits are set wider than the freeze, so that it is the
     device that acts."""
     out = tmp_path / "run"
-    overrides = ["--set", "bench.virtual={manifold = {q_u = 0.39269908169872414, p_u = 0.0, I = 10.0}, watchdog_ticks = 25}",
-                 "--set", "bench.timing={max_consecutive_misses = 500, link_timeout = 2.0}"]
-    proc = subprocess.Popen([sys.executable, "-m", "pysim", "run", str(SCENARIO), "--stop-time", "20", "--out", str(out),
-                             "--no-plots", *overrides], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    proc = cli_run_one_second_in(out, "max_consecutive_misses = 500, link_timeout = 2.0")
     trace = out / "trace.csv"
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and proc.poll() is None:
-        if trace.exists() and len(trace.read_text().splitlines()) > 500:  # ~1 s into the run
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, proc.stdout.read()
     proc.send_signal(signal.SIGSTOP)
     time.sleep(0.2)
     proc.send_signal(signal.SIGCONT)
