@@ -75,8 +75,9 @@ def servo_events(log: str) -> list[tuple[float, str, int]]:
 
 
 def host_frames(log: str) -> list[float]:
-    """Emulated times at which host frames reached the emulated UART0 (--log-frames)."""
-    return [float(m.group(1)) for m in re.finditer(r"^t=([0-9.]+) HOST frame", log, re.M)]
+    """Emulated times at which host frames' last bytes entered the emulated UART0 (--log-frames; not
+    the frames dropped on the wire or lost to a full queue, which never enter)."""
+    return [float(m.group(1)) for m in re.finditer(r"^t=([0-9.]+) HOST frame of \d+ bytes wall [0-9.]+( corrupted)?$", log, re.M)]
 
 
 def torque_off_delay_ok(log: str, straight: float, limp: float) -> None:
@@ -208,22 +209,38 @@ def test_corrupt_frames_are_rejected_by_the_firmware_decoder(emulator):
 
 def test_stall_trips_the_firmware_watchdog(emulator):
     """The device stops sending (the host then stops commanding): the servo gets legs straight
-    within 6 periods of the last setpoint and torque off 1 s later."""
-    e = emulator(stall_after=0.3, log_frames=True)
-    c = BenchClient(e.path)
-    c.handshake(timeout=3.0)
-    assert isinstance(c.mode(Mode.ARM), Ack)
-    with pytest.raises(LinkTimeout):
-        answer(c, 5.0, 650)
-    time.sleep(1.3)
-    c.close()
-    e.stop()
-    log = e.log_text()
-    assert "FAULT stall" in log
-    ev = servo_events(log)
-    i = max(i for i, x in enumerate(ev) if x[1:] == ("Goal Position", 650))
-    straight = next(j for j in range(i, len(ev)) if ev[j][1:] == ("Goal Position", 512))
+    within 6 periods of the last setpoint and torque off 1 s later.
+
+    The premise is checked, not assumed: the device must still be armed when the stall comes. A host
+    starved > 10 ms while commanding trips the watchdog before it (seen in CI: legs straight 0.03 s
+    after ARM, the stall at 0.3 s). Its setpoints then go on into a SAFE device, each refused with
+    a NOT_ARMED, and that stream keeps the 16 MHz firmware busy enough that host frames are decoded
+    up to 7 ms after their last byte arrived (measured here; its torque-off timer runs from the
+    decode): a different test. Such an attempt is repeated, up to 3."""
+    for attempt in range(3):
+        e = emulator(stall_after=0.3, log_frames=True)
+        c = BenchClient(e.path)
+        c.handshake(timeout=3.0)
+        assert isinstance(c.mode(Mode.ARM), Ack)
+        with pytest.raises(LinkTimeout):
+            answer(c, 5.0, 650)
+        time.sleep(1.3)
+        c.close()
+        e.stop()
+        log = e.log_text()
+        stall = float(re.search(r"^t=([0-9.]+) FAULT stall", log, re.M).group(1))
+        ev = servo_events(log)
+        applied = [i for i, x in enumerate(ev) if x[1:] == ("Goal Position", 650)]  # none: tripped before the first
+        straight = next((j for j in range(applied[-1], len(ev)) if ev[j][1:] == ("Goal Position", 512)), None) if applied else None
+        if straight is not None and ev[straight][0] > stall:
+            break
+    else:
+        pytest.fail("the watchdog tripped before the stall in 3 attempts: the host could not keep it fed")
     limp = next(j for j in range(straight, len(ev)) if ev[j][1:] == ("Torque Enable", 0))
+    last = max(t for t in host_frames(log) if t < ev[straight][0])
+    # the watchdog's first tick more than 5 periods after the last setpoint was decoded, then the
+    # tick's telemetry, then the 9-byte goal packet
+    assert 0.010 <= ev[straight][0] - last <= 0.016, (last, ev[straight][0])
     torque_off_delay_ok(log, ev[straight][0], ev[limp][0])
 
 

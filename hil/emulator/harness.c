@@ -49,6 +49,7 @@
 #define SERVO_TAU_MAX 2.6 /* ServoPID's default tau_max: Present Load 1023 */
 #define DXL_SPEED_UNIT (0.111 * 2.0 * M_PI / 60.0) /* rad/s per Present Speed unit */
 #define BUS_BYTE_US 22.0  /* simavr's UART takes 11 bit times per byte: 22 us at 500 kbps */
+#define HOST_BYTE_US 11.0 /* the same at UART0's 1 Mbaud: 11 us */
 #define EDGE_MIN_GAP_US 10.0 /* the fastest edge rate the emulated encoder produces */
 #define EDGE_RING 4096
 /* Lifting the bar to its start angle by hand: one count per 100 us (15 rad/s at 4096 counts per
@@ -90,6 +91,8 @@ static uint8_t h2d_frame[512];
 static size_t h2d_n;
 static uint8_t h2d_q[QUEUE];
 static size_t h2d_head, h2d_tail;
+static struct { size_t end, n; int corrupted; } h2d_rec[QUEUE / 2]; /* the queued frames: where each ends */
+static size_t h2d_rec_head, h2d_rec_tail;
 static int uart0_xoff;
 /* device -> host */
 static uint8_t d2h_frame[512];
@@ -97,7 +100,7 @@ static size_t d2h_n;
 static int stalled;
 
 static struct {
-    uint64_t h2d_frames, h2d_dropped, h2d_corrupted, h2d_bytes, d2h_frames, d2h_dropped, d2h_corrupted, d2h_bytes, d2h_overflow;
+    uint64_t h2d_frames, h2d_dropped, h2d_corrupted, h2d_overflow, h2d_bytes, d2h_frames, d2h_dropped, d2h_corrupted, d2h_bytes, d2h_overflow;
     uint64_t bus_contention, tx_into_receive, servo_replies, servo_silenced, edges, edges_late;
     double lag_max_us, lag_sum_us;
     uint64_t lag_n, lag_hist[1001]; /* 100 us bins, last bin = 100 ms or more */
@@ -179,14 +182,46 @@ static int open_pty(void)
 }
 
 /* ------------------------------------------------------------------ UART0: host link */
+/* Host bytes enter UART0 one at a time, each when simavr's receive FIFO is empty (the ATmega's own
+ * holds 2 bytes; simavr's 64 would hold a burst's frames 1.3 ms ahead of the firmware), and at most
+ * one per byte time of the 1 Mbaud line (11 us as simavr counts it). A frame is logged when its last
+ * byte enters: the earliest the firmware can decode it. */
+static avr_uart_t *uart0;
+
+static avr_uart_t *find_uart0(void)
+{
+    avr_io_t *io;
+    for (io = avr->io_port; io; io = io->next)
+        if (strcmp(io->kind, "uart") == 0 && ((avr_uart_t *)io)->name == '0') return (avr_uart_t *)io;
+    return NULL;
+}
+
+static int uart0_timer_armed;
+
+static avr_cycle_count_t uart0_byte_timer(avr_t *a, avr_cycle_count_t when, void *param)
+{
+    size_t at = h2d_head;
+    (void)param;
+    if (uart0_xoff || h2d_head == h2d_tail) {
+        uart0_timer_armed = 0;
+        return 0;
+    }
+    if (uart0->input.read != uart0->input.write) return /* not empty (avr_uart.h declares no accessor) */ when + avr_usec_to_cycles(a, (uint32_t)HOST_BYTE_US);
+    h2d_head = (h2d_head + 1) % QUEUE;
+    avr_raise_irq(avr_io_getirq(a, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT), h2d_q[at]);
+    if (h2d_rec_head != h2d_rec_tail && h2d_rec[h2d_rec_head].end == at) {
+        if (cfg.log_frames)
+            logf_("HOST frame of %zu bytes wall %.6f%s", h2d_rec[h2d_rec_head].n, mono() - wall0, h2d_rec[h2d_rec_head].corrupted ? " corrupted" : "");
+        h2d_rec_head = (h2d_rec_head + 1) % (QUEUE / 2);
+    }
+    return when + avr_usec_to_cycles(a, (uint32_t)HOST_BYTE_US);
+}
+
 static void uart0_push(void)
 {
-    avr_irq_t *in = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
-    while (!uart0_xoff && h2d_head != h2d_tail) {
-        uint8_t b = h2d_q[h2d_head];
-        h2d_head = (h2d_head + 1) % QUEUE;
-        avr_raise_irq(in, b);
-    }
+    if (uart0_timer_armed || uart0_xoff || h2d_head == h2d_tail) return;
+    uart0_timer_armed = 1;
+    avr_cycle_timer_register_usec(avr, (uint32_t)HOST_BYTE_US, uart0_byte_timer, 0);
 }
 
 static void uart0_xon_cb(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -202,25 +237,31 @@ static void uart0_xoff_cb(struct avr_irq_t *irq, uint32_t value, void *param)
     uart0_xoff = 1;
 }
 
-static void queue_h2d(const uint8_t *b, size_t n)
+/* A whole frame or nothing: a frame cut short would run into the next one at the decoder. */
+static int queue_h2d(const uint8_t *b, size_t n)
 {
-    size_t i;
+    size_t i, used = (h2d_tail + QUEUE - h2d_head) % QUEUE;
+    if (used + n >= QUEUE) return 0; /* a host flooding a stalled device: the frame is lost, as in a full buffer */
     for (i = 0; i < n; ++i) {
-        size_t next = (h2d_tail + 1) % QUEUE;
-        if (next == h2d_head) return; /* a host flooding a stalled device: its bytes are lost, as in a full buffer */
         h2d_q[h2d_tail] = b[i];
-        h2d_tail = next;
+        h2d_tail = (h2d_tail + 1) % QUEUE;
     }
+    return 1;
 }
 
-/* A frame (bytes up to and including a 0x00 delimiter) from the host, with the wire's faults. */
+/* A frame (bytes up to and including a 0x00 delimiter) from the host, with the wire's faults. It is
+ * logged when its last byte enters UART0 (uart0_byte_timer), not when the pty gave it: a burst of
+ * frames reaches the firmware at line rate (a host that answered 51 telemetries at once: its last
+ * setpoint reached the firmware 11 ms after the pty gave it, and the firmware's timers run from
+ * there). A dropped frame is logged on arrival, as it never enters. */
 static void h2d_frame_done(void)
 {
+    int corrupted = 0;
     if (h2d_n > 1) {
         ++st.h2d_frames;
-        if (cfg.log_frames) logf_("HOST frame of %zu bytes wall %.6f", h2d_n, mono() - wall0);
         if (cfg.rx_drop > 0 && rng_uniform() < cfg.rx_drop) {
             ++st.h2d_dropped;
+            if (cfg.log_frames) logf_("HOST frame of %zu bytes wall %.6f dropped", h2d_n, mono() - wall0);
             h2d_n = 0;
             return;
         }
@@ -229,9 +270,18 @@ static void h2d_frame_done(void)
             h2d_frame[i] = (uint8_t)(h2d_frame[i] ^ (1u << (rand() % 8)));
             if (h2d_frame[i] == 0) h2d_frame[i] = 0x55; /* a new delimiter would split it: a wrong byte instead */
             ++st.h2d_corrupted;
+            corrupted = 1;
         }
     }
-    queue_h2d(h2d_frame, h2d_n);
+    if (!queue_h2d(h2d_frame, h2d_n)) {
+        ++st.h2d_overflow;
+        if (cfg.log_frames && h2d_n > 1) logf_("HOST frame of %zu bytes wall %.6f lost (queue full)", h2d_n, mono() - wall0);
+    } else if (h2d_n > 1) {
+        h2d_rec[h2d_rec_tail].end = (h2d_tail + QUEUE - 1) % QUEUE;
+        h2d_rec[h2d_rec_tail].n = h2d_n;
+        h2d_rec[h2d_rec_tail].corrupted = corrupted;
+        h2d_rec_tail = (h2d_rec_tail + 1) % (QUEUE / 2); /* a frame of 2 bytes or more: never more than QUEUE / 2 of them */
+    }
     h2d_n = 0;
 }
 
@@ -619,7 +669,9 @@ static void reboot(void)
     reapply_uart_flags();
     d2h_n = 0;
     uart0_xoff = 0;
+    uart0_timer_armed = 0; /* avr_reset dropped every cycle timer */
     reply_pending = 0;
+    uart0_push();
     enc_pins();
     arm_timers();
 }
@@ -754,6 +806,11 @@ int main(int argc, char **argv)
     avr->sleep = no_sleep;
     avr->log = LOG_WARNING;
     reapply_uart_flags();
+    uart0 = find_uart0();
+    if (!uart0) {
+        fprintf(stderr, "emulator: this libsimavr's atmega2560 has no UART0 among its I/O modules\n");
+        return 2;
+    }
     emu_servo_init(&servo, SERVO_ID, 204, 820);
     if (load_fmus()) return 2;
 
@@ -803,13 +860,13 @@ int main(int argc, char **argv)
     st.emu_s = emu_time();
     fprintf(stderr,
             "t=%.6f STATS {\"exit\": \"%s\", \"emulated_s\": %.6f, \"wall_s\": %.6f, \"speed\": %.4f, \"lag_max_ms\": %.3f, \"lag_p99_ms\": %.3f, "
-            "\"lag_mean_ms\": %.4f, \"slips\": %llu, \"slipped_ms\": %.3f, \"host_to_device\": {\"frames\": %llu, \"bytes\": %llu, \"dropped\": %llu, \"corrupted\": %llu}, "
+            "\"lag_mean_ms\": %.4f, \"slips\": %llu, \"slipped_ms\": %.3f, \"host_to_device\": {\"frames\": %llu, \"bytes\": %llu, \"dropped\": %llu, \"corrupted\": %llu, \"overflow\": %llu}, "
             "\"device_to_host\": {\"frames\": %llu, \"bytes\": %llu, \"dropped\": %llu, \"corrupted\": %llu, \"overflow\": %llu}, "
             "\"servo\": {\"packets\": %u, \"replies\": %llu, \"checksum_errors\": %u, \"silenced\": %llu, \"bus_contention\": %llu, \"tx_into_receive\": %llu}, "
             "\"encoder\": {\"edges\": %llu, \"late\": %llu}}\n",
             st.emu_s, exit_reason, st.emu_s, st.wall_s, st.emu_s / (st.wall_s > 0 ? st.wall_s : 1), st.lag_max_us * 1e-3, lag_p99() * 1e-3,
             st.lag_n ? st.lag_sum_us / st.lag_n * 1e-3 : 0.0, (unsigned long long)st.slips, st.slipped_us * 1e-3,
-            (unsigned long long)st.h2d_frames, (unsigned long long)st.h2d_bytes, (unsigned long long)st.h2d_dropped, (unsigned long long)st.h2d_corrupted,
+            (unsigned long long)st.h2d_frames, (unsigned long long)st.h2d_bytes, (unsigned long long)st.h2d_dropped, (unsigned long long)st.h2d_corrupted, (unsigned long long)st.h2d_overflow,
             (unsigned long long)st.d2h_frames, (unsigned long long)st.d2h_bytes, (unsigned long long)st.d2h_dropped, (unsigned long long)st.d2h_corrupted,
             (unsigned long long)st.d2h_overflow, servo.packets, (unsigned long long)st.servo_replies, servo.checksum_errors,
             (unsigned long long)st.servo_silenced, (unsigned long long)st.bus_contention, (unsigned long long)st.tx_into_receive,

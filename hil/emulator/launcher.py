@@ -44,7 +44,7 @@ HELP = {
     "servo_error_after": "the servo reports --servo-error-bits from T s after the first torque on",
     "servo_error_bits": "error bits for --servo-error-after (default 0x20, overload)", "lift_at": "emulated time the bar is lifted to its start angle (default 0.02 s)",
     "realtime_priority": "SCHED_FIFO priority if permitted, 0 = off (default 10)", "no_throttle": "run as fast as possible (speed measurement)",
-    "no_hold": "do not hold the bar until the first torque on", "log_frames": "log every frame both ways with emulated and wall time",
+    "no_hold": "do not hold the bar until the first torque on", "log_frames": "log every frame both ways with emulated and wall time (a host frame when its last byte enters UART0)",
     "protocol_version": f"run a firmware built to speak this protocol version (default {PROTOCOL_VERSION}; a mismatch test)",
     "watchdog_ticks": f"run a firmware built with this watchdog, in periods (default {WATCHDOG_TICKS}, the release build's)",
     "q_u": "Acrobot start q_u [rad]", "q_a": "Acrobot start q_a [rad]", "dq_u": "Acrobot start dq_u [rad/s]", "dq_a": "Acrobot start dq_a [rad/s]",
