@@ -187,7 +187,10 @@ def test_stall_trips_the_device_watchdog_and_the_host_timeout(built, fmu_dir, tm
         watchdog = [(t, g) for t, g in after if t >= last + 0.010 - 1e-4]
         if watchdog:
             break
-        assert after and after[-1][1] == 512, (last, after)  # else nothing wrote legs straight before SAFE
+        # no watchdog write: the servo's goal must have been 512 already when SAFE came (seen in CI: the
+        # last two setpoints 512, so no write after the last), else nothing wrote legs straight
+        held = [g for t, g in goals if t < safe]
+        assert held and held[-1] == 512, (last, after)
     else:
         pytest.fail("the last setpoint was 512 in 3 runs")
     straight = watchdog[-1][0]
