@@ -34,6 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "hil_virtual.toml"
 START = {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}}
 LOOSE_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.02}
+PERIOD = 0.002  # the device's tick [s]
 LOOSE_DEVICE = {"watchdog_ticks": 25}  # the virtual device's watchdog must not trip before the host's limit
 
 
@@ -204,7 +205,7 @@ def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
     assert t["link_lost"]["cause"] == "silent"
     assert 6.0 <= t["link_lost"]["ms_since_last_byte"] < 10.0
     device_s = device_seconds(out)  # the stall's 0.1 s run on the device's clock (see the reboot test)
-    assert 0.095 < device_s < 0.15 and 0.08 < result.time[-1] <= device_s + 1e-9, device_s
+    assert 0.095 < device_s < 0.15 and 0.08 < result.time[-1] < device_s + PERIOD, device_s
     assert run_json(out)["status"] == "failed" and "link lost" in run_json(out)["error"]
     log = (out / "virtual_bench.log").read_text()
     stall = log.index("FAULT stall")
@@ -234,10 +235,13 @@ def test_device_reboot_is_a_named_error(fmu_dir, tmp_path):
     assert "the device rebooted" in result.error
     # the reboot comes 1 s after arming on the device's clock; the run's t counts the device's ticks,
     # which fall behind its clock by each overrun (the virtual bench re-anchors its 2 ms deadlines
-    # instead of catching up: hil/virtual_bench/pacing.py; seen here: t = 0.986 s at the reboot)
+    # instead of catching up: hil/virtual_bench/pacing.py; seen here: t = 0.986 s at the reboot).
+    # t can also lead the clock's span by less than a period: a telemetry is stamped when the bench
+    # wakes, so a first tick that woke late shortens the span (seen in CI: stamps 329384, 330963 us
+    # at ticks 0 and 1, then every 2 ms: t = 0.998 s over 0.997579 s)
     device_s = device_seconds(out)
     assert 0.99 < device_s < 1.1, device_s
-    assert 0.9 < result.time[-1] <= device_s + 1e-9
+    assert 0.9 < result.time[-1] < device_s + PERIOD, (result.time[-1], device_s)
 
 
 def test_version_mismatch_refused_at_handshake(fmu_dir, tmp_path):
@@ -258,9 +262,16 @@ def cli_run_one_second_in(out: Path, timing_table: str) -> subprocess.Popen:
     periods, the host's ``bench.timing`` as given), returned once its trace on disk passes 1 s."""
     overrides = ["--set", "bench.virtual={manifold = {q_u = 0.39269908169872414, p_u = 0.0, I = 10.0}, watchdog_ticks = 25}",
                  "--set", f"bench.timing={{{timing_table}}}"]
-    proc = subprocess.Popen([sys.executable, "-m", "pysim", "run", str(SCENARIO), "--stop-time", "20", "--out", str(out),
-                             "--no-plots", *overrides], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    # Ctrl-C as a terminal delivers it: a shell's background job (`pytest &` in a script) inherits SIGINT
+    # ignored, and Python then keeps ignoring it (seen: a fresh-clone run so started ran its 20 s out,
+    # twice); exec resets a handled signal to its default, so the child starts as from a terminal
+    saved = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "pysim", "run", str(SCENARIO), "--stop-time", "20", "--out", str(out),
+                                 "--no-plots", *overrides], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                env={**os.environ, "PYTHONPATH": str(ROOT)})
+    finally:
+        signal.signal(signal.SIGINT, saved)
     trace = out / "trace.csv"
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and proc.poll() is None:
