@@ -93,7 +93,6 @@ static uint8_t h2d_q[QUEUE];
 static size_t h2d_head, h2d_tail;
 static struct { size_t end, n; int corrupted; } h2d_rec[QUEUE / 2]; /* the queued frames: where each ends */
 static size_t h2d_rec_head, h2d_rec_tail;
-static int uart0_xoff;
 /* device -> host */
 static uint8_t d2h_frame[512];
 static size_t d2h_n;
@@ -185,7 +184,8 @@ static int open_pty(void)
 /* Host bytes enter UART0 one at a time, each when simavr's receive FIFO is empty (the ATmega's own
  * holds 2 bytes; simavr's 64 would hold a burst's frames 1.3 ms ahead of the firmware), and at most
  * one per byte time of the 1 Mbaud line (11 us as simavr counts it). A frame is logged when its last
- * byte enters: the earliest the firmware can decode it. */
+ * byte enters: the earliest the firmware can decode it. So the FIFO holds one byte at most and
+ * never raises XOFF: the harness needs no flow control of its own. */
 static avr_uart_t *uart0;
 
 static avr_uart_t *find_uart0(void)
@@ -201,12 +201,13 @@ static int uart0_timer_armed;
 static avr_cycle_count_t uart0_byte_timer(avr_t *a, avr_cycle_count_t when, void *param)
 {
     size_t at = h2d_head;
+    avr_cycle_count_t next = when + avr_usec_to_cycles(a, (uint32_t)HOST_BYTE_US);
     (void)param;
-    if (uart0_xoff || h2d_head == h2d_tail) {
+    if (h2d_head == h2d_tail) {
         uart0_timer_armed = 0;
         return 0;
     }
-    if (uart0->input.read != uart0->input.write) return /* not empty (avr_uart.h declares no accessor) */ when + avr_usec_to_cycles(a, (uint32_t)HOST_BYTE_US);
+    if (uart0->input.read != uart0->input.write) return next; /* not empty yet (avr_uart.h declares no accessor) */
     h2d_head = (h2d_head + 1) % QUEUE;
     avr_raise_irq(avr_io_getirq(a, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT), h2d_q[at]);
     if (h2d_rec_head != h2d_rec_tail && h2d_rec[h2d_rec_head].end == at) {
@@ -214,27 +215,14 @@ static avr_cycle_count_t uart0_byte_timer(avr_t *a, avr_cycle_count_t when, void
             logf_("HOST frame of %zu bytes wall %.6f%s", h2d_rec[h2d_rec_head].n, mono() - wall0, h2d_rec[h2d_rec_head].corrupted ? " corrupted" : "");
         h2d_rec_head = (h2d_rec_head + 1) % (QUEUE / 2);
     }
-    return when + avr_usec_to_cycles(a, (uint32_t)HOST_BYTE_US);
+    return next;
 }
 
 static void uart0_push(void)
 {
-    if (uart0_timer_armed || uart0_xoff || h2d_head == h2d_tail) return;
+    if (uart0_timer_armed || h2d_head == h2d_tail) return;
     uart0_timer_armed = 1;
     avr_cycle_timer_register_usec(avr, (uint32_t)HOST_BYTE_US, uart0_byte_timer, 0);
-}
-
-static void uart0_xon_cb(struct avr_irq_t *irq, uint32_t value, void *param)
-{
-    (void)irq; (void)value; (void)param;
-    uart0_xoff = 0;
-    uart0_push();
-}
-
-static void uart0_xoff_cb(struct avr_irq_t *irq, uint32_t value, void *param)
-{
-    (void)irq; (void)value; (void)param;
-    uart0_xoff = 1;
 }
 
 /* A whole frame or nothing: a frame cut short would run into the next one at the decoder. */
@@ -668,7 +656,6 @@ static void reboot(void)
     cycle_base = before - avr->cycle;
     reapply_uart_flags();
     d2h_n = 0;
-    uart0_xoff = 0;
     uart0_timer_armed = 0; /* avr_reset dropped every cycle timer */
     reply_pending = 0;
     uart0_push();
@@ -815,8 +802,6 @@ int main(int argc, char **argv)
     if (load_fmus()) return 2;
 
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), uart0_out_cb, 0);
-    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), uart0_xon_cb, 0);
-    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), uart0_xoff_cb, 0);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('1'), UART_IRQ_OUTPUT), uart1_out_cb, 0);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('A'), 0), dir_cb, 0);
     enc_pins();
