@@ -316,6 +316,52 @@ def test_encoder_edges_follow_the_swinging_bar(emulator):
     assert s["encoder"]["late"] <= 3 and s["servo"]["bus_contention"] == 0
 
 
+def test_profile_names_where_the_firmware_spends_its_cycles(emulator):
+    """``profile=True``: the CPU's pc every 97 cycles, mapped to the ELF's functions by
+    hil.emulator.profile. Checked against what the emulator counts on its own: the samples span its
+    emulated time to within one sample, and each interrupt handler's cycles per event are those of a
+    short handler, 40-250: per host byte in USART0's receive ISR (STATS host_to_device.bytes;
+    measured 79), per encoder edge in INT4 + INT5 (STATS encoder.edges; 175: INT4's handler pushes
+    16 registers and calls INT5's, the compiler merged the two same bodies), per Timer0 overflow (the
+    Arduino core's millis, every 1024 us; 93). A wrong address mapping (words for bytes, another
+    ELF) puts them far off or on no symbol at all."""
+    import subprocess
+    import sys
+
+    from hil.emulator import profile
+
+    e = emulator(q_u=0.39, profile=True)
+    c = BenchClient(e.path)
+    c.handshake(timeout=3.0)
+    c.wait_for(lambda m: isinstance(m, Telemetry) and m.tick >= 60, 2.0)
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    answer(c, 0.6, 512)  # legs straight: the bar swings from its start, the encoder's edges come
+    c.close()
+    e.stop()
+    log = e.log_text()
+    s, p = stats(log), profile.parse(log)
+    assert p.every_cycles == 97 and p.f_cpu == 16_000_000 and p.elf is not None
+    assert abs(p.seconds - s["emulated_s"]) < 97 / 16e6 + 1e-6, (p.seconds, s["emulated_s"])
+    shares = profile.by_function(p)
+    assert sum(x.samples for x in shares) == p.samples
+    assert profile.UNKNOWN not in {x.function for x in shares}
+    assert sum(x.us_per_tick for x in shares) == pytest.approx(2000)
+    cycles = {x.function: x.samples * p.every_cycles for x in shares}
+    per_byte = cycles["__vector_25 (USART0_RX)"] / s["host_to_device"]["bytes"]
+    per_edge = (cycles.get("__vector_5 (INT4)", 0) + cycles.get("__vector_6 (INT5)", 0)) / s["encoder"]["edges"]
+    per_overflow = cycles["__vector_23 (TIMER0_OVF)"] / (s["emulated_s"] * 16e6 / (64 * 256))
+    assert s["host_to_device"]["bytes"] > 1000 and s["encoder"]["edges"] > 100, s
+    for what, value in (("USART0_RX per byte", per_byte), ("INT4/5 per edge", per_edge), ("TIMER0_OVF", per_overflow)):
+        assert 40 < value < 250, (what, value)
+    # the CLI: the table, and a log without the line names the option that makes it
+    out = subprocess.run([sys.executable, "-m", "hil.emulator.profile", str(e.log_path), "--top", "60"], capture_output=True, text=True)
+    assert out.returncode == 0 and "USART0_RX" in out.stdout and "samples, one per 97 cycles" in out.stdout, out.stderr
+    plain = e.log_path.with_name("no_profile.log")
+    plain.write_text(log.replace(" PROFILE ", " "))
+    out = subprocess.run([sys.executable, "-m", "hil.emulator.profile", str(plain)], capture_output=True, text=True)
+    assert out.returncode == 2 and "no PROFILE line" in out.stderr and "--profile" in out.stderr
+
+
 def test_device_to_host_faults_are_counted_by_the_host_decoder(emulator):
     """Frame by frame (the harness logs each device frame and its fate; the firmware numbers its
     frames from 0 at boot): up to the last frame the host decoded, the host decoded exactly the

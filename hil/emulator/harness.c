@@ -13,7 +13,7 @@
  * Single-threaded (libsimavr is not thread-safe). Paced to real time by comparing emulated cycles
  * with CLOCK_MONOTONIC; a 100 us no-op-ish cycle timer polls the pty and throttles, which also keeps
  * host input timely. Prints the pty path on stdout's first line; logs (emulated time first) to
- * stderr; a final STATS line is JSON. */
+ * stderr; a final STATS line is JSON (with --profile, a PROFILE line of JSON before it). */
 #define _GNU_SOURCE
 #include <errno.h>
 #include <fcntl.h>
@@ -56,6 +56,11 @@
  * revolution, a brisk swing). Edges every 20 us (50 kHz) made the firmware miss host frames. */
 #define LIFT_EDGE_US 100
 #define QUEUE 16384
+/* --profile: the CPU's pc every PROFILE_CYCLES cycles. A prime, so the samples do not lock onto the
+ * firmware's own periods (the 2 ms tick is 32000 cycles, the 0.5 ms plant step 8000); 97 cycles is
+ * 6 us, 330 samples per tick. */
+#define PROFILE_CYCLES 97u
+#define FLASH_WORDS (256u * 1024u / 2u)
 
 /* ------------------------------------------------------------------ settings */
 static struct {
@@ -71,7 +76,7 @@ static struct {
     unsigned seed;
     double rx_drop, rx_corrupt, tx_drop, tx_corrupt;
     double stall_after, disconnect_after, reboot_after, servo_silent_after, servo_error_after;
-    int servo_error_bits, realtime_priority, log_frames;
+    int servo_error_bits, realtime_priority, log_frames, profile;
 } cfg = {.realtime_priority = 10, .inner_step = 0.0005, .lift_at = 0.02, .encoder_cpr = 4096, .throttle = 1, .hold = 1, .seed = 1,
          .stall_after = -1, .disconnect_after = -1, .reboot_after = -1,
          .servo_silent_after = -1, .servo_error_after = -1, .servo_error_bits = 0x20};
@@ -590,8 +595,33 @@ static void reapply_uart_flags(void)
 
 static avr_cycle_count_t poll_timer(avr_t *a, avr_cycle_count_t when, void *param);
 
+/* A histogram of where the CPU was: pc (a byte address) per flash word. It is the firmware's CPU
+ * budget, interrupts included, which no host-side measurement sees (python -m hil.emulator.profile). */
+static uint32_t prof_hist[FLASH_WORDS];
+static uint64_t prof_samples;
+
+static avr_cycle_count_t profile_timer(avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)param;
+    ++prof_hist[(a->pc >> 1) % FLASH_WORDS];
+    ++prof_samples;
+    return when + PROFILE_CYCLES;
+}
+
+/* One line, before STATS (which stays the last): the non-zero bins as [byte address, samples]. */
+static void log_profile(void)
+{
+    size_t i, n = 0;
+    fprintf(stderr, "t=%.6f PROFILE {\"every_cycles\": %u, \"f_cpu\": %u, \"samples\": %llu, \"pc\": [", emu_time(), PROFILE_CYCLES, F_CPU,
+            (unsigned long long)prof_samples);
+    for (i = 0; i < FLASH_WORDS; ++i)
+        if (prof_hist[i]) fprintf(stderr, "%s[%zu, %u]", n++ ? ", " : "", i * 2, prof_hist[i]);
+    fprintf(stderr, "]}\n");
+}
+
 static void arm_timers(void)
 {
+    if (cfg.profile) avr_cycle_timer_register(avr, PROFILE_CYCLES, profile_timer, 0);
     avr_cycle_timer_register_usec(avr, POLL_US, poll_timer, 0);
     avr_cycle_timer_register_usec(avr, (uint32_t)lround(cfg.inner_step * 1e6), plant_timer, 0);
     edge_timer_armed = 0;
@@ -672,7 +702,7 @@ static void usage(void)
             "       [--set VR=VALUE]... (plant reals) [--servo-set VR=VALUE]... (servo reals) [--inner-step S] [--encoder-cpr N] [--duration S] [--no-throttle] [--no-hold] [--seed N]\n"
             "       [--link PATH] [--rx-drop F] [--rx-corrupt F] [--tx-drop F] [--tx-corrupt F] [--stall-after S]\n"
             "       [--disconnect-after S] [--reboot-after S] [--servo-silent-after S] [--servo-error-after S] [--servo-error-bits B]\n"
-            "       [--lift-at S] [--realtime-priority N (0 = off, default 10)] [--log-frames]\n"
+            "       [--lift-at S] [--realtime-priority N (0 = off, default 10)] [--log-frames] [--profile]\n"
             "(python -m hil.emulator builds these from the project's FMUs)\n");
 }
 
@@ -692,7 +722,7 @@ static int parse_args(int argc, char **argv)
 {
     enum { FIRMWARE = 1000, PLANT, PLANT_ID, PLANT_GUID, PLANT_VR, SERVO, SERVO_IDO, SERVO_GUID, SERVO_VR, SET, SERVO_SET,
            INNER, CPR, DURATION, NOTHROTTLE, NOHOLD, SEED, LINK, RXDROP, RXCORRUPT, TXDROP, TXCORRUPT, STALL, DISCONNECT, REBOOT,
-           SILENT, ERRAFTER, ERRBITS, LIFT, RTPRIO, LOGFRAMES };
+           SILENT, ERRAFTER, ERRBITS, LIFT, RTPRIO, LOGFRAMES, PROFILE };
     static const struct option opts[] = {
         {"firmware", 1, 0, FIRMWARE}, {"plant", 1, 0, PLANT}, {"plant-id", 1, 0, PLANT_ID}, {"plant-guid", 1, 0, PLANT_GUID},
         {"plant-vr", 1, 0, PLANT_VR}, {"servo", 1, 0, SERVO}, {"servo-id", 1, 0, SERVO_IDO},
@@ -701,7 +731,7 @@ static int parse_args(int argc, char **argv)
         {"no-hold", 0, 0, NOHOLD}, {"seed", 1, 0, SEED}, {"link", 1, 0, LINK}, {"rx-drop", 1, 0, RXDROP},
         {"rx-corrupt", 1, 0, RXCORRUPT}, {"tx-drop", 1, 0, TXDROP}, {"tx-corrupt", 1, 0, TXCORRUPT}, {"stall-after", 1, 0, STALL},
         {"disconnect-after", 1, 0, DISCONNECT}, {"reboot-after", 1, 0, REBOOT}, {"servo-silent-after", 1, 0, SILENT},
-        {"servo-error-after", 1, 0, ERRAFTER}, {"servo-error-bits", 1, 0, ERRBITS}, {"lift-at", 1, 0, LIFT}, {"realtime-priority", 1, 0, RTPRIO}, {"log-frames", 0, 0, LOGFRAMES}, {0, 0, 0, 0}};
+        {"servo-error-after", 1, 0, ERRAFTER}, {"servo-error-bits", 1, 0, ERRBITS}, {"lift-at", 1, 0, LIFT}, {"realtime-priority", 1, 0, RTPRIO}, {"log-frames", 0, 0, LOGFRAMES}, {"profile", 0, 0, PROFILE}, {0, 0, 0, 0}};
     int c;
     while ((c = getopt_long(argc, argv, "", opts, 0)) != -1) {
         switch (c) {
@@ -742,6 +772,7 @@ static int parse_args(int argc, char **argv)
         case LIFT: cfg.lift_at = atof(optarg); break;
         case RTPRIO: cfg.realtime_priority = atoi(optarg); break;
         case LOGFRAMES: cfg.log_frames = 1; break;
+        case PROFILE: cfg.profile = 1; break;
         default: return -1;
         }
     }
@@ -843,6 +874,7 @@ int main(int argc, char **argv)
     t_end = mono() - wall0;
     st.wall_s = t_end;
     st.emu_s = emu_time();
+    if (cfg.profile) log_profile();
     fprintf(stderr,
             "t=%.6f STATS {\"exit\": \"%s\", \"emulated_s\": %.6f, \"wall_s\": %.6f, \"speed\": %.4f, \"lag_max_ms\": %.3f, \"lag_p99_ms\": %.3f, "
             "\"lag_mean_ms\": %.4f, \"slips\": %llu, \"slipped_ms\": %.3f, \"host_to_device\": {\"frames\": %llu, \"bytes\": %llu, \"dropped\": %llu, \"corrupted\": %llu, \"overflow\": %llu}, "

@@ -28,7 +28,7 @@ from .build import EmulatorBuildError, build_emulator, missing
 VALUE_OPTIONS = ("inner_step", "encoder_cpr", "duration", "seed", "link", "rx_drop", "rx_corrupt", "tx_drop", "tx_corrupt",
                  "stall_after", "disconnect_after", "reboot_after", "servo_silent_after", "servo_error_after", "servo_error_bits", "lift_at",
                  "realtime_priority")
-FLAG_OPTIONS = ("no_throttle", "no_hold", "log_frames")
+FLAG_OPTIONS = ("no_throttle", "no_hold", "log_frames", "profile")
 WATCHDOG_TICKS = 5  # the release firmware's (HP_WATCHDOG_TICKS in hil/firmware/acrobot_bench.cpp)
 FIRMWARE_OPTIONS = ("protocol_version", "watchdog_ticks")  # choose the firmware variant, not a harness option
 PLANT_SETTINGS = ("q_u", "q_a", "dq_u", "dq_a", "b_u", "c_u")  # Acrobot start values and pivot friction
@@ -45,6 +45,7 @@ HELP = {
     "servo_error_bits": "error bits for --servo-error-after (default 0x20, overload)", "lift_at": "emulated time the bar is lifted to its start angle (default 0.02 s)",
     "realtime_priority": "SCHED_FIFO priority if permitted, 0 = off (default 10)", "no_throttle": "run as fast as possible (speed measurement)",
     "no_hold": "do not hold the bar until the first torque on", "log_frames": "log every frame both ways with emulated and wall time (a host frame when its last byte enters UART0)",
+    "profile": "sample the CPU's pc every 97 cycles; a PROFILE line before STATS (read it with python -m hil.emulator.profile LOG)",
     "protocol_version": f"run a firmware built to speak this protocol version (default {PROTOCOL_VERSION}; a mismatch test)",
     "watchdog_ticks": f"run a firmware built with this watchdog, in periods (default {WATCHDOG_TICKS}, the release build's)",
     "q_u": "Acrobot start q_u [rad]", "q_a": "Acrobot start q_a [rad]", "dq_u": "Acrobot start dq_u [rad/s]", "dq_a": "Acrobot start dq_a [rad/s]",
