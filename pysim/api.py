@@ -168,7 +168,7 @@ def _run_info(system: SystemDescription, result: Result) -> dict[str, Any]:
         "machine": platform.machine(),
         "model_parameters": result.model_parameters,
         "failed_component": result.failed_component,
-        "warnings": list(system.warnings),
+        "warnings": list(result.warnings),
     }
 
 
@@ -206,6 +206,7 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
         if sink is not None:
             sink.close()  # the trace is complete on disk before run.json says so
         result = _result(system, trace, folder)
+        result.warnings += _component_warnings(master)
         if sink is not None and sink.error is not None:
             result.status = "failed"
             result.error = (f"{sink.error.strerror}. The run stopped at t={result.time[-1]:.6g} s; "
@@ -225,6 +226,20 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
         trace.exception.result = result  # type: ignore[attr-defined]
         raise trace.exception
     return result
+
+
+def _component_warnings(master: Master) -> list[str]:
+    """The components' ``run_warnings()``, each prefixed with its name; a component that fails
+    to say is itself a warning, never the run's failure."""
+    out = []
+    for name, comp in master.components.items():
+        say = getattr(comp, "run_warnings", None)
+        if callable(say):
+            try:
+                out += [f"component '{name}': {w}" for w in say()]
+            except Exception as exc:
+                out.append(f"component '{name}' could not give its warnings: {type(exc).__name__}: {exc}")
+    return out
 
 
 def _flush_seconds(system: SystemDescription) -> float:

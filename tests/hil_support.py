@@ -1,4 +1,5 @@
-"""What the HIL tests share: `pysim check` run as a child, with every process it starts recorded.
+"""What the HIL tests share: `pysim check` run as a child, with every process it starts recorded; a
+stand-in device child stopped for a while, as a stop of the machine stops it.
 
 Why watch /proc rather than trust the code: "check opens no port and starts no device" is the
 rule a user relies on before plugging in a bench; a child started and ended within the check is
@@ -8,8 +9,10 @@ only visible while it runs.
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -30,3 +33,44 @@ def check_and_its_children(scenario: Path) -> tuple[int, str, list[str]]:
                 pass
         time.sleep(0.002)
     return proc.returncode, proc.stdout.read(), list(commands.values())
+
+
+def children_matching(needle: str) -> list[int]:
+    """This process's children whose command line has ``needle`` in one of its words."""
+    pids = []
+    for f in Path(f"/proc/{os.getpid()}/task").glob("*/children"):
+        try:
+            for pid in f.read_text().split():
+                if any(needle in word for word in Path(f"/proc/{pid}/cmdline").read_bytes().decode().split("\0")):
+                    pids.append(int(pid))
+        except OSError:
+            pass
+    return pids
+
+
+def rows_in(trace: Path) -> int:
+    """Rows of a run's trace.csv so far (0 before it exists)."""
+    try:
+        return max(0, len(trace.read_text().splitlines()) - 1)
+    except OSError:
+        return 0
+
+
+def freeze_child(needle: str, trace: Path, rows: int, seconds: float) -> threading.Thread:
+    """A started thread: once the run's ``trace`` holds ``rows`` rows (so the device is ticking, not
+    still starting up), stop the child matching ``needle`` (SIGSTOP) for ``seconds``. Join it after
+    the run."""
+    def freeze() -> None:
+        deadline = time.monotonic() + 30
+        while rows_in(trace) < rows and time.monotonic() < deadline:
+            time.sleep(0.01)
+        pids = children_matching(needle)
+        for pid in pids:
+            os.kill(pid, signal.SIGSTOP)
+        time.sleep(seconds)
+        for pid in pids:
+            os.kill(pid, signal.SIGCONT)
+
+    thread = threading.Thread(target=freeze)
+    thread.start()
+    return thread

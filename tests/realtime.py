@@ -32,20 +32,13 @@ from pathlib import Path
 
 import pytest
 
+from hil.stand_in import clock_lateness
+
 STATS = re.compile(r"STATS (\{.*\})\s*$", re.M)
 
 
 class MachineStall(UserWarning):
     """A real-time test's attempt failed while the machine was stopped; the test was repeated."""
-
-
-def device_lateness_ms(stats: dict) -> float | None:
-    """How late the stand-in device's own clock ran [ms], from its STATS (or timing.json's copy)."""
-    if "period_error" in stats and "max_us" in stats["period_error"]:  # the virtual bench's pacer
-        return stats["period_error"]["max_us"] / 1e3
-    if "lag_max_ms" in stats:  # the emulator behind real time
-        return float(stats["lag_max_ms"])
-    return None
 
 
 def evidence_files(root: Path) -> dict[Path, float]:
@@ -69,9 +62,9 @@ def lateness_since(root: Path, before: dict[Path, float]) -> tuple[float, str] |
         else:
             records = [json.loads(m) for m in STATS.findall(text)]
         for r in records:
-            late = device_lateness_ms(r)
+            late = clock_lateness(r)
             if late is not None:
-                found.append((late, str(path.relative_to(root))))
+                found.append((late[0], str(path.relative_to(root))))
     return max(found) if found else None
 
 

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.hil_support import check_and_its_children
+from tests.hil_support import check_and_its_children, freeze_child
 from tests.realtime import realtime
 import pysim
 from hil.bridge import BenchComponent
@@ -320,6 +320,25 @@ def test_a_frozen_host_trips_the_device_watchdog_named_with_its_own_count(fmu_di
     assert "its watchdog tripped (no valid command for 25 periods)" in run["error"], run["error"]
     assert len(trace.read_text().splitlines()) > 500
     assert "WATCHDOG tripped" in (out / "virtual_bench.log").read_text()
+
+
+def test_a_stopped_stand_in_is_named_in_the_run_warnings(fmu_dir, tmp_path):
+    """The virtual bench stopped (SIGSTOP) for 60 ms mid-run, as a stop of this machine stops it: the
+    host's limits are set wider, so the run completes, and its warnings (printed by the CLI, kept in
+    run.json) say that the bench's own clock ran that late: the machine's doing, not the link's."""
+    thread = freeze_child("hil.virtual_bench", tmp_path / "frozen" / "trace.csv", rows=200, seconds=0.06)  # 0.4 s into the run
+    try:
+        result, out = hil(tmp_path, 1.5, "frozen", LOOSE_DEVICE | {"watchdog_ticks": 100},
+                          {"max_consecutive_misses": 100, "link_timeout": 0.5})
+    finally:
+        thread.join()
+    assert result.status == "completed", result.error
+    said = [w for w in result.warnings if "virtual bench's own clock woke up to" in w]
+    assert len(said) == 1 and said[0].startswith("component 'bench': "), result.warnings
+    late = float(said[0].split(" up to ")[1].split(" ms")[0])
+    assert 55 <= late < 1000, said  # the 60 ms stop (a stop of this VM can only add to it)
+    assert said[0] in run_json(out)["warnings"]
+    assert timing(out)["virtual_bench"]["period_error"]["max_us"] == pytest.approx(late * 1e3, abs=50)
 
 
 def test_virtual_bench_ends_when_the_host_is_killed(fmu_dir, tmp_path):

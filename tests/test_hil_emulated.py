@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.hil_support import check_and_its_children
+from tests.hil_support import check_and_its_children, freeze_child
 from tests.realtime import realtime
 import pysim
 from hil.bridge import BenchComponent
@@ -131,6 +131,25 @@ def test_emulated_run_gains_energy_like_the_cosimulation(built, fmu_dir, tmp_pat
     goals, torque = servo_writes(log, "Goal Position"), servo_writes(log, "Torque Enable")
     assert torque[-1][1] == 0 and goals[-1][1] == 512 and goals[-1][0] < torque[-1][0]
     assert len({g for _, g in goals}) > 50  # the controller's setpoints reached the servo
+
+
+def test_a_stopped_emulator_is_named_in_the_run_warnings(built, fmu_dir, tmp_path):
+    """The emulator stopped (SIGSTOP) for 60 ms mid-run, as a stop of this machine stops it: emulated
+    time stands still meanwhile, so the firmware's watchdog does not see it, the host's limits are
+    set wider, and the run completes; its warnings say that the emulator fell that far behind real
+    time (its lag), the machine's doing."""
+    thread = freeze_child("acrobot_emulator", tmp_path / "frozen" / "trace.csv", rows=200, seconds=0.06)  # 0.4 s into the run
+    try:
+        result, out = hil(tmp_path, 1.5, "frozen", LOOSE_DEVICE, {"max_consecutive_misses": 100, "link_timeout": 0.5})
+    finally:
+        thread.join()
+    assert result.status == "completed", result.error
+    said = [w for w in result.warnings if "the emulator fell up to" in w]
+    assert len(said) == 1 and "slip" in said[0], result.warnings
+    late = float(said[0].split(" up to ")[1].split(" ms")[0])
+    assert 55 <= late < 1000, said
+    assert said[0] in read(out, "run.json")["warnings"]
+    assert read(out, "timing.json")["emulator"]["lag_max_ms"] == pytest.approx(late, abs=0.05)
 
 
 # ---------------------------------------------------------------------------- device faults

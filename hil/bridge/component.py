@@ -43,6 +43,7 @@ import numpy as np
 
 from hil.protocol import Error, ErrorCode, Info, Message, Mode, Setpoint, Status, Telemetry
 from hil.protocol.messages import PROTOCOL_VERSION
+from hil.stand_in import clock_lateness
 from pysim.cosim.errors import ComponentError
 
 from .interface import MODEL_ROLES, variables
@@ -531,6 +532,25 @@ class BenchComponent:
         if stats is not None and self.child is not None:
             extra[self.child.kind.stats_key] = stats
         return self.timing_log.summary(extra)
+
+    def run_warnings(self) -> list[str]:
+        """A stand-in device (virtual, emulated) shares this machine: when its own clock ran a period
+        or more late, the machine did not run it on time, and this run's misses, a link loss or a
+        watchdog trip may be the machine's rather than the link's or the device's. Known only from
+        the STATS line it logs on exit, so it is said after the run, as a warning (and in run.json)."""
+        stats = _child_stats(self._child_log) if self.child is not None else None
+        late = clock_lateness(stats) if stats is not None else None
+        if late is None or late[0] < self._period * 1e3:
+            return []
+        x, n = late
+        if self.child.kind.name == "virtual":  # type: ignore[union-attr]
+            said = (f"the virtual bench's own clock woke up to {x:.1f} ms late in this run ({n} overrun{'s' if n != 1 else ''}): "
+                    "it shares this machine, which did not run it on time")
+        else:
+            said = (f"the emulator fell up to {x:.1f} ms behind real time in this run ({n} slip{'s' if n != 1 else ''}): "
+                    "it shares this machine, which stopped it or is too slow for it")
+        return [said + ", so this run's misses, a link loss or a watchdog trip may be the machine's, not the link's "
+                "or the device's (a real bench has a CPU of its own); see timing.json"]
 
     def write_artifacts(self, out_dir: Path, plots: bool) -> list[Path]:
         """timing.csv, timing.json, timing_histogram.png (every HIL run); virtual_bench.log (port = "virtual"),

@@ -26,6 +26,9 @@ follows one life cycle::
     write_artifacts(out_dir, plots) -> list[Path]
                                          optional: the component's own files in the run folder
                                          (e.g. a bench's timing.csv), called after the run ends
+    run_warnings() -> list[str]          optional: what the component learned only once it closed,
+                                         added to the run's warnings (e.g. a stand-in device on
+                                         this machine whose own clock ran late: the machine stalled)
 
 ``direct_feedthrough`` says when the master evaluates a component within a tick.  ``False``
 (FMUs, devices): outputs at t_k depend on the state only; all such components are stepped
