@@ -27,7 +27,8 @@ def clock_lateness(stats: dict) -> tuple[float, int] | None:
     """How late a stand-in's own clock ran [ms], and how often it gave up a deadline, from the STATS
     line it logs on exit: the virtual bench's pacer woke that late (``period_error.max_us``; its
     overruns), or the emulator fell that far behind real time (``lag_max_ms``; its slips). Both run
-    at SCHED_FIFO above the host, so a late clock means the machine stopped them."""
+    at SCHED_FIFO above the host, so a late clock means the machine did not run them on time: it
+    stopped, or it is too slow for the emulator."""
     if "period_error" in stats and "max_us" in stats["period_error"]:
         return stats["period_error"]["max_us"] / 1e3, int(stats["period_error"].get("overruns", 0))
     if "lag_max_ms" in stats:

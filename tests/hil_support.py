@@ -19,33 +19,38 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
+def children_of(pid: int) -> dict[int, list[str]]:
+    """The running children of process ``pid`` and their command lines, word by word (from /proc;
+    a child that ends while it is read is left out)."""
+    out = {}
+    for f in Path(f"/proc/{pid}/task").glob("*/children"):
+        try:
+            pids = f.read_text().split()
+        except OSError:
+            continue
+        for child in pids:
+            try:
+                out[int(child)] = Path(f"/proc/{child}/cmdline").read_bytes().decode().split("\0")
+            except OSError:
+                pass
+    return out
+
+
 def check_and_its_children(scenario: Path) -> tuple[int, str, list[str]]:
     """(exit code, output, command lines of every child) of `python -m pysim check scenario`."""
     proc = subprocess.Popen([sys.executable, "-m", "pysim", "check", str(scenario)], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
     commands: dict[str, str] = {}
     while proc.poll() is None:  # watch the check's children while it runs (the FMU binary probe has some)
-        for f in Path(f"/proc/{proc.pid}/task").glob("*/children"):
-            try:
-                for pid in f.read_text().split():
-                    commands.setdefault(pid, Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode())
-            except OSError:
-                pass
+        for pid, argv in children_of(proc.pid).items():
+            commands.setdefault(str(pid), " ".join(argv))
         time.sleep(0.002)
     return proc.returncode, proc.stdout.read(), list(commands.values())
 
 
 def children_matching(needle: str) -> list[int]:
     """This process's children whose command line has ``needle`` in one of its words."""
-    pids = []
-    for f in Path(f"/proc/{os.getpid()}/task").glob("*/children"):
-        try:
-            for pid in f.read_text().split():
-                if any(needle in word for word in Path(f"/proc/{pid}/cmdline").read_bytes().decode().split("\0")):
-                    pids.append(int(pid))
-        except OSError:
-            pass
-    return pids
+    return [pid for pid, argv in children_of(os.getpid()).items() if any(needle in word for word in argv)]
 
 
 def rows_in(trace: Path) -> int:

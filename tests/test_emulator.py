@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 import os
 import re
+import subprocess
+import sys
 import time
 
 import pytest
@@ -325,9 +327,6 @@ def test_profile_names_where_the_firmware_spends_its_cycles(emulator):
     16 registers and calls INT5's, the compiler merged the two same bodies), per Timer0 overflow (the
     Arduino core's millis, every 1024 us; 93). A wrong address mapping (words for bytes, another
     ELF) puts them far off or on no symbol at all."""
-    import subprocess
-    import sys
-
     from hil.emulator import profile
 
     e = emulator(q_u=0.39, profile=True)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.hil_support import check_and_its_children, freeze_child
+from tests.hil_support import check_and_its_children, freeze_child, rows_in
 from tests.realtime import realtime
 import pysim
 from hil.bridge import BenchComponent
@@ -275,7 +275,7 @@ def cli_run_one_second_in(out: Path, timing_table: str) -> subprocess.Popen:
     trace = out / "trace.csv"
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and proc.poll() is None:
-        if trace.exists() and len(trace.read_text().splitlines()) > 500:  # ~1 s into the run
+        if rows_in(trace) >= 500:  # ~1 s into the run
             break
         time.sleep(0.05)
     assert proc.poll() is None, proc.stdout.read()

@@ -51,7 +51,7 @@ from . import realtime
 from .link import HandshakeError, HostLink, LinkClosed
 from .settings import BenchSettings, parse_settings
 from .timing import FLAG_GAP, FLAG_LATE, FLAG_STALE, ArrivalClock, TimingLog
-from .child import ChildDevice, emulated_missing
+from .child import VIRTUAL, ChildDevice, emulated_missing
 
 HP_MAX_WIRE = 45  # the longest frame on the wire (INFO, COBS and both delimiters; hil/firmware/protocol.h)
 MAX_EVENTS = 200  # misses beyond this are counted in timing.json, not listed in events.json
@@ -543,7 +543,7 @@ class BenchComponent:
         if late is None or late[0] < self._period * 1e3:
             return []
         x, n = late
-        if self.child.kind.name == "virtual":  # type: ignore[union-attr]
+        if self.child.kind.name == VIRTUAL:  # type: ignore[union-attr]
             said = (f"the virtual bench's own clock woke up to {x:.1f} ms late in this run ({n} overrun{'s' if n != 1 else ''}): "
                     "it shares this machine, which did not run it on time")
         else:

@@ -99,7 +99,10 @@ def symbols(elf: Path) -> tuple[list[tuple[int, int, str]], list[tuple[int, str]
 def by_function(profile: Profile, elf: Path | None = None) -> list[Share]:
     """The samples summed per function, most first. A pc inside no sized symbol goes to the label
     before it (an interrupt's jump in ``__vectors``: 3 cycles per interrupt), else ``(no symbol)``."""
-    sized, labels = symbols(elf or profile.elf or Path("?"))
+    elf = elf or profile.elf
+    if elf is None:
+        raise ProfileError("the log names no firmware ELF (no BOOT line): give the one the run used with --elf")
+    sized, labels = symbols(elf)
     starts, label_starts = [s[0] for s in sized], [s[0] for s in labels]
     counts: dict[str, int] = {}
     for pc, n in profile.pcs.items():
