@@ -35,6 +35,7 @@ SCENARIO = ROOT / "scenarios" / "hil_virtual.toml"
 START = {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}}
 LOOSE_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.02}
 PERIOD = 0.002  # the device's tick [s]
+US = 2e-6  # the device's stamps and ages are whole microseconds, cut down: a difference of them may gain up to 2 us
 LOOSE_DEVICE = {"watchdog_ticks": 25}  # the virtual device's watchdog must not trip before the host's limit
 
 
@@ -50,10 +51,28 @@ def timing(out: Path) -> dict:
     return json.loads((out / "timing.json").read_text())
 
 
+def device_rows(out: Path) -> list[list[str]]:
+    """timing.csv's rows that carry a telemetry (a missed tick has no device columns)."""
+    return [r.split(",") for r in (out / "timing.csv").read_text().splitlines()[1:] if r.split(",")[2]]
+
+
 def device_seconds(out: Path) -> float:
     """From the first to the last telemetry of the run, on the device's own clock (timing.csv)."""
-    stamps = [int(r.split(",")[2]) for r in (out / "timing.csv").read_text().splitlines()[1:] if r.split(",")[2]]
-    return (stamps[-1] - stamps[0]) * 1e-6
+    rows = device_rows(out)
+    return (int(rows[-1][2]) - int(rows[0][2])) * 1e-6
+
+
+def device_seconds_since_arm(out: Path) -> float:
+    """From ARM to the last telemetry of the run, on the device's own clock: the clock the virtual
+    bench times its faults on. ARM's time is the first telemetry's stamp less its command age: the
+    device counts arming as a command, and the host sends no setpoint before its first tick.
+
+    Why not from the first telemetry: the run starts a few ticks after ARM, as many as the host takes
+    (seen in CI: 4 ticks, so the span from the first telemetry to the stall was 0.090 s)."""
+    rows = device_rows(out)
+    first_age_us = int(rows[0][7])
+    assert first_age_us < 0xFFFF, "the first telemetry's command age saturated: ARM's time is unknown"
+    return (int(rows[-1][2]) - int(rows[0][2]) + first_age_us) * 1e-6
 
 
 def run_json(out: Path) -> dict:
@@ -204,8 +223,12 @@ def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
     t = timing(out)
     assert t["link_lost"]["cause"] == "silent"
     assert 6.0 <= t["link_lost"]["ms_since_last_byte"] < 10.0
-    device_s = device_seconds(out)  # the stall's 0.1 s run on the device's clock (see the reboot test)
-    assert 0.095 < device_s < 0.15 and 0.08 < result.time[-1] < device_s + PERIOD, device_s
+    # the bench stops sending at its first tick 0.1 s or more after ARM, on its clock; the tick before
+    # woke less than a period plus this test's 3 ms of lateness before that one
+    since_arm = device_seconds_since_arm(out)
+    assert 0.1 - PERIOD - 0.003 < since_arm < 0.1 + US, since_arm
+    device_s = device_seconds(out)  # the run's t counts ticks, and leads the span by less than a period (see the reboot test)
+    assert 0.08 < result.time[-1] < device_s + PERIOD, (result.time[-1], device_s)
     assert run_json(out)["status"] == "failed" and "link lost" in run_json(out)["error"]
     log = (out / "virtual_bench.log").read_text()
     stall = log.index("FAULT stall")
@@ -239,8 +262,9 @@ def test_device_reboot_is_a_named_error(fmu_dir, tmp_path):
     # t can also lead the clock's span by less than a period: a telemetry is stamped when the bench
     # wakes, so a first tick that woke late shortens the span (seen in CI: stamps 329384, 330963 us
     # at ticks 0 and 1, then every 2 ms: t = 0.998 s over 0.997579 s)
+    since_arm = device_seconds_since_arm(out)  # the last telemetry before the reboot (see the stall test)
+    assert 1.0 - PERIOD - 0.010 < since_arm < 1.0 + US, since_arm
     device_s = device_seconds(out)
-    assert 0.99 < device_s < 1.1, device_s
     assert 0.9 < result.time[-1] < device_s + PERIOD, (result.time[-1], device_s)
 
 
