@@ -41,6 +41,7 @@ class HostLink:
         self.bytes_since_frame = 0
         self.bytes_in = 0
         self.closed = False
+        self.pending: list[tuple[float, Message]] = []  # read after a wait_for's match, in the same read: not yet given out
 
     def flush_stale(self, quiet: float = 0.01) -> int:
         """Drop what the device sent before we were listening: the OS buffer and whatever arrives
@@ -78,7 +79,11 @@ class HostLink:
         return time.perf_counter()
 
     def read(self, timeout: float) -> list[tuple[float, Message]]:
-        """Messages that arrive within ``timeout`` [s]; returns after the first read that had bytes."""
+        """Messages that arrive within ``timeout`` [s]; returns after the first read that had bytes.
+        Those a ``wait_for`` read after its match come first, at once, with the time they were read."""
+        if self.pending:
+            msgs, self.pending = self.pending, []
+            return msgs
         r, _, _ = select.select([self.fd], [], [], max(0.0, timeout))
         if not r:
             return []
@@ -100,16 +105,23 @@ class HostLink:
 
     def wait_for(self, pred: Callable[[Message], bool], timeout: float,
                  other: Callable[[float, Message], None] | None = None) -> tuple[float, Message] | None:
-        """The first message matching ``pred`` within ``timeout`` (None if none); the others go to ``other``."""
+        """The first message matching ``pred`` within ``timeout`` (None if none); those before it go to
+        ``other``, and those read with it but after it are kept for the next read.
+
+        Why kept: one read can hold the ACK and the telemetries behind it (a host that woke late); given
+        to ``other``, which drops telemetry, they were lost, and the run started later after ARM than it
+        had to, while the device's watchdog runs from ARM (5 periods, 10 ms, on the firmware). A CI run's
+        first telemetry came 9.2 ms after ARM, four armed ticks late; this is one way that happens."""
         end = time.perf_counter() + timeout
-        found: tuple[float, Message] | None = None
-        while found is None and (left := end - time.perf_counter()) > 0:
-            for t, m in self.read(left):
-                if found is None and pred(m):
-                    found = (t, m)
-                elif other is not None:
+        while (left := end - time.perf_counter()) > 0:
+            batch = self.read(left)
+            for i, (t, m) in enumerate(batch):
+                if pred(m):
+                    self.pending = batch[i + 1:] + self.pending
+                    return t, m
+                if other is not None:
                     other(t, m)
-        return found
+        return None
 
     def handshake(self, timeout: float, retries: int = 4) -> Info:
         """HELLO -> INFO; a device speaking another protocol version is refused by name."""
