@@ -12,62 +12,26 @@ arrival -> setpoint written, on the host's clock. The machine is shared (2 cores
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
-import time
 from pathlib import Path
-
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from hil.client import BenchClient, LinkTimeout  # noqa: E402
-from hil.protocol import Mode, Setpoint, Telemetry  # noqa: E402
+from benchmarks.echo_session import echo, pct  # noqa: E402
+from hil.stand_in import last_stats  # noqa: E402
 from hil.virtual_bench import spawn  # noqa: E402
-
-
-def pct(x) -> str:
-    x = np.asarray(x, dtype=float)
-    if x.size == 0:
-        return "n/a"
-    p = np.percentile(x, [50, 99, 99.9])
-    return f"p50 {p[0]:7.1f}  p99 {p[1]:7.1f}  p99.9 {p[2]:7.1f}  max {x.max():7.1f}"
 
 
 def session(seconds: float, priority: int) -> dict:
     bench = spawn(realtime_priority=priority)
     try:
-        c = BenchClient(bench.path)
-        c.handshake()
-        c.mode(Mode.ARM)
-        rtt, compute, misses, late = [], [], 0, 0
-        answered: dict[int, int] = {}  # tick -> setpoint seq
-        t0 = time.monotonic()
-        prev = None
-        while time.monotonic() - t0 < seconds:
-            try:
-                arrived, tel = c.wait_for(lambda m: isinstance(m, Telemetry), 0.1)
-            except LinkTimeout:
-                misses += 1
-                continue
-            if prev is not None and tel.tick == prev.tick + 1:
-                if answered.get(prev.tick) == tel.last_cmd_seq:
-                    rtt.append((tel.timestamp_us - prev.timestamp_us) - tel.last_cmd_age_us)
-                else:
-                    late += 1  # the answer to tick k was not applied by tick k+1
-            sent = c.send(Setpoint(goal_position=512, answers_tick=tel.tick))
-            answered[tel.tick] = c.seq - 1 & 0xFFFF
-            compute.append((sent - arrived) * 1e6)
-            prev = tel
-        c.mode(Mode.SAFE)
-        c.mode(Mode.TORQUE_OFF)
-        c.close()
+        r = echo(bench.path, seconds, handshake_timeout=1.0)
     finally:
         bench.stop()
-    stats = json.loads(bench.log_text().split("STATS ", 1)[1].splitlines()[0])
+    stats = last_stats(bench.log_text())
     os.unlink(bench.log_path)
-    return {"period": stats["period_error"], "rtt": rtt, "compute": compute, "misses": misses, "late": late, "physics": stats["physics"], "work": stats["tick_work"]}
+    return {**r, "period": stats["period_error"], "physics": stats["physics"], "work": stats["tick_work"]}
 
 
 def main() -> None:
@@ -82,8 +46,8 @@ def main() -> None:
         print(f"  device period error [us]   p50 {p.get('p50_us', 0):7.1f}  p99 {p.get('p99_us', 0):7.1f}  p99.9 {p.get('p999_us', 0):7.1f}  max {p.get('max_us', 0):7.1f}")
         w, ph = r["work"], r["physics"]
         print(f"  tick to telemetry sent [us] p50 {w.get('p50_us', 0):6.1f}  p99 {w.get('p99_us', 0):7.1f}  p99.9 {w.get('p999_us', 0):7.1f}  max {w.get('max_us', 0):7.1f}  (physics p50 {ph.get('p50_us', 0):.0f}, max {ph.get('max_us', 0):.0f})")
-        print(f"  round trip [us, device]    {pct(r['rtt'])}  ({len(r['rtt'])} samples)")
-        print(f"  host compute [us]          {pct(r['compute'])}")
+        print(f"  round trip [us, device]    {pct(r['rtt_us'])}  ({len(r['rtt_us'])} samples)")
+        print(f"  host compute [us]          {pct(r['compute_us'])}")
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ process dies (even by SIGKILL), so no device is left running.
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import time
@@ -21,6 +22,29 @@ try:  # resolved here, in the parent: the child between fork and exec may not im
     _prctl = ctypes.CDLL(None, use_errno=True).prctl
 except (OSError, AttributeError):  # not Linux
     _prctl = None
+
+
+def log_records(log: str, kind: str = "STATS") -> list[dict]:
+    """Every ``KIND {json}`` record a stand-in logged, oldest first: STATS as it exits, PROFILE before
+    it (the emulator's ``--profile``). A record cut short (a child killed as it wrote) is skipped, as
+    a log is read while or after its child ends.
+
+    Why one reader: the bridge, the benchmarks, the tests' retry and the profiler all read these lines."""
+    found = []
+    for line in log.splitlines():
+        head, sep, body = line.partition(f" {kind} {{")
+        if sep:
+            try:
+                found.append(json.loads("{" + body))
+            except ValueError:
+                continue
+    return found
+
+
+def last_stats(log: str) -> dict | None:
+    """The STATS record a stand-in logged as it exited last (a log may hold one per run of it), or None."""
+    records = log_records(log)
+    return records[-1] if records else None
 
 
 def clock_lateness(stats: dict) -> tuple[float, int] | None:

@@ -25,17 +25,13 @@ from __future__ import annotations
 
 import functools
 import json
-import re
 import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
-from hil.stand_in import clock_lateness
-
-STATS = re.compile(r"STATS (\{.*\})\s*$", re.M)
-
+from hil.stand_in import clock_lateness, log_records
 
 class MachineStall(UserWarning):
     """A real-time test's attempt failed while the machine was stopped; the test was repeated."""
@@ -60,7 +56,7 @@ def lateness_since(root: Path, before: dict[Path, float]) -> tuple[float, str] |
             data = json.loads(text)
             records = [data[k] for k in ("virtual_bench", "emulator") if isinstance(data.get(k), dict)]
         else:
-            records = [json.loads(m) for m in STATS.findall(text)]
+            records = log_records(text)
         for r in records:
             late = clock_lateness(r)
             if late is not None:

@@ -9,7 +9,6 @@ emulator's emulated time, never from the test machine's speed."""
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import subprocess
@@ -20,6 +19,7 @@ import pytest
 
 from hil.client import BenchClient, LinkTimeout
 from hil.emulator import emulator_available, spawn
+from hil.stand_in import last_stats
 from hil.protocol import (
     PROTOCOL_VERSION,
     Ack,
@@ -64,8 +64,9 @@ def emulator(firmware, fmu_dir, tmp_path):
 
 
 def stats(log: str) -> dict:
-    line = next(l for l in reversed(log.splitlines()) if " STATS " in l)
-    return json.loads(line.split(" STATS ", 1)[1])
+    s = last_stats(log)
+    assert s is not None, f"no STATS line in the emulator's log:\n{log[-2000:]}"
+    return s
 
 
 def servo_events(log: str) -> list[tuple[float, str, int]]:

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -29,10 +31,31 @@ def test_virtual_bench_benchmark_prints_timing(fmu_dir):
     assert out.count("device period error [us]") == 2 and out.count("round trip [us, device]") == 2
 
 
+def test_emulator_benchmark_prints_both_devices(fmu_dir):
+    """bench_emulator.py: the unthrottled speed, then the same echo loop against the virtual bench
+    and the emulated firmware (0.5 s each)."""
+    from hil.emulator import emulator_available
+
+    if problems := emulator_available():
+        msg = f"needs: {'; '.join(problems)} (apt-get install -y gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev)"
+        if os.environ.get("CI") == "true":
+            pytest.fail(msg)
+        pytest.skip(msg)
+    from hil.emulator.build import build_emulator
+    from hil.firmware.build import build_firmware
+
+    build_firmware()
+    build_emulator()
+    out = _run("benchmarks/bench_emulator.py", "-n", "0.5")
+    assert re.search(r"^emulator unthrottled, no host: 5\.0 s emulated in [0-9.]+ s wall", out, re.M), out
+    for name in ("virtual bench", "emulated firmware"):
+        n = int(re.search(rf"^{name}: (\d+) telemetry frames", out, re.M).group(1))
+        assert 100 < n <= 260, (name, out)  # 2 ms ticks for 0.5 s
+    assert out.count("round trip (device) [us] p50") == 2 and "emulator lag: mean" in out, out
+
+
 def test_avr_cycle_benchmark_runs():
     import shutil
-
-    import pytest
 
     if shutil.which("avr-gcc") is None or shutil.which("simavr") is None:
         pytest.skip("needs avr-gcc, avr-libc and simavr: apt-get install gcc-avr avr-libc simavr")

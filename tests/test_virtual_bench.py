@@ -93,7 +93,10 @@ def test_handshake_zero_arm_and_track_a_step(bench_factory):
     tels = answer(c, 2.0, lambda t: 512 if t < 0.3 else 662)
     ticks = [t.tick for t in tels]
     assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), "telemetry skipped or repeated a tick"
-    assert len(tels) >= 900  # every 2 ms for 2 s, less the ~0.1 s before the first
+    # for the whole 2 s, less the ~0.1 s before the first, on the device's clock: a count of ticks
+    # would fall short by each overrun's ticks, which the clock re-anchors past (seen: 881 and 895
+    # ticks, the bench 11 ms late)
+    assert tels[-1].timestamp_us - tels[0].timestamp_us >= 1.8e6, (len(tels), tels[0], tels[-1])
     dt = [(b2.timestamp_us - a.timestamp_us) for a, b2 in zip(tels, tels[1:])]
     # the device's own clock: the median period, as a tick later than a whole period re-anchors the
     # clock instead of catching up (hil/virtual_bench/pacing.py), so that machine stalls (seen in CI:

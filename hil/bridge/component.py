@@ -30,7 +30,6 @@ whose detail says which, so run.json says why and the partial trace is on disk.
 
 from __future__ import annotations
 
-import json
 import math
 import signal
 import threading
@@ -43,7 +42,7 @@ import numpy as np
 
 from hil.protocol import Error, ErrorCode, Info, Message, Mode, Setpoint, Status, Telemetry
 from hil.protocol.messages import PROTOCOL_VERSION
-from hil.stand_in import clock_lateness
+from hil.stand_in import clock_lateness, last_stats
 from pysim.cosim.errors import ComponentError
 
 from .interface import MODEL_ROLES, variables
@@ -528,7 +527,7 @@ class BenchComponent:
         if self.info is not None:
             extra["device"] = {"firmware": f"{self.info.fw_major}.{self.info.fw_minor}.{self.info.fw_patch}",
                                "boot_id": f"{self.info.boot_id:08x}", "tick_us": self.info.tick_us}
-        stats = _child_stats(self._child_log)
+        stats = last_stats(self._child_log)
         if stats is not None and self.child is not None:
             extra[self.child.kind.stats_key] = stats
         return self.timing_log.summary(extra)
@@ -538,7 +537,7 @@ class BenchComponent:
         or more late, the machine did not run it on time, and this run's misses, a link loss or a
         watchdog trip may be the machine's rather than the link's or the device's. Known only from
         the STATS line it logs on exit, so it is said after the run, as a warning (and in run.json)."""
-        stats = _child_stats(self._child_log) if self.child is not None else None
+        stats = last_stats(self._child_log) if self.child is not None else None
         late = clock_lateness(stats) if stats is not None else None
         if late is None or late[0] < self._period * 1e3:
             return []
@@ -581,12 +580,3 @@ def _describe(reply: Message | None) -> str:
         return f"device ERROR {name}, detail {reply.detail}"
     return type(reply).__name__
 
-
-def _child_stats(log: str) -> dict | None:
-    for line in reversed(log.splitlines()):
-        if "STATS " in line:
-            try:
-                return json.loads(line.split("STATS ", 1)[1])
-            except ValueError:
-                return None
-    return None

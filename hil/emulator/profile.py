@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import argparse
 import bisect
-import json
 import re
 import shutil
 import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+
+from hil.stand_in import log_records
 
 TICK_S = 0.002  # the firmware's period (INFO's tick_us): shares are also shown as µs per tick
 VECTOR_HEADER = Path("/usr/lib/avr/include/avr/iomxx0_1.h")  # avr-libc's ATmega640/1280/2560 names
@@ -56,11 +57,11 @@ class Share:
 
 def parse(log_text: str, source: str = "the log") -> Profile:
     """The PROFILE line of an emulator log, and the ELF its BOOT line names."""
-    line = next((ln for ln in reversed(log_text.splitlines()) if " PROFILE {" in ln), None)
-    if line is None:
+    records = log_records(log_text, "PROFILE")
+    if not records:
         raise ProfileError(f"no PROFILE line in {source}: run the emulator with --profile "
-                           "(in a system file: emulated = {{profile = true}})")
-    data = json.loads(line.split(" PROFILE ", 1)[1])
+                           "(in a system file: emulated = {profile = true})")
+    data = records[-1]
     boot = re.search(r" BOOT (\S+) on an emulated", log_text)
     return Profile(int(data["every_cycles"]), int(data["f_cpu"]), int(data["samples"]),
                    {int(a): int(n) for a, n in data["pc"]}, Path(boot.group(1)) if boot else None)
