@@ -17,7 +17,7 @@ import time
 
 import pytest
 
-from hil.client import BenchClient, LinkTimeout
+from hil.client import BenchClient, HandshakeError, LinkClosed, LinkTimeout
 from hil.emulator import emulator_available, spawn
 from hil.stand_in import last_stats
 from hil.protocol import (
@@ -178,7 +178,7 @@ def test_corrupt_frames_are_rejected_by_the_firmware_decoder(emulator):
     e = emulator(rx_corrupt=1.0)
     c = BenchClient(e.path)
     c.wait_for(lambda m: isinstance(m, Telemetry), 2.0)  # past the INFO the firmware sends at boot
-    with pytest.raises(LinkTimeout):
+    with pytest.raises(HandshakeError, match="no INFO answer to HELLO"):
         c.handshake(timeout=0.6)
     with pytest.raises(LinkTimeout):
         c.mode(Mode.ARM, timeout=0.3)
@@ -199,7 +199,7 @@ def test_corrupt_frames_are_rejected_by_the_firmware_decoder(emulator):
     time.sleep(0.1)
     infos = 0
     while True:
-        got = c.poll(0.05)
+        got = c.read(0.05)
         if not got:
             break
         infos += sum(isinstance(m, Info) for _, m in got)
@@ -400,9 +400,7 @@ def test_disconnect_closes_the_port(emulator):
     c = BenchClient(e.path)
     c.handshake(timeout=3.0)
     assert isinstance(c.mode(Mode.ARM), Ack)
-    import serial
-
-    with pytest.raises((serial.SerialException, LinkTimeout, OSError)):
+    with pytest.raises((LinkClosed, LinkTimeout)):
         for _ in range(1000):
             c.telemetry(0.2)
     c.close()

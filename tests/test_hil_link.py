@@ -7,7 +7,7 @@ import tty
 
 import pytest
 
-from hil.bridge.link import HostLink
+from hil.host_link import HostLink
 from hil.protocol import Ack, Decoder, Mode, ModeCommand, MsgType, Status, Telemetry, encode
 
 
@@ -35,7 +35,7 @@ def test_telemetry_read_with_the_ack_is_not_lost(pty_link):
     assert isinstance(reply, Ack) and reply.acked_seq == 0
     sent = Decoder().feed(os.read(device, 4096))
     assert [type(m) for m in sent] == [ModeCommand] and sent[0].mode == Mode.ARM
-    got = link.wait_for(lambda m: isinstance(m, Telemetry) and bool(m.status & Status.ARMED), 0.1, lambda t, m: dropped.append(m))
+    got = link.first(lambda m: isinstance(m, Telemetry) and bool(m.status & Status.ARMED), 0.1, lambda t, m: dropped.append(m))
     assert got is not None and got[1].tick == 238
     assert [m.tick for _, m in link.read(0.0)] == [239, 240]
     assert dropped == [] and link.read(0.01) == []

@@ -14,9 +14,8 @@ import time
 from pathlib import Path
 
 import pytest
-import serial
 
-from hil.client import BenchClient, LinkTimeout, ProtocolVersionError
+from hil.client import BenchClient, LinkClosed, LinkTimeout, ProtocolVersionError
 from hil.protocol import (
     PROTOCOL_VERSION,
     Ack,
@@ -193,7 +192,7 @@ def test_disconnect_closes_the_pty_and_removes_the_link(bench_factory, tmp_path)
     c = BenchClient(str(link))
     c.handshake()
     c.mode(Mode.ARM)
-    with pytest.raises(serial.SerialException):
+    with pytest.raises(LinkClosed, match="the port was closed"):
         answer(c, 3.0, lambda t: 512)
     b.proc.wait(5)
     assert b.proc.returncode == 0 and not link.exists()
@@ -209,7 +208,7 @@ def test_reboot_sends_a_new_info_and_comes_up_limp(bench_factory):
     t0 = time.monotonic()
     new = after = None  # the new INFO, and the first telemetry after it (from the same stream)
     while time.monotonic() - t0 < 2.0 and after is None:
-        for _, m in c.poll(0.1):
+        for _, m in c.read(0.1):
             if isinstance(m, Info):
                 new = m
             elif isinstance(m, Telemetry) and new is None:
@@ -280,7 +279,7 @@ def test_latency_fault_delays_replies(bench_factory):
 def test_version_mismatch_is_refused_at_handshake(bench_factory):
     b = bench_factory(protocol_version=PROTOCOL_VERSION + 1)
     c = BenchClient(b.path)
-    with pytest.raises(ProtocolVersionError, match=f"version {PROTOCOL_VERSION + 1}, this host {PROTOCOL_VERSION}"):
+    with pytest.raises(ProtocolVersionError, match=f"the device speaks version {PROTOCOL_VERSION + 1}, this host version {PROTOCOL_VERSION}"):
         c.handshake()
     assert c.decoder.frames_ok == 0 and c.decoder.rejected["version"] > 0
     time.sleep(0.05)

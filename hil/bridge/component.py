@@ -47,7 +47,7 @@ from pysim.cosim.errors import ComponentError
 
 from .interface import MODEL_ROLES, variables
 from . import realtime
-from .link import HandshakeError, HostLink, LinkClosed
+from hil.host_link import HandshakeError, HostLink, LinkClosed
 from .settings import BenchSettings, parse_settings
 from .timing import FLAG_GAP, FLAG_LATE, FLAG_STALE, ArrivalClock, TimingLog
 from .child import VIRTUAL, ChildDevice, emulated_missing
@@ -198,7 +198,7 @@ class BenchComponent:
     def _wait_telemetry_any(self, timeout: float, more=lambda m: True) -> tuple[float, Message] | None:
         assert self.link is not None
         try:
-            return self.link.wait_for(lambda m: isinstance(m, Telemetry) and more(m), timeout, self._other)
+            return self.link.first(lambda m: isinstance(m, Telemetry) and more(m), timeout, self._other)
         except LinkClosed as exc:
             raise self._error("setup", f"link lost: {exc}") from None
 
@@ -244,7 +244,7 @@ class BenchComponent:
         reply = self.link.mode(Mode.ARM, self.settings.timing.mode_timeout, other=self._other_checked)
         if not _acked(reply):
             raise self._error("arm", f"ARM was not accepted ({_describe(reply)})")
-        got = self.link.wait_for(lambda m: isinstance(m, Telemetry) and bool(m.status & Status.ARMED), 0.1, self._other_checked)
+        got = self.link.first(lambda m: isinstance(m, Telemetry) and bool(m.status & Status.ARMED), 0.1, self._other_checked)
         if got is None:
             raise self._error("arm", "no armed telemetry within 100 ms of the ARM acknowledgement")
         arrival, tel = got
@@ -496,7 +496,7 @@ class BenchComponent:
             sd["safe_acknowledged"] = _acked(reply)
             # Wait until the legs are straight before the torque goes off (a limp servo would let them swing).
             centre = self.settings.calibration.servo_center
-            straight = link.wait_for(lambda m: isinstance(m, Telemetry)
+            straight = link.first(lambda m: isinstance(m, Telemetry)
                                      and abs(m.servo_position - centre) <= tm.settle_tolerance, tm.settle_timeout)
             sd["legs_straight_after_s"] = (time.perf_counter() - t0) if straight else None
             reply = link.mode(Mode.TORQUE_OFF, tm.mode_timeout)

@@ -1,4 +1,6 @@
-"""The host end of the serial link for the bridge: pyserial to open the port, then raw reads.
+"""The host end of the serial link: pyserial to open the port, then raw reads. It is the bridge's
+link; ``hil.client`` wraps it for scripts, tests and benchmarks, so what they exercise is the
+bridge's own code.
 
 Why not pyserial's read() in the loop: its timeout is a port setting (changing it per call is a
 tcsetattr), and the loop needs a different timeout every tick (until the telemetry deadline,
@@ -23,7 +25,11 @@ class LinkClosed(ConnectionError):
 
 
 class HandshakeError(RuntimeError):
-    pass
+    """No INFO answered HELLO."""
+
+
+class ProtocolVersionError(HandshakeError):
+    """The device speaks another protocol version: flash the matching firmware, or use the matching host."""
 
 
 class HostLink:
@@ -41,7 +47,7 @@ class HostLink:
         self.bytes_since_frame = 0
         self.bytes_in = 0
         self.closed = False
-        self.pending: list[tuple[float, Message]] = []  # read after a wait_for's match, in the same read: not yet given out
+        self.pending: list[tuple[float, Message]] = []  # read after a first()'s match, in the same read: not yet given out
 
     def flush_stale(self, quiet: float = 0.01) -> int:
         """Drop what the device sent before we were listening: the OS buffer and whatever arrives
@@ -80,7 +86,7 @@ class HostLink:
 
     def read(self, timeout: float) -> list[tuple[float, Message]]:
         """Messages that arrive within ``timeout`` [s]; returns after the first read that had bytes.
-        Those a ``wait_for`` read after its match come first, at once, with the time they were read."""
+        Those a ``first`` read after its match come first, at once, with the time they were read."""
         if self.pending:
             msgs, self.pending = self.pending, []
             return msgs
@@ -103,7 +109,7 @@ class HostLink:
             self.bytes_since_frame += len(data)
         return msgs
 
-    def wait_for(self, pred: Callable[[Message], bool], timeout: float,
+    def first(self, pred: Callable[[Message], bool], timeout: float,
                  other: Callable[[float, Message], None] | None = None) -> tuple[float, Message] | None:
         """The first message matching ``pred`` within ``timeout`` (None if none); those before it go to
         ``other``, and those read with it but after it are kept for the next read.
@@ -127,11 +133,11 @@ class HostLink:
         """HELLO -> INFO; a device speaking another protocol version is refused by name."""
         for _ in range(retries):
             self.send(Hello())
-            got = self.wait_for(lambda m: isinstance(m, Info), timeout / retries)
+            got = self.first(lambda m: isinstance(m, Info), timeout / retries)
             if got is not None:
                 return got[1]  # type: ignore[return-value]
             if self.decoder.last_foreign_version is not None:
-                raise HandshakeError(
+                raise ProtocolVersionError(
                     f"protocol version mismatch: the device speaks version {self.decoder.last_foreign_version}, this "
                     f"host version {PROTOCOL_VERSION}; flash the firmware that matches this host (hil/firmware) "
                     "or use the host version that matches the firmware")
@@ -146,7 +152,7 @@ class HostLink:
         for _ in range(retries):
             cmd = ModeCommand(mode=mode)
             self.send(cmd)
-            got = self.wait_for(lambda m, s=cmd.seq: (isinstance(m, Ack) and m.acked_seq == s)
+            got = self.first(lambda m, s=cmd.seq: (isinstance(m, Ack) and m.acked_seq == s)
                                 or (isinstance(m, Error) and m.ref_seq == s), timeout / retries, other)
             if got is not None:
                 return got[1]
