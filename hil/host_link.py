@@ -61,6 +61,7 @@ class HostLink:
             if r:
                 dropped += len(self._read_raw())
         self.decoder = Decoder()  # counts start with the run
+        self.pending.clear()  # nothing read before is given out after
         return dropped
 
     def _read_raw(self) -> bytes:
