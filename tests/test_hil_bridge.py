@@ -235,18 +235,22 @@ def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
     assert "MODE SAFE" in log[stall:] and "MODE TORQUE_OFF" in log[stall:]
 
 
-@realtime(stall_ms=3)  # the default 6 ms link timeout: half of it (seen in CI: a 6 ms silence at t = 0.12 s, the bench 4.4 ms late)
+@realtime(stall_ms=3, attempts=5)  # the default 6 ms link timeout: half of it (seen in CI: a 6 ms silence at t = 0.12 s, the bench 4.4 ms late)
 def test_disconnect_ends_run_within_10ms_with_partial_results(fmu_dir, tmp_path):
-    """The bench closes its pty and exits after 1 s. The host learns it either from the port
+    """The bench closes its pty and exits 0.3 s after ARM. The host learns it either from the port
     (EIO: "the port was closed") or, if the device went quiet a few ms before its port closed (as
-    the virtual bench does while it writes its stats), from the silence: both within 10 ms."""
-    result, out = hil(tmp_path, 5.0, "disconnect", {**LOOSE_DEVICE, "disconnect_after": 1.0}, {"max_consecutive_misses": 20})
+    the virtual bench does while it writes its stats), from the silence: both within 10 ms.
+
+    Why 0.3 s and 5 attempts (as the stall test): a stop of this VM of 6 ms or more before the
+    disconnect is, to the host, a silent link, and ends the run first, as it must. Seen here: 3
+    attempts in a row at 0.89, 0.08 and 0.49 s of a 1 s wait, the bench 5.9-11.9 ms late each time."""
+    result, out = hil(tmp_path, 5.0, "disconnect", {**LOOSE_DEVICE, "disconnect_after": 0.3}, {"max_consecutive_misses": 20})
     assert result.status == "failed"
     assert "link lost: " in result.error
     t = timing(out)
     assert t["link_lost"]["cause"] in ("closed", "silent") and t["link_lost"]["ms_since_last_byte"] < 10.0
     rows = (out / "trace.csv").read_text().splitlines()
-    assert 450 < len(rows) - 1 < 560  # ~1 s of 2 ms ticks on disk
+    assert 130 < len(rows) - 1 <= 151  # 0.3 s of 2 ms ticks on disk, less a tick per overrun of the bench
     assert run_json(out)["failed_component"]["component"] == "bench"
     assert not t["shutdown"].get("torque_off_acknowledged")  # nobody there to answer
 

@@ -261,7 +261,7 @@ def test_latency_fault_delays_replies(bench_factory):
         t = []
         for _ in range(5):
             cmd = ModeCommand(mode=Mode.TORQUE_OFF)
-            sent = time.monotonic()
+            sent = time.perf_counter()  # the link stamps arrivals on perf_counter
             client.send(cmd)
             arrived, _ = client.wait_for(lambda m: isinstance(m, Ack) and m.acked_seq == cmd.seq, 1.0)
             t.append(arrived - sent)
