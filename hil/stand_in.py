@@ -32,7 +32,7 @@ def log_records(log: str, kind: str = "STATS") -> list[dict]:
     Why one reader: the bridge, the benchmarks, the tests' retry and the profiler all read these lines."""
     found = []
     for line in log.splitlines():
-        head, sep, body = line.partition(f" {kind} {{")
+        _, sep, body = line.partition(f" {kind} {{")
         if sep:
             try:
                 found.append(json.loads("{" + body))

@@ -1,5 +1,6 @@
 """What the HIL tests share: `pysim check` run as a child, with every process it starts recorded; a
-stand-in device child stopped for a while, as a stop of the machine stops it.
+stand-in device child stopped for a while, as a stop of the machine stops it; the emulator's
+toolchain required (a failure under CI=true, where setup.sh installs it; a skip elsewhere).
 
 Why watch /proc rather than trust the code: "check opens no port and starts no device" is the
 rule a user relies on before plugging in a bench; a child started and ended within the check is
@@ -79,3 +80,27 @@ def freeze_child(needle: str, trace: Path, rows: int, seconds: float) -> threadi
     thread = threading.Thread(target=freeze)
     thread.start()
     return thread
+
+
+def require_emulator(what: str) -> None:
+    """Fail (CI=true: setup.sh installs the AVR toolchain and libsimavr there) or skip (elsewhere),
+    naming what is missing and the install command, unless the emulator can run."""
+    import pytest
+
+    from hil.emulator import emulator_available
+
+    if problems := emulator_available():
+        msg = f"{what} needs: {'; '.join(problems)} (apt-get install -y gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev)"
+        if os.environ.get("CI") == "true":
+            pytest.fail(msg)
+        pytest.skip(msg)
+
+
+def build_emulated(what: str) -> None:
+    """The firmware and the harness built at their default places, where port = "emulated" looks."""
+    require_emulator(what)
+    from hil.emulator.build import build_emulator
+    from hil.firmware.build import build_firmware
+
+    build_firmware()
+    build_emulator()

@@ -33,6 +33,7 @@ import pytest
 
 from hil.stand_in import clock_lateness, log_records
 
+
 class MachineStall(UserWarning):
     """A real-time test's attempt failed while the machine was stopped; the test was repeated."""
 

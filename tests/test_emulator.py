@@ -9,7 +9,6 @@ emulator's emulated time, never from the test machine's speed."""
 
 from __future__ import annotations
 
-import os
 import re
 import subprocess
 import sys
@@ -18,8 +17,9 @@ import time
 import pytest
 
 from hil.client import BenchClient, HandshakeError, LinkClosed, LinkTimeout
-from hil.emulator import emulator_available, spawn
+from hil.emulator import spawn
 from hil.stand_in import last_stats
+from tests.hil_support import require_emulator
 from hil.protocol import (
     PROTOCOL_VERSION,
     Ack,
@@ -38,12 +38,7 @@ from hil.protocol import (
 
 @pytest.fixture(scope="module")
 def firmware(tmp_path_factory):
-    problems = emulator_available()
-    if problems:
-        msg = f"firmware-in-the-loop needs: {'; '.join(problems)} (apt-get install -y gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev)"
-        if os.environ.get("CI") == "true":
-            pytest.fail(msg)
-        pytest.skip(msg)
+    require_emulator("firmware-in-the-loop")
     from hil.firmware.build import build_firmware
 
     return build_firmware(tmp_path_factory.mktemp("firmware")).elf

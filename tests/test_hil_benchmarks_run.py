@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.hil_support import build_emulated
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -34,18 +36,7 @@ def test_virtual_bench_benchmark_prints_timing(fmu_dir):
 def test_emulator_benchmark_prints_both_devices(fmu_dir):
     """bench_emulator.py: the unthrottled speed, then the same echo loop against the virtual bench
     and the emulated firmware (0.5 s each)."""
-    from hil.emulator import emulator_available
-
-    if problems := emulator_available():
-        msg = f"needs: {'; '.join(problems)} (apt-get install -y gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev)"
-        if os.environ.get("CI") == "true":
-            pytest.fail(msg)
-        pytest.skip(msg)
-    from hil.emulator.build import build_emulator
-    from hil.firmware.build import build_firmware
-
-    build_firmware()
-    build_emulator()
+    build_emulated("bench_emulator.py")
     out = _run("benchmarks/bench_emulator.py", "-n", "0.5")
     assert re.search(r"^emulator unthrottled, no host: 5\.0 s emulated in [0-9.]+ s wall", out, re.M), out
     for name in ("virtual bench", "emulated firmware"):

@@ -12,14 +12,13 @@ loaded machine), except where a test is about them.
 from __future__ import annotations
 
 import json
-import os
 import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tests.hil_support import check_and_its_children, freeze_child
+from tests.hil_support import build_emulated, check_and_its_children, freeze_child
 from tests.realtime import realtime
 import pysim
 from hil.bridge import BenchComponent
@@ -34,19 +33,7 @@ LOOSE_DEVICE = {"watchdog_ticks": 25}  # the scenario's firmware variant (it say
 @pytest.fixture(scope="module")
 def built():
     """The firmware and the harness at their default places, where port = "emulated" looks."""
-    from hil.emulator import emulator_available
-
-    problems = emulator_available()
-    if problems:
-        msg = f"port = \"emulated\" needs: {'; '.join(problems)} (apt-get install -y gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev)"
-        if os.environ.get("CI") == "true":
-            pytest.fail(msg)
-        pytest.skip(msg)
-    from hil.emulator.build import build_emulator
-    from hil.firmware.build import build_firmware
-
-    build_firmware()
-    build_emulator()
+    build_emulated('port = "emulated"')
 
 
 def hil(tmp_path: Path, stop: float, name: str, emulated: dict | None = None, timing: dict | None = LOOSE_TIMING,

@@ -42,12 +42,12 @@ import numpy as np
 
 from hil.protocol import Error, ErrorCode, Info, Message, Mode, Setpoint, Status, Telemetry
 from hil.protocol.messages import PROTOCOL_VERSION
+from hil.host_link import HandshakeError, HostLink, LinkClosed
 from hil.stand_in import clock_lateness, last_stats
 from pysim.cosim.errors import ComponentError
 
 from .interface import MODEL_ROLES, variables
 from . import realtime
-from hil.host_link import HandshakeError, HostLink, LinkClosed
 from .settings import BenchSettings, parse_settings
 from .timing import FLAG_GAP, FLAG_LATE, FLAG_STALE, ArrivalClock, TimingLog
 from .child import VIRTUAL, ChildDevice, emulated_missing
