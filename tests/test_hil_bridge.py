@@ -5,8 +5,9 @@ Why the tests loosen two timing limits (``LOOSE``): this machine is shared by se
 (load 3-5 on 2 cores, measured); there the host misses ~1% of its 1 ms deadlines (a few ms of
 scheduling delay now and then, see benchmarks/bench_hil.py), and a run with the defaults (5
 consecutive misses, 6 ms of silence) can end on the machine's load rather than on what a test
-checks. The tests are about function; the timing targets are the benchmark's. Where a test *is*
-about the limits (stall, disconnect), it uses the defaults.
+checks. The tests are about function; the timing targets are the benchmark's. The tests of the
+limits themselves (stall, disconnect) use LOOSE too: CI's VM stopped 6-8 ms several times a second,
+so a test on the default 6 ms silence measured the machine (their docstrings say what was seen).
 """
 
 from __future__ import annotations
@@ -208,49 +209,56 @@ def test_corruption_is_rejected_by_crc_and_counted(fmu_dir, tmp_path):
     assert t["counts"]["lost_telemetry"] <= corrupted
 
 
-@realtime(stall_ms=3, attempts=5)
+@realtime(stall_ms=10, attempts=5)
 def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
-    """The device stops sending after 0.1 s: the host ends the run after 3 periods of silence (its
-    default link timeout) with a named error, and the device is in SAFE at once: the host's safe command
-    (the link still works host -> device) arrives before the device watchdog's 5 periods.
+    """The device stops sending after 0.1 s: the host ends the run after ``link_timeout`` of silence
+    with a named error, and the device is in SAFE at once: the host's safe command (the link still
+    works host -> device) arrives before the device's own watchdog.
 
-    Why 0.1 s and 5 attempts: on the default 6 ms timeout, a stop of this VM before the fault ends
-    the run first (seen in CI: 3 attempts in a row at 0.08, 0.10 and 0.48 s of a 0.5 s wait, the
-    bench 7.5-10 ms late each time); a shorter wait gives such a stop less time to come."""
-    result, out = hil(tmp_path, 2.0, "stall", {**LOOSE_DEVICE, "stall_after": 0.1}, {"max_consecutive_misses": 20})
+    Why a 20 ms link timeout here, not the default 6 ms (3 periods): the limit is a setting and the
+    code the same for any value, but a stop of this VM as long as the timeout is, to the host, a
+    silent link, and ends the run before the fault. CI's VM stopped 6-8 ms several times a second
+    (seen: 5 attempts in a row, each ended 0.08-0.24 s after ARM, the bench 5.8-8.5 ms late), so a
+    6 ms test measured the machine; 20 ms is LOOSE_TIMING's, on which the other fault tests pass there."""
+    result, out = hil(tmp_path, 2.0, "stall", {**LOOSE_DEVICE, "stall_after": 0.1}, LOOSE_TIMING)
     assert result.status == "failed"
-    assert "link lost: no bytes for" in result.error
+    assert "link lost: no bytes for" in result.error and "(10 periods)" in result.error, result.error
     t = timing(out)
     assert t["link_lost"]["cause"] == "silent"
-    assert 6.0 <= t["link_lost"]["ms_since_last_byte"] < 10.0
+    assert 20.0 <= t["link_lost"]["ms_since_last_byte"] < 24.0
     # the bench stops sending at its first tick 0.1 s or more after ARM, on its clock; the tick before
-    # woke less than a period plus this test's 3 ms of lateness before that one
+    # woke less than a period plus this test's 10 ms of lateness before that one
     since_arm = device_seconds_since_arm(out)
-    assert 0.1 - PERIOD - 0.003 < since_arm < 0.1 + US, since_arm
+    assert 0.1 - PERIOD - 0.010 < since_arm < 0.1 + US, since_arm
     device_s = device_seconds(out)  # the run's t counts ticks, and leads the span by less than a period (see the reboot test)
-    assert 0.08 < result.time[-1] < device_s + PERIOD, (result.time[-1], device_s)
+    assert 0.07 < result.time[-1] < device_s + PERIOD, (result.time[-1], device_s)
     assert run_json(out)["status"] == "failed" and "link lost" in run_json(out)["error"]
     log = (out / "virtual_bench.log").read_text()
     stall = log.index("FAULT stall")
     assert "MODE SAFE" in log[stall:] and "MODE TORQUE_OFF" in log[stall:]
+    assert "watchdog" not in log[stall:].lower(), log[stall:]
 
 
-@realtime(stall_ms=3, attempts=5)  # the default 6 ms link timeout: half of it (seen in CI: a 6 ms silence at t = 0.12 s, the bench 4.4 ms late)
+@realtime(stall_ms=10, attempts=5)
 def test_disconnect_ends_run_within_10ms_with_partial_results(fmu_dir, tmp_path):
-    """The bench closes its pty and exits 0.3 s after ARM. The host learns it either from the port
-    (EIO: "the port was closed") or, if the device went quiet a few ms before its port closed (as
-    the virtual bench does while it writes its stats), from the silence: both within 10 ms.
+    """The bench closes its pty and exits 0.3 s after ARM. The host learns it from the port (EIO:
+    "the port was closed") within 10 ms of the last byte, long before its link timeout, and every
+    tick up to then is on disk.
 
-    Why 0.3 s and 5 attempts (as the stall test): a stop of this VM of 6 ms or more before the
-    disconnect is, to the host, a silent link, and ends the run first, as it must. Seen here: 3
-    attempts in a row at 0.89, 0.08 and 0.49 s of a 1 s wait, the bench 5.9-11.9 ms late each time."""
-    result, out = hil(tmp_path, 5.0, "disconnect", {**LOOSE_DEVICE, "disconnect_after": 0.3}, {"max_consecutive_misses": 20})
+    Why a 20 ms link timeout (as the stall test, which says why): on the default 6 ms, a stop of
+    this VM before the disconnect ended the run as a silent link first (CI: 5 attempts in a row)."""
+    result, out = hil(tmp_path, 5.0, "disconnect", {**LOOSE_DEVICE, "disconnect_after": 0.3}, LOOSE_TIMING)
     assert result.status == "failed"
-    assert "link lost: " in result.error
+    assert "link lost: the port was closed" in result.error, result.error
     t = timing(out)
-    assert t["link_lost"]["cause"] in ("closed", "silent") and t["link_lost"]["ms_since_last_byte"] < 10.0
+    assert t["link_lost"]["cause"] == "closed" and t["link_lost"]["ms_since_last_byte"] < 10.0, t["link_lost"]
+    # the last telemetry is the bench's last tick before 0.3 s after ARM, on its clock (see the stall test)
+    since_arm = device_seconds_since_arm(out)
+    assert 0.3 - PERIOD - 0.010 < since_arm < 0.3 + US, since_arm
+    # the partial results: a trace row per tick of the run and one at t = 0, the last of them the device's last telemetry
     rows = (out / "trace.csv").read_text().splitlines()
-    assert 130 < len(rows) - 1 <= 151  # 0.3 s of 2 ms ticks on disk, less a tick per overrun of the bench
+    assert len(rows) - 1 == result.rows == result.ticks + 1 > 100, (len(rows), result.rows, result.ticks)
+    assert float(rows[-1].split(",")[0]) == pytest.approx(result.time[-1])
     assert run_json(out)["failed_component"]["component"] == "bench"
     assert not t["shutdown"].get("torque_off_acknowledged")  # nobody there to answer
 

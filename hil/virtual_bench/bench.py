@@ -130,7 +130,10 @@ class VirtualBench:
             self._goal_now = self.device.goal
             self._send(self.device.info(now), now)
         if f.disconnect_after is not None and t >= f.disconnect_after:
-            log.info("FAULT disconnect: closing the pty")
+            # the pty closes first, as a cable pulled does: the stats and the log come after (they
+            # took 18 ms once, which the host saw as a silent link, not a closed port)
+            self.link.close()
+            log.info("FAULT disconnect: the pty is closed")
             self.exit_reason = "disconnect fault"
             return False
         return True

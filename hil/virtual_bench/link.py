@@ -26,6 +26,7 @@ class PtyLink:
 
     def __init__(self, faults: Faults, rng: random.Random, link: Path | None = None, baud: int = 0) -> None:
         self.master, self._slave = os.openpty()
+        self._closed = False
         tty.setraw(self._slave)
         tty.setraw(self.master)
         os.set_blocking(self.master, False)
@@ -99,6 +100,11 @@ class PtyLink:
         return data, time.monotonic()
 
     def close(self) -> None:
+        """Closes the pair once (a disconnect fault closes it before the bench's exit does: a
+        second os.close could close an fd number reused since)."""
+        if self._closed:
+            return
+        self._closed = True
         for fd in (self.master, self._slave):
             try:
                 os.close(fd)
