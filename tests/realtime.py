@@ -19,6 +19,9 @@ The STATS lines are read from every ``*.log`` and ``timing.json`` the attempt wr
 ``tmp_path``. A failure without such evidence fails at once, naming what the device reported;
 each repeat is a ``MachineStall`` warning in pytest's summary; a failure in the last attempt
 fails with the earlier attempts' reasons attached.
+
+To try a test against CI's stops (6-12 ms, several a second) on a quieter machine, run it under
+``python -m tests.machine_stops`` (its docstring says how faithful that is).
 """
 
 from __future__ import annotations
