@@ -6,8 +6,12 @@ Why the tests loosen two timing limits (``LOOSE``): this machine is shared by se
 scheduling delay now and then, see benchmarks/bench_hil.py), and a run with the defaults (5
 consecutive misses, 6 ms of silence) can end on the machine's load rather than on what a test
 checks. The tests are about function; the timing targets are the benchmark's. The tests of the
-limits themselves (stall, disconnect) use LOOSE too: CI's VM stopped 6-8 ms several times a second,
-so a test on the default 6 ms silence measured the machine (their docstrings say what was seen).
+limits themselves (stall, disconnect) are loosened too: CI's VM stopped 6-8 ms several times a
+second, so a test on the default 6 ms silence measured the machine (their docstrings say what was
+seen). LOOSE_TIMING's 40 ms of silence rides out a stop of up to ~38 ms (seen in CI: 28 ms once;
+under tests/machine_stops.py's 15-30 ms stops every ~2 s, a 20 ms limit failed the 10 s run in 3
+attempts of 3), and LOOSE_DEVICE's 25-period watchdog (50 ms) stays above it; the stall test needs
+its silence limit under that watchdog, so it keeps 20 ms (STALL_TIMING).
 """
 
 from __future__ import annotations
@@ -34,7 +38,8 @@ from pysim.cosim.errors import SystemFileError
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "hil_virtual.toml"
 START = {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}}
-LOOSE_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.02}
+LOOSE_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.04}  # stops up to ~38 ms, under the device's 50 ms watchdog
+STALL_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.02}  # the stall test's: the host's silence limit under that watchdog, with room
 PERIOD = 0.002  # the device's tick [s]
 US = 2e-6  # the device's stamps and ages are whole microseconds, cut down: a difference of them may gain up to 2 us
 LOOSE_DEVICE = {"watchdog_ticks": 25}  # the virtual device's watchdog must not trip before the host's limit
@@ -218,9 +223,10 @@ def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
     Why a 20 ms link timeout here, not the default 6 ms (3 periods): the limit is a setting and the
     code the same for any value, but a stop of this VM as long as the timeout is, to the host, a
     silent link, and ends the run before the fault. CI's VM stopped 6-8 ms several times a second
-    (seen: 5 attempts in a row, each ended 0.08-0.24 s after ARM, the bench 5.8-8.5 ms late), so a
-    6 ms test measured the machine; 20 ms is LOOSE_TIMING's, on which the other fault tests pass there."""
-    result, out = hil(tmp_path, 2.0, "stall", {**LOOSE_DEVICE, "stall_after": 0.1}, LOOSE_TIMING)
+    (seen: the disconnect test's 5 attempts in a row each ended 0.08-0.24 s after ARM, the bench
+    5.8-8.5 ms late), so a 6 ms test measured the machine. 20 ms, not LOOSE_TIMING's 40: the host's
+    limit must come before the device's 50 ms watchdog, which would otherwise race it."""
+    result, out = hil(tmp_path, 2.0, "stall", {**LOOSE_DEVICE, "stall_after": 0.1}, STALL_TIMING)
     assert result.status == "failed"
     assert "link lost: no bytes for" in result.error and "(10 periods)" in result.error, result.error
     t = timing(out)
@@ -245,8 +251,8 @@ def test_disconnect_ends_run_within_10ms_with_partial_results(fmu_dir, tmp_path)
     "the port was closed") within 10 ms of the last byte, long before its link timeout, and every
     tick up to then is on disk.
 
-    Why a 20 ms link timeout (as the stall test, which says why): on the default 6 ms, a stop of
-    this VM before the disconnect ended the run as a silent link first (CI: 5 attempts in a row)."""
+    Why LOOSE_TIMING's 40 ms link timeout (see the stall test): on the default 6 ms, a stop of this
+    VM before the disconnect ended the run as a silent link first (CI: 5 attempts in a row)."""
     result, out = hil(tmp_path, 5.0, "disconnect", {**LOOSE_DEVICE, "disconnect_after": 0.3}, LOOSE_TIMING)
     assert result.status == "failed"
     assert "link lost: the port was closed" in result.error, result.error
@@ -325,7 +331,7 @@ def test_interrupt_sends_legs_straight_then_torque_off(fmu_dir, tmp_path, sig):
     """A real `python -m pysim run` child, interrupted mid-run: the bench's own log shows SAFE
     (legs straight) by command, then TORQUE_OFF by command, and the run folder says interrupted."""
     out = tmp_path / "run"
-    proc = cli_run_one_second_in(out, "max_consecutive_misses = 20, link_timeout = 0.02")
+    proc = cli_run_one_second_in(out, ", ".join(f"{k} = {v}" for k, v in LOOSE_TIMING.items()))
     proc.send_signal(sig)
     text, _ = proc.communicate(timeout=30)
     assert run_json(out)["status"] == "interrupted", text

@@ -278,6 +278,17 @@ static void h2d_frame_done(void)
     h2d_n = 0;
 }
 
+/* Once: a disconnect fault closes the pty at once, as a pulled cable, before the stats are
+ * written (the virtual bench logged its stats first once, for 18 ms: a silent link to the host,
+ * not a closed port). Reads and writes after it fail with EBADF, which both already survive. */
+static void close_pty(void)
+{
+    if (cfg.link) unlink(cfg.link);
+    if (pty_master >= 0) close(pty_master);
+    if (pty_slave >= 0) close(pty_slave);
+    pty_master = pty_slave = -1;
+}
+
 static void pty_read(void)
 {
     uint8_t buf[1024];
@@ -653,7 +664,8 @@ static void faults(void)
         reboot_done = reboot_due = 1;
     }
     if (due(cfg.disconnect_after)) {
-        logf_("FAULT disconnect: closing the pty");
+        close_pty();
+        logf_("FAULT disconnect: the pty is closed");
         exit_reason = "disconnect fault";
         running = 0;
     }
@@ -890,9 +902,7 @@ int main(int argc, char **argv)
             (unsigned long long)st.edges, (unsigned long long)st.edges_late);
     emu_fmu_free(&pid);
     emu_fmu_free(&plant);
-    if (cfg.link) unlink(cfg.link);
-    close(pty_master);
-    close(pty_slave);
+    close_pty();
     avr_terminate(avr);
     return state == cpu_Crashed ? 1 : 0;
 }
