@@ -5,7 +5,7 @@ now and then. A process at SCHED_FIFO 50 sleeping 1 ms woke up to 4.5 ms late on
 8 ms late during an emulated HIL run and 28 ms late during a CI run; a kernel trace (sched_switch/sched_wakeup)
 showed the CPU idle or running a lower priority meanwhile: the wake-up itself came late. The
 kernel also logged "sched: RT throttling activated" in a CI run. A stop longer than a test's limits
-allow (a 10 ms firmware watchdog, a 20 ms link timeout) ends the run as the product must end it,
+allow (a 10 ms firmware watchdog, a 40 ms link timeout) ends the run as the product must end it,
 and says nothing of the code under test.
 
 So a test marked ``@realtime(stall_ms=...)`` is repeated, up to ``attempts`` times in all, only when

@@ -134,21 +134,37 @@ def test_watchdog_trips_after_5_periods_then_torque_off_and_arm_recovers(bench_f
     b = bench_factory(torque_off_delay=0.3)
     c = BenchClient(b.path)
     c.handshake()
-    for attempt in range(3):  # a host starved > 10 ms while commanding trips the watchdog early: retry
+    # a host starved, or a stop of the machine, of 10 ms or more while commanding trips the watchdog
+    # early: re-arm and try again. 0.05 s of setpoints (25 ticks) and up to 10 tries: under
+    # tests/machine_stops.py's 5-12 ms stops every 0.1 s, 0.2 s and 3 tries failed 2 runs in 4
+    for attempt in range(10):
         assert isinstance(c.mode(Mode.ARM), Ack)
-        tels = answer(c, 0.2, lambda t: 512)
+        tels = answer(c, 0.05, lambda t: 512)
         last_seq = (c.seq - 1) & 0xFFFF  # the last setpoint sent
-        _, trip = c.wait_for(lambda m: isinstance(m, Telemetry) and m.status & Status.WATCHDOG, 1.0)
-        if trip.last_cmd_seq == last_seq and not any(t.status & Status.WATCHDOG for t in tels):
+        before_trip: list[Telemetry] = []
+        _, trip = c.wait_for(lambda m: isinstance(m, Telemetry) and m.status & Status.WATCHDOG, 1.0,
+                             lambda _t, m: before_trip.append(m) if isinstance(m, Telemetry) else None)
+        # retried: a host starved while commanding, or a stop right after the last setpoint (no tick between)
+        if trip.last_cmd_seq == last_seq and not any(t.status & Status.WATCHDOG for t in tels) and before_trip:
             break
     else:
-        pytest.fail("the host could not keep the watchdog fed for 0.2 s in 3 attempts")
-    # the device's own account: the trip came at the first tick more than 5 periods after the
-    # last setpoint arrived (ticks are 2 ms apart, hence up to 12 ms; 0.5 ms for period error)
-    assert 10_000 < trip.last_cmd_age_us <= 12_500, trip
+        pytest.fail("the host could not keep the watchdog fed for 0.05 s in 10 attempts")
+    # the device's own account, on its own clock: the trip came at the first tick more than 5
+    # periods after the last setpoint arrived, so the tick before it was within them. Why the tick
+    # before and not "at most 12.5 ms": a stop of the machine makes the trip's tick late by the stop
+    # (and so the torque-off's: seen under tests/machine_stops.py, 308.5 ms for 300 + 4); the ticks'
+    # own ages and stamps say what the device decided, stop or not. (Ages are whole us, cut down;
+    # a difference of two stamps cut down is cut down too, within 1 us: the bounds below hold.)
+    prev = before_trip[-1]
+    assert prev.tick == trip.tick - 1 and prev.last_cmd_seq == trip.last_cmd_seq, (prev, trip)
+    assert prev.last_cmd_age_us <= 10_000 <= trip.last_cmd_age_us, (prev, trip)
     assert trip.status & Status.SAFE and trip.goal_position == 512 and trip.status & Status.TORQUE_ENABLED
-    _, off = c.wait_for(lambda m: isinstance(m, Telemetry) and not m.status & Status.TORQUE_ENABLED, 2.0)
-    assert 0.3e6 <= off.timestamp_us - trip.timestamp_us <= 0.3e6 + 2 * 2000
+    in_safe: list[Telemetry] = []
+    _, off = c.wait_for(lambda m: isinstance(m, Telemetry) and not m.status & Status.TORQUE_ENABLED, 2.0,
+                        lambda _t, m: in_safe.append(m) if isinstance(m, Telemetry) else None)
+    # torque off at the first tick 0.3 s or more after the trip (no host frame came since)
+    assert in_safe[-1].tick == off.tick - 1, (in_safe[-1], off)
+    assert in_safe[-1].timestamp_us - trip.timestamp_us <= 300_000 <= off.timestamp_us - trip.timestamp_us, (in_safe[-1], off)
     assert off.status & Status.WATCHDOG  # stays set until the next ARM
     assert isinstance(c.mode(Mode.ARM), Ack)
     _, tel = c.telemetry()
