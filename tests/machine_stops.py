@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import random
+import signal
 import subprocess
 import sys
 import time
@@ -66,7 +67,7 @@ def start_stops(every: float, lo_ms: float, hi_ms: float, seed: int = 1) -> list
 def stop_stops(pids: list[int]) -> None:
     for pid in pids:
         try:
-            os.kill(pid, 9)
+            os.kill(pid, signal.SIGKILL)
             os.waitpid(pid, 0)
         except (ProcessLookupError, ChildProcessError):
             pass

@@ -299,11 +299,11 @@ def test_out_of_range_servo_is_a_named_error(fmu_dir, tmp_path):
     assert result.status == "failed" and "outside 0..1023" in result.error
 
 
-def cli_run_one_second_in(out: Path, timing_table: str) -> subprocess.Popen:
+def cli_run_one_second_in(out: Path, timing: dict) -> subprocess.Popen:
     """A real `python -m pysim run` child of hil_virtual.toml (20 s, the device's watchdog at 25
     periods, the host's ``bench.timing`` as given), returned once its trace on disk passes 1 s."""
     overrides = ["--set", "bench.virtual={manifold = {q_u = 0.39269908169872414, p_u = 0.0, I = 10.0}, watchdog_ticks = 25}",
-                 "--set", f"bench.timing={{{timing_table}}}"]
+                 "--set", "bench.timing={" + ", ".join(f"{k} = {v}" for k, v in timing.items()) + "}"]
     # Ctrl-C as a terminal delivers it: a shell's background job (`pytest &` in a script) inherits SIGINT
     # ignored, and Python then keeps ignoring it (seen: a fresh-clone run so started ran its 20 s out,
     # twice); exec resets a handled signal to its default, so the child starts as from a terminal
@@ -331,7 +331,7 @@ def test_interrupt_sends_legs_straight_then_torque_off(fmu_dir, tmp_path, sig):
     """A real `python -m pysim run` child, interrupted mid-run: the bench's own log shows SAFE
     (legs straight) by command, then TORQUE_OFF by command, and the run folder says interrupted."""
     out = tmp_path / "run"
-    proc = cli_run_one_second_in(out, ", ".join(f"{k} = {v}" for k, v in LOOSE_TIMING.items()))
+    proc = cli_run_one_second_in(out, LOOSE_TIMING)
     proc.send_signal(sig)
     text, _ = proc.communicate(timeout=30)
     assert run_json(out)["status"] == "interrupted", text
@@ -351,7 +351,7 @@ def test_a_frozen_host_trips_the_device_watchdog_named_with_its_own_count(fmu_di
     its trace so far on disk. The host's own limits are set wider than the freeze, so that it is the
     device that acts."""
     out = tmp_path / "run"
-    proc = cli_run_one_second_in(out, "max_consecutive_misses = 500, link_timeout = 2.0")
+    proc = cli_run_one_second_in(out, {"max_consecutive_misses": 500, "link_timeout": 2.0})
     trace = out / "trace.csv"
     proc.send_signal(signal.SIGSTOP)
     time.sleep(0.2)

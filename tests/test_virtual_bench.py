@@ -71,6 +71,11 @@ def answer(client: BenchClient, seconds: float, goal) -> list[Telemetry]:
     return out
 
 
+def telemetries_into(out: list[Telemetry]):
+    """A ``wait_for`` ``other`` that keeps the telemetries passed over: the device's ticks before the one waited for."""
+    return lambda _t, m: out.append(m) if isinstance(m, Telemetry) else None
+
+
 @realtime(stall_ms=10)
 def test_handshake_zero_arm_and_track_a_step(bench_factory):
     """The watchdog is relaxed to 50 periods here: the host is this test process at normal
@@ -143,7 +148,7 @@ def test_watchdog_trips_after_5_periods_then_torque_off_and_arm_recovers(bench_f
         last_seq = (c.seq - 1) & 0xFFFF  # the last setpoint sent
         before_trip: list[Telemetry] = []
         _, trip = c.wait_for(lambda m: isinstance(m, Telemetry) and m.status & Status.WATCHDOG, 1.0,
-                             lambda _t, m: before_trip.append(m) if isinstance(m, Telemetry) else None)
+                             telemetries_into(before_trip))
         # retried: a host starved while commanding, or a stop right after the last setpoint (no tick between)
         if trip.last_cmd_seq == last_seq and not any(t.status & Status.WATCHDOG for t in tels) and before_trip:
             break
@@ -161,7 +166,7 @@ def test_watchdog_trips_after_5_periods_then_torque_off_and_arm_recovers(bench_f
     assert trip.status & Status.SAFE and trip.goal_position == 512 and trip.status & Status.TORQUE_ENABLED
     in_safe: list[Telemetry] = []
     _, off = c.wait_for(lambda m: isinstance(m, Telemetry) and not m.status & Status.TORQUE_ENABLED, 2.0,
-                        lambda _t, m: in_safe.append(m) if isinstance(m, Telemetry) else None)
+                        telemetries_into(in_safe))
     # torque off at the first tick 0.3 s or more after the trip (no host frame came since)
     assert in_safe[-1].tick == off.tick - 1, (in_safe[-1], off)
     assert in_safe[-1].timestamp_us - trip.timestamp_us <= 300_000 <= off.timestamp_us - trip.timestamp_us, (in_safe[-1], off)
