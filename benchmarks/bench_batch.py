@@ -83,8 +83,8 @@ def fmpy_runs(rows: list[dict]) -> tuple[float, list[float | None]]:
 
     from pysim.acrobot.dynamics import DYNAMIC_ROLES
     from pysim.acrobot.manifold import on_manifold
-    from pysim.acrobot.vnhc import VNHCController
     from pysim.acrobot.summary import summarize
+    from pysim.acrobot.vnhc import VNHCController
     from pysim.cosim.system import default_fmu_dir
 
     path = str(default_fmu_dir() / "Acrobot.fmu")

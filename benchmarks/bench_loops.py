@@ -28,8 +28,9 @@ import sys
 import tempfile
 import time
 import timeit
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Callable
+from typing import Annotated
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -39,9 +40,9 @@ import typer  # noqa: E402
 
 from pysim.cosim import native as native_core  # noqa: E402
 from pysim.cosim.master import Master  # noqa: E402
-from pysim.cosim.trace import ParquetTraceWriter, TraceWriter  # noqa: E402
 from pysim.cosim.spec import SystemDescription  # noqa: E402
 from pysim.cosim.system import build_system, default_fmu_dir, load_system  # noqa: E402
+from pysim.cosim.trace import ParquetTraceWriter, TraceWriter  # noqa: E402
 
 STEP, STOP = 0.002, 30.0
 

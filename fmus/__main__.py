@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -15,7 +14,7 @@ app = typer.Typer(add_completion=False, help="Build FMUs from the project's Mode
 
 @app.command("build")
 def build_cmd(
-    models: Optional[list[str]] = typer.Argument(None, help="Model names (default: every model of the package)."),
+    models: list[str] | None = typer.Argument(None, help="Model names (default: every model of the package)."),
     out: Path = typer.Option(OUT_DIR, "--out", help="Folder for the .fmu files."),
     package: Path = typer.Option(PACKAGE_DIR, "--package", help="Modelica package folder (package.mo inside)."),
 ) -> None:

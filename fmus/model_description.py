@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 from .explicit_ode import ExplicitModel
 from .layout import FmuVariable
@@ -29,7 +29,7 @@ def model_description(
             "guid": guid,
             "description": model.flat.description,
             "generationTool": tool,
-            "generationDateAndTime": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+            "generationDateAndTime": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "variableNamingConvention": "flat",
             "numberOfEventIndicators": "0",
         },

@@ -110,7 +110,7 @@ class StandInProcess:
             self.proc.stdout.close()
         return self.proc.returncode if self.proc is not None else None
 
-    def __enter__(self) -> "StandInProcess":
+    def __enter__(self) -> StandInProcess:
         return self
 
     def __exit__(self, *exc: object) -> None:

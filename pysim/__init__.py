@@ -8,8 +8,7 @@
 """
 
 from pysim.api import Result, System, load, simulate
-from pysim.cosim.errors import (BlockError, ComponentError, RunFolderError, RunInterrupted,
-                                SystemFileError)
+from pysim.cosim.errors import BlockError, ComponentError, RunFolderError, RunInterrupted, SystemFileError
 from pysim.cosim.run_folder import folder_status
 
 __all__ = ["load", "simulate", "Result", "System", "folder_status", "SystemFileError", "ComponentError",

@@ -101,7 +101,7 @@ class _Signals:
 
     NAMES = ("SIGTERM", "SIGHUP")
 
-    def __enter__(self) -> "_Signals":
+    def __enter__(self) -> _Signals:
         self.saved: dict[int, Any] = {}
         if threading.current_thread() is threading.main_thread():
             for name in self.NAMES:

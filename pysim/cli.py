@@ -16,7 +16,7 @@ import sys
 import time
 import traceback
 from pathlib import Path
-from typing import Annotated, Any, Literal, Optional
+from typing import Annotated, Any, Literal
 
 import typer
 
@@ -51,15 +51,15 @@ PROGRESS_MIN_TICKS = 2500  # ~5 s of simulated time at 2 ms: below that a bar is
 
 ScenarioArg = Annotated[Path, typer.Argument(help="System description (TOML), e.g. scenarios/fig5_injection.toml.")]
 SetOpt = Annotated[
-    Optional[list[str]],
+    list[str] | None,
     typer.Option("--set", "-s", help="Override before validation, e.g. --set plant.b_u=0.001 (repeatable; "
                  "values are TOML literals: 0.1, true, \"text\").")]
 FmuOpt = Annotated[
-    Optional[list[str]],
+    list[str] | None,
     typer.Option("--fmu", help="Put another FMU in a component's place, e.g. --fmu plant=my_acrobot.fmu "
                  "(map differing variable names with roles in the system file).", metavar="COMPONENT=PATH")]
-StopOpt = Annotated[Optional[float], typer.Option("--stop-time", help="Override the stop_time of the simulation table (s).")]
-StepOpt = Annotated[Optional[float], typer.Option("--step", help="Override the step of the simulation table (s).")]
+StopOpt = Annotated[float | None, typer.Option("--stop-time", help="Override the stop_time of the simulation table (s).")]
+StepOpt = Annotated[float | None, typer.Option("--step", help="Override the step of the simulation table (s).")]
 DebugOpt = Annotated[bool, typer.Option("--debug", help="Show Python tracebacks of unexpected errors.")]
 
 
@@ -183,9 +183,9 @@ def batch(
     study: Annotated[Path, typer.Argument(help="Study file (TOML), e.g. studies/fig6_monte_carlo.toml; see docs/batch.md.")],
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="Output folder: results.parquet, study.json, report.png.")],
     workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes (local pool, or --dask local).")] = 2,
-    dask: Annotated[Optional[str], typer.Option("--dask", help="'local' or a scheduler address tcp://host:8786.")] = None,
+    dask: Annotated[str | None, typer.Option("--dask", help="'local' or a scheduler address tcp://host:8786.")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted batch in --out.")] = False,
-    runs: Annotated[Optional[int], typer.Option("--runs", help="Run only the first N runs of the study.")] = None,
+    runs: Annotated[int | None, typer.Option("--runs", help="Run only the first N runs of the study.")] = None,
 ) -> None:
     """Run a study of many co-simulations and write results.parquet, study.json and report.png."""
     from pysim.batch.command import main as batch_main

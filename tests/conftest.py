@@ -10,8 +10,15 @@ from pathlib import Path
 
 import fmpy
 import pytest
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
-from fmpy.fmi2 import calloc, free  # noqa: F401  (the C allocators fmpy passes to FMUs)
+from fmpy.fmi2 import (  # noqa: F401  (the C allocators fmpy passes to FMUs)
+    FMU2Slave,
+    calloc,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    free,
+)
 
 from fmus.build import build
 from pysim.cosim.system import FMU_DIR_ENV

@@ -14,7 +14,6 @@ from scipy.integrate import solve_ivp
 
 from pysim.acrobot import dynamics as ad
 from pysim.acrobot.dynamics import AcrobotParams
-
 from tests.reference_acrobot import TABLE_I, lagrangian_accel
 
 

@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from pysim.acrobot.energy import nominal_energy
-from pysim.acrobot.summary import summarize
-from pysim.analysis.signals import crossings, wrap
 from pysim.acrobot.dynamics import AcrobotParams
+from pysim.acrobot.energy import nominal_energy
 from pysim.acrobot.plots import phase_portrait
+from pysim.acrobot.summary import summarize
 from pysim.analysis.plots import time_plots
+from pysim.analysis.signals import crossings, wrap
 
 D = AcrobotParams.table_one().as_dict()
 

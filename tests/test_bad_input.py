@@ -7,15 +7,14 @@ sentence) only show at that level.
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import tempfile
+import tomllib
 from pathlib import Path
 
 import fmpy
 import pytest
-import tomllib
 
 import pysim
 from pysim.cosim import toml_writer

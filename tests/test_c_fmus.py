@@ -107,7 +107,14 @@ def test_the_layer_enforces_causality_and_variability(c_fmu_dir, tmp_path):
     unzip = fmpy.extract(c_fmu_dir / "TypedIO.fmu", unzipdir=tmp_path / "u")
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier="TypedIO", instanceName="t")
     logs = []
-    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, calloc, free
+    from fmpy.fmi2 import (
+        calloc,
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+        free,
+    )
     cb = fmi2CallbackFunctions()
     cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: logs.append(msg.decode()))
     cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)

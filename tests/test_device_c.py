@@ -8,8 +8,8 @@ from __future__ import annotations
 import random
 
 import pytest
-
 from firmware_c import call_bytes, compile_shim
+
 from hil.protocol import Ack, Decoder, Error, ErrorCode, Hello, Info, Mode, ModeCommand, Setpoint, Status, Telemetry, encode
 from hil.virtual_bench.device import Device
 

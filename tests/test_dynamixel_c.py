@@ -7,7 +7,6 @@ from __future__ import annotations
 import random
 
 import pytest
-
 from firmware_c import call_bytes, compile_shim, packet_bytes
 
 

@@ -18,8 +18,6 @@ import pytest
 
 from hil.client import BenchClient, HandshakeError, LinkClosed, LinkTimeout
 from hil.emulator import spawn
-from hil.stand_in import last_stats
-from tests.hil_support import require_emulator
 from hil.protocol import (
     PROTOCOL_VERSION,
     Ack,
@@ -34,6 +32,8 @@ from hil.protocol import (
     encode,
     rad_to_encoder_counts,
 )
+from hil.stand_in import last_stats
+from tests.hil_support import require_emulator
 
 
 @pytest.fixture(scope="module")

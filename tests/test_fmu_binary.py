@@ -14,8 +14,7 @@ import pytest
 from fmus.build import c_compiler
 from pysim.cosim import fmu_binary
 from pysim.cosim.fmu_binary import binary_problems
-from tests.c_fmus import (build_c_fmu, not_elf_copy, rewrite_fmu, truncated_copy, without_binaries,
-                          wrong_machine_copy)
+from tests.c_fmus import build_c_fmu, not_elf_copy, rewrite_fmu, truncated_copy, without_binaries, wrong_machine_copy
 
 SO = f"binaries/{fmpy.platform}/TypedIO.so"
 

@@ -7,9 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 import fmpy
+import pytest
 
 from fmus.build import C_DIR, BuildError, build, fmi2_headers
 from fmus.frontend import ModelicaError

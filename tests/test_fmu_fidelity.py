@@ -6,17 +6,15 @@ from __future__ import annotations
 import math
 
 import control
+import fmpy
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
-import fmpy
-
 H = 0.002  # communication step, 500 Hz
 
 from tests.reference_acrobot import TABLE_I, hamiltonian_rhs
-
 
 # ------------------------------------------------------------------ independent reference (paper, eq. 6 generalized)
 

@@ -28,12 +28,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.hil_support import check_and_its_children, freeze_child, rows_in
-from tests.realtime import realtime
 import pysim
 from hil.bridge import BenchComponent
 from hil.bridge.interface import model_description_xml
 from pysim.cosim.errors import SystemFileError
+from tests.hil_support import check_and_its_children, freeze_child, rows_in
+from tests.realtime import realtime
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "hil_virtual.toml"

@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.hil_support import build_emulated, check_and_its_children, freeze_child
-from tests.realtime import realtime
 import pysim
 from hil.bridge import BenchComponent
+from tests.hil_support import build_emulated, check_and_its_children, freeze_child
+from tests.realtime import realtime
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "hil_emulated.toml"

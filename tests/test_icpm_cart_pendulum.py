@@ -14,8 +14,8 @@ import control
 import numpy as np
 import pytest
 
-from pysim.cartpendulum.blocks import CartPendulumVHC
 import pysim
+from pysim.cartpendulum.blocks import CartPendulumVHC
 from pysim.icpm.continuous import ContinuousMap
 from pysim.icpm.linearize import linearize
 from pysim.icpm.section import PoincareSection

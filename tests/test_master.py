@@ -17,9 +17,9 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from pysim.cosim import toml_writer
-from pysim.cli import app
 import pysim
+from pysim.cli import app
+from pysim.cosim import toml_writer
 from pysim.cosim.errors import BlockError, ComponentError
 from pysim.cosim.master import Master
 from pysim.cosim.system import build_system

@@ -17,10 +17,10 @@ import pandas as pd
 import pytest
 
 import pysim
-from pysim.cosim.spec import ClassSpec
 from pysim.cosim import native
 from pysim.cosim.fmu_component import FMUComponent
 from pysim.cosim.master import Master
+from pysim.cosim.spec import ClassSpec
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import python_washout
 
 import pysim
-import python_washout
 
 PLANT = {"fmu": "${FMU_DIR}/Acrobot.fmu", "start": {"q_u": 1.0, "q_a": 0.4}}
 

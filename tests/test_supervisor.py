@@ -10,8 +10,8 @@ import pytest
 from pysim.acrobot.summary import summarize
 from pysim.acrobot.supervisor import OscillationSupervisor, RotationSupervisor, wrap_angle
 from pysim.acrobot.vnhc import VNHCController
-
-from tests.reference_acrobot import TABLE_I as D, plant, p_u_of
+from tests.reference_acrobot import TABLE_I as D
+from tests.reference_acrobot import p_u_of, plant
 
 
 def feed(sup, samples):

@@ -19,7 +19,6 @@ from pysim.cosim import toml_writer
 from pysim.cosim.system import SystemFileError, build_system, load_system, parse_override
 
 
-
 def base() -> dict:
     """A valid torque-mode VNHC loop with a supervisor, as a parsed-TOML dict."""
     conns = [("plant.q_u", "supervisor.q_u"), ("plant.p_u", "supervisor.p_u"), ("supervisor.I", "controller.I")]

@@ -12,11 +12,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from pysim.acrobot.dynamics import AcrobotParams
 from pysim.acrobot.summary import summarize
 from pysim.acrobot.vnhc import SERVO_LIMIT_RAD, VNHCController, constraint_terms
-from pysim.acrobot.dynamics import AcrobotParams
+from tests.reference_acrobot import TABLE_I as D
+from tests.reference_acrobot import mass_matrix, p_u_of, plant
 
-from tests.reference_acrobot import TABLE_I as D, mass_matrix, p_u_of, plant
 MU, MA, LU, LCU, LCA, JU, JA, G = (D[k] for k in ("m_u", "m_a", "l_u", "l_cu", "l_ca", "J_u", "J_a", "g"))
 
 

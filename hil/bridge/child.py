@@ -13,9 +13,10 @@ from __future__ import annotations
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 VIRTUAL = "virtual"
 EMULATED = "emulated"
@@ -55,8 +56,10 @@ def emulated_missing(options: dict[str, Any]) -> str | None:
     """Why the emulated firmware cannot run here, with the fix; None if it can. Checked when the
     run starts (not at load: ``pysim check`` on another machine must pass)."""
     from hil.emulator import emulator_available
-    from hil.emulator.build import DEFAULT_OUT as EMULATOR_OUT, NAME as EMULATOR_NAME
-    from hil.firmware.build import DEFAULT_OUT as FIRMWARE_OUT, NAME as FIRMWARE_NAME
+    from hil.emulator.build import DEFAULT_OUT as EMULATOR_OUT
+    from hil.emulator.build import NAME as EMULATOR_NAME
+    from hil.firmware.build import DEFAULT_OUT as FIRMWARE_OUT
+    from hil.firmware.build import NAME as FIRMWARE_NAME
 
     problems = emulator_available()
     if problems:

@@ -40,17 +40,17 @@ from typing import Any
 
 import numpy as np
 
+from hil.host_link import HandshakeError, HostLink, LinkClosed
 from hil.protocol import Error, ErrorCode, Info, Message, Mode, Setpoint, Status, Telemetry
 from hil.protocol.messages import PROTOCOL_VERSION
-from hil.host_link import HandshakeError, HostLink, LinkClosed
 from hil.stand_in import clock_lateness, last_stats
 from pysim.cosim.errors import ComponentError
 
-from .interface import MODEL_ROLES, variables
 from . import realtime
+from .child import VIRTUAL, ChildDevice, emulated_missing
+from .interface import MODEL_ROLES, variables
 from .settings import BenchSettings, parse_settings
 from .timing import FLAG_GAP, FLAG_LATE, FLAG_STALE, ArrivalClock, TimingLog
-from .child import VIRTUAL, ChildDevice, emulated_missing
 
 HP_MAX_WIRE = 45  # the longest frame on the wire (INFO, COBS and both delimiters; hil/firmware/protocol.h)
 MAX_EVENTS = 200  # misses beyond this are counted in timing.json, not listed in events.json

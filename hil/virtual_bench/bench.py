@@ -18,7 +18,16 @@ import signal
 import time
 from pathlib import Path
 
-from hil.protocol import FRAME_SIZES, SERVO_CENTER, SERVO_DEG_PER_COUNT, SERVO_MAX_COUNT, Decoder, encode, rad_to_encoder_counts, servo_counts_to_rad
+from hil.protocol import (
+    FRAME_SIZES,
+    SERVO_CENTER,
+    SERVO_DEG_PER_COUNT,
+    SERVO_MAX_COUNT,
+    Decoder,
+    encode,
+    rad_to_encoder_counts,
+    servo_counts_to_rad,
+)
 
 from .config import BenchConfig
 from .device import Device

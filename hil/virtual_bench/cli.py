@@ -79,7 +79,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.log_file:
         handlers.append(logging.FileHandler(args.log_file))
     logging.basicConfig(level=logging.INFO, format="%(asctime)s.%(msecs)03d virtual_bench %(message)s", datefmt="%H:%M:%S", handlers=handlers)
-    from .bench import VirtualBench, install_signal_handlers, use_realtime_priority  # after argument errors: loading FMUs takes time
+    from .bench import (  # after argument errors: loading FMUs takes time
+        VirtualBench,
+        install_signal_handlers,
+        use_realtime_priority,
+    )
 
     try:
         bench = VirtualBench(cfg, link=args.link)

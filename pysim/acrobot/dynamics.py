@@ -16,8 +16,8 @@ explicit in ``(q_u, p_u)``.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Mapping
 
 #: The roles the dynamics need (Table I order).  The leg length l_a is not one of them: it
 #: enters neither M(q) nor V(q) (the leg's mass sits at l_ca), so a plant without it is fine.
@@ -83,13 +83,13 @@ class AcrobotParams:
             raise ValueError("m22 = m_a l_ca^2 + J_a must be > 0 (leg needs inertia)")
 
     @classmethod
-    def table_one(cls) -> "AcrobotParams":
+    def table_one(cls) -> AcrobotParams:
         """The SUGAR bench acrobot of Table I (the paper's simulation plant)."""
         return cls(m_u=0.2112, m_a=0.1979, l_u=0.148, l_a=0.145, l_cu=0.073,
                    l_ca=0.083, J_u=0.00129, J_a=0.00075, g=9.81)
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, float]) -> "AcrobotParams":
+    def from_mapping(cls, values: Mapping[str, float]) -> AcrobotParams:
         """Build from a role->value dict such as FMU parameters read by the master.
 
         Unknown keys are ignored because the mapping usually holds every FMU

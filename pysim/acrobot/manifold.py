@@ -14,7 +14,7 @@ figures do not have.
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 from pysim.acrobot.dynamics import DYNAMIC_ROLES, AcrobotParams, mass_matrix, potential_gradient
 

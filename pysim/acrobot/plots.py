@@ -5,8 +5,9 @@ Agg backend: figures are produced by batch runs and CI without a display.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import matplotlib
 

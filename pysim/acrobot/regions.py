@@ -15,7 +15,7 @@ Contract used by :mod:`pysim.batch` (named in a study as "module:callable"):
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 

@@ -28,7 +28,7 @@ exact when the start is itself a decision point (p_u = 0, resp. q_u = 0).
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 

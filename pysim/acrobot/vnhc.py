@@ -44,12 +44,13 @@ stability margin (a discrete loop needs roughly |pole| h << 1; here 0.04).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from math import atan, cos, isfinite, sin
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-from pysim.acrobot.dynamics import AcrobotParams, DYNAMIC_ROLES
+from pysim.acrobot.dynamics import DYNAMIC_ROLES, AcrobotParams
 
 #: Servo range on the bench: 308 Dynamixel counts at 300 deg / 1023 counts.
 SERVO_LIMIT_RAD: float = math.radians(308.0 * 300.0 / 1023.0)

@@ -168,7 +168,7 @@ def run_batch(study_path: Path, out_dir: Path, workers: int = 1, dask: str | Non
               log=print) -> Outcome:  # noqa: ANN001 (a print-like callable)
     """The whole command (see module docstring); raises StudyError / JournalError / WorkerStartError."""
     t_start = time.perf_counter()
-    started_at = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+    started_at = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
     prep = prepare(study_path, runs)
     study = prep.study
     out_dir = Path(out_dir)

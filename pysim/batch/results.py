@@ -12,8 +12,9 @@ is stored as JSON text.  Traces (when kept) are one Parquet file per run in
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq

@@ -7,7 +7,8 @@ with m_p = l = 1 and g written out: eq. 36 has g sin theta).
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Sequence
+from collections.abc import Sequence
+from typing import ClassVar
 
 import numpy as np
 

@@ -61,7 +61,7 @@ from pysim.cosim.checkpoints import Checkpoints, Flush
 from pysim.cosim.component import order_by_type
 from pysim.cosim.errors import BlockError, ComponentError, RunInterrupted
 from pysim.cosim.fmu_component import FMUComponent
-from pysim.cosim.spec import BlockSpec, ClassSpec, Endpoint, FMUSpec, SystemDescription
+from pysim.cosim.spec import ClassSpec, Endpoint, FMUSpec, SystemDescription
 from pysim.cosim.trace_buffer import TraceBuffer
 
 PARAMETER_CAUSALITIES = ("parameter", "calculatedParameter")

@@ -21,8 +21,8 @@ import errno
 import fcntl
 import json
 import os
-import shutil
 import platform
+import shutil
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -105,10 +105,10 @@ class RunFolder:
         self.path = path
         self._lock_fd = lock_fd
         self.files: list[str] = []
-        self.started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")
+        self.started = _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
 
     @classmethod
-    def claim(cls, path: str | Path, overwrite: bool = False) -> "RunFolder":
+    def claim(cls, path: str | Path, overwrite: bool = False) -> RunFolder:
         path = Path(path)
         if path.exists() and not path.is_dir():
             raise RunFolderError(str(path), "is a file, not a folder; give --out a folder path (it is created if missing)")

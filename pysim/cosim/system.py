@@ -43,8 +43,7 @@ from pysim.cosim.errors import SystemFileError
 from pysim.cosim.fmu_binary import binary_problems
 from pysim.cosim.fmu_component import interface_of
 from pysim.cosim.plugins import import_target, kwargs_problems, listing
-from pysim.cosim.spec import (AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec,
-                              InitialSpec, SystemDescription)
+from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 FMU_DIR_PLACEHOLDER = "${FMU_DIR}"

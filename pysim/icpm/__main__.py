@@ -25,7 +25,8 @@ def linearize(
     """Finite-difference A and B of the Poincare map around z* by co-simulation, then the LQR gain K."""
     from pysim.cosim.system import SystemFileError
 
-    from .linearize import LinearizeError, linearize as run, report, write
+    from .linearize import LinearizeError, report, write
+    from .linearize import linearize as run
 
     try:
         res = run(scenario, step=step, eps=eps or None)

@@ -24,6 +24,7 @@ import control
 import numpy as np
 
 import pysim
+
 from .impulse import ICPMImpulse
 
 

@@ -12,8 +12,9 @@ both plants (measured, shared machine: benchmarks/bench_icpm_blocks.py).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar, Protocol, Sequence
+from typing import ClassVar, Protocol
 
 import numpy as np
 

@@ -8,7 +8,8 @@ Fig. 6 shows (docs/icpm.md).
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Sequence
+from collections.abc import Sequence
+from typing import ClassVar
 
 import numpy as np
 
