@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from pysim.cosim import analysis
+from pysim.cosim import processors
 from pysim.cosim.errors import RunFolderError, RunInterrupted
 from pysim.cosim.master import Master, RunTrace
 from pysim.cosim.run_folder import EVENTS_FILE, SUMMARY_FILE, SYSTEM_FILE, RunFolder, write_json_atomic
@@ -261,7 +261,7 @@ def _result(system: SystemDescription, trace: RunTrace, folder: RunFolder | None
 
 def _summary(system: SystemDescription, trace: RunTrace, result: Result) -> dict[str, Any] | None:
     try:
-        return analysis.summarize(system, trace)
+        return processors.summarize(system, trace)
     except Exception as exc:  # the physics code choking on a failed run's data must not lose the run
         result.warnings.append(f"summary not computed: {type(exc).__name__}: {exc}")
         return None
@@ -274,7 +274,7 @@ def _write_outputs(system: SystemDescription, trace: RunTrace, result: Result, f
     disk_full = result.exception is not None and isinstance(result.exception, TraceWriteError)
     if not disk_full:
         try:
-            (folder.path / EVENTS_FILE).write_text(json.dumps(analysis.jsonable(result.events), indent=2) + "\n")
+            (folder.path / EVENTS_FILE).write_text(json.dumps(processors.jsonable(result.events), indent=2) + "\n")
             folder.add_files([EVENTS_FILE])
             if result.summary is not None:
                 write_json_atomic(folder.path / SUMMARY_FILE, result.summary)
@@ -303,11 +303,11 @@ def _figures(system: SystemDescription, trace: RunTrace, out_dir: Path, title: s
     """The processor's figures and the generic time plots; a plotting failure is a warning."""
     written: list[Path] = []
     try:
-        written += analysis.plot(system, trace, out_dir, title)
+        written += processors.plot(system, trace, out_dir, title)
     except Exception as exc:
         result.warnings.append(f"analysis plots not written: {type(exc).__name__}: {exc}")
     try:
-        from pysim.analysis.plots import time_plots
+        from pysim.signals.time_plots import time_plots
 
         labels = [ep.label for ep in system.analysis.signals.values()] if system.analysis else []
         labels += [ep.label for ep in system.recording

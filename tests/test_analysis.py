@@ -12,8 +12,8 @@ from pysim.acrobot.dynamics import AcrobotParams
 from pysim.acrobot.energy import nominal_energy
 from pysim.acrobot.plots import phase_portrait
 from pysim.acrobot.summary import summarize
-from pysim.analysis.plots import time_plots
-from pysim.analysis.signals import crossings, wrap
+from pysim.signals.crossings import crossings, wrap
+from pysim.signals.time_plots import time_plots
 
 D = AcrobotParams.table_one().as_dict()
 

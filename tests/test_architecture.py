@@ -15,8 +15,8 @@ ENGINE = ROOT / "pysim" / "cosim"
 FAMILIES = [p.name for p in (ROOT / "pysim").iterdir() if p.is_dir() and p.name not in ("cosim", "__pycache__")]
 
 
-def test_engine_imports_no_plant_family_or_analysis():
-    assert {"acrobot", "analysis"} <= set(FAMILIES)
+def test_engine_imports_no_plant_family_or_signal_helpers():
+    assert {"acrobot", "signals"} <= set(FAMILIES)
     for path in ENGINE.rglob("*.py"):
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 import pysim
-from pysim.cosim.analysis import RunData
+from pysim.cosim.processors import RunData
 from pysim.icpm.analysis import desired_orbit
 
 ROOT = Path(__file__).resolve().parent.parent

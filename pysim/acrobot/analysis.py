@@ -1,7 +1,7 @@
 """The acrobot's ``[analysis] processor``: summary.json metrics and the paper-style phase portrait.
 
 Why a class in the acrobot package: the engine hands any processor the run's signals (see
-pysim.cosim.analysis); what a rotation onset or the E_pi level set is belongs to the acrobot.
+pysim.cosim.processors); what a rotation onset or the E_pi level set is belongs to the acrobot.
 The regulation target drawn on the portrait comes from a block named in the settings
 (``target = "supervisor"``), so nothing guesses parameter names.
 """
@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from pysim.acrobot.summary import summarize
-from pysim.cosim.analysis import RunData
+from pysim.cosim.processors import RunData
 
 TARGET_KEYS = ("q_des", "p_des")
 

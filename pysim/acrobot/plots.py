@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 
 from pysim.acrobot.dynamics import AcrobotParams  # noqa: E402
 from pysim.acrobot.energy import NominalEnergy, nominal_energy  # noqa: E402
-from pysim.analysis.signals import crossings, wrap  # noqa: E402
+from pysim.signals.crossings import crossings, wrap  # noqa: E402
 
 
 def _break_wraps(q: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -17,8 +17,8 @@ import numpy as np
 
 from pysim.acrobot.dynamics import AcrobotParams
 from pysim.acrobot.energy import nominal_energy
-from pysim.analysis.signals import crossings, interp_at, wrap
-from pysim.cosim.analysis import jsonable
+from pysim.cosim.processors import jsonable
+from pysim.signals.crossings import crossings, interp_at, wrap
 
 
 def _f(x: Any) -> float | None:

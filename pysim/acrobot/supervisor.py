@@ -15,7 +15,7 @@ which the crossing was detected, the earliest a causal sampled block can act.
 
 Initial mode (before the first crossing): the paper does not say.  We apply
 the *same* rule to the state the nominal pendulum (legs straight, energy of
-eq. 19 generalised in :mod:`pysim.analysis.summary`) predicts at the next decision
+eq. 19 generalised in :mod:`pysim.acrobot.summary`) predicts at the next decision
 point, because the raw initial state is often not a decision point (e.g. the
 paper's Fig. 8b starts at (0, 0.19) where |q_u| = 0 would wrongly say
 "inject" although that orbit is a rotation and the paper's supervisor

@@ -20,7 +20,7 @@ parameter, else to ``start``; for a block to ``inputs`` if it names a constant i
 strings as TOML literals first.
 
 The engine knows no plant family: ``[initial]`` names a start-state provider class and
-``[analysis]`` a post-processor class (see pysim.cosim.analysis for their contracts).
+``[analysis]`` a post-processor class (see pysim.cosim.processors for their contracts).
 """
 
 from __future__ import annotations

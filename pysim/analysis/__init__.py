@@ -1,1 +1,0 @@
-"""Generic analysis tools for any plant family: signal crossings and time plots."""

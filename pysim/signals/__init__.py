@@ -1,0 +1,1 @@
+"""Signal helpers for any plant family: interpolated crossings and time plots."""
