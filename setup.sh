@@ -13,15 +13,17 @@ if ! command -v cc >/dev/null && ! command -v gcc >/dev/null; then
     echo "error: no C compiler; install one (Debian/Ubuntu: apt-get install gcc)" >&2
     exit 1
 fi
-# The bench firmware (hil/firmware) and its emulator (hil/emulator) need Debian's AVR toolchain and
-# simavr: installed here when missing and running as root (as CI does), else the command is printed.
-HIL_DEBS="gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev"
-HIL_MISSING=$(for p in $HIL_DEBS; do dpkg -s "$p" >/dev/null 2>&1 || printf '%s ' "$p"; done)
-if [ -n "$HIL_MISSING" ]; then
+# Debian packages: the bench firmware (hil/firmware) and its emulator (hil/emulator) need the AVR
+# toolchain and simavr; Ecos (ecospy, the peer engine the tests and benchmarks compare against)
+# needs libtbb12.  Installed here when missing and running as root (as CI does), else the command
+# is printed.
+DEBS="gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libtbb12"
+MISSING=$(for p in $DEBS; do dpkg -s "$p" >/dev/null 2>&1 || printf '%s ' "$p"; done)
+if [ -n "$MISSING" ]; then
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-        apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y $HIL_MISSING
+        apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y $MISSING
     else
-        echo "note: the bench firmware and its emulator need (as root): apt-get install -y $HIL_DEBS" >&2
+        echo "note: the bench firmware, its emulator and Ecos need (as root): apt-get install -y $DEBS" >&2
     fi
 fi
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
