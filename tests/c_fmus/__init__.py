@@ -10,6 +10,9 @@ the exporter's habits. Models:
   gain read from ``resources/gain.txt``; instantiation fails with a log if it is missing.
 - ``Crashy``: ``y = x * time``; above ``threshold`` it aborts, segfaults, hangs or returns
   fmi2Error at ``t_fault`` (``mode`` 0..3; see ``Crashy/model.c``).
+- ``AcrobotStartParams``: the general acrobot of Table I under other names, its states without
+  start values (set through the parameters ``theta_torso_0`` ...), its own RK4 (see
+  ``AcrobotStartParams/model.c``): the plant of a swap that needs ``starts``.
 
 The broken copies (truncated library, wrong architecture, not an ELF file, no binaries for
 this platform) are for load-time checks: the damage is done to a copy of a real FMU, so the

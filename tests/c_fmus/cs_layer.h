@@ -14,7 +14,7 @@
 
 #include "fmi2Functions.h"
 
-#define MAX_VARS 8
+#define MAX_VARS 32
 
 typedef enum { PARAMETER, CALCULATED_PARAMETER, INPUT, OUTPUT } Causality;
 
