@@ -17,6 +17,7 @@ from fmpy.model_description import ModelDescription
 
 from pysim.cosim import toml_writer
 from pysim.cosim.component import Variable
+from pysim.cosim.starts import describe as describe_starts
 
 
 @dataclass
@@ -26,6 +27,7 @@ class _Common:
     name: str
     variables: dict[str, Variable]
     roles: dict[str, str]
+    starts: dict[str, str] = field(default_factory=dict)  # a state's own name -> the variable its start is set on
 
     def resolve(self, name: str) -> str:
         """Role name -> the component's own variable name."""
@@ -213,6 +215,8 @@ class SystemDescription:
                     lines.append(f"        model parameters {list(spec.model_parameters)} from '{spec.model_from}'")
             if spec.roles:
                 lines.append(f"        roles: {spec.roles}")
+            if spec.starts:
+                lines.append(f"        {describe_starts(spec)}")
         if self.initial:
             lines.append(f"initial state of '{self.initial.component}' from {self.initial.target} {self.initial.settings}")
         lines.append("evaluation order per tick: stepped components read, blocks " + " -> ".join(self.order)

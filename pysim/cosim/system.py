@@ -9,7 +9,8 @@ documented in docs/system-format.md.
 Names of component variables anywhere (connections, parameters, start, recording, analysis,
 model parameters, initial states) are *role names*: looked up in ``roles`` first, then used as
 the component's own name.  This is what lets a scenario swap the plant FMU without touching the
-controller.
+controller.  A start value of a state listed in ``starts`` (a plant whose initial state is set
+through parameters) is set on its target instead (pysim.cosim.starts).
 
 Overrides (``pysim.load(..., overrides={"plant.b_u": 1e-4})``, CLI ``--set plant.b_u=1e-4``)
 are applied before validation: for an FMU they go to ``parameters`` if the variable is a
@@ -44,6 +45,7 @@ from pysim.cosim.fmu_binary import binary_problems
 from pysim.cosim.fmu_component import interface_of
 from pysim.cosim.plugins import import_target, kwargs_problems, listing
 from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
+from pysim.cosim.starts import assign, hint, parse_starts, written_directly
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 FMU_DIR_PLACEHOLDER = "${FMU_DIR}"
@@ -51,9 +53,9 @@ FMU_DIR_ENV = "PYSIM_FMU_DIR"
 
 TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "analysis", "initial"}
 SIM_KEYS = {"step", "stop_time"}
-FMU_KEYS = {"fmu", "parameters", "start", "roles"}
+FMU_KEYS = {"fmu", "parameters", "start", "roles", "starts"}
 BLOCK_KEYS = {"block", "parameters", "model_from", "inputs"}
-CLASS_KEYS = {"component", "parameters", "start", "roles", "interface"}
+CLASS_KEYS = {"component", "parameters", "start", "roles", "starts", "interface"}
 CONN_KEYS = {"from", "to", "delay", "convert"}
 KIND_KEYS = ("fmu", "block", "component")
 
@@ -347,8 +349,10 @@ class _Builder:
                                      f"have; its variables: {listing(variables)}")
         return dict(roles)
 
-    def _typed(self, name: str, spec: FMUSpec | ClassSpec, section: str, values: dict[str, Any]) -> None:
-        """parameters/start values checked against each variable's causality and type."""
+    def _typed(self, name: str, spec: FMUSpec | ClassSpec, section: str, values: dict[str, Any],
+               direct: set[str] = frozenset()) -> None:
+        """parameters/start values checked against each variable's causality and type; a start value
+        of a state mapped by ``starts`` goes to its target (pysim.cosim.starts)."""
         settable = [spec.role_of(v.name) for v in spec.variables.values() if v.takes_start]
         for role, value in self._values(f"components.{name}.{section}", values).items():
             var = spec.variables.get(spec.resolve(role))
@@ -364,9 +368,15 @@ class _Builder:
                 self.problems.append(f"component '{name}': '{role}' is not a settable parameter (causality "
                                      f"{var.causality}, variability {var.variability}); set states and inputs with 'start'")
                 continue
+            if section == "start" and var.name in spec.starts:
+                var, problem = assign(spec, var, direct)
+                if problem:
+                    self.problems.append(f"component '{name}': {problem}")
+                    continue
             if section == "start" and not var.takes_start:
                 self.problems.append(f"component '{name}': '{role}' cannot take a start value (causality "
-                                     f"{var.causality}, initial {var.initial}); variables that can: {listing(settable)}")
+                                     f"{var.causality}, initial {var.initial}); variables that can: {listing(settable)}"
+                                     + hint(spec, var, role))
                 continue
             converted, problem = coerce(var, value)
             if problem:
@@ -399,8 +409,7 @@ class _Builder:
         variables = interface_of(md)
         roles = self._roles(name, table, variables, path.name)
         spec = FMUSpec(name, variables, roles, path=path, md=md)
-        self._typed(name, spec, "parameters", table.get("parameters", {}))
-        self._typed(name, spec, "start", table.get("start", {}))
+        self._starts(name, spec, table)
         self.components[name] = spec
 
     def _class_component(self, name: str, table: dict[str, Any]) -> None:
@@ -433,8 +442,16 @@ class _Builder:
         spec = ClassSpec(name, variables, roles, target=target, cls=cls, parameters=params)
         if "interface" in table:
             self._check_interface(name, spec, table["interface"])
-        self._typed(name, spec, "start", table.get("start", {}))
+        self._starts(name, spec, table)
         self.components[name] = spec
+
+    def _starts(self, name: str, spec: FMUSpec | ClassSpec, table: dict[str, Any]) -> None:
+        """The ``starts`` mapping, then the parameters and start values that may go through it."""
+        spec.starts, bad = parse_starts(name, table.get("starts"), spec)
+        self.problems += bad
+        if isinstance(spec, FMUSpec):
+            self._typed(name, spec, "parameters", table.get("parameters", {}))
+        self._typed(name, spec, "start", table.get("start", {}), written_directly(spec, table))
 
     def _check_interface(self, name: str, spec: ClassSpec, ref: Any) -> None:
         """A Python component checked against a declared interface (an FMU or modelDescription.xml)."""
@@ -598,9 +615,10 @@ class _Builder:
             return None
         for role in getattr(cls, "states", ()):
             var = spec.variables.get(spec.resolve(role))
-            if var is None or not var.takes_start:
+            if var is None or not (var.takes_start or var.name in spec.starts):
                 self.problems.append(f"[initial]: '{name}' has no settable state '{role}' for {target}; map it with roles "
-                                     f"(variables: {listing(spec.variables)})")
+                                     f"(variables: {listing(spec.variables)})"
+                                     + (hint(spec, var, role) if var is not None else ""))
                 return None
         initial = InitialSpec(target, cls, name, settings)
         roles = tuple(getattr(cls, "model_parameters", ()))
@@ -611,12 +629,18 @@ class _Builder:
         except Exception as exc:  # a missing role or a component that fails to initialize
             self.problems.append(f"[initial]: {target} could not compute the start of '{name}': {type(exc).__name__}: {exc}")
             return None
+        direct = written_directly(spec, self.data["components"][name])
         for role, value in state.items():
             var = spec.variables.get(spec.resolve(role))
-            if var is None or not var.takes_start:
+            if var is None or not (var.takes_start or var.name in spec.starts):
                 self.problems.append(f"[initial]: {target} sets '{role}', which '{name}' cannot take as a start value")
                 continue
-            spec.start[var.name] = float(value)
+            var, problem = assign(spec, var, direct)
+            if problem:
+                self.problems.append(f"[initial]: {target} sets '{role}' of '{name}', but {problem}")
+                continue
+            into = spec.parameters if (var.is_parameter and isinstance(spec, FMUSpec)) else spec.start
+            into[var.name] = float(value)
         return initial
 
     # -------------------------------------------------------------- order
@@ -857,14 +881,14 @@ class _Builder:
             raw = self.data["components"][name]
             if isinstance(spec, FMUSpec):
                 entry: dict[str, Any] = {"fmu": str(spec.path)}
-                for key in ("parameters", "start", "roles"):
+                for key in ("parameters", "start", "roles", "starts"):
                     if raw.get(key):
                         entry[key] = dict(raw[key])
             elif isinstance(spec, ClassSpec):
                 entry = {"component": spec.target}
                 if spec.parameters:
                     entry["parameters"] = dict(spec.parameters)
-                for key in ("start", "roles"):
+                for key in ("start", "roles", "starts"):
                     if raw.get(key):
                         entry[key] = dict(raw[key])
                 if spec.interface:
