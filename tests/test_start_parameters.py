@@ -209,6 +209,19 @@ def test_a_target_set_by_name_and_as_a_start_is_refused(c_plant, fmu_dir, tmp_pa
     assert "set it one way" in str(err.value)
 
 
+def test_swapped_targets_are_caught_by_the_state_the_fmu_starts_from(c_plant, fmu_dir, tmp_path):
+    """Same type, same unit, both settable: only the FMU can tell that theta_hip_0 is not the start
+    of theta_torso. In initialization mode theta_torso reads 0 (theta_torso_0 got q_a = 0), not
+    the 0.098 set on theta_hip_0."""
+    swapped = STARTS.replace('"theta_torso_0"', '"X"').replace('"theta_hip_0"', '"theta_torso_0"').replace('"X"', '"theta_hip_0"')
+    with pytest.raises(SystemFileError) as err:
+        pysim.load(c_plant_system(c_plant, tmp_path, starts=swapped))
+    msg = str(err.value)
+    assert ("starts.q_u = \"theta_hip_0\": in initialization mode 'theta_torso' is 0.0, not the 0.09817477042468103 "
+            "of 'theta_hip_0'; 'theta_hip_0' does not set the start of 'theta_torso'") in msg, msg
+    assert "candidates: theta_torso_0" in msg
+
+
 # ------------------------------------------------------------------ a batch study over the C plant
 
 def onset_study(folder: Path, system: Path, overrides: str = "") -> Path:

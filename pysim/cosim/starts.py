@@ -19,13 +19,14 @@ when both declare one, its unit.
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Mapping
 from typing import Any
 
 from pysim.cosim.component import Variable
 from pysim.cosim.plugins import listing
 
-__all__ = ["parse_starts", "states_of", "settable", "assign", "written_directly", "describe", "hint"]
+__all__ = ["parse_starts", "states_of", "settable", "assign", "written_directly", "verify", "describe", "hint"]
 
 
 def states_of(spec: Any) -> list[str]:
@@ -159,6 +160,53 @@ def assign(spec: Any, var: Variable, direct: set[str]) -> tuple[Variable, str | 
         return target, (f"'{target.name}' is set by name and also as the start of '{role}' "
                         f"(starts = {{ {role} = \"{target.name}\" }}); set it one way")
     return target, None
+
+
+_verified: set[tuple] = set()  # (FMU file version, mapping) whose targets were seen to set their states
+
+
+def verify(spec: Any) -> list[str]:
+    """Problems if an FMU's states do not start from their targets: instantiated briefly, its
+    parameters and start values set, in initialization mode each mapped state must equal the
+    value of its target.
+
+    Why at load: every static check passes for two swapped targets of the same type and unit
+    (``q = "phi_0"``), and the run would start from a wrong state without a word.  The master
+    reads the outputs in initialization mode (the blocks' first tick), so this is the value the
+    run starts from.  Whether a target sets a state is a property of the FMU file, not of the
+    values, so it is checked once per file version and mapping in a process (a batch worker
+    loads the same plant for every run; an instantiation costs about as much as the rest of
+    the load).  A state whose value equals its target's by chance passes that once.
+    """
+    if not spec.starts or getattr(spec, "md", None) is None:
+        return []
+    stat = spec.path.stat()
+    key = (str(spec.path), stat.st_size, stat.st_mtime_ns, tuple(sorted(spec.starts.items())))
+    if key in _verified:
+        return []
+    from pysim.cosim.fmu_component import FMUComponent
+
+    states, targets = list(spec.starts), list(spec.starts.values())
+    comp = FMUComponent(spec.name, spec.path, spec.md)
+    try:
+        comp.instantiate()
+        comp.setup(0.0, 1.0, spec.initial_values)
+        values = comp.get(states + targets)
+    except Exception as exc:
+        return [f"component '{spec.name}': could not check its starts (instantiate, set the start values, enter "
+                f"initialization): {type(exc).__name__}: {exc}"]
+    finally:
+        comp.close()
+    problems = []
+    for state, target, got, want in zip(states, targets, values[:len(states)], values[len(states):], strict=True):
+        if not math.isclose(got, want, rel_tol=1e-12, abs_tol=1e-12):
+            problems.append(f"component '{spec.name}': starts.{spec.role_of(state)} = \"{target}\": in initialization "
+                            f"mode '{state}' is {got!r}, not the {want!r} of '{target}'; '{target}' does not set the "
+                            f"start of '{state}' (is it another state's?); candidates: "
+                            f"{listing(_candidates(spec, spec.variables[state], spec.role_of(state), states_of(spec)))}")
+    if not problems:
+        _verified.add(key)
+    return problems
 
 
 def describe(spec: Any) -> str:

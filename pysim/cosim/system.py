@@ -46,6 +46,7 @@ from pysim.cosim.fmu_component import interface_of
 from pysim.cosim.plugins import import_target, kwargs_problems, listing
 from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
 from pysim.cosim.starts import assign, hint, parse_starts, written_directly
+from pysim.cosim.starts import verify as verify_starts
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 FMU_DIR_PLACEHOLDER = "${FMU_DIR}"
@@ -178,6 +179,9 @@ class _Builder:
                 self._component(name, table)
         self.fail_if_new(mark)
         initial = self._initial(data["initial"]) if "initial" in data else None
+        self.fail_if_new(mark)
+        for spec in self.components.values():
+            self.problems += verify_starts(spec)
         self.fail_if_new(mark)
         mark = len(self.problems)
         order = self._order(data.get("order"))
