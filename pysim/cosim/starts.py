@@ -30,13 +30,11 @@ __all__ = ["parse_starts", "states_of", "settable", "assign", "written_directly"
 
 
 def states_of(spec: Any) -> list[str]:
-    """The component's own names of its states: those the modelDescription lists under
-    ``<Derivatives>`` if it lists any (an FMU), else every Real output or local."""
-    md = getattr(spec, "md", None)
-    if md is not None:
-        declared = [v.derivative.name for v in md.modelVariables if getattr(v, "derivative", None) is not None]
-        if declared:
-            return [n for n in declared if n in spec.variables]
+    """An FMU's own names of its states: those its modelDescription lists under ``<Derivatives>``
+    if it lists any (a Co-Simulation FMU need not), else every Real output or local."""
+    declared = [v.derivative.name for v in spec.md.modelVariables if getattr(v, "derivative", None) is not None]
+    if declared:
+        return [n for n in declared if n in spec.variables]
     return [v.name for v in spec.variables.values() if v.type == "Real" and v.causality in ("output", "local")]
 
 
@@ -89,8 +87,7 @@ def parse_starts(component: str, raw: Any, spec: Any) -> tuple[dict[str, str], l
             kind = (f"{'an' if var.causality == 'input' else 'a'} {var.causality}: it takes its own value"
                     if var.causality in ("parameter", "calculatedParameter", "input")
                     else "not a state" + (" (not listed under <Derivatives> in its modelDescription)"
-                                          if getattr(spec, "md", None) is not None and var.causality in ("output", "local")
-                                          else ""))
+                                          if var.causality in ("output", "local") else ""))
             problems.append(f"{where}: {label} is {kind}; starts maps a state to the variable that sets its "
                             f"start; states of '{component}': {shown_states}")
             continue
@@ -178,7 +175,7 @@ def verify(spec: Any) -> list[str]:
     loads the same plant for every run; an instantiation costs about as much as the rest of
     the load).  A state whose value equals its target's by chance passes that once.
     """
-    if not spec.starts or getattr(spec, "md", None) is None:
+    if not spec.starts:
         return []
     stat = spec.path.stat()
     key = (str(spec.path), stat.st_size, stat.st_mtime_ns, tuple(sorted(spec.starts.items())))
@@ -221,7 +218,9 @@ def describe(spec: Any) -> str:
 
 def hint(spec: Any, var: Variable, role: str) -> str:
     """For a state that cannot take a start value: "; map it with starts = {...}" and the candidates
-    (nothing for a variable that is not a state)."""
+    (nothing for a variable that is not a state, or for a Python component, which has no starts)."""
+    if getattr(spec, "md", None) is None:
+        return ""
     states = states_of(spec)
     if var.name not in states:
         return ""

@@ -56,7 +56,7 @@ TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "an
 SIM_KEYS = {"step", "stop_time"}
 FMU_KEYS = {"fmu", "parameters", "start", "roles", "starts"}
 BLOCK_KEYS = {"block", "parameters", "model_from", "inputs"}
-CLASS_KEYS = {"component", "parameters", "start", "roles", "starts", "interface"}
+CLASS_KEYS = {"component", "parameters", "start", "roles", "interface"}
 CONN_KEYS = {"from", "to", "delay", "convert"}
 KIND_KEYS = ("fmu", "block", "component")
 
@@ -413,7 +413,10 @@ class _Builder:
         variables = interface_of(md)
         roles = self._roles(name, table, variables, path.name)
         spec = FMUSpec(name, variables, roles, path=path, md=md)
-        self._starts(name, spec, table)
+        spec.starts, bad = parse_starts(name, table.get("starts"), spec)  # before the values that go through it
+        self.problems += bad
+        self._typed(name, spec, "parameters", table.get("parameters", {}))
+        self._typed(name, spec, "start", table.get("start", {}), written_directly(spec, table))
         self.components[name] = spec
 
     def _class_component(self, name: str, table: dict[str, Any]) -> None:
@@ -446,16 +449,8 @@ class _Builder:
         spec = ClassSpec(name, variables, roles, target=target, cls=cls, parameters=params)
         if "interface" in table:
             self._check_interface(name, spec, table["interface"])
-        self._starts(name, spec, table)
+        self._typed(name, spec, "start", table.get("start", {}))
         self.components[name] = spec
-
-    def _starts(self, name: str, spec: FMUSpec | ClassSpec, table: dict[str, Any]) -> None:
-        """The ``starts`` mapping, then the parameters and start values that may go through it."""
-        spec.starts, bad = parse_starts(name, table.get("starts"), spec)
-        self.problems += bad
-        if isinstance(spec, FMUSpec):
-            self._typed(name, spec, "parameters", table.get("parameters", {}))
-        self._typed(name, spec, "start", table.get("start", {}), written_directly(spec, table))
 
     def _check_interface(self, name: str, spec: ClassSpec, ref: Any) -> None:
         """A Python component checked against a declared interface (an FMU or modelDescription.xml)."""
@@ -892,7 +887,7 @@ class _Builder:
                 entry = {"component": spec.target}
                 if spec.parameters:
                     entry["parameters"] = dict(spec.parameters)
-                for key in ("start", "roles", "starts"):
+                for key in ("start", "roles"):
                     if raw.get(key):
                         entry[key] = dict(raw[key])
                 if spec.interface:
