@@ -16,14 +16,15 @@ import sys
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repo's packages, run as a script
+
+import typer
+
+import pysim
+from pysim.cosim.fmu_component import FMUComponent
+from pysim.cosim.system import default_fmu_dir
+
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-import typer  # noqa: E402
-
-import pysim  # noqa: E402
-from pysim.cosim.fmu_component import FMUComponent  # noqa: E402
-from pysim.cosim.system import default_fmu_dir  # noqa: E402
 
 
 def timed(fn, repeat: int) -> tuple[float, float]:

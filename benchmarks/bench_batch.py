@@ -30,14 +30,15 @@ import time
 from pathlib import Path
 from typing import Annotated
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repo's packages, run as a script
+
+import numpy as np
+import pyarrow.parquet as pq
+import typer
+
+from pysim.batch.command import run_batch
+
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-import numpy as np  # noqa: E402
-import pyarrow.parquet as pq  # noqa: E402
-import typer  # noqa: E402
-
-from pysim.batch.command import run_batch  # noqa: E402
 
 STUDY = REPO / "studies" / "fig6_monte_carlo.toml"
 FIG5 = REPO / "scenarios" / "fig5_injection.toml"
@@ -106,7 +107,7 @@ def fmpy_runs(rows: list[dict]) -> tuple[float, list[float | None]]:
         ctrl.reset(0.0, u)
         ctrl.step(0.0, u, y)  # the torque for [0, h], as the master sets it before the first step
 
-        def step_finished(t: float, recorder, ctrl=ctrl, u=u, y=y) -> bool:  # noqa: ANN001
+        def step_finished(t: float, recorder, ctrl=ctrl, u=u, y=y) -> bool:
             u[:4] = fmu.getReal(states)
             ctrl.step(t, u, y)
             fmu.setReal(tau_vr, [float(y[0])])
@@ -125,7 +126,7 @@ def fmpy_runs(rows: list[dict]) -> tuple[float, list[float | None]]:
 
 
 def max_diff(a: list[float | None], b: list[float | None]) -> str:
-    pairs = [(x, y) for x, y in zip(a, b)]
+    pairs = list(zip(a, b, strict=True))
     if any((x is None) != (y is None) for x, y in pairs):
         return "differ in which runs rotate"
     d = [abs(x - y) for x, y in pairs if x is not None]

@@ -22,10 +22,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repo's packages, run as a script
 
-import pysim  # noqa: E402
+import pysim
+
+ROOT = Path(__file__).resolve().parent.parent
 
 START = {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}}
 

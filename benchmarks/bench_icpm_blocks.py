@@ -39,7 +39,7 @@ def worker(root: Path, repeat: int) -> dict:
         for _ in range(repeat):
             system = pysim.load(root / scenario, {}, stop_time=stop)
             costs: dict[str, list[float]] = {}
-            for name, spec in system.blocks.items():
+            for spec in system.blocks.values():
                 cls = spec.cls
                 if "_bench_wrapped" in cls.__dict__:
                     continue

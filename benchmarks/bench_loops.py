@@ -32,17 +32,18 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repo's packages, run as a script
+
+import numpy as np
+import typer
+
+from pysim.cosim import native as native_core
+from pysim.cosim.master import Master
+from pysim.cosim.spec import SystemDescription
+from pysim.cosim.system import build_system, default_fmu_dir, load_system
+from pysim.cosim.trace import ParquetTraceWriter, TraceWriter
+
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-import numpy as np  # noqa: E402
-import typer  # noqa: E402
-
-from pysim.cosim import native as native_core  # noqa: E402
-from pysim.cosim.master import Master  # noqa: E402
-from pysim.cosim.spec import SystemDescription  # noqa: E402
-from pysim.cosim.system import build_system, default_fmu_dir, load_system  # noqa: E402
-from pysim.cosim.trace import ParquetTraceWriter, TraceWriter  # noqa: E402
 
 STEP, STOP = 0.002, 30.0
 
@@ -175,7 +176,7 @@ def main(
         ctl = VNHCController(model=AcrobotParams.table_one().as_dict(), generated=generated)
         ctl.reset(0.0, u)
         ctl.step(0.1, u, y)  # the generated one compiles (or loads its cached library) here
-        per = [t / 100_000 for t in timeit.repeat(lambda: ctl.step(0.1, u, y), number=100_000, repeat=repeat)]
+        per = [t / 100_000 for t in timeit.repeat(lambda ctl=ctl: ctl.step(0.1, u, y), number=100_000, repeat=repeat)]
         what = "generated C" if generated else "Python"
         print(f"VNHC controller step (torque mode, {what:11s}): {statistics.median(per) * 1e6:.2f} µs/call "
               f"[{min(per) * 1e6:.2f}]")

@@ -41,11 +41,15 @@ def main() -> int:
     if len(rows) != 2:
         print(f"simavr output not understood:\n{out}", file=sys.stderr)
         return 1
-    us = lambda c: int(c) / F_CPU * 1e6  # noqa: E731
+
+    def us(cycles: str) -> float:
+        return int(cycles) / F_CPU * 1e6
+
     print(f"ATmega2560 @ {F_CPU / 1e6:g} MHz (simavr's cycle count; -Os)")
     print(f"  {'frame':9s} {'wire B':>6s} {'encode':>16s} {'decode':>16s} {'CRC-32':>15s} {'CRC-16 (avr-libc)':>19s}")
     for name, wire, enc, dec, c32, c16, _ in rows:
-        print(f"  {name:9s} {wire:>6s} {enc:>7s} cy {us(enc):5.0f} us {dec:>7s} cy {us(dec):5.0f} us {c32:>6s} cy {us(c32):4.0f} us {c16:>9s} cy {us(c16):4.0f} us")
+        print(f"  {name:9s} {wire:>6s} {enc:>7s} cy {us(enc):5.0f} us {dec:>7s} cy {us(dec):5.0f} us "
+              f"{c32:>6s} cy {us(c32):4.0f} us {c16:>9s} cy {us(c16):4.0f} us")
     if size:
         print("  program size (this benchmark + protocol.c):\n    " + size.replace("\n", "\n    "))
     return 0

@@ -18,9 +18,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.echo_session import echo, pct  # noqa: E402
-from hil.stand_in import last_stats  # noqa: E402
-from hil.virtual_bench import spawn  # noqa: E402
+from benchmarks.echo_session import echo, pct
+from hil.stand_in import last_stats
+from hil.virtual_bench import spawn
 
 
 def session(seconds: float, priority: int) -> dict:

@@ -14,12 +14,13 @@ from pathlib import Path
 import control
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repo's packages, run as a script
 
-from pysim.cartpendulum.blocks import CartPendulumVHC  # noqa: E402
-from pysim.icpm.continuous import ContinuousMap  # noqa: E402
-from pysim.tiptoebot.blocks import TiptoebotVHC  # noqa: E402
+from pysim.cartpendulum.blocks import CartPendulumVHC
+from pysim.icpm.continuous import ContinuousMap
+from pysim.tiptoebot.blocks import TiptoebotVHC
+
+REPO = Path(__file__).resolve().parent.parent
 
 np.set_printoptions(precision=3, suppress=True, linewidth=130)
 

@@ -14,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repo's packages, run as a script
 
-import pysim  # noqa: E402
+import pysim
+
+REPO = Path(__file__).resolve().parent.parent
 
 SCENARIO = REPO / "scenarios" / "icpm_cart_pendulum.toml"
 MU = 0.005

@@ -23,7 +23,7 @@ def build_cmd(
         results = build(models or None, out, package)
     except (ModelicaError, BuildError) as err:
         typer.secho(f"error: {err}", fg=typer.colors.RED, err=True)
-        raise typer.Exit(2)
+        raise typer.Exit(2) from err
     for r in results:
         typer.echo(f"{r.model:<18} {r.path}  ({r.seconds:.2f} s)")
 
@@ -35,7 +35,7 @@ def list_cmd(package: Path = typer.Option(PACKAGE_DIR, "--package", help="Modeli
         tree = parse_package(package)
     except ModelicaError as err:
         typer.secho(f"error: {err}", fg=typer.colors.RED, err=True)
-        raise typer.Exit(2)
+        raise typer.Exit(2) from err
     for name in model_classes(tree, package.name):
         typer.echo(name)
 

@@ -166,7 +166,7 @@ def make_explicit(flat: FlatModel) -> ExplicitModel:
         if others:
             res = ca.substitute(res, ca.vertcat(*[x[i] for i in others]), ca.vertcat(*[x_known[i] for i in others]))
         init_sol = _solve_linear_blocks(res, unk, [states[i].name for i in init_unknown_idx], f"{where} (initial equations)")
-        lookup = dict(zip(init_unknown_idx, [init_sol[k] for k in range(len(init_unknown_idx))]))
+        lookup = dict(zip(init_unknown_idx, [init_sol[k] for k in range(len(init_unknown_idx))], strict=True))
         x_init = [lookup.get(i, x_known[i]) for i in range(len(states))]
     else:
         if init_residuals.numel():

@@ -172,7 +172,7 @@ def flatten(tree: pymoca.ast.Tree, full_name: str, source: Path) -> FlatModel:
     for var in casadi_model.inputs:
         variables.append(make(var, "input"))
 
-    der_symbols = {s.symbol.name(): d.symbol for s, d in zip(casadi_model.states, casadi_model.der_states)}
+    der_symbols = {s.symbol.name(): d.symbol for s, d in zip(casadi_model.states, casadi_model.der_states, strict=True)}
     return FlatModel(
         name=full_name.split(".")[-1],
         description=flat_class.comment or "",

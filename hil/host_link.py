@@ -164,5 +164,5 @@ class HostLink:
             self.closed = True
             try:
                 self.serial.close()
-            except Exception:  # noqa: BLE001 - a port already gone
+            except Exception:  # a port already gone
                 pass

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import fmpy
 import pytest
-from fmpy.fmi2 import (  # noqa: F401  (the C allocators fmpy passes to FMUs)
+from fmpy.fmi2 import (  # the C allocators fmpy passes to FMUs
     FMU2Slave,
     calloc,
     fmi2CallbackAllocateMemoryTYPE,

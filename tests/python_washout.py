@@ -57,7 +57,7 @@ class PythonWashout:
              in_slots: Sequence[int]) -> None:
         self.s = signals
         self.out = [(out_start + i, ("dq_u", "dq_a").index(n)) for i, n in enumerate(outputs)]
-        self.inp = [(slot, ("q_u", "q_a").index(n)) for n, slot in zip(inputs, in_slots)]
+        self.inp = [(slot, ("q_u", "q_a").index(n)) for n, slot in zip(inputs, in_slots, strict=True)]
 
     def exit_initialization(self) -> None:
         self.init = False

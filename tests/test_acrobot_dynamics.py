@@ -95,7 +95,7 @@ def test_energy_conserved_without_friction_and_decays_with_it():
     for friction, check in ((False, "conserved"), (True, "decays")):
         P = AcrobotParams.from_mapping({**TABLE_I, "b_u": 1e-3, "b_a": 1e-3} if friction else TABLE_I)
         x0 = [1.0, 0.5, *ad.momenta(P, 1.0, 0.5, 0.0, 0.0)]
-        sol = solve_ivp(lambda t, x: ad.dynamics(P, *x, 0.0, with_friction=friction), (0, 5), x0,
+        sol = solve_ivp(lambda t, x, P=P, friction=friction: ad.dynamics(P, *x, 0.0, with_friction=friction), (0, 5), x0,
                         rtol=1e-11, atol=1e-12)
         H0 = ad.hamiltonian(P, *x0)
         H1 = ad.hamiltonian(P, *sol.y[:, -1])

@@ -114,7 +114,7 @@ def test_seeds_belong_to_runs_not_to_the_run_count(fmu_dir, tmp_path):
     assert [c.seed for c in all_cases] == [run_seed(7, i) for i in range(30)]
     # the same as SeedSequence(seed).spawn(n)[i]
     spawned = np.random.SeedSequence(7).spawn(30)
-    assert all(int(s.generate_state(1, np.uint64)[0]) >> 1 == c.seed for s, c in zip(spawned, all_cases))
+    assert all(int(s.generate_state(1, np.uint64)[0]) >> 1 == c.seed for s, c in zip(spawned, all_cases, strict=True))
 
 
 def test_rejection_samples_lie_in_the_sublevel_set_and_fill_it(fmu_dir, tmp_path):
@@ -122,7 +122,7 @@ def test_rejection_samples_lie_in_the_sublevel_set_and_fill_it(fmu_dir, tmp_path
     region = EnergySublevelSet(TABLE_ONE, q_u=math.pi / 32)
     q = np.array([c.values["initial.q_u"] for c in cases])
     p = np.array([c.values["initial.p_u"] for c in cases])
-    assert all(region.contains(a, b) for a, b in zip(q, p))
+    assert all(region.contains(a, b) for a, b in zip(q, p, strict=True))
     E = region.nominal.E(q, p) / region.level
     # uniform in an (almost) elliptic set: the fraction with E <= 1/2 is about 1/2 (binomial, 400 draws)
     assert 0.40 < np.mean(E <= 0.5) < 0.60
@@ -134,7 +134,7 @@ def test_region_bounds_match_the_nominal_energy_of_table_one():
     (qlo, qhi), (plo, phi) = region.bounds()["q_u"], region.bounds()["p_u"]
     assert qhi == pytest.approx(math.pi / 32, rel=1e-12) and qlo == -qhi
     assert region.contains(qhi * 0.999, 0.0) and not region.contains(qhi * 1.001, 0.0)
-    assert region.contains(0.0, phi * 0.999) and not region.contains(0.0, phi * 1.001)
+    assert plo == -phi and region.contains(0.0, phi * 0.999) and not region.contains(0.0, phi * 1.001)
     curve = region.boundary()
     assert np.allclose(region.nominal.E(curve["q_u"], curve["p_u"]), region.level, rtol=1e-9)
 

@@ -12,6 +12,7 @@ import zipfile
 import fmpy
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
@@ -88,7 +89,7 @@ def test_typed_io_linear_mode_is_the_default(c_fmu_dir):
 
 def test_typed_io_rejects_an_unknown_mode_naming_the_modes(c_fmu_dir):
     logs = []
-    with pytest.raises(Exception):
+    with pytest.raises(FMICallException):
         fmpy.simulate_fmu(c_fmu_dir / "TypedIO.fmu", start_values={"mode": "cubic"},
                           logger=lambda env, name, status, cat, msg: logs.append(msg.decode()))
     assert any('mode = "cubic" is not a mode; modes: "linear", "quadratic"' in m for m in logs), logs
@@ -127,9 +128,9 @@ def test_the_layer_enforces_causality_and_variability(c_fmu_dir, tmp_path):
         fmu.enterInitializationMode()
         assert fmu.getInteger([2]) == [7] and fmu.getReal([2]) == [GAIN]  # outputs valid in initialization
         fmu.exitInitializationMode()
-        with pytest.raises(Exception):
+        with pytest.raises(FMICallException, match="fmi2SetInteger"):
             fmu.setInteger([2], [1])
-        with pytest.raises(Exception):
+        with pytest.raises(FMICallException, match="fmi2SetReal"):
             fmu.setReal([1], [5.0])
         fmu.setReal([0], [3.0])  # k is tunable
         fmu.doStep(0.0, 0.5)

@@ -13,6 +13,7 @@ import re
 import subprocess
 import sys
 import time
+from itertools import pairwise
 
 import pytest
 
@@ -118,7 +119,7 @@ def test_handshake_version_and_telemetry_every_tick(emulator):
     c.close()
     ticks = [t.tick for t in tels]
     assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), "telemetry skipped or repeated a tick"
-    dt = [b.timestamp_us - a.timestamp_us for a, b in zip(tels, tels[1:])]
+    dt = [b.timestamp_us - a.timestamp_us for a, b in pairwise(tels)]
     assert sum(dt) / len(dt) == pytest.approx(2000, abs=5)  # the firmware's Timer1 clock at 16 MHz
     # before ARM: torque off, the bar held at its start; the encoder's edges (INT4/INT5) counted
     # from power-up hanging at rest: the count of the start angle
@@ -135,7 +136,7 @@ def test_watchdog_legs_straight_then_torque_off_then_arm_recovers(emulator):
     e = emulator(q_u=0.2, log_frames=True)
     c = BenchClient(e.path)
     c.handshake(timeout=3.0)
-    for attempt in range(3):  # a host starved > 10 ms while commanding trips the watchdog early: retry
+    for _ in range(3):  # a host starved > 10 ms while commanding trips the watchdog early: retry
         assert isinstance(c.mode(Mode.ARM), Ack)
         tels = answer(c, 0.3, 600)
         last_seq = (c.seq - 1) & 0xFFFF
@@ -215,7 +216,7 @@ def test_stall_trips_the_firmware_watchdog(emulator):
     a NOT_ARMED, and that stream keeps the 16 MHz firmware busy enough that host frames are decoded
     up to 7 ms after their last byte arrived (measured here; its torque-off timer runs from the
     decode): a different test. Such an attempt is repeated, up to 3."""
-    for attempt in range(3):
+    for _ in range(3):
         e = emulator(stall_after=0.3, log_frames=True)
         c = BenchClient(e.path)
         c.handshake(timeout=3.0)

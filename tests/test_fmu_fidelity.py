@@ -9,12 +9,13 @@ import control
 import fmpy
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
-H = 0.002  # communication step, 500 Hz
-
 from tests.reference_acrobot import TABLE_I, hamiltonian_rhs
+
+H = 0.002  # communication step, 500 Hz
 
 # ------------------------------------------------------------------ independent reference (paper, eq. 6 generalized)
 
@@ -135,7 +136,7 @@ def test_a_bad_max_internal_step_is_refused_by_name(open_slave, value, message):
     s.fmu.setupExperiment(startTime=0.0)
     s.set(max_internal_step=value)
     s.fmu.enterInitializationMode()
-    with pytest.raises(Exception):
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
         s.fmu.exitInitializationMode()
     assert any(message in m for m in s.logs), s.logs
 
@@ -146,7 +147,7 @@ def test_too_many_sub_steps_are_refused_with_the_fix(open_slave):
     s.set(max_internal_step=1e-9)
     s.fmu.enterInitializationMode()
     s.fmu.exitInitializationMode()
-    with pytest.raises(Exception):
+    with pytest.raises(FMICallException, match="fmi2DoStep"):
         s.fmu.doStep(0.0, 1.0)
     assert any("needs 1e+09 RK4 sub-steps" in m and "raise max_internal_step" in m for m in s.logs), s.logs
     s.set(max_internal_step=0.5e-3)
@@ -154,7 +155,9 @@ def test_too_many_sub_steps_are_refused_with_the_fix(open_slave):
 
 
 def test_time_varying_torque_matches_the_reference(open_slave):
-    torque = lambda k: 0.01 * math.sin(2 * math.pi * 1.3 * k * H) + 0.004 * math.cos(7.0 * k * H)  # noqa: E731
+    def torque(k):
+        return 0.01 * math.sin(2 * math.pi * 1.3 * k * H) + 0.004 * math.cos(7.0 * k * H)
+
     fmu = run_acrobot(open_slave, 10.0, torque=torque, start={"q_u": 0.5})
     ref = reference_acrobot(10.0, 0.5, torque=torque)
     err = np.max(np.abs(fmu[:, :4] - ref), axis=0)

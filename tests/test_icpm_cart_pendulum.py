@@ -29,7 +29,10 @@ def test_section_interpolates_the_crossing_time_within_the_step():
     """s = sin(w t - phi) sampled at 10 ms: crossings at (phi + 2 pi k)/w to O(h^4), not O(h)."""
     w, phi, h = 2.0, 0.3, 0.01
     block = PoincareSection(signal="s", rate="ds", states=["c"], derivatives={"c": "dc"})
-    u = lambda t: np.array([math.sin(w * t - phi), w * math.cos(w * t - phi), math.cos(w * t), -w * math.sin(w * t)])  # noqa: E731
+
+    def u(t):
+        return np.array([math.sin(w * t - phi), w * math.cos(w * t - phi), math.cos(w * t), -w * math.sin(w * t)])
+
     y = np.zeros(1)
     block.reset(0.0, u(0.0))
     for k in range(1, 1001):
@@ -37,8 +40,8 @@ def test_section_interpolates_the_crossing_time_within_the_step():
     ev = block.events()
     assert len(ev) == int(y[0]) == 4
     exact = [(phi + 2 * math.pi * k) / w for k in range(4)]
-    t_err = max(abs(e["t"] - x) for e, x in zip(ev, exact))
-    z_err = max(abs(e["z"]["c"] - math.cos(w * x)) for e, x in zip(ev, exact))
+    t_err = max(abs(e["t"] - x) for e, x in zip(ev, exact, strict=True))
+    z_err = max(abs(e["z"]["c"] - math.cos(w * x)) for e, x in zip(ev, exact, strict=True))
     print("crossing time error", t_err, "state error", z_err)
     assert t_err < 1e-8 and z_err < 1e-8
     assert t_err < 1e-4 * h, "far better than the tick after the crossing"

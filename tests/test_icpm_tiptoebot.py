@@ -3,6 +3,7 @@ against the closed form of its Floquet multipliers, LQR, and the orientation of 
 
 from __future__ import annotations
 
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -66,6 +67,6 @@ def test_icpm_stabilizes_the_tiptoebot_from_a_start_near_z_star(fmu_dir):
     e = s["e_norm_per_crossing"]
     print("||e(k)||:", e, "rate:", s["convergence_rate"])
     assert result.status == "completed" and s["crossings"] >= 5
-    assert all(b < a for a, b in zip(e, e[1:])), "||e|| falls at every crossing"
+    assert all(b < a for a, b in pairwise(e)), "||e|| falls at every crossing"
     assert e[-1] < e[0] / 5 and s["convergence_rate"] < 0.8
     assert min(s["impulses"]["jump_achieved_over_desired"]) > 0.99

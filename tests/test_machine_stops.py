@@ -27,7 +27,7 @@ def test_windows_are_the_same_for_each_cpu_and_within_bounds():
     a = list(itertools.islice(windows(0.1, 5, 9, 100.0, seed=3), 200))
     assert a == list(itertools.islice(windows(0.1, 5, 9, 100.0, seed=3), 200))
     starts = [100.0] + [w[0] for w in a]
-    assert all(0.05 <= b - s <= 0.15 for s, b in zip(starts, starts[1:]))
+    assert all(0.05 <= b - s <= 0.15 for s, b in itertools.pairwise(starts))
     assert all(0.005 <= b - s <= 0.009 for s, b in a)
 
 

@@ -153,12 +153,13 @@ def test_trace_chunk_boundaries_change_nothing(fmu_dir, monkeypatch, scenario, c
     # rows, and a stop of this VM (up to 28 ms seen in CI) must not end it
     loose = {"bench.timing": {"max_consecutive_misses": 10**6, "link_timeout": 0.5},
              "bench.virtual": {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}, "watchdog_ticks": 255}}
-    system = pysim.load(ROOT / "scenarios" / f"{scenario}.toml", stop_time=1.5, overrides=loose if scenario == "hil_virtual" else None)
+    system = pysim.load(ROOT / "scenarios" / f"{scenario}.toml", stop_time=1.5,
+                        overrides=loose if scenario == "hil_virtual" else None)
     reference = Master(system, native=False).run(None)
     monkeypatch.setattr(trace_buffer, "CHUNK_ROWS", chunk_rows)
     for use in (False, True):
         flushed: list[int] = []
-        trace = Master(system, native=use).run(lambda buf, rows, cols: flushed.append(len(buf[:rows])))
+        trace = Master(system, native=use).run(lambda buf, rows, cols, flushed=flushed: flushed.append(len(buf[:rows])))
         assert trace.status == "completed" and trace.rows == 751
         assert flushed == [501, 751]
         if scenario == "hil_virtual":

@@ -41,7 +41,7 @@ def integrate(f: ca.Function, x0, inputs_at, seconds: float) -> np.ndarray:
     out = [x]
     for k in range(n):
         u = np.asarray(inputs_at(k), float)
-        x = solve_ivp(lambda t, xx: np.asarray(f(xx, u)).ravel(), (k * H, (k + 1) * H), x,
+        x = solve_ivp(lambda t, xx, u=u: np.asarray(f(xx, u)).ravel(), (k * H, (k + 1) * H), x,
                       method="DOP853", rtol=1e-12, atol=1e-13).y[:, -1]
         out.append(x)
     return np.array(out)
@@ -76,7 +76,7 @@ def test_new_fmus_pass_fmpy_validation(fmu_dir):
 
 def cart_reference(m_c=1.0, m_p=1.0, l=1.0, g=9.81) -> ca.Function:
     q, dq, u = ca.SX.sym("q", 2), ca.SX.sym("dq", 2), ca.SX.sym("u")
-    x, th = q[0], q[1]
+    th = q[1]
     # point mass at (x + l sin th, l cos th): theta = 0 upright, counter-clockwise positive as in eq. (36)
     vx = dq[0] + l * ca.cos(th) * dq[1]
     vy = -l * ca.sin(th) * dq[1]
@@ -206,7 +206,10 @@ def test_vlp_with_the_servo_matches_the_lagrangian_reference(open_slave):
 
 def test_vlp_ideal_actuator_follows_the_command_and_keeps_momentum(open_slave):
     """T_l = 0: the length is the command; the angular momentum p is continuous across a length jump."""
-    cmd = lambda k: {"l_cmd": 1.0 if k < 250 else 0.5}  # noqa: E731
+
+    def cmd(k):
+        return {"l_cmd": 1.0 if k < 250 else 0.5}
+
     fmu = run_fmu(open_slave, "VariableLengthPendulum", ("q", "p", "l", "dq"), 1.0, cmd,
                   dict(q=0.3, p=0.5), dict(T_l=0.0))
     assert fmu[249, 2] == 1.0 and fmu[251, 2] == 0.5

@@ -9,6 +9,7 @@ import random
 import shutil
 import subprocess
 from dataclasses import astuple
+from itertools import pairwise
 from pathlib import Path
 
 import pytest
@@ -56,7 +57,7 @@ def ints(msg) -> list[int]:
 def from_ints(line: str):
     f = [int(x) for x in line.split()[1:]]
     cls = MESSAGE_CLASSES[f[1]]
-    return cls(version=f[0], seq=f[2], timestamp_us=f[3], **dict(zip(cls.payload_names(), f[4:])))
+    return cls(version=f[0], seq=f[2], timestamp_us=f[3], **dict(zip(cls.payload_names(), f[4:], strict=True)))
 
 
 def test_c_encodes_every_vector(harness):
@@ -73,7 +74,7 @@ def test_c_decodes_every_vector_and_rejects_for_the_same_reasons(harness):
     assert frames == [MESSAGE_CLASSES[MsgType[v["type"]]](**v["fields"]) for v in VECTORS["valid"]]
     stats = [line.split() for line in lines if line.startswith("S")]
     reasons = ["length", "cobs", "crc", "version", "type"]
-    for prev, cur, v in zip(stats, stats[1:], VECTORS["invalid"]):
+    for (prev, cur), v in zip(pairwise(stats), VECTORS["invalid"], strict=True):
         delta = {r: int(cur[2 + k]) - int(prev[2 + k]) for k, r in enumerate(reasons)}
         assert delta == {r: int(r == v["reason"]) for r in reasons}, v
 

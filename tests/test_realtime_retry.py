@@ -44,7 +44,7 @@ def test_a_failure_during_a_stall_is_repeated_and_reported(fmu_dir, tmp_path):
         calls.append(tmp_path)
         if len(calls) == 1:
             bench_stopped_for(tmp_path, 0.04)
-            assert False, "missed the deadline"
+            raise AssertionError("missed the deadline")
 
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")

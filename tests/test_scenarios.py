@@ -8,6 +8,7 @@ import math
 import os
 import subprocess
 import sys
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -54,7 +55,7 @@ def test_fig7_dissipation_stops_rotating_and_decays(fmu_dir, tmp_path):
     centre = 2 * math.pi * np.round(q_u[late][-1] / (2 * math.pi))
     assert np.max(np.abs(q_u[late] - centre)) < math.pi, "no rotation after the final entry"
     peaks = s["last_peaks_abs_qu"]
-    assert all(a > b for a, b in zip(peaks, peaks[1:])), "the oscillation decays"
+    assert all(a > b for a, b in pairwise(peaks)), "the oscillation decays"
     assert peaks[-1] < 0.2 and s["E_final"] < 0.01 * s["E_pi"]
 
 

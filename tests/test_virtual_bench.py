@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import time
+from itertools import pairwise
 from pathlib import Path
 
 import pytest
@@ -101,7 +102,7 @@ def test_handshake_zero_arm_and_track_a_step(bench_factory):
     # would fall short by each overrun's ticks, which the clock re-anchors past (seen: 881 and 895
     # ticks, the bench 11 ms late)
     assert tels[-1].timestamp_us - tels[0].timestamp_us >= 1.8e6, (len(tels), tels[0], tels[-1])
-    dt = [(b2.timestamp_us - a.timestamp_us) for a, b2 in zip(tels, tels[1:])]
+    dt = [(b2.timestamp_us - a.timestamp_us) for a, b2 in pairwise(tels)]
     # the device's own clock: the median period, as a tick later than a whole period re-anchors the
     # clock instead of catching up (hil/virtual_bench/pacing.py), so that machine stalls (seen in CI:
     # 200 ms of them in 2 s) lengthen the mean, not the clock
@@ -142,7 +143,7 @@ def test_watchdog_trips_after_5_periods_then_torque_off_and_arm_recovers(bench_f
     # a host starved, or a stop of the machine, of 10 ms or more while commanding trips the watchdog
     # early: re-arm and try again. 0.05 s of setpoints (25 ticks) and up to 10 tries: under
     # tests/machine_stops.py's 5-12 ms stops every 0.1 s, 0.2 s and 3 tries failed 2 runs in 4
-    for attempt in range(10):
+    for attempt in range(10):  # noqa: B007  (read after the loop: the ARMs sent)
         assert isinstance(c.mode(Mode.ARM), Ack)
         tels = answer(c, 0.05, lambda t: 512)
         last_seq = (c.seq - 1) & 0xFFFF  # the last setpoint sent
@@ -284,7 +285,7 @@ def test_latency_fault_delays_replies(bench_factory):
             cmd = ModeCommand(mode=Mode.TORQUE_OFF)
             sent = time.perf_counter()  # the link stamps arrivals on perf_counter
             client.send(cmd)
-            arrived, _ = client.wait_for(lambda m: isinstance(m, Ack) and m.acked_seq == cmd.seq, 1.0)
+            arrived, _ = client.wait_for(lambda m, cmd=cmd: isinstance(m, Ack) and m.acked_seq == cmd.seq, 1.0)
             t.append(arrived - sent)
         return min(t)
 

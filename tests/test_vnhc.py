@@ -79,8 +79,8 @@ def test_E_H_match_finite_differences_of_independent_plant():
         for tau in (0.0, 0.3):
             # integrate forwards and backwards from x0 for a central difference
             hstep = 1e-4
-            fw = solve_ivp(lambda t, x: plant(x, tau), (0, hstep), x0, rtol=1e-13, atol=1e-15, method="DOP853")
-            bw = solve_ivp(lambda t, x: plant(x, tau), (0, -hstep), x0, rtol=1e-13, atol=1e-15, method="DOP853")
+            fw = solve_ivp(lambda t, x, tau=tau: plant(x, tau), (0, hstep), x0, rtol=1e-13, atol=1e-15, method="DOP853")
+            bw = solve_ivp(lambda t, x, tau=tau: plant(x, tau), (0, -hstep), x0, rtol=1e-13, atol=1e-15, method="DOP853")
 
             def e_of(x):
                 return x[1] - qbar * math.atan(I * p_u_of(x))

@@ -481,7 +481,7 @@ class BenchComponent:
             if blocked:
                 try:
                     signal.pthread_sigmask(signal.SIG_UNBLOCK, sigs)
-                except BaseException:  # noqa: BLE001 - an interrupt held off during shutdown: the run is ending anyway
+                except BaseException:  # an interrupt held off during shutdown: the run is ending anyway
                     self.log.append("an interrupt arrived during the safe shutdown; it was held until the end")
 
     def _shutdown(self) -> None:

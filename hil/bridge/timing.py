@@ -188,7 +188,7 @@ class TimingLog:
                   ("host wait bound (arrival - earliest possible) [us]", self.host_wait_us())]
         fig, axes = plt.subplots(3, 2, figsize=(10, 9))
         axes.flat[-1].axis("off")
-        for ax, (label, x) in zip(axes.flat, panels):
+        for ax, (label, x) in zip(axes.flat, panels, strict=False):  # 6 axes, 5 panels: the last one is off
             if x.size:
                 ax.hist(x, bins=80, color="tab:blue")
                 ax.set_yscale("log")

@@ -98,4 +98,4 @@ class Decoder:
             return None
         values = cls.LAYOUT.unpack_from(body, HEADER.size)
         self.frames_ok += 1
-        return cls(seq=seq, timestamp_us=timestamp, version=version, **dict(zip(cls.payload_names(), values)))
+        return cls(seq=seq, timestamp_us=timestamp, version=version, **dict(zip(cls.payload_names(), values, strict=True)))

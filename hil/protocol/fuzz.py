@@ -100,7 +100,7 @@ def run(n: int, seed: int = 1, crc_bits: int = 32) -> dict:
                 after = dec.feed(wire)
                 if after != [msg]:
                     resync_failed += 1
-        except Exception:  # noqa: BLE001 - counting crashes is the point
+        except Exception:  # counting crashes is the point
             crashes += 1
             dec = Decoder()
             continue

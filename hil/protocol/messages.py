@@ -85,8 +85,8 @@ class Message:
     @classmethod
     def field_ranges(cls) -> dict[str, tuple[str, int, int]]:
         """Every field (header included) -> (C type, min, max), from the struct codes."""
-        codes = dict(zip(HEADER_FIELDS_WIRE, "HI"))
-        codes.update(zip(cls.payload_names(), cls.LAYOUT.format.lstrip("<")))
+        codes = dict(zip(HEADER_FIELDS_WIRE, "HI", strict=True))
+        codes.update(zip(cls.payload_names(), cls.LAYOUT.format.lstrip("<"), strict=True))
         return {name: _CODE_RANGES[code] for name, code in codes.items()}
 
     def out_of_range(self) -> list[str]:

@@ -62,7 +62,10 @@ def generate(seed: int = 20261214) -> dict:
     # frames every decoder must refuse, one per reason; "wire" is fed after the valid ones
     good = bytes.fromhex(valid[-1]["wire"])
     body = cobs.decode(good[1:-1])
-    reb = lambda b: (b"\x00" + cobs.encode(b + struct.pack("<I", _CRC32.checksum(b))) + b"\x00").hex()  # noqa: E731
+
+    def reb(b: bytes) -> str:
+        return (b"\x00" + cobs.encode(b + struct.pack("<I", _CRC32.checksum(b))) + b"\x00").hex()
+
     invalid = [
         {"reason": "crc", "wire": (good[:5] + bytes([good[5] ^ 0x01]) + good[6:]).hex()},
         {"reason": "cobs", "wire": "00" + "09" + "0102" + "00"},

@@ -124,6 +124,6 @@ class BenchPhysics:
                 try:
                     s.fmu.terminate()
                     s.fmu.freeInstance()
-                except Exception:  # noqa: BLE001 - closing must not mask the error that led here
+                except Exception:  # closing must not mask the error that led here
                     pass
         shutil.rmtree(self._tmp, ignore_errors=True)

@@ -12,12 +12,12 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from pysim.acrobot.dynamics import AcrobotParams  # noqa: E402
-from pysim.acrobot.energy import NominalEnergy, nominal_energy  # noqa: E402
-from pysim.signals.crossings import crossings, wrap  # noqa: E402
+from pysim.acrobot.dynamics import AcrobotParams
+from pysim.acrobot.energy import NominalEnergy, nominal_energy
+from pysim.signals.crossings import crossings, wrap
 
 
 def _break_wraps(q: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -75,7 +75,7 @@ class CaseRunner:
         self.base = engine.load(self.system_path, overrides={**self.fmu_overrides, **study.overrides},
                                 step=study.step, stop_time=study.stop_time)
         if study.traces != "none":  # importing pyarrow costs ~0.5 s: start-up's bill, not the first kept run's
-            import pyarrow.parquet  # noqa: F401
+            import pyarrow.parquet  # noqa: F401  (loaded here, used by the runs)
 
     def _load(self, overrides: dict[str, Any], stop_time: float | None = None) -> Any:
         """A variant of the base system: re-checked from the loaded base, not re-read from disk

@@ -30,6 +30,7 @@ import subprocess
 import sys
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -165,7 +166,7 @@ def _on_signal(signum: int, frame: Any) -> None:
 
 def run_batch(study_path: Path, out_dir: Path, workers: int = 1, dask: str | None = None, resume: bool = False,
               runs: int | None = None, progress: bool = True, report: bool = True,
-              log=print) -> Outcome:  # noqa: ANN001 (a print-like callable)
+              log: Callable[..., None] = print) -> Outcome:
     """The whole command (see module docstring); raises StudyError / JournalError / WorkerStartError."""
     t_start = time.perf_counter()
     started_at = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")

@@ -89,7 +89,7 @@ def _grid_figure(plt: Any, study: Study, tab: dict[str, list[Any]], metric: str,
     kx, ky = keys[1], keys[0]  # the last key varies fastest: columns
     xs, ys = vary[kx], vary[ky]
     grid = np.full((len(ys), len(xs)), np.nan)
-    for run, val in zip(tab["run"], y):
+    for run, val in zip(tab["run"], y, strict=True):
         if run < len(xs) * len(ys):
             grid[run // len(xs), run % len(xs)] = val
     im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")

@@ -116,7 +116,7 @@ def make_cases(study: Study, region: RegionLike | None = None) -> list[Case]:
     if study.method == "grid":
         keys = [v.key for v in study.vary]
         points = itertools.islice(itertools.product(*(v.values for v in study.vary)), study.runs)
-        values = [dict(zip(keys, p)) for p in points]
+        values = [dict(zip(keys, p, strict=True)) for p in points]
     elif study.method == "list":
         values = [dict(c) for c in study.cases[:study.runs]]
     elif study.method == "random":

@@ -181,7 +181,7 @@ class FMUComponent:
         self._initialized = False
 
     # ------------------------------------------------------------ set-up
-    def _logger(self, env, instance_name, status, category, message) -> None:  # noqa: ANN001 (ctypes callback)
+    def _logger(self, env, instance_name, status, category, message) -> None:
         # Runs inside the FMU's C call: must never raise.
         try:
             label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
@@ -245,7 +245,7 @@ class FMUComponent:
             vr = (fmi2ValueReference * n)(*[self._vr(x) for x in group])
             buf = ((fmi2String if kind == "String" else _C_TYPES[kind]) * n)()
             self._check(self._fns[f"fmi2Get{kind}"](self._c, vr, n, buf), f"fmi2Get{kind}", self._time)
-            for x, v in zip(group, buf):
+            for x, v in zip(group, buf, strict=True):
                 out[x] = (v.decode("utf-8", "replace") if v is not None else "") if kind == "String" else (
                     bool(v) if kind == "Boolean" else v)
         return [out[n] for n in names]
@@ -316,7 +316,7 @@ class FMUComponent:
             self._native_out.append((kind, n, vr, None if kind == "Real" else buf))
             self._readers.append((_untyped(self._fns[f"fmi2Get{kind}"]), args, copy, f"fmi2Get{kind}"))
             pos += n
-        slot_of = dict(zip(inputs, in_slots))
+        slot_of = dict(zip(inputs, in_slots, strict=True))
         for kind in ("Real", "Integer", "Boolean"):
             group = [n for n in inputs if self.variables[n].type == kind]
             if not group:

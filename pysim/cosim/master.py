@@ -137,14 +137,14 @@ class Master:
             names = [v.name for v in spec.variables.values()
                      if v.causality in PARAMETER_CAUSALITIES and v.type == "Real"]
             values = self.components[name].get(names) if names else []
-            self.model_parameters[name] = {spec.role_of(n): float(x) for n, x in zip(names, values)}
+            self.model_parameters[name] = {spec.role_of(n): float(x) for n, x in zip(names, values, strict=True)}
         for name in sysd.order:
             spec = sysd.blocks[name]
             model = None
             if spec.model_parameters:
                 plant = sysd.components[spec.model_from]
                 values = self.components[spec.model_from].get([plant.resolve(r) for r in spec.model_parameters])
-                model = {r: float(v) for r, v in zip(spec.model_parameters, values)}
+                model = {r: float(v) for r, v in zip(spec.model_parameters, values, strict=True)}
             block = BlockComponent(name, lambda spec=spec, model=model: spec.create(model), spec.inputs,
                                    spec.outputs, {})
             self.blocks[name] = block

@@ -928,6 +928,6 @@ def read_model_values(plant: FMUSpec | ClassSpec, roles: Sequence[str]) -> dict[
         comp.instantiate()
         comp.setup(0.0, 1.0, plant.initial_values)
         values = comp.get([plant.resolve(r) for r in roles])
-        return {r: float(v) for r, v in zip(roles, values)}
+        return {r: float(v) for r, v in zip(roles, values, strict=True)}
     finally:
         comp.close()

@@ -32,7 +32,7 @@ def linearize(
         res = run(scenario, step=step, eps=eps or None)
     except (LinearizeError, SystemFileError, FileNotFoundError) as exc:
         typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2)
+        raise typer.Exit(2) from exc
     typer.echo(report(res))
     write(res, out)
     typer.echo(f"-> {out}")

@@ -28,7 +28,7 @@ class ContinuousMap:
 
     def state(self, z: np.ndarray) -> np.ndarray:
         """Full state (q, dq) on the section from z (section_state order)."""
-        values = dict(zip(self.P.section_state, z))
+        values = dict(zip(self.P.section_state, z, strict=True))
         names = (*self.P.positions, *self.P.velocities)
         return np.array([values.get(nm, self.level) for nm in names], dtype=float)
 
@@ -42,7 +42,7 @@ class ContinuousMap:
         crossing.direction = 1
         sol = solve_ivp(self._rhs, (0.0, self.horizon), self.state(z), method="DOP853", rtol=1e-12, atol=1e-12,
                         events=crossing)
-        hits = [(t, y) for t, y in zip(sol.t_events[0], sol.y_events[0]) if t > 1e-6]
+        hits = [(t, y) for t, y in zip(sol.t_events[0], sol.y_events[0], strict=True) if t > 1e-6]
         if not hits:
             raise RuntimeError(f"no return to the section within {self.horizon} s from z = {list(z)}")
         t, y = hits[0]
@@ -69,7 +69,7 @@ class ContinuousMap:
         for i in range(m):
             eta = np.zeros(self.n)
             eta[i] = eps
-            jump = dict(zip(self.P.velocities, Minv @ eta))
+            jump = dict(zip(self.P.velocities, Minv @ eta, strict=True))
             S = np.array([jump.get(s, 0.0) for s in self.P.section_state])
             B[:, i] = (self(z_star + S)[0] - self(z_star - S)[0]) / (2 * eps)
         return A, B

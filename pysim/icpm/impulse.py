@@ -91,7 +91,8 @@ class ICPMImpulse:
         self._z_idx = [state_names.index(s) for s in P.section_state]
         self.inputs = state_names + tuple(f"uc_{u}" for u in P.inputs)
         self.outputs = tuple(P.inputs)
-        self.units = {**dict(zip(P.inputs, P.input_units)), **{f"uc_{u}": un for u, un in zip(P.inputs, P.input_units)}}
+        units = dict(zip(P.inputs, P.input_units, strict=True))
+        self.units = {**units, **{f"uc_{u}": un for u, un in units.items()}}
         self.detector = SectionDetector(n - 1, level, direction, rate=2 * n - 1,
                                         derivatives={i: n + i for i in range(n)})
         self._events: list[dict] = []
@@ -130,7 +131,7 @@ class ICPMImpulse:
         self._events.append({
             "t": t, "event": "impulse_done", "k": self._k, "reason": reason, "duration": t - self._t_start,
             "I_commanded": list(self._I_cmd), "I_achieved": list(self._I_acc),
-            "dq1_jump_desired": [d - s for d, s in zip(self._dq1_des, self._dq1_start)],
+            "dq1_jump_desired": [d - s for d, s in zip(self._dq1_des, self._dq1_start, strict=True)],
             "dq1_jump_achieved": [dq[i] - self._dq1_start[i] for i in range(m)],
             "passive_velocity_after": dq[m],
             "dq2_jump_achieved": dq[m] - self._dq2_start,

@@ -84,7 +84,7 @@ class PoincareMap:
         self.model: dict[str, float] = {}
 
     def _start(self, z: np.ndarray) -> dict[str, float]:
-        P, values = self.P, dict(zip(self.P.section_state, map(float, z)))
+        P, values = self.P, dict(zip(self.P.section_state, map(float, z), strict=True))
         passive = P.positions[-1]
         over = {}
         for name in (*P.positions, *P.velocities):
@@ -128,7 +128,7 @@ def jacobians(pmap: PoincareMap, z_star: np.ndarray, eps: float) -> tuple[np.nda
         d[i] = eps
         A[:, i] = (pmap(z_star + d) - pmap(z_star - d)) / (2 * eps)
     plant = pmap.P(**pmap.model)
-    q = np.array([dict(zip(pmap.P.section_state, z_star)).get(p, pmap.level) for p in pmap.P.positions])
+    q = np.array([dict(zip(pmap.P.section_state, z_star, strict=True)).get(p, pmap.level) for p in pmap.P.positions])
     Minv = np.linalg.inv(plant.mass_matrix(q))
     vel_index = {v: pmap.P.section_state.index(v) for v in pmap.P.velocities}
     B = np.zeros((N, m))
@@ -195,6 +195,7 @@ def linearize(scenario: str | Path, step: float | None = None, eps: list[float] 
 
 def report(res: dict[str, Any]) -> str:
     np.set_printoptions(precision=4, suppress=True, linewidth=120)
+    spread = res["eps_spread"]
     lines = [f"z* = {res['z_star']}  ({', '.join(res['section_state'])}), step {res['step']} s, {res['runs']} runs",
              f"|P(z*) - z*| = {np.linalg.norm(res['fixed_point_residual']):.3g}",
              "A =", str(np.array(res["A"])), "B =", str(np.array(res["B"])), "K (I = K e) =", str(np.array(res["K"])),
@@ -203,7 +204,7 @@ def report(res: dict[str, Any]) -> str:
              f"controllable: {res['controllable']} (singular values of [B AB ...]: "
              + ", ".join(f"{s:.3g}" for s in res["controllability_singular_values"]) + ")",
              "eps spread: " + ", ".join(f"eps {e:g}: dA {a:.2g}, dB {b:.2g}" for e, a, b in zip(
-                 res["eps_spread"]["eps"], res["eps_spread"]["A_max_abs_diff"], res["eps_spread"]["B_max_abs_diff"]))]
+                 spread["eps"], spread["A_max_abs_diff"], spread["B_max_abs_diff"], strict=True))]
     return "\n".join(lines)
 
 

@@ -81,7 +81,7 @@ def mat_vec(a: Matrix, x: Sequence[float]) -> Vector:
     if len(x) == 2:
         x0, x1 = x
         return [r[0] * x0 + r[1] * x1 for r in a]
-    return [sum(aij * xj for aij, xj in zip(row, x)) for row in a]
+    return [sum(aij * xj for aij, xj in zip(row, x, strict=True)) for row in a]
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,5 +129,5 @@ def partition(M: Matrix, h: Sequence[float]) -> Partition:
 def accelerations(plant: MechanicalPlant, q: Sequence[float], dq: Sequence[float], u: Sequence[float]) -> Vector:
     """ddq from M ddq + h = (u, 0): the continuous model the VHC identity is checked on."""
     h = plant.bias(q, dq)
-    rhs = [ui - hi for ui, hi in zip([*u, 0.0], h)]
+    rhs = [ui - hi for ui, hi in zip([*u, 0.0], h, strict=True)]
     return mat_vec(small_inverse(plant.mass_matrix(q)), rhs)

@@ -141,7 +141,7 @@ class PoincareSection:
         if hit is not None:
             tc, x = hit
             self._events.append({"t": float(tc), "event": "crossing", "k": len(self._events) + 1,
-                                 "z": {s: float(x[i]) for s, i in zip(self.states, self._idx)}})
+                                 "z": {s: float(x[i]) for s, i in zip(self.states, self._idx, strict=True)}})
         y[0] = len(self._events)
 
     def events(self) -> list[dict]:

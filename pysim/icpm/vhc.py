@@ -58,7 +58,7 @@ class VHCController:
         self.inputs = tuple(P.positions) + tuple(P.velocities)
         self.rho_names = rho_ports(self.m, "rho")
         self.outputs = tuple(P.inputs) + self.rho_names + rho_ports(self.m, "drho")
-        self.units = dict(zip(P.inputs, P.input_units))
+        self.units = dict(zip(P.inputs, P.input_units, strict=True))
         self.n = self.m + 1
 
     def control(self, q, dq) -> tuple[list[float], list[float], list[float]]:

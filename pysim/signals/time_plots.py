@@ -8,8 +8,8 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 
 def time_plots(path: str | Path, t: Sequence[float], signals: Mapping[str, Sequence[float]],
@@ -19,7 +19,7 @@ def time_plots(path: str | Path, t: Sequence[float], signals: Mapping[str, Seque
     t = np.asarray(t, dtype=float)
     n = max(len(signals), 1)
     fig, axes = plt.subplots(n, 1, figsize=(8, 1.8 * n + 0.6), sharex=True, squeeze=False)
-    for ax, (name, sig) in zip(axes[:, 0], signals.items()):
+    for ax, (name, sig) in zip(axes[:, 0], signals.items(), strict=False):  # no signals: one empty axis
         ax.plot(t, np.asarray(sig, dtype=float), lw=0.8)
         ax.set_ylabel(name)
         ax.grid(True, alpha=0.3)
