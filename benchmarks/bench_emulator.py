@@ -33,7 +33,8 @@ def main() -> int:
     e.proc.wait(60)
     raw = last_stats(e.log_text())
     e.cleanup()
-    print(f"emulator unthrottled, no host: {raw['emulated_s']:.1f} s emulated in {raw['wall_s']:.2f} s wall = {raw['speed']:.2f}x real time")
+    print(f"emulator unthrottled, no host: {raw['emulated_s']:.1f} s emulated in {raw['wall_s']:.2f} s wall "
+          f"= {raw['speed']:.2f}x real time")
     results = {}
     for name, spawn in (("virtual bench", spawn_bench), ("emulated firmware", spawn_emulator)):
         target = spawn()

@@ -14,8 +14,8 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
 
 The cases run round-robin.  Then the recording cost (trace.csv as written now, by pyarrow's CSV
 writer and by the former per-value repr), the VNHC controller's step, and the full CLI run of
-Fig. 5 (--no-plots, trace.csv written, imports included).  The machine may be shared: each case runs --repeat times and the MEDIAN is
-reported (the best in brackets).  Nothing fails on time.
+Fig. 5 (--no-plots, trace.csv written, imports included).  The machine may be shared: each case
+runs --repeat times and the MEDIAN is reported (the best in brackets).  Nothing fails on time.
 
 Run: ``python benchmarks/bench_loops.py [--fig5 PATH] [--bench PATH] [--repeat N]``.
 """

@@ -29,10 +29,13 @@ def main() -> int:
         subprocess.run(["avr-gcc", "-mmcu=atmega2560", f"-DF_CPU={F_CPU}UL", "-std=gnu99", "-Os", "-Wall", "-Wextra",
                         f"-I{ROOT / 'hil' / 'firmware'}", str(ROOT / "benchmarks" / "avr" / "protocol_cycles.c"),
                         str(ROOT / "hil" / "firmware" / "protocol.c"), "-o", str(elf)], check=True)
-        size = subprocess.run(["avr-size", str(elf)], capture_output=True, text=True).stdout.strip() if shutil.which("avr-size") else ""
+        size = ""
+        if shutil.which("avr-size"):
+            size = subprocess.run(["avr-size", str(elf)], capture_output=True, text=True).stdout.strip()
         out = ""
         try:  # the program ends by sleeping with interrupts off, which ends simavr
-            proc = subprocess.run(["simavr", "-m", "atmega2560", "-f", str(F_CPU), str(elf)], capture_output=True, text=True, timeout=5)
+            proc = subprocess.run(["simavr", "-m", "atmega2560", "-f", str(F_CPU), str(elf)], capture_output=True, text=True,
+                                  timeout=5)
             out = proc.stdout + proc.stderr
         except subprocess.TimeoutExpired as e:
             out = (e.stdout or b"").decode(errors="replace") + (e.stderr or b"").decode(errors="replace")

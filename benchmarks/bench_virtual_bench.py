@@ -42,10 +42,14 @@ def main() -> None:
     for label, prio in (("SCHED_FIFO 10", 10), ("normal priority (baseline)", 0)):
         r = session(args.n, prio)
         p = r["period"]
-        print(f"\n{label}: {p['ticks']} ticks, {p['overruns']} overruns, {r['misses']} telemetry timeouts (100 ms), {r['late']} setpoints not applied by the next tick")
-        print(f"  device period error [us]   p50 {p.get('p50_us', 0):7.1f}  p99 {p.get('p99_us', 0):7.1f}  p99.9 {p.get('p999_us', 0):7.1f}  max {p.get('max_us', 0):7.1f}")
+        print(f"\n{label}: {p['ticks']} ticks, {p['overruns']} overruns, {r['misses']} telemetry timeouts (100 ms), "
+              f"{r['late']} setpoints not applied by the next tick")
+        print(f"  device period error [us]   p50 {p.get('p50_us', 0):7.1f}  p99 {p.get('p99_us', 0):7.1f}  "
+              f"p99.9 {p.get('p999_us', 0):7.1f}  max {p.get('max_us', 0):7.1f}")
         w, ph = r["work"], r["physics"]
-        print(f"  tick to telemetry sent [us] p50 {w.get('p50_us', 0):6.1f}  p99 {w.get('p99_us', 0):7.1f}  p99.9 {w.get('p999_us', 0):7.1f}  max {w.get('max_us', 0):7.1f}  (physics p50 {ph.get('p50_us', 0):.0f}, max {ph.get('max_us', 0):.0f})")
+        print(f"  tick to telemetry sent [us] p50 {w.get('p50_us', 0):6.1f}  p99 {w.get('p99_us', 0):7.1f}  "
+              f"p99.9 {w.get('p999_us', 0):7.1f}  max {w.get('max_us', 0):7.1f}  "
+              f"(physics p50 {ph.get('p50_us', 0):.0f}, max {ph.get('max_us', 0):.0f})")
         print(f"  round trip [us, device]    {pct(r['rtt_us'])}  ({len(r['rtt_us'])} samples)")
         print(f"  host compute [us]          {pct(r['compute_us'])}")
 

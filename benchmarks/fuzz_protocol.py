@@ -23,7 +23,8 @@ def main() -> None:
     args = ap.parse_args()
     print("exhaustive 1-3 bit errors undetected (unstuffed frame, CRC included):")
     for t, size in sorted(FRAME_SIZES.items()):
-        print(f"  {t.name:9s} {size:2d} B: CRC-32 {fuzz.undetected_bit_errors(size):d}, CRC-16/CCITT {fuzz.undetected_bit_errors(size - 2, crc_bits=16):d}")
+        print(f"  {t.name:9s} {size:2d} B: CRC-32 {fuzz.undetected_bit_errors(size):d}, "
+              f"CRC-16/CCITT {fuzz.undetected_bit_errors(size - 2, crc_bits=16):d}")
     for bits in (32,) if args.no_crc16 else (32, 16):
         t0 = time.perf_counter()
         report = fuzz.run(args.n, seed=args.seed, crc_bits=bits)

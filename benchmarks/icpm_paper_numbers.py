@@ -78,11 +78,13 @@ def tiptoebot() -> None:
     ctrl = TiptoebotVHC(constraint="linear", c=[-2.0, 0.1], kp=[1, 1], kd=[0.1, 0.1], model={})
     A, B = ContinuousMap(ctrl).jacobians(np.array([0.0, 0.0, 3.0, -6.0, 0.3]))
     K, _ = lqr(A, B)
-    print(f"-- physics: A =\n{A}\n   B =\n{B}\n   eig(A) = {eig(A)}\n   dlqr(Q=I, R=I): K =\n{K}\n   eig(A+BK) = {eig(A + B @ K)}")
+    print(f"-- physics: A =\n{A}\n   B =\n{B}\n   eig(A) = {eig(A)}\n"
+          f"   dlqr(Q=I, R=I): K =\n{K}\n   eig(A+BK) = {eig(A + B @ K)}")
     for label, Ap in (("as printed (no transpose)", TIP_A_PRINTED), ("transposed (the ^T mark)", TIP_A_PRINTED.T)):
         print(f"   A {label}: max |A - A_physics| = {np.max(np.abs(Ap - A)):.3f}, eig = {eig(Ap)}")
     Bt = TIP_B_PRINTED.T
-    print(f"   B printed^T (5x2, the only shape that fits B in R^(5x2)):\n{Bt}\n   max |B - B_physics| = {np.max(np.abs(Bt - B)):.3f}")
+    print(f"   B printed^T (5x2, the only shape that fits B in R^(5x2)):\n{Bt}\n"
+          f"   max |B - B_physics| = {np.max(np.abs(Bt - B)):.3f}")
     for label, Ap in (("A as printed", TIP_A_PRINTED), ("A^T", TIP_A_PRINTED.T)):
         K, _ = lqr(Ap, Bt)
         print(f"   dlqr({label}, B^T; Q = I, R = I): eig(A+BK) = {eig(Ap + Bt @ K)} (printed: {TIP_EIG_CLOSED})")

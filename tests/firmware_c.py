@@ -18,9 +18,11 @@ def compile_shim(out_dir: Path) -> ctypes.CDLL:
     if cc is None:
         raise RuntimeError("no C compiler: install gcc (apt-get install gcc)")
     lib = out_dir / "firmware_shim.so"
-    subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2", "-shared", "-fPIC", f"-I{FIRMWARE}", *map(str, SOURCES), "-o", str(lib)], check=True)
+    subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2", "-shared", "-fPIC", f"-I{FIRMWARE}",
+                    *map(str, SOURCES), "-o", str(lib)], check=True)
     so = ctypes.CDLL(str(lib))
-    u8, u16, u32, i16, i32, sz, buf = ctypes.c_uint8, ctypes.c_uint16, ctypes.c_uint32, ctypes.c_int16, ctypes.c_int32, ctypes.c_size_t, ctypes.c_char_p
+    u8, u16, u32, i16, i32 = ctypes.c_uint8, ctypes.c_uint16, ctypes.c_uint32, ctypes.c_int16, ctypes.c_int32
+    sz, buf = ctypes.c_size_t, ctypes.c_char_p
     sigs = {
         "shim_new": ([u32, u32, u8, u16], ctypes.c_void_p),
         "shim_free": ([ctypes.c_void_p], None),

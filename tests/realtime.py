@@ -96,13 +96,15 @@ def realtime(stall_ms: float = 5.0, attempts: int = 3) -> Callable:
                     for r in reasons:
                         e.add_note(f"earlier attempt repeated after a machine stall: {r}")
                     if late is None or late[0] < stall_ms:
-                        seen = "no device STATS found" if late is None else f"the device ran at most {late[0]:.1f} ms late ({late[1]})"
+                        seen = ("no device STATS found" if late is None
+                                else f"the device ran at most {late[0]:.1f} ms late ({late[1]})")
                         e.add_note(f"attempt {attempt} of {attempts}: {seen}, under the {stall_ms:g} ms that would "
                                    "show a machine stall, so the failure is the test's own")
                         raise
                     reason = f"attempt {attempt}: {what} (the device ran {late[0]:.1f} ms late: {late[1]})"
                     if attempt == attempts:
-                        e.add_note(f"all {attempts} attempts failed during machine stalls of {stall_ms:g} ms or more; the last: {reason}")
+                        e.add_note(f"all {attempts} attempts failed during machine stalls of {stall_ms:g} ms or more; "
+                                   f"the last: {reason}")
                         raise
                     reasons.append(reason)
                     warnings.warn(MachineStall(f"{test.__name__} repeated: {reason}"), stacklevel=1)

@@ -54,7 +54,8 @@ def dev(so):
 
 def test_hello_info_and_refusals(dev):
     (info,) = dev.send(Hello(), 100)
-    assert isinstance(info, Info) and (info.tick_us, info.watchdog_ticks, info.torque_off_ms, info.encoder_cpr) == (2000, 5, 1000, 4096)
+    assert isinstance(info, Info)
+    assert (info.tick_us, info.watchdog_ticks, info.torque_off_ms, info.encoder_cpr) == (2000, 5, 1000, 4096)
     assert (info.servo_center, info.servo_min, info.servo_max, info.boot_id) == (512, 204, 820, 0xC0FFEE)
     (err,) = dev.send(Setpoint(goal_position=600), 200)
     assert isinstance(err, Error) and err.code == ErrorCode.NOT_ARMED
@@ -81,7 +82,8 @@ def test_arm_setpoints_clamp_and_encoder_zero(dev):
     assert isinstance(ack, Ack) and dev.dirty() == DIRTY_TORQUE and dev.so.shim_torque(dev.h) == 1
     assert dev.send(Setpoint(goal_position=900), TICK + 20) == []
     t = dev.tick(2 * TICK)
-    assert t.goal_position == 820 and t.status & Status.GOAL_CLAMPED and t.status & Status.ARMED and t.last_cmd_age_us == 2 * TICK - TICK - 20
+    assert t.goal_position == 820 and t.status & Status.GOAL_CLAMPED and t.status & Status.ARMED
+    assert t.last_cmd_age_us == 2 * TICK - TICK - 20
     assert dev.dirty() == DIRTY_GOAL
     (err,) = dev.send(ModeCommand(mode=Mode.SET_ENCODER_ZERO), 2 * TICK + 5)
     assert isinstance(err, Error) and err.code == ErrorCode.BAD_STATE
@@ -168,15 +170,18 @@ def test_agrees_with_the_virtual_bench_device(so):
                 py_msg.seq = c.seq
                 got_c = c.send(msg, at, raw)
                 got_py = py.handle(py_msg, at * 1e-6)
-                assert [(type(m), getattr(m, "code", None)) for m in got_c] == [(type(m), getattr(m, "code", None)) for m in got_py], (trial, k)
+                kinds = [[(type(m), getattr(m, "code", None)) for m in got] for got in (got_c, got_py)]
+                assert kinds[0] == kinds[1], (trial, k)
             raw += rng.randrange(-5, 6)
             py.check_watchdog(t_us * 1e-6)
             tp = py.telemetry(t_us * 1e-6, raw, 512, 0, 0, False)
             tc = c.tick(t_us, raw=raw)
             keep = ~int(Status.SPEED_VALID | Status.LOAD_VALID)
-            assert (tc.status & keep, tc.goal_position, tc.encoder, tc.last_cmd_seq, tc.tick) == (tp.status & keep, tp.goal_position, tp.encoder, tp.last_cmd_seq, tp.tick), (trial, k)
+            assert (tc.status & keep, tc.goal_position, tc.encoder, tc.last_cmd_seq, tc.tick) == \
+                (tp.status & keep, tp.goal_position, tp.encoder, tp.last_cmd_seq, tp.tick), (trial, k)
             seen.add(tc.status & (Status.WATCHDOG | Status.TORQUE_ENABLED | Status.ARMED | Status.SAFE | Status.GOAL_CLAMPED))
         c.close()
     # the script went through every state: armed, clamped, watchdog-safe, watchdog-limp, limp
     assert {Status.ARMED | Status.TORQUE_ENABLED, Status.ARMED | Status.TORQUE_ENABLED | Status.GOAL_CLAMPED,
-            Status.WATCHDOG | Status.SAFE | Status.TORQUE_ENABLED, Status.WATCHDOG, 0} <= {s & ~Status.GOAL_CLAMPED if s & Status.WATCHDOG else s for s in seen}
+            Status.WATCHDOG | Status.SAFE | Status.TORQUE_ENABLED, Status.WATCHDOG, 0} <= \
+        {s & ~Status.GOAL_CLAMPED if s & Status.WATCHDOG else s for s in seen}

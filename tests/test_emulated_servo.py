@@ -31,10 +31,13 @@ def lib(tmp_path_factory):
     so = tmp_path_factory.mktemp("servo") / "servo.so"
     shim = so.with_suffix(".c")
     shim.write_text('#include "servo.h"\n#include <stddef.h>\nsize_t servo_size(void) { return sizeof(emu_servo_t); }\n'
-                    "uint8_t servo_reply(const emu_servo_t *s, uint8_t *out) { for (int i = 0; i < s->reply_len; ++i) out[i] = s->reply[i]; return s->reply_len; }\n"
-                    "void servo_fault(emu_servo_t *s, uint8_t bits, uint8_t silent) { s->injected_error = bits; s->silent = silent; }\n"
+                    "uint8_t servo_reply(const emu_servo_t *s, uint8_t *out) { "
+                    "for (int i = 0; i < s->reply_len; ++i) out[i] = s->reply[i]; return s->reply_len; }\n"
+                    "void servo_fault(emu_servo_t *s, uint8_t bits, uint8_t silent) { "
+                    "s->injected_error = bits; s->silent = silent; }\n"
                     "uint8_t servo_reg(const emu_servo_t *s, uint8_t a) { return s->table[a]; }\n")
-    subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-shared", "-fPIC", f"-I{SERVO_C.parent}", str(shim), str(SERVO_C), "-o", str(so)], check=True)
+    subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-shared", "-fPIC", f"-I{SERVO_C.parent}",
+                    str(shim), str(SERVO_C), "-o", str(so)], check=True)
     lib = ctypes.CDLL(str(so))
     assert lib.servo_size() <= ctypes.sizeof(Servo)
     lib.emu_servo_rx.restype = ctypes.c_int

@@ -107,8 +107,8 @@ def test_handshake_version_and_telemetry_every_tick(emulator):
     e = emulator(q_u=q_u0)
     c = BenchClient(e.path)
     info = c.handshake(timeout=3.0)
-    assert (info.version, info.fw_major, info.fw_minor, info.encoder_cpr, info.servo_model, info.tick_us, info.watchdog_ticks, info.torque_off_ms) == (
-        PROTOCOL_VERSION, 0, 1, 4096, 24, 2000, 5, 1000)
+    assert (info.version, info.fw_major, info.fw_minor, info.encoder_cpr, info.servo_model, info.tick_us, info.watchdog_ticks,
+            info.torque_off_ms) == (PROTOCOL_VERSION, 0, 1, 4096, 24, 2000, 5, 1000)
     assert info.boot_id != 0
     # a host of another protocol version is refused by the firmware, naming its own version
     c.serial.write(encode(Hello(version=PROTOCOL_VERSION + 1, seq=99)))
@@ -230,7 +230,9 @@ def test_stall_trips_the_firmware_watchdog(emulator):
         stall = float(re.search(r"^t=([0-9.]+) FAULT stall", log, re.M).group(1))
         ev = servo_events(log)
         applied = [i for i, x in enumerate(ev) if x[1:] == ("Goal Position", 650)]  # none: tripped before the first
-        straight = next((j for j in range(applied[-1], len(ev)) if ev[j][1:] == ("Goal Position", 512)), None) if applied else None
+        straight = None
+        if applied:
+            straight = next((j for j in range(applied[-1], len(ev)) if ev[j][1:] == ("Goal Position", 512)), None)
         if straight is not None and ev[straight][0] > stall:
             break
     else:
@@ -350,7 +352,8 @@ def test_profile_names_where_the_firmware_spends_its_cycles(emulator):
     for what, value in (("USART0_RX per byte", per_byte), ("INT4/5 per edge", per_edge), ("TIMER0_OVF", per_overflow)):
         assert 40 < value < 250, (what, value)
     # the CLI: the table, and a log without the line names the option that makes it
-    out = subprocess.run([sys.executable, "-m", "hil.emulator.profile", str(e.log_path), "--top", "60"], capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-m", "hil.emulator.profile", str(e.log_path), "--top", "60"],
+                         capture_output=True, text=True)
     assert out.returncode == 0 and "USART0_RX" in out.stdout and "samples, one per 97 cycles" in out.stdout, out.stderr
     plain = e.log_path.with_name("no_profile.log")
     plain.write_text(log.replace(" PROFILE ", " "))

@@ -78,7 +78,8 @@ end Under;"""
 
 
 def test_unknown_model_lists_the_available_ones(tmp_path):
-    with pytest.raises(ModelicaError, match=r"unknown model Acrobat .*available: Acrobot, CartPendulum, PointMassAcrobot, ServoPID, Tiptoebot, VariableLengthPendulum, WashoutFilter"):
+    with pytest.raises(ModelicaError, match=r"unknown model Acrobat .*available: Acrobot, CartPendulum, PointMassAcrobot, "
+                                            r"ServoPID, Tiptoebot, VariableLengthPendulum, WashoutFilter"):
         build(["Acrobat"], tmp_path / "out")
 
 

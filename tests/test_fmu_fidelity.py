@@ -169,12 +169,14 @@ def test_momenta_and_energy_outputs_follow_the_paper(open_slave):
     fmu = run_acrobot(open_slave, 1.0, start={"q_u": 0.5, "q_a": 0.3, "dq_u": 1.0, "dq_a": -2.0})
     p = TABLE_I
     qu, qa, dqu, dqa, pu, pa, E = fmu[-1]
-    m11 = p["m_a"] * p["l_u"] ** 2 + 2 * p["m_a"] * p["l_u"] * p["l_ca"] * math.cos(qa) + p["m_a"] * p["l_ca"] ** 2 + p["m_u"] * p["l_cu"] ** 2 + p["J_u"] + p["J_a"]
+    m11 = (p["m_a"] * p["l_u"] ** 2 + 2 * p["m_a"] * p["l_u"] * p["l_ca"] * math.cos(qa) + p["m_a"] * p["l_ca"] ** 2
+           + p["m_u"] * p["l_cu"] ** 2 + p["J_u"] + p["J_a"])
     m12 = p["m_a"] * p["l_ca"] ** 2 + p["m_a"] * p["l_u"] * p["l_ca"] * math.cos(qa) + p["J_a"]
     m22 = p["m_a"] * p["l_ca"] ** 2 + p["J_a"]
     assert pu == pytest.approx(m11 * dqu + m12 * dqa, rel=1e-12)
     assert pa == pytest.approx(m12 * dqu + m22 * dqa, rel=1e-12)
-    V = p["g"] * (p["m_a"] * p["l_ca"] * (1 - math.cos(qu + qa)) + (p["m_a"] * p["l_u"] + p["m_u"] * p["l_cu"]) * (1 - math.cos(qu)))
+    V = p["g"] * (p["m_a"] * p["l_ca"] * (1 - math.cos(qu + qa))
+                  + (p["m_a"] * p["l_u"] + p["m_u"] * p["l_cu"]) * (1 - math.cos(qu)))
     assert E == pytest.approx(0.5 * (dqu * pu + dqa * pa) + V, rel=1e-12)
 
 

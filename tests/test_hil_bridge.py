@@ -39,7 +39,8 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "hil_virtual.toml"
 START = {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}}
 LOOSE_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.04}  # stops up to ~38 ms, under the device's 50 ms watchdog
-STALL_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.02}  # the stall test's: the host's silence limit under that watchdog, with room
+# the stall test's: the host's silence limit under that watchdog, with room
+STALL_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.02}
 PERIOD = 0.002  # the device's tick [s]
 US = 2e-6  # the device's stamps and ages are whole microseconds, cut down: a difference of them may gain up to 2 us
 LOOSE_DEVICE = {"watchdog_ticks": 25}  # the virtual device's watchdog must not trip before the host's limit

@@ -89,9 +89,11 @@ def test_version_mismatch_is_counted_and_named():
 def test_out_of_range_field_is_an_error_not_a_wrap():
     with pytest.raises(ValueError, match=r"Setpoint.goal_position = 70000 does not fit uint16 \(0..65535\)"):
         encode(Setpoint(goal_position=70000))
-    with pytest.raises(ValueError, match=r"Telemetry.encoder = 2147483648 does not fit int32.*Telemetry.servo_speed = -40000 does not fit int16"):
+    with pytest.raises(ValueError, match=r"Telemetry.encoder = 2147483648 does not fit int32.*"
+                                         r"Telemetry.servo_speed = -40000 does not fit int16"):
         encode(Telemetry(encoder=2**31, servo_speed=-40000))
-    assert Decoder().feed(encode(Hello(seq=70000, timestamp_us=2**32 + 5))) == [Hello(seq=70000 & 0xFFFF, timestamp_us=5)]  # counters wrap
+    # counters wrap
+    assert Decoder().feed(encode(Hello(seq=70000, timestamp_us=2**32 + 5))) == [Hello(seq=70000 & 0xFFFF, timestamp_us=5)]
 
 
 def test_servo_conversions():

@@ -1,5 +1,5 @@
-"""hil/firmware/protocol.c compiled on the host (with AddressSanitizer and UBSan) agrees with hil.protocol (Python) on every shared
-vector and on fuzzed streams, both ways: C encodes what Python decodes and vice versa, and both
+"""hil/firmware/protocol.c compiled on the host (with AddressSanitizer and UBSan) agrees with hil.protocol (Python) on
+every shared vector and on fuzzed streams, both ways: C encodes what Python decodes and vice versa, and both
 decoders return the same frames and the same reject counts for the same mutated bytes."""
 
 from __future__ import annotations
@@ -32,7 +32,8 @@ def harness(tmp_path_factory):
     warnings = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror"]
     # AddressSanitizer + UBSan: the fuzzed streams then also check the C decoder's memory safety
     # (any out-of-bounds access or undefined behaviour aborts the harness and fails the test)
-    sanitized = subprocess.run([cc, *warnings, "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", *sources], capture_output=True, text=True)
+    sanitizers = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
+    sanitized = subprocess.run([cc, *warnings, "-O1", "-g", *sanitizers, *sources], capture_output=True, text=True)
     if sanitized.returncode != 0:
         pytest.fail(f"compiling the harness with sanitizers failed (install libasan/libubsan with gcc):\n{sanitized.stderr}")
     return Harness(exe)

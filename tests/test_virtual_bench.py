@@ -85,8 +85,8 @@ def test_handshake_zero_arm_and_track_a_step(bench_factory):
     b = bench_factory(q_u=q_u0, watchdog_ticks=50)
     c = BenchClient(b.path)
     info = c.handshake()
-    assert (info.version, info.encoder_cpr, info.servo_model, info.servo_center, info.servo_min, info.servo_max, info.tick_us, info.watchdog_ticks, info.torque_off_ms) == (
-        PROTOCOL_VERSION, 4096, 24, 512, 204, 820, 2000, 50, 1000)
+    assert (info.version, info.encoder_cpr, info.servo_model, info.servo_center, info.servo_min, info.servo_max, info.tick_us,
+            info.watchdog_ticks, info.torque_off_ms) == (PROTOCOL_VERSION, 4096, 24, 512, 204, 820, 2000, 50, 1000)
     # before arming: torque off, the bar held at its start; encoder zero moves the count to 0
     _, tel = c.telemetry()
     assert tel.encoder == rad_to_encoder_counts(q_u0, 4096) and not tel.status & Status.TORQUE_ENABLED
@@ -132,7 +132,8 @@ def test_handshake_zero_arm_and_track_a_step(bench_factory):
     c.close()
     assert b.stop() == 0
     log = b.log_text()
-    for line in ("MODE SET_ENCODER_ZERO (raw count 196 reads 0)", "MODE ARM", "SET_ENCODER_ZERO refused", "MODE SAFE (command)", "MODE TORQUE_OFF (command)", "STATS"):
+    for line in ("MODE SET_ENCODER_ZERO (raw count 196 reads 0)", "MODE ARM", "SET_ENCODER_ZERO refused", "MODE SAFE (command)",
+                 "MODE TORQUE_OFF (command)", "STATS"):
         assert line in log, line
 
 
@@ -178,7 +179,8 @@ def test_watchdog_trips_after_5_periods_then_torque_off_and_arm_recovers(bench_f
     c.close()
     b.stop()
     log = b.log_text()
-    assert log.index("WATCHDOG tripped") < log.index("MODE SAFE (watchdog)") < log.index("MODE TORQUE_OFF (no host frame for 0.3 s in SAFE)")
+    assert log.index("WATCHDOG tripped") < log.index("MODE SAFE (watchdog)") \
+        < log.index("MODE TORQUE_OFF (no host frame for 0.3 s in SAFE)")
     assert log.count("MODE ARM") == attempt + 2
 
 
@@ -301,7 +303,8 @@ def test_latency_fault_delays_replies(bench_factory):
 def test_version_mismatch_is_refused_at_handshake(bench_factory):
     b = bench_factory(protocol_version=PROTOCOL_VERSION + 1)
     c = BenchClient(b.path)
-    with pytest.raises(ProtocolVersionError, match=f"the device speaks version {PROTOCOL_VERSION + 1}, this host version {PROTOCOL_VERSION}"):
+    with pytest.raises(ProtocolVersionError,
+                       match=f"the device speaks version {PROTOCOL_VERSION + 1}, this host version {PROTOCOL_VERSION}"):
         c.handshake()
     assert c.decoder.frames_ok == 0 and c.decoder.rejected["version"] > 0
     time.sleep(0.05)
@@ -309,13 +312,16 @@ def test_version_mismatch_is_refused_at_handshake(bench_factory):
 
 
 def test_bad_options_are_named():
-    out = subprocess.run([sys.executable, "-m", "hil.virtual_bench", "--drop", "2", "--period", "0.002", "--inner-step", "0.0007"],
+    options = ["--drop", "2", "--period", "0.002", "--inner-step", "0.0007"]
+    out = subprocess.run([sys.executable, "-m", "hil.virtual_bench", *options],
                          capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=30)
     assert out.returncode != 0
-    assert "--drop must be <= 1, got 2.0" in out.stderr and "--period 0.002 must be a whole multiple of --inner-step 0.0007" in out.stderr
+    assert "--drop must be <= 1, got 2.0" in out.stderr
+    assert "--period 0.002 must be a whole multiple of --inner-step 0.0007" in out.stderr
 
 
 def test_missing_fmus_fail_the_start_with_the_fix(tmp_path, monkeypatch):
     monkeypatch.setenv("PYSIM_FMU_DIR", str(tmp_path))
-    with pytest.raises(RuntimeError, match=r"did not start \(exit 2\)[\s\S]*no FMU .*Acrobot.fmu \(build the project's FMUs with: python -m fmus build"):
+    with pytest.raises(RuntimeError, match=r"did not start \(exit 2\)[\s\S]*no FMU .*Acrobot.fmu "
+                                           r"\(build the project's FMUs with: python -m fmus build"):
         spawn(log_path=tmp_path / "bench.log")

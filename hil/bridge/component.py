@@ -145,7 +145,8 @@ class BenchComponent:
         try:
             self.link = HostLink(port, s.baud)
         except LinkClosed as exc:
-            raise self._error("instantiate", f"{exc} (is the bench plugged in? list ports with: python -m serial.tools.list_ports)") from None
+            raise self._error("instantiate", f"{exc} (is the bench plugged in? "
+                                             "list ports with: python -m serial.tools.list_ports)") from None
         try:
             dropped = self.link.flush_stale()
         except LinkClosed as exc:
@@ -304,7 +305,8 @@ class BenchComponent:
             except LinkClosed as exc:
                 now = time.perf_counter()
                 self.link_lost = {"cause": "closed", "ms_since_last_byte": (now - link.last_byte) * 1e3}
-                raise self._error("telemetry", f"link lost: {exc} ({(now - link.last_byte) * 1e3:.1f} ms after the last byte)") from None
+                raise self._error("telemetry", f"link lost: {exc} "
+                                               f"({(now - link.last_byte) * 1e3:.1f} ms after the last byte)") from None
             if not msgs:
                 now = time.perf_counter()
                 if now >= link.last_byte + tm.link_timeout:
@@ -317,7 +319,8 @@ class BenchComponent:
                     # (a stall cuts a frame after its delimiter); more is noise on the line
                     n = link.bytes_since_frame
                     noise = n >= HP_MAX_WIRE
-                    self.link_lost = {"cause": "noise" if noise else "silent", "ms_since_last_frame": (now - link.last_frame) * 1e3,
+                    self.link_lost = {"cause": "noise" if noise else "silent",
+                                      "ms_since_last_frame": (now - link.last_frame) * 1e3,
                                       "ms_since_last_byte": (now - link.last_byte) * 1e3, "bytes_since_last_frame": n}
                     why = (f"{n} bytes but no valid frame (decoder rejected {dict(link.decoder.rejected)}): check the baud "
                            "rate, the cable and that the device runs the bench firmware") if noise else \

@@ -174,7 +174,8 @@ def parse_settings(port: Any, baud: Any, calibration: Any, timing: Any, zero_enc
     """Every problem at once (ValueError listing them), else the settings."""
     problems: list[str] = []
     if not isinstance(port, str) or not port:
-        problems.append(f"port must be a device path (e.g. \"/dev/ttyACM0\"), a pty path, \"virtual\" or \"emulated\", got {port!r}")
+        problems.append(f"port must be a device path (e.g. \"/dev/ttyACM0\"), a pty path, \"virtual\" or \"emulated\", "
+                        f"got {port!r}")
         port = VIRTUAL
     if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
         problems.append(f"baud must be a positive integer (default 1000000), got {baud!r}")

@@ -48,7 +48,8 @@ def missing() -> list[str]:
 def build_emulator(out: Path = DEFAULT_OUT) -> Path:
     problems = missing()
     if problems:
-        raise EmulatorBuildError(f"cannot build the emulator; missing: {'; '.join(problems)}. Install with: apt-get install -y {APT_PACKAGES}")
+        raise EmulatorBuildError(f"cannot build the emulator; missing: {'; '.join(problems)}. "
+                                 f"Install with: apt-get install -y {APT_PACKAGES}")
     out.mkdir(parents=True, exist_ok=True)
     exe = out / NAME
     sources = [EMULATOR_DIR / s for s in SOURCES]

@@ -26,30 +26,44 @@ from .build import EmulatorBuildError, build_emulator, missing
 
 # options of the harness that take a value, with their Python keyword (underscores for dashes)
 VALUE_OPTIONS = ("inner_step", "encoder_cpr", "duration", "seed", "link", "rx_drop", "rx_corrupt", "tx_drop", "tx_corrupt",
-                 "stall_after", "disconnect_after", "reboot_after", "servo_silent_after", "servo_error_after", "servo_error_bits", "lift_at",
-                 "realtime_priority")
+                 "stall_after", "disconnect_after", "reboot_after", "servo_silent_after", "servo_error_after", "servo_error_bits",
+                 "lift_at", "realtime_priority")
 FLAG_OPTIONS = ("no_throttle", "no_hold", "log_frames", "profile")
 WATCHDOG_TICKS = 5  # the release firmware's (HP_WATCHDOG_TICKS in hil/firmware/acrobot_bench.cpp)
 FIRMWARE_OPTIONS = ("protocol_version", "watchdog_ticks")  # choose the firmware variant, not a harness option
 PLANT_SETTINGS = ("q_u", "q_a", "dq_u", "dq_a", "b_u", "c_u")  # Acrobot start values and pivot friction
 OPTIONS = VALUE_OPTIONS + FLAG_OPTIONS + PLANT_SETTINGS  # what harness_args takes
 HELP = {
-    "inner_step": "plant + servo PID step [s] (default 0.0005)", "encoder_cpr": "encoder counts per revolution (default 4096)",
-    "duration": "exit after this many emulated seconds (default: until SIGTERM)", "seed": "fault randomness (default 1)",
-    "link": "also make this symlink to the pty", "rx_drop": "fraction of host frames dropped before UART0",
-    "rx_corrupt": "fraction of host frames with a corrupted byte", "tx_drop": "fraction of device frames dropped",
-    "tx_corrupt": "fraction of device frames with a corrupted byte", "stall_after": "stop forwarding device bytes T s after the first torque on",
-    "disconnect_after": "close the pty and exit T s after the first torque on", "reboot_after": "reset the ATmega2560 T s after the first torque on",
+    "inner_step": "plant + servo PID step [s] (default 0.0005)",
+    "encoder_cpr": "encoder counts per revolution (default 4096)",
+    "duration": "exit after this many emulated seconds (default: until SIGTERM)",
+    "seed": "fault randomness (default 1)",
+    "link": "also make this symlink to the pty",
+    "rx_drop": "fraction of host frames dropped before UART0",
+    "rx_corrupt": "fraction of host frames with a corrupted byte",
+    "tx_drop": "fraction of device frames dropped",
+    "tx_corrupt": "fraction of device frames with a corrupted byte",
+    "stall_after": "stop forwarding device bytes T s after the first torque on",
+    "disconnect_after": "close the pty and exit T s after the first torque on",
+    "reboot_after": "reset the ATmega2560 T s after the first torque on",
     "servo_silent_after": "the servo stops answering T s after the first torque on",
     "servo_error_after": "the servo reports --servo-error-bits from T s after the first torque on",
-    "servo_error_bits": "error bits for --servo-error-after (default 0x20, overload)", "lift_at": "emulated time the bar is lifted to its start angle (default 0.02 s)",
-    "realtime_priority": "SCHED_FIFO priority if permitted, 0 = off (default 10)", "no_throttle": "run as fast as possible (speed measurement)",
-    "no_hold": "do not hold the bar until the first torque on", "log_frames": "log every frame both ways with emulated and wall time (a host frame when its last byte enters UART0)",
-    "profile": "sample the CPU's pc every 97 cycles; a PROFILE line before STATS (read it with python -m hil.emulator.profile LOG)",
+    "servo_error_bits": "error bits for --servo-error-after (default 0x20, overload)",
+    "lift_at": "emulated time the bar is lifted to its start angle (default 0.02 s)",
+    "realtime_priority": "SCHED_FIFO priority if permitted, 0 = off (default 10)",
+    "no_throttle": "run as fast as possible (speed measurement)",
+    "no_hold": "do not hold the bar until the first torque on",
+    "log_frames": "log every frame both ways with emulated and wall time (a host frame when its last byte enters UART0)",
+    "profile": "sample the CPU's pc every 97 cycles; a PROFILE line before STATS "
+               "(read it with python -m hil.emulator.profile LOG)",
     "protocol_version": f"run a firmware built to speak this protocol version (default {PROTOCOL_VERSION}; a mismatch test)",
     "watchdog_ticks": f"run a firmware built with this watchdog, in periods (default {WATCHDOG_TICKS}, the release build's)",
-    "q_u": "Acrobot start q_u [rad]", "q_a": "Acrobot start q_a [rad]", "dq_u": "Acrobot start dq_u [rad/s]", "dq_a": "Acrobot start dq_a [rad/s]",
-    "b_u": "pivot viscous friction [N m s/rad]", "c_u": "pivot Coulomb friction [N m]",
+    "q_u": "Acrobot start q_u [rad]",
+    "q_a": "Acrobot start q_a [rad]",
+    "dq_u": "Acrobot start dq_u [rad/s]",
+    "dq_a": "Acrobot start dq_a [rad/s]",
+    "b_u": "pivot viscous friction [N m s/rad]",
+    "c_u": "pivot Coulomb friction [N m]",
 }
 
 
@@ -128,7 +142,8 @@ class EmulatorProcess(StandInProcess):
 
     what = "emulator"
 
-    def __init__(self, firmware: Path | None = None, log_path: Path | None = None, startup_timeout: float = 30.0, fmus: Path | None = None, **options) -> None:
+    def __init__(self, firmware: Path | None = None, log_path: Path | None = None, startup_timeout: float = 30.0,
+                 fmus: Path | None = None, **options) -> None:
         self._tmp = Path(tempfile.mkdtemp(prefix="emulator_"))
         self.log_path = log_path or self._tmp / "emulator.log"
         self._log = None
@@ -156,7 +171,8 @@ def spawn(log_path: Path | None = None, firmware: Path | None = None, **options)
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m hil.emulator", description="The bench firmware on an emulated ATmega2560 behind a pty (prints the pty path, logs to stderr).")
+    ap = argparse.ArgumentParser(prog="python -m hil.emulator", description="The bench firmware on an emulated ATmega2560 "
+                                 "behind a pty (prints the pty path, logs to stderr).")
     for key in VALUE_OPTIONS + FIRMWARE_OPTIONS + PLANT_SETTINGS:
         ap.add_argument("--" + key.replace("_", "-"), dest=key, metavar="V", help=HELP[key])
     for key in FLAG_OPTIONS:
@@ -168,7 +184,8 @@ def main(argv: list[str] | None = None) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="emulator_"))
     try:
         elf = firmware or firmware_for(version, watchdog)
-        cmd = [str(build_emulator()), "--firmware", str(elf), *harness_args(tmp, **{k: v for k, v in a.items() if v not in (None, False)})]
+        given = {k: v for k, v in a.items() if v not in (None, False)}
+        cmd = [str(build_emulator()), "--firmware", str(elf), *harness_args(tmp, **given)]
     except (FirmwareBuildError, EmulatorBuildError, FileNotFoundError, ValueError) as e:
         print(f"emulator: {e}", file=sys.stderr)
         shutil.rmtree(tmp, ignore_errors=True)

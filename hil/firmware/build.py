@@ -52,16 +52,18 @@ class FirmwareImage:
 
     def report(self) -> str:
         return (f"{self.elf}\n  flash {self.flash} B of {FLASH_BYTES} ({100 * self.flash / FLASH_BYTES:.1f}%)\n"
-                f"  RAM   {self.ram} B of {RAM_BYTES} ({100 * self.ram / RAM_BYTES:.1f}%), {RAM_BYTES - self.ram} B left for the stack")
+                f"  RAM   {self.ram} B of {RAM_BYTES} ({100 * self.ram / RAM_BYTES:.1f}%), "
+                f"{RAM_BYTES - self.ram} B left for the stack")
 
 
 def missing_tools() -> list[str]:
     """What is not installed, each with the package that brings it."""
-    problems = [f"{tool} (Debian package {pkg})" for tool, pkg in (("avr-gcc", "gcc-avr"), ("avr-g++", "gcc-avr"), ("avr-size", "binutils-avr"), ("avr-objcopy", "binutils-avr")) if shutil.which(tool) is None]
+    tools = (("avr-gcc", "gcc-avr"), ("avr-g++", "gcc-avr"), ("avr-size", "binutils-avr"), ("avr-objcopy", "binutils-avr"))
+    problems = [f"{tool} (Debian package {pkg})" for tool, pkg in tools if shutil.which(tool) is None]
     if not (ARDUINO_AVR / "cores" / "arduino" / "Arduino.h").is_file():
         problems.append(f"the Arduino AVR core in {ARDUINO_AVR} (Debian package arduino-core-avr; or set ARDUINO_AVR)")
-    if shutil.which("avr-gcc") and subprocess.run(["avr-gcc", f"-mmcu={MCU}", "-E", "-x", "c", "-", "-include", "avr/io.h", "-o", os.devnull],
-                                                  input=b"", capture_output=True).returncode != 0:
+    libc_probe = ["avr-gcc", f"-mmcu={MCU}", "-E", "-x", "c", "-", "-include", "avr/io.h", "-o", os.devnull]
+    if shutil.which("avr-gcc") and subprocess.run(libc_probe, input=b"", capture_output=True).returncode != 0:
         problems.append("avr-libc's headers (Debian package avr-libc)")
     return problems
 
@@ -94,7 +96,8 @@ def build_firmware(out: Path = DEFAULT_OUT, defines: dict[str, str] | None = Non
     objects are reused by modification time alone."""
     problems = missing_tools()
     if problems:
-        raise FirmwareBuildError(f"cannot build the firmware; missing: {'; '.join(problems)}. Install with: apt-get install -y {APT_PACKAGES}")
+        raise FirmwareBuildError(f"cannot build the firmware; missing: {'; '.join(problems)}. "
+                                 f"Install with: apt-get install -y {APT_PACKAGES}")
     core_dir = ARDUINO_AVR / "cores" / "arduino"
     includes = [f"-I{core_dir}", f"-I{ARDUINO_AVR / 'variants' / 'mega'}", f"-I{FIRMWARE_DIR}"]
     (out / "core").mkdir(parents=True, exist_ok=True)
@@ -111,7 +114,8 @@ def build_firmware(out: Path = DEFAULT_OUT, defines: dict[str, str] | None = Non
         own_objs.append(obj)
     archive = out / "core.a"
     archive.unlink(missing_ok=True)
-    subprocess.run(["avr-gcc-ar", "rcs", str(archive), *map(str, core_objs)] if shutil.which("avr-gcc-ar") else ["avr-ar", "rcs", str(archive), *map(str, core_objs)], check=True)
+    ar = "avr-gcc-ar" if shutil.which("avr-gcc-ar") else "avr-ar"
+    subprocess.run([ar, "rcs", str(archive), *map(str, core_objs)], check=True)
     elf, hexfile = out / f"{NAME}.elf", out / f"{NAME}.hex"
     link = ["avr-gcc", f"-mmcu={MCU}", "-Os", "-Wl,--gc-sections", "-o", str(elf), *map(str, own_objs), str(archive), "-lm"]
     r = subprocess.run(link, capture_output=True, text=True)
@@ -119,7 +123,8 @@ def build_firmware(out: Path = DEFAULT_OUT, defines: dict[str, str] | None = Non
         raise FirmwareBuildError(f"linking failed:\n{' '.join(link)}\n{r.stderr}")
     subprocess.run(["avr-objcopy", "-O", "ihex", "-R", ".eeprom", str(elf), str(hexfile)], check=True)
     s = section_sizes(elf)
-    image = FirmwareImage(elf, hexfile, flash=s.get(".text", 0) + s.get(".data", 0), ram=s.get(".data", 0) + s.get(".bss", 0) + s.get(".noinit", 0))
+    image = FirmwareImage(elf, hexfile, flash=s.get(".text", 0) + s.get(".data", 0),
+                          ram=s.get(".data", 0) + s.get(".bss", 0) + s.get(".noinit", 0))
     if image.flash > FLASH_BYTES or image.ram > RAM_BYTES:
         raise FirmwareBuildError(f"the firmware does not fit the {MCU}: {image.report()}")
     return image

@@ -63,7 +63,8 @@ class VirtualBench:
         return self.link.path
 
     def _boot(self, now: float) -> Device:
-        dev = Device(now, self.cfg.period, self.cfg.encoder_cpr, self.cfg.watchdog_ticks, self.cfg.torque_off_delay, self.cfg.faults.version, self.rng)
+        c = self.cfg
+        dev = Device(now, c.period, c.encoder_cpr, c.watchdog_ticks, c.torque_off_delay, c.faults.version, self.rng)
         dev.last_raw_encoder = self._sensors(False)[0]  # the firmware reads the encoder from power-up
         log.info("BOOT boot_id=%08x protocol version %d", dev.boot_id, dev.version)
         return dev
@@ -92,7 +93,8 @@ class VirtualBench:
             if self.device.armed and not was_armed and self.armed_once is None:
                 self.armed_once = at
         if self.decoder.rejected["version"] > rejected_version:
-            log.info("VERSION_MISMATCH: host frame of version %s, device speaks %d", self.decoder.last_foreign_version, self.device.version)
+            log.info("VERSION_MISMATCH: host frame of version %s, device speaks %d",
+                     self.decoder.last_foreign_version, self.device.version)
             self._send(self.device.version_mismatch(self.decoder.last_foreign_version or 0, now), now)
 
     # ------------------------------------------------------------------ one tick
@@ -114,7 +116,8 @@ class VirtualBench:
         c = self.cfg
         q_u = s.q_u + (self.rng.gauss(0.0, c.encoder_noise) * 2 * math.pi / c.encoder_cpr if c.encoder_noise else 0.0)
         raw = rad_to_encoder_counts(q_u, c.encoder_cpr, c.encoder_offset)
-        pos = SERVO_CENTER + math.degrees(s.q_a) / SERVO_DEG_PER_COUNT + (self.rng.gauss(0.0, c.servo_noise) if c.servo_noise else 0.0)
+        pos = SERVO_CENTER + math.degrees(s.q_a) / SERVO_DEG_PER_COUNT
+        pos += self.rng.gauss(0.0, c.servo_noise) if c.servo_noise else 0.0
         pos = max(0, min(SERVO_MAX_COUNT, round(pos)))
         if bad_servo:
             pos = 0x0FFF
@@ -170,7 +173,8 @@ class VirtualBench:
                 physics.append(time.monotonic() - now)
                 t_prev = now
                 self.device.check_watchdog(now)
-                bad = self.cfg.faults.bad_servo_after is not None and self.armed_once is not None and now - self.armed_once >= self.cfg.faults.bad_servo_after
+                bad_after = self.cfg.faults.bad_servo_after
+                bad = bad_after is not None and self.armed_once is not None and now - self.armed_once >= bad_after
                 raw, pos, speed, load = self._sensors(bad)
                 self._send(self.device.telemetry(now, raw, pos, speed, load, servo_range=bad), now)
                 work.append(time.monotonic() - now)

@@ -12,17 +12,22 @@ from .config import BenchConfig, Faults
 
 def parser() -> argparse.ArgumentParser:
     d, f = BenchConfig(), Faults()
-    ap = argparse.ArgumentParser(prog="python -m hil.virtual_bench", description="The SUGAR bench's virtual twin on a pseudo-terminal: prints the pty path on the first line of stdout, logs mode changes and faults to stderr.")
+    ap = argparse.ArgumentParser(prog="python -m hil.virtual_bench", description="The SUGAR bench's virtual twin on a "
+                                 "pseudo-terminal: prints the pty path on the first line of stdout, logs mode changes and "
+                                 "faults to stderr.")
     ap.add_argument("--link", type=Path, help="also make this symlink to the pty (removed at exit)")
     ap.add_argument("--log-file", type=Path, help="log here as well as to stderr")
     ap.add_argument("--duration", type=float, help="exit after this many seconds (default: run until SIGTERM/SIGINT)")
     ap.add_argument("--seed", type=int, default=d.seed)
-    ap.add_argument("--realtime-priority", type=int, default=d.realtime_priority, help=f"SCHED_FIFO priority if permitted, 0 = off (default {d.realtime_priority})")
+    ap.add_argument("--realtime-priority", type=int, default=d.realtime_priority,
+                    help=f"SCHED_FIFO priority if permitted, 0 = off (default {d.realtime_priority})")
     g = ap.add_argument_group("device and physics")
     g.add_argument("--period", type=float, default=d.period, help=f"device tick [s] (default {d.period})")
-    g.add_argument("--baud", type=int, default=d.baud, help="emulate a UART's wire time at this rate, both ways (default 0: the pty's own speed)")
+    g.add_argument("--baud", type=int, default=d.baud,
+                   help="emulate a UART's wire time at this rate, both ways (default 0: the pty's own speed)")
     g.add_argument("--inner-step", type=float, default=d.inner_step, help=f"servo + plant step [s] (default {d.inner_step})")
-    g.add_argument("--encoder-cpr", type=int, default=d.encoder_cpr, help=f"encoder counts per revolution (default {d.encoder_cpr})")
+    g.add_argument("--encoder-cpr", type=int, default=d.encoder_cpr,
+                   help=f"encoder counts per revolution (default {d.encoder_cpr})")
     g.add_argument("--encoder-offset", type=int, default=d.encoder_offset, help="raw count at q_u = 0 (default 0)")
     g.add_argument("--encoder-noise", type=float, default=d.encoder_noise, help="bar angle noise std [counts] (default 0)")
     g.add_argument("--servo-noise", type=float, default=d.servo_noise, help="hip angle noise std [servo counts] (default 0)")
@@ -32,8 +37,10 @@ def parser() -> argparse.ArgumentParser:
     for name in ("q_u", "q_a", "dq_u", "dq_a"):
         g.add_argument(f"--{name.replace('_', '-')}", type=float, dest=name, help=f"Acrobot start value {name} (default 0)")
     g.add_argument("--no-hold", action="store_true", help="let the plant move before the first ARM (default: held at its start)")
-    g.add_argument("--watchdog-ticks", type=int, default=d.watchdog_ticks, help=f"periods without a command -> SAFE (default {d.watchdog_ticks})")
-    g.add_argument("--torque-off-delay", type=float, default=d.torque_off_delay, help=f"SAFE without host frames -> TORQUE_OFF [s] (default {d.torque_off_delay})")
+    g.add_argument("--watchdog-ticks", type=int, default=d.watchdog_ticks,
+                   help=f"periods without a command -> SAFE (default {d.watchdog_ticks})")
+    g.add_argument("--torque-off-delay", type=float, default=d.torque_off_delay,
+                   help=f"SAFE without host frames -> TORQUE_OFF [s] (default {d.torque_off_delay})")
     h = ap.add_argument_group("faults (times in s after the first ARM)")
     h.add_argument("--drop", type=float, default=f.drop, help="fraction of device frames dropped")
     h.add_argument("--corrupt", type=float, default=f.corrupt, help="fraction of device frames with a corrupted byte")
@@ -43,12 +50,14 @@ def parser() -> argparse.ArgumentParser:
     h.add_argument("--disconnect-after", type=float, help="close the pty and exit after T s")
     h.add_argument("--reboot-after", type=float, help="reboot (torque off, new INFO) after T s")
     h.add_argument("--bad-servo-after", type=float, help="servo positions out of range after T s")
-    h.add_argument("--protocol-version", type=int, default=f.version, help=f"protocol version the device speaks (default {f.version})")
+    h.add_argument("--protocol-version", type=int, default=f.version,
+                   help=f"protocol version the device speaks (default {f.version})")
     return ap
 
 
 def config_from_args(a: argparse.Namespace) -> BenchConfig:
-    problems = [f"--{k} must be >= 0, got {v}" for k, v in (("drop", a.drop), ("corrupt", a.corrupt), ("latency", a.latency), ("jitter", a.jitter)) if v < 0]
+    non_negative = (("drop", a.drop), ("corrupt", a.corrupt), ("latency", a.latency), ("jitter", a.jitter))
+    problems = [f"--{k} must be >= 0, got {v}" for k, v in non_negative if v < 0]
     problems += [f"--{k} must be <= 1, got {v}" for k, v in (("drop", a.drop), ("corrupt", a.corrupt)) if v > 1]
     ratio = a.period / a.inner_step
     if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
@@ -78,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     handlers: list[logging.Handler] = [logging.StreamHandler(sys.stderr)]
     if args.log_file:
         handlers.append(logging.FileHandler(args.log_file))
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s.%(msecs)03d virtual_bench %(message)s", datefmt="%H:%M:%S", handlers=handlers)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s.%(msecs)03d virtual_bench %(message)s", datefmt="%H:%M:%S",
+                        handlers=handlers)
     from .bench import (  # after argument errors: loading FMUs takes time
         VirtualBench,
         install_signal_handlers,

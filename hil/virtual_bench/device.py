@@ -35,7 +35,8 @@ SERVO_MODEL_RX24F = 24
 
 
 class Device:
-    def __init__(self, now: float, period: float, encoder_cpr: int, watchdog_ticks: int, torque_off_delay: float, version: int, rng: random.Random) -> None:
+    def __init__(self, now: float, period: float, encoder_cpr: int, watchdog_ticks: int, torque_off_delay: float, version: int,
+                 rng: random.Random) -> None:
         self.boot_time = now
         self.period = period
         self.encoder_cpr = encoder_cpr
@@ -101,7 +102,8 @@ class Device:
         self.last_host_frame = now
         if isinstance(msg, Setpoint):
             if not self.armed:
-                return [self.stamp(Error(code=ErrorCode.NOT_ARMED, ref_type=msg.TYPE, ref_seq=msg.seq, detail=self.status()), now)]
+                refused = Error(code=ErrorCode.NOT_ARMED, ref_type=msg.TYPE, ref_seq=msg.seq, detail=self.status())
+                return [self.stamp(refused, now)]
             goal = max(SERVO_MIN, min(SERVO_MAX, msg.goal_position))
             self.goal_clamped = goal != msg.goal_position
             self._set_goal(goal, now)
@@ -113,7 +115,8 @@ class Device:
         if isinstance(msg, Hello):
             return [self.info(now)]
         if isinstance(msg, Error):  # the host refused something of ours: log it, never answer (no ping-pong)
-            log.info("tick=%d host ERROR code %d (ref type %d seq %d, detail %d)", self.tick, msg.code, msg.ref_type, msg.ref_seq, msg.detail)
+            log.info("tick=%d host ERROR code %d (ref type %d seq %d, detail %d)",
+                     self.tick, msg.code, msg.ref_type, msg.ref_seq, msg.detail)
             return []
         return [self.stamp(Error(code=ErrorCode.BAD_ARGUMENT, ref_type=msg.TYPE, ref_seq=msg.seq, detail=msg.TYPE), now)]
 

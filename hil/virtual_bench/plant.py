@@ -30,13 +30,15 @@ class _Slave:
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.types = {v.name: v.type for v in md.modelVariables}
         unzip = fmpy.extract(path, unzipdir=tmp / name)
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName=name)
         self.fmu.instantiate()
 
     def set(self, values: dict[str, float]) -> None:
         unknown = sorted(set(values) - set(self.vr))
         if unknown:
-            raise KeyError(f"no variable {', '.join(unknown)} in {self.fmu.instanceName}; variables: {', '.join(sorted(self.vr))}")
+            raise KeyError(f"no variable {', '.join(unknown)} in {self.fmu.instanceName}; "
+                           f"variables: {', '.join(sorted(self.vr))}")
         reals = {k: v for k, v in values.items() if self.types[k] == "Real"}
         ints = {k: int(v) for k, v in values.items() if self.types[k] == "Integer"}
         if reals:

@@ -379,7 +379,8 @@ class _Builder:
         unknown = set(table) - FMU_KEYS
         if unknown:
             hint = " (constant inputs of an FMU are 'start' values)" if "inputs" in unknown else ""
-            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for an FMU: {listing(FMU_KEYS)}{hint}")
+            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; "
+                                 f"allowed for an FMU: {listing(FMU_KEYS)}{hint}")
         md = self._model_description(name, table)
         if md is None:
             return
@@ -464,7 +465,8 @@ class _Builder:
     def _block_component(self, name: str, table: dict[str, Any]) -> None:
         unknown = set(table) - BLOCK_KEYS
         if unknown:
-            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for a block: {listing(BLOCK_KEYS)}")
+            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; "
+                                 f"allowed for a block: {listing(BLOCK_KEYS)}")
         target = table["block"]
         cls, problem = import_target(target, "block")
         if problem:
@@ -504,7 +506,8 @@ class _Builder:
         spec.max_step = getattr(instance, "max_step", None)
         for k in constants:
             if k not in spec.inputs:
-                self.problems.append(f"component '{name}': constant input '{k}' is not an input of {target}; inputs: {listing(spec.inputs)}")
+                self.problems.append(f"component '{name}': constant input '{k}' is not an input of {target}; "
+                                     f"inputs: {listing(spec.inputs)}")
         self.components[name] = spec
 
     def _provisional_model(self, name: str, spec: BlockSpec) -> dict[str, float] | None:
@@ -628,7 +631,8 @@ class _Builder:
             if x not in self.components:
                 self.problems.append(f"order: no component '{x}'; blocks: {listing(blocks)}")
             elif x not in blocks:
-                self.problems.append(f"order: '{x}' is not a block; only blocks are ordered (the others step together after them)")
+                self.problems.append(f"order: '{x}' is not a block; "
+                                     "only blocks are ordered (the others step together after them)")
         dup = sorted({x for x in order if order.count(x) > 1})
         if dup:
             self.problems.append(f"order lists {dup} more than once")

@@ -61,7 +61,8 @@ class ICPMImpulse:
 
     def __init__(self, z_star, mu: float, K=None, gains: str | None = None, Lambda=1.0, eps3: float = 1e-3,
                  max_duration: float | None = None, level: float = 0.0, direction: int = 1,
-                 enabled: bool = True, start_on_section: bool = False, lqr_Q=None, lqr_R=None, fd_eps=None, return_time: float = 10.0,
+                 enabled: bool = True, start_on_section: bool = False, lqr_Q=None, lqr_R=None, fd_eps=None,
+                 return_time: float = 10.0,
                  model: dict[str, float] | None = None) -> None:
         P = self.plant_class
         self.plant = P(**(model or {}))
