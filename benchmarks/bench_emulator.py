@@ -18,8 +18,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.echo_session import echo, pct  # noqa: E402
-from hil.stand_in import last_stats  # noqa: E402
+from benchmarks.echo_session import echo, pct
+from hil.stand_in import last_stats
 
 
 def main() -> int:
@@ -33,7 +33,8 @@ def main() -> int:
     e.proc.wait(60)
     raw = last_stats(e.log_text())
     e.cleanup()
-    print(f"emulator unthrottled, no host: {raw['emulated_s']:.1f} s emulated in {raw['wall_s']:.2f} s wall = {raw['speed']:.2f}x real time")
+    print(f"emulator unthrottled, no host: {raw['emulated_s']:.1f} s emulated in {raw['wall_s']:.2f} s wall "
+          f"= {raw['speed']:.2f}x real time")
     results = {}
     for name, spawn in (("virtual bench", spawn_bench), ("emulated firmware", spawn_emulator)):
         target = spawn()

@@ -29,10 +29,13 @@ def main() -> int:
         subprocess.run(["avr-gcc", "-mmcu=atmega2560", f"-DF_CPU={F_CPU}UL", "-std=gnu99", "-Os", "-Wall", "-Wextra",
                         f"-I{ROOT / 'hil' / 'firmware'}", str(ROOT / "benchmarks" / "avr" / "protocol_cycles.c"),
                         str(ROOT / "hil" / "firmware" / "protocol.c"), "-o", str(elf)], check=True)
-        size = subprocess.run(["avr-size", str(elf)], capture_output=True, text=True).stdout.strip() if shutil.which("avr-size") else ""
+        size = ""
+        if shutil.which("avr-size"):
+            size = subprocess.run(["avr-size", str(elf)], capture_output=True, text=True).stdout.strip()
         out = ""
         try:  # the program ends by sleeping with interrupts off, which ends simavr
-            proc = subprocess.run(["simavr", "-m", "atmega2560", "-f", str(F_CPU), str(elf)], capture_output=True, text=True, timeout=5)
+            proc = subprocess.run(["simavr", "-m", "atmega2560", "-f", str(F_CPU), str(elf)], capture_output=True, text=True,
+                                  timeout=5)
             out = proc.stdout + proc.stderr
         except subprocess.TimeoutExpired as e:
             out = (e.stdout or b"").decode(errors="replace") + (e.stderr or b"").decode(errors="replace")
@@ -41,11 +44,15 @@ def main() -> int:
     if len(rows) != 2:
         print(f"simavr output not understood:\n{out}", file=sys.stderr)
         return 1
-    us = lambda c: int(c) / F_CPU * 1e6  # noqa: E731
+
+    def us(cycles: str) -> float:
+        return int(cycles) / F_CPU * 1e6
+
     print(f"ATmega2560 @ {F_CPU / 1e6:g} MHz (simavr's cycle count; -Os)")
     print(f"  {'frame':9s} {'wire B':>6s} {'encode':>16s} {'decode':>16s} {'CRC-32':>15s} {'CRC-16 (avr-libc)':>19s}")
     for name, wire, enc, dec, c32, c16, _ in rows:
-        print(f"  {name:9s} {wire:>6s} {enc:>7s} cy {us(enc):5.0f} us {dec:>7s} cy {us(dec):5.0f} us {c32:>6s} cy {us(c32):4.0f} us {c16:>9s} cy {us(c16):4.0f} us")
+        print(f"  {name:9s} {wire:>6s} {enc:>7s} cy {us(enc):5.0f} us {dec:>7s} cy {us(dec):5.0f} us "
+              f"{c32:>6s} cy {us(c32):4.0f} us {c16:>9s} cy {us(c16):4.0f} us")
     if size:
         print("  program size (this benchmark + protocol.c):\n    " + size.replace("\n", "\n    "))
     return 0

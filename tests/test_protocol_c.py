@@ -1,5 +1,5 @@
-"""hil/firmware/protocol.c compiled on the host (with AddressSanitizer and UBSan) agrees with hil.protocol (Python) on every shared
-vector and on fuzzed streams, both ways: C encodes what Python decodes and vice versa, and both
+"""hil/firmware/protocol.c compiled on the host (with AddressSanitizer and UBSan) agrees with hil.protocol (Python) on
+every shared vector and on fuzzed streams, both ways: C encodes what Python decodes and vice versa, and both
 decoders return the same frames and the same reject counts for the same mutated bytes."""
 
 from __future__ import annotations
@@ -9,6 +9,7 @@ import random
 import shutil
 import subprocess
 from dataclasses import astuple
+from itertools import pairwise
 from pathlib import Path
 
 import pytest
@@ -31,7 +32,8 @@ def harness(tmp_path_factory):
     warnings = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror"]
     # AddressSanitizer + UBSan: the fuzzed streams then also check the C decoder's memory safety
     # (any out-of-bounds access or undefined behaviour aborts the harness and fails the test)
-    sanitized = subprocess.run([cc, *warnings, "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", *sources], capture_output=True, text=True)
+    sanitizers = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
+    sanitized = subprocess.run([cc, *warnings, "-O1", "-g", *sanitizers, *sources], capture_output=True, text=True)
     if sanitized.returncode != 0:
         pytest.fail(f"compiling the harness with sanitizers failed (install libasan/libubsan with gcc):\n{sanitized.stderr}")
     return Harness(exe)
@@ -56,7 +58,7 @@ def ints(msg) -> list[int]:
 def from_ints(line: str):
     f = [int(x) for x in line.split()[1:]]
     cls = MESSAGE_CLASSES[f[1]]
-    return cls(version=f[0], seq=f[2], timestamp_us=f[3], **dict(zip(cls.payload_names(), f[4:])))
+    return cls(version=f[0], seq=f[2], timestamp_us=f[3], **dict(zip(cls.payload_names(), f[4:], strict=True)))
 
 
 def test_c_encodes_every_vector(harness):
@@ -73,7 +75,7 @@ def test_c_decodes_every_vector_and_rejects_for_the_same_reasons(harness):
     assert frames == [MESSAGE_CLASSES[MsgType[v["type"]]](**v["fields"]) for v in VECTORS["valid"]]
     stats = [line.split() for line in lines if line.startswith("S")]
     reasons = ["length", "cobs", "crc", "version", "type"]
-    for prev, cur, v in zip(stats, stats[1:], VECTORS["invalid"]):
+    for (prev, cur), v in zip(pairwise(stats), VECTORS["invalid"], strict=True):
         delta = {r: int(cur[2 + k]) - int(prev[2 + k]) for k, r in enumerate(reasons)}
         assert delta == {r: int(r == v["reason"]) for r in reasons}, v
 
