@@ -1,15 +1,20 @@
-"""Hand-written FMI 2.0 Co-Simulation FMUs for the tests, and broken copies of any FMU.
+"""Hand-written FMI 1.0, 2.0 and 3.0 Co-Simulation FMUs for the tests, and broken copies of any FMU.
 
 The FMUs stand for "an FMU from another tool": each model is a folder ``<Name>/`` with one C
 file (``model.c``), its static ``modelDescription.xml`` and, if it has them, ``resources/``.
-They share only ``cs_layer.c`` (the FMI layer, Reference-FMUs style) and nothing with the
-project's exporter, so an engine test with them is a test against the standard, not against
-the exporter's habits. Models:
+They share only the FMI layer of their version (Reference-FMUs style: ``cs_layer.c`` for FMI
+2.0, ``cs3_layer.c`` for FMI 3.0, ``cs1_layer.c`` for FMI 1.0, picked by the modelDescription's
+``fmiVersion``) and nothing with the project's exporter, so an engine test with them is a test
+against the standard, not against the exporter's habits. The headers are fmpy's. Models:
 
 - ``TypedIO``: every type and causality, outputs in closed form (see ``TypedIO/model.c``), a
   gain read from ``resources/gain.txt``; instantiation fails with a log if it is missing.
 - ``Crashy``: ``y = x * time``; above ``threshold`` it aborts, segfaults, hangs or returns
   fmi2Error at ``t_fault`` (``mode`` 0..3; see ``Crashy/model.c``).
+- ``TypedIO3`` (FMI 3.0): every FMI 3.0 type, arrays sized by a structural parameter, a String
+  and a Binary parameter, a time event and a state event (Event Mode optional), a value read
+  from ``resources/scale.txt`` (see ``TypedIO3/model.c``).
+- ``TypedIO1`` (FMI 1.0): every FMI 1.0 type, a gain read from ``resources/gain.txt``.
 
 The broken copies (truncated library, wrong architecture, not an ELF file, no binaries for
 this platform) are for load-time checks: the damage is done to a copy of a real FMU, so the
@@ -30,7 +35,7 @@ import fmpy
 from fmus.build import BuildError, c_compiler, fmi2_headers
 
 HERE = Path(__file__).resolve().parent
-LAYER = HERE / "cs_layer.c"
+LAYERS = {"1.0": HERE / "cs1_layer.c", "2.0": HERE / "cs_layer.c", "3.0": HERE / "cs3_layer.c"}  # by fmiVersion
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
           "-Werror=implicit-function-declaration"]
 EM_AARCH64 = 183  # ELF e_machine of 64-bit ARM
@@ -56,7 +61,8 @@ def _write_zip_atomically(target: Path, add: Callable[[zipfile.ZipFile], None]) 
 
 
 def build_c_fmu(name: str, out_dir: Path) -> Path:
-    """Compile test FMU ``name`` with the system C compiler against fmpy's FMI 2.0 headers and
+    """Compile test FMU ``name`` with the system C compiler against fmpy's FMI headers (the
+    layer of its modelDescription's fmiVersion) and
     zip it as ``out_dir/<name>.fmu`` (binaries/<platform>/<name>.so, modelDescription.xml,
     resources/ when the model has them). Returns the .fmu path."""
     available = models()
@@ -66,10 +72,12 @@ def build_c_fmu(name: str, out_dir: Path) -> Path:
     md = fmpy.read_model_description(str(folder / "modelDescription.xml"), validate=False)
     if md.coSimulation is None or md.coSimulation.modelIdentifier != name:
         raise BuildError(f"{folder / 'modelDescription.xml'}: expected <CoSimulation modelIdentifier=\"{name}\">")
-    library = f"binaries/{fmpy.platform}/{name}{fmpy.sharedLibraryExtension}"
+    platform = fmpy.platform_tuple if md.fmiVersion == "3.0" else fmpy.platform  # x86_64-linux, linux64
+    library = f"binaries/{platform}/{name}{fmpy.sharedLibraryExtension}"
     with tempfile.TemporaryDirectory() as tmp:
         so = Path(tmp) / Path(library).name
-        cmd = [c_compiler(), *CFLAGS, "-I", str(HERE), "-I", str(fmi2_headers()), str(LAYER), str(folder / "model.c"),
+        cmd = [c_compiler(), *CFLAGS, f"-DMODEL_IDENTIFIER={name}", "-I", str(HERE), "-I", str(fmi2_headers()),
+               str(LAYERS[md.fmiVersion]), str(folder / "model.c"),
                "-o", str(so), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
