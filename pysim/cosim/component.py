@@ -36,8 +36,8 @@ together (Jacobi).  ``True`` (Python blocks): ``write_inputs(t)`` then ``read_ou
 computes the outputs from the inputs at the same t, in the declared block order.
 
 Signals are float64 slots of one vector.  Integer and Boolean values travel as exact float64
-numbers (every int32 is exact in a double); String values never enter the vector and can only
-be set, not connected or recorded.
+numbers (every int32 is exact in a double; FMI 3.0's Int64/UInt64 are exact up to 2**53);
+String and Binary values never enter the vector and can only be set, not connected or recorded.
 """
 
 from __future__ import annotations
@@ -49,24 +49,33 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-TYPES = ("Real", "Integer", "Boolean", "String")
+TYPES = ("Real", "Integer", "Boolean", "String", "Binary")
 NUMERIC_TYPES = ("Real", "Integer", "Boolean")
-CAUSALITIES = ("parameter", "calculatedParameter", "input", "output", "local", "independent")
+CAUSALITIES = ("parameter", "calculatedParameter", "structuralParameter", "input", "output", "local", "independent")
+# The range of each FMI 3.0 integer type (FMI 2.0's Integer is Int32).
+INTEGER_RANGES = {"Int8": (-2**7, 2**7), "UInt8": (0, 2**8), "Int16": (-2**15, 2**15), "UInt16": (0, 2**16),
+                  "Int32": (-2**31, 2**31), "UInt32": (0, 2**32), "Int64": (-2**63, 2**63), "UInt64": (0, 2**64),
+                  "Enumeration": (-2**63, 2**63), None: (-2**31, 2**31)}
 SETTABLE_INITIAL = ("exact", "approx")
 
 
 @dataclass(frozen=True)
 class Variable:
-    """One variable of a component's interface (the FMI 2.0 attributes that matter to a master)."""
+    """One variable of a component's interface (the FMI attributes that matter to a master).
+
+    ``type`` is the engine's kind (an FMI Enumeration and every FMI 3.0 integer type is an
+    Integer, Float32 and Float64 are Real); ``fmi_type`` keeps the FMI 3.0 type (``"UInt8"``,
+    ``"Float32"``...) where it differs from FMI 2.0's, for range checks and typed calls."""
 
     name: str
-    type: str  # one of TYPES (an FMI Enumeration is an Integer)
+    type: str  # one of TYPES
     causality: str  # one of CAUSALITIES
     variability: str = "continuous"
     initial: str | None = None
     unit: str | None = None
     start: Any = None
     description: str = ""
+    fmi_type: str | None = None
 
     @property
     def is_parameter(self) -> bool:
@@ -94,8 +103,10 @@ def coerce(variable: Variable, value: Any) -> tuple[Any, str | None]:
             return None, f"must be an integer (Integer), got {value!r}"
         if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
             return None, f"must be an integer (Integer), got {value!r}"
-        if not -2**31 <= int(value) < 2**31:
-            return None, f"must fit a 32-bit Integer, got {value!r}"
+        low, high = INTEGER_RANGES.get(variable.fmi_type, INTEGER_RANGES[None])
+        if not low <= int(value) < high:
+            what = f"an {variable.fmi_type}" if variable.fmi_type else "a 32-bit Integer"
+            return None, f"must fit {what} ({low} .. {high - 1}), got {value!r}"
         return int(value), None
     if kind == "Boolean":
         if not isinstance(value, bool):
@@ -105,6 +116,11 @@ def coerce(variable: Variable, value: Any) -> tuple[Any, str | None]:
         if not isinstance(value, str):
             return None, f"must be a string (String), got {value!r}"
         return value, None
+    if kind == "Binary":  # written as hex digits, as FMI 3.0's start attribute (and fmpy) write it
+        try:
+            return bytes.fromhex(value), None
+        except (TypeError, ValueError):
+            return None, f"must be a string of hex digits (Binary, e.g. \"0a0b0c\"), got {value!r}"
     return None, f"has unsupported type {kind}"
 
 

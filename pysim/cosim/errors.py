@@ -40,7 +40,8 @@ class ComponentError(RuntimeError):
         self.detail = detail
         status_name = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
         when = f" at t={time:.6g} s" if time is not None else ""
-        text = f"component '{component}': {function} returned fmi2{status_name}{when}"
+        prefix = function[:4] if function[:3] == "fmi" and function[3:4] in ("1", "3") else "fmi2"
+        text = f"component '{component}': {function} returned {prefix}{status_name}{when}"
         if detail:
             text += f": {detail}"
         if self.log:

@@ -56,7 +56,9 @@ import zipfile
 from pathlib import Path
 
 import fmpy
+from fmpy.fmi1 import FMU1Model, FMU1Slave
 from fmpy.fmi2 import FMU2Model, FMU2Slave
+from fmpy.fmi3 import FMU3Model, FMU3Slave
 
 PROBE_TIMEOUT_S = 30.0
 PROBE_CACHE_ENV = "PYSIM_PROBE_CACHE"
@@ -96,25 +98,38 @@ def binary_problems(fmu_path: Path, model_description) -> list[str]:
     if interface is None:
         return [f"{fmu_path.name}: the modelDescription.xml declares neither <CoSimulation> nor <ModelExchange>, "
                 "so there is no library to load"]
-    functions = _fmi_functions(model_description.fmiVersion, cs is not None)
-    return list(_cached(str(fmu_path.resolve()), st.st_size, st.st_mtime_ns, interface.modelIdentifier, functions))
+    functions = _fmi_functions(model_description.fmiVersion, cs is not None, interface.modelIdentifier)
+    return list(_cached(str(fmu_path.resolve()), st.st_size, st.st_mtime_ns, interface.modelIdentifier, functions,
+                        platform_folder(model_description.fmiVersion)))
 
 
-def _fmi_functions(fmi_version: str, co_simulation: bool) -> tuple[str, ...]:
+def platform_folder(fmi_version: str) -> str:
+    """The binaries/ folder of this platform: FMI 3.0 names it by a platform tuple (x86_64-linux),
+    FMI 1.0 and 2.0 by word size (linux64)."""
+    return fmpy.platform_tuple if str(fmi_version).startswith("3.") else fmpy.platform
+
+
+def _fmi_functions(fmi_version: str, co_simulation: bool, identifier: str = "") -> tuple[str, ...]:
     """The functions fmpy looks up when it opens the FMU (it fails on the first one missing)."""
-    if fmi_version != "2.0":
+    if fmi_version == "2.0":
+        cls, prefix = (FMU2Slave if co_simulation else FMU2Model), "fmi2"
+    elif fmi_version.startswith("3."):
+        cls, prefix = (FMU3Slave if co_simulation else FMU3Model), "fmi3"
+    elif fmi_version == "1.0":  # exported as <modelIdentifier>_fmiDoStep etc.
+        cls, prefix = (FMU1Slave if co_simulation else FMU1Model), "fmi1"
+        return tuple(sorted(f"{identifier}_fmi{n[4:]}" for n in dir(cls) if n.startswith(prefix)))
+    else:
         return ()
-    cls = FMU2Slave if co_simulation else FMU2Model
-    return tuple(sorted(n for n in dir(cls) if n.startswith("fmi2")))
+    return tuple(sorted(n for n in dir(cls) if n.startswith(prefix)))
 
 
 @functools.lru_cache(maxsize=256)
-def _cached(path: str, size: int, mtime_ns: int, identifier: str, functions: tuple[str, ...]) -> tuple[str, ...]:
-    return tuple(_problems(Path(path), identifier, functions))
+def _cached(path: str, size: int, mtime_ns: int, identifier: str, functions: tuple[str, ...],
+            plat: str) -> tuple[str, ...]:
+    return tuple(_problems(Path(path), identifier, functions, plat))
 
 
-def _problems(fmu: Path, identifier: str, functions: tuple[str, ...]) -> list[str]:
-    plat = fmpy.platform
+def _problems(fmu: Path, identifier: str, functions: tuple[str, ...], plat: str) -> list[str]:
     folder = f"binaries/{plat}/"
     member = f"{folder}{identifier}{fmpy.sharedLibraryExtension}"
     where = f"{fmu.name}: {member}"
@@ -138,7 +153,7 @@ def _problems(fmu: Path, identifier: str, functions: tuple[str, ...]) -> list[st
     except zipfile.BadZipFile as err:
         return [f"{fmu.name} is not a valid zip archive ({err}); an FMU is a zip file: export or copy it again"]
     if fmpy.sharedLibraryExtension == ".so" and sys.platform.startswith("linux"):
-        problems = _elf_problems(data, where, plat, host)
+        problems = _elf_problems(data, where, fmpy.platform, host)  # linux64: the word size
         if problems:
             return problems
     return _remembered_probe(data, where, host, functions)
@@ -254,8 +269,8 @@ def _probe(data: bytes, where: str, host: str, functions: tuple[str, ...]) -> li
     if proc.returncode == 2:
         return [f"{where} cannot be loaded ({host}): {out}"]
     if proc.returncode == 3:
-        return [f"{where} does not export the FMI functions {out.replace(' ', ', ')}; it is not an FMI "
-                "2.0 library or was built with a function prefix"]
+        return [f"{where} does not export the FMI functions {out.replace(' ', ', ')}; it is not a library of "
+                "the FMI version its modelDescription.xml declares, or was built with a function prefix"]
     return [f"{where}: the load probe failed (exit code {proc.returncode}): {(proc.stderr or out).strip()[-500:]}"]
 
 
@@ -265,14 +280,15 @@ def _measure(fmu: Path) -> None:
 
     md = fmpy.read_model_description(str(fmu), validate=False)
     ident = (md.coSimulation or md.modelExchange).modelIdentifier
-    functions = _fmi_functions(md.fmiVersion, md.coSimulation is not None)
+    functions = _fmi_functions(md.fmiVersion, md.coSimulation is not None, ident)
+    member = f"binaries/{platform_folder(md.fmiVersion)}/{ident}{fmpy.sharedLibraryExtension}"
     n = 20
     with zipfile.ZipFile(fmu) as zf:
-        data = zf.read(f"binaries/{fmpy.platform}/{ident}{fmpy.sharedLibraryExtension}")
+        data = zf.read(member)
     t0 = time.perf_counter()
     for _ in range(n):
         with zipfile.ZipFile(fmu) as zf:
-            zf.read(f"binaries/{fmpy.platform}/{ident}{fmpy.sharedLibraryExtension}")
+            zf.read(member)
         _elf_problems(data, "x", fmpy.platform, "")
     t_elf = (time.perf_counter() - t0) / n
     t0 = time.perf_counter()

@@ -162,6 +162,8 @@ class FMUComponent:
     """A named FMU instance with preallocated exchange buffers (see module docstring)."""
 
     direct_feedthrough = False
+    fmi_version = "2.0"
+    _c_types = _C_TYPES  # the C type of each kind's values (FMI 1.0's Boolean is a char)
 
     def __init__(self, name: str, fmu_path: Path, model_description: ModelDescription | None = None,
                  logging_on: bool = False) -> None:
@@ -243,9 +245,9 @@ class FMUComponent:
                 continue
             n = len(group)
             vr = (fmi2ValueReference * n)(*[self._vr(x) for x in group])
-            buf = ((fmi2String if kind == "String" else _C_TYPES[kind]) * n)()
+            buf = ((fmi2String if kind == "String" else self._c_types[kind]) * n)()
             self._check(self._fns[f"fmi2Get{kind}"](self._c, vr, n, buf), f"fmi2Get{kind}", self._time)
-            for x, v in zip(group, buf):
+            for x, v in zip(group, buf, strict=True):
                 out[x] = (v.decode("utf-8", "replace") if v is not None else "") if kind == "String" else (
                     bool(v) if kind == "Boolean" else v)
         return [out[n] for n in names]
@@ -261,7 +263,7 @@ class FMUComponent:
             if kind == "String":
                 buf = (fmi2String * n)(*[str(v).encode("utf-8") for v in group.values()])
             else:
-                buf = (_C_TYPES[kind] * n)(*[(float if kind == "Real" else int)(v) for v in group.values()])
+                buf = (self._c_types[kind] * n)(*[(float if kind == "Real" else int)(v) for v in group.values()])
             self._check(self._fns[f"fmi2Set{kind}"](self._c, vr, n, buf), f"fmi2Set{kind}", self._time)
 
     def setup(self, start_time: float, stop_time: float, values: Mapping[str, Any]) -> None:
@@ -309,21 +311,21 @@ class FMUComponent:
             if kind == "Real":  # the FMU writes straight into the signal vector
                 dst_addr, copy = base + 8 * pos, None
             else:
-                buf = (_C_TYPES[kind] * n)()
+                buf = (self._c_types[kind] * n)()
                 self._keep.append(buf)
                 dst_addr, copy = ctypes.addressof(buf), (signals[pos:pos + n], np.ctypeslib.as_array(buf))
             args = (c, ctypes.c_void_p(ctypes.addressof(vr)), ctypes.c_size_t(n), ctypes.c_void_p(dst_addr))
             self._native_out.append((kind, n, vr, None if kind == "Real" else buf))
             self._readers.append((_untyped(self._fns[f"fmi2Get{kind}"]), args, copy, f"fmi2Get{kind}"))
             pos += n
-        slot_of = dict(zip(inputs, in_slots))
+        slot_of = dict(zip(inputs, in_slots, strict=True))
         for kind in ("Real", "Integer", "Boolean"):
             group = [n for n in inputs if self.variables[n].type == kind]
             if not group:
                 continue
             n = len(group)
             vr = (fmi2ValueReference * n)(*[self._vr(x) for x in group])
-            buf = (_C_TYPES[kind] * n)()
+            buf = (self._c_types[kind] * n)()
             self._keep += [vr, buf]
             gather = np.array([slot_of[x] for x in group], dtype=np.intp)
             view = np.ctypeslib.as_array(buf)

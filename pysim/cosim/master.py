@@ -60,7 +60,6 @@ from pysim.cosim.block_component import BlockComponent
 from pysim.cosim.checkpoints import Checkpoints, Flush
 from pysim.cosim.component import order_by_type
 from pysim.cosim.errors import BlockError, ComponentError, RunInterrupted
-from pysim.cosim.fmu_component import FMUComponent
 from pysim.cosim.spec import ClassSpec, Endpoint, FMUSpec, SystemDescription
 from pysim.cosim.trace_buffer import TraceBuffer
 
@@ -121,8 +120,6 @@ class Master:
 
     # ------------------------------------------------------------ set-up
     def _create(self, name: str, spec: FMUSpec | ClassSpec) -> Any:
-        if isinstance(spec, FMUSpec):
-            return FMUComponent(name, spec.path, spec.md)
         return spec.create()
 
     def _instantiate(self) -> None:
@@ -137,14 +134,14 @@ class Master:
             names = [v.name for v in spec.variables.values()
                      if v.causality in PARAMETER_CAUSALITIES and v.type == "Real"]
             values = self.components[name].get(names) if names else []
-            self.model_parameters[name] = {spec.role_of(n): float(x) for n, x in zip(names, values)}
+            self.model_parameters[name] = {spec.role_of(n): float(x) for n, x in zip(names, values, strict=True)}
         for name in sysd.order:
             spec = sysd.blocks[name]
             model = None
             if spec.model_parameters:
                 plant = sysd.components[spec.model_from]
                 values = self.components[spec.model_from].get([plant.resolve(r) for r in spec.model_parameters])
-                model = {r: float(v) for r, v in zip(spec.model_parameters, values)}
+                model = {r: float(v) for r, v in zip(spec.model_parameters, values, strict=True)}
             block = BlockComponent(name, lambda spec=spec, model=model: spec.create(model), spec.inputs,
                                    spec.outputs, {})
             self.blocks[name] = block

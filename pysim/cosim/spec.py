@@ -50,6 +50,11 @@ class FMUSpec(_Common):
     md: ModelDescription | None = field(default=None, repr=False)
     parameters: dict[str, Any] = field(default_factory=dict)  # FMU variable names
     start: dict[str, Any] = field(default_factory=dict)  # FMU variable names
+    kind: Any = field(default=None, repr=False)  # pysim.cosim.fmu_kinds.FMUKind: version, interface, class
+
+    def create(self) -> Any:
+        """A new, not yet instantiated component of the class its FMI version and interface need."""
+        return self.kind.create(self.name, self.path, self.md)
 
     @property
     def initial_values(self) -> dict[str, Any]:
@@ -201,6 +206,7 @@ class SystemDescription:
         for name, spec in self.components.items():
             if isinstance(spec, FMUSpec):
                 lines.append(f"FMU   {name}: {spec.title}")
+                lines.append(f"        {spec.kind.describe()}")
                 if spec.initial_values:
                     lines.append(f"        set before init: {spec.initial_values}")
             elif isinstance(spec, ClassSpec):

@@ -42,6 +42,8 @@ from pysim.cosim.component import NUMERIC_TYPES, Variable, coerce, protocol_prob
 from pysim.cosim.errors import SystemFileError
 from pysim.cosim.fmu_binary import binary_problems
 from pysim.cosim.fmu_component import interface_of
+from pysim.cosim.fmu_kinds import TABLE_KEYS as FMU_TABLE_KEYS
+from pysim.cosim.fmu_kinds import UnsupportedFMU, fmu_kind
 from pysim.cosim.plugins import import_target, kwargs_problems, listing
 from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
 
@@ -51,7 +53,7 @@ FMU_DIR_ENV = "PYSIM_FMU_DIR"
 
 TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "analysis", "initial"}
 SIM_KEYS = {"step", "stop_time"}
-FMU_KEYS = {"fmu", "parameters", "start", "roles"}
+FMU_KEYS = {"fmu", "parameters", "start", "roles"} | FMU_TABLE_KEYS
 BLOCK_KEYS = {"block", "parameters", "model_from", "inputs"}
 CLASS_KEYS = {"component", "parameters", "start", "roles", "interface"}
 CONN_KEYS = {"from", "to", "delay", "convert"}
@@ -360,6 +362,10 @@ class _Builder:
                     self.problems.append(f"component '{name}': no variable '{role}'; variables that take a start "
                                          f"value: {listing(settable)}")
                 continue
+            if var.causality == "structuralParameter":
+                self.problems.append(f"component '{name}': '{role}' is a structural parameter (it sizes the FMU's arrays, "
+                                     f"laid out at load time from its start value {var.start}); it cannot be set")
+                continue
             if section == "parameters" and not var.is_parameter:
                 self.problems.append(f"component '{name}': '{role}' is not a settable parameter (causality "
                                      f"{var.causality}, variability {var.variability}); set states and inputs with 'start'")
@@ -379,25 +385,24 @@ class _Builder:
         unknown = set(table) - FMU_KEYS
         if unknown:
             hint = " (constant inputs of an FMU are 'start' values)" if "inputs" in unknown else ""
-            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for an FMU: {listing(FMU_KEYS)}{hint}")
+            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for an FMU: "
+                                 f"{listing(FMU_KEYS)}{hint}")
         md = self._model_description(name, table)
         if md is None:
             return
         path = self._fmu_path(table["fmu"])
-        if md.fmiVersion != "2.0":
-            self.problems.append(f"component '{name}': {path.name} is FMI {md.fmiVersion}; only FMI 2.0 is supported")
-            return
-        if md.coSimulation is None:
-            self.problems.append(f"component '{name}': {path.name} is not a co-simulation FMU (it only offers Model "
-                                 "Exchange); rebuild it with the Co-Simulation interface")
+        try:
+            kind = fmu_kind(md, table, path.name)
+        except UnsupportedFMU as exc:
+            self.problems.append(f"component '{name}': {exc}")
             return
         binary = binary_problems(path, md)
         if binary:
             self.problems += [f"component '{name}': {p}" for p in binary]
             return
-        variables = interface_of(md)
+        variables = kind.interface_of(md)
         roles = self._roles(name, table, variables, path.name)
-        spec = FMUSpec(name, variables, roles, path=path, md=md)
+        spec = FMUSpec(name, variables, roles, path=path, md=md, kind=kind)
         self._typed(name, spec, "parameters", table.get("parameters", {}))
         self._typed(name, spec, "start", table.get("start", {}))
         self.components[name] = spec
@@ -464,7 +469,8 @@ class _Builder:
     def _block_component(self, name: str, table: dict[str, Any]) -> None:
         unknown = set(table) - BLOCK_KEYS
         if unknown:
-            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for a block: {listing(BLOCK_KEYS)}")
+            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for a block: "
+                                 f"{listing(BLOCK_KEYS)}")
         target = table["block"]
         cls, problem = import_target(target, "block")
         if problem:
@@ -504,7 +510,8 @@ class _Builder:
         spec.max_step = getattr(instance, "max_step", None)
         for k in constants:
             if k not in spec.inputs:
-                self.problems.append(f"component '{name}': constant input '{k}' is not an input of {target}; inputs: {listing(spec.inputs)}")
+                self.problems.append(f"component '{name}': constant input '{k}' is not an input of {target}; "
+                                     f"inputs: {listing(spec.inputs)}")
         self.components[name] = spec
 
     def _provisional_model(self, name: str, spec: BlockSpec) -> dict[str, float] | None:
@@ -628,7 +635,8 @@ class _Builder:
             if x not in self.components:
                 self.problems.append(f"order: no component '{x}'; blocks: {listing(blocks)}")
             elif x not in blocks:
-                self.problems.append(f"order: '{x}' is not a block; only blocks are ordered (the others step together after them)")
+                self.problems.append(f"order: '{x}' is not a block; only blocks are ordered "
+                                     "(the others step together after them)")
         dup = sorted({x for x in order if order.count(x) > 1})
         if dup:
             self.problems.append(f"order lists {dup} more than once")
@@ -918,16 +926,14 @@ def read_model_values(plant: FMUSpec | ClassSpec, roles: Sequence[str]) -> dict[
             else:
                 raise KeyError(f"'{plant.name}' declares no start value for '{r}'")
         return values
-    from pysim.cosim.fmu_component import FMUComponent
-
     missing = [r for r in roles if plant.resolve(r) not in plant.variables]
     if missing:
         raise KeyError(f"'{plant.name}' ({plant.path.name}) has no variable(s) {missing}; map them with roles")
-    comp = FMUComponent(plant.name, plant.path, plant.md)
+    comp = plant.create()
     try:
         comp.instantiate()
         comp.setup(0.0, 1.0, plant.initial_values)
         values = comp.get([plant.resolve(r) for r in roles])
-        return {r: float(v) for r, v in zip(roles, values)}
+        return {r: float(v) for r, v in zip(roles, values, strict=True)}
     finally:
         comp.close()

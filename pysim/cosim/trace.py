@@ -60,6 +60,12 @@ def _batch(data: np.ndarray, columns: list[str]) -> Any:
                                       names=columns)
 
 
+def _csv_name(name: str) -> str:
+    """A header field as CSV (RFC 4180) writes it: quoted when it holds a comma or a quote, as an
+    FMI 3.0 array element does (``plant.M[1,2]``)."""
+    return '"' + name.replace('"', '""') + '"' if ("," in name or '"' in name) else name
+
+
 class TraceWriter:
     """Appends rows ``data[written:upto]`` to a CSV file (header written at creation); ``data`` is
     the run's :class:`~pysim.cosim.trace_buffer.TraceBuffer` or any array of its rows."""
@@ -71,7 +77,7 @@ class TraceWriter:
         self.rows_on_disk = 0
         self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self._size = 0
-        self._append((",".join(columns) + "\n").encode())
+        self._append((",".join(map(_csv_name, columns)) + "\n").encode())
 
     def _append(self, payload: Any) -> None:
         view = memoryview(payload)
@@ -98,7 +104,7 @@ class TraceWriter:
         if bad.size:
             pieces = text.split(b"null")
             names = [b"nan" if np.isnan(x) else (b"inf" if x > 0 else b"-inf") for x in bad.tolist()]
-            text = b"".join(p + n for p, n in zip(pieces, names)) + pieces[-1]
+            text = b"".join(p + n for p, n in zip(pieces, names, strict=False)) + pieces[-1]  # one piece more
         return text
 
     def flush(self, data: np.ndarray, upto: int) -> None:
