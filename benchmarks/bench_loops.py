@@ -11,11 +11,13 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (c)  our master on the three-FMU bench chain (Acrobot + ServoPID + WashoutFilter + Python blocks)
   (a-py), (a0-py), (c-py): the same with the pure-Python loop (PYSIM_NATIVE=0)
   (a-gen) (a) with the controller's torque law as CasADi-generated C (controller.generated = true)
+  (a0-3), (b-3): (a0) and (b) with an FMI 3.0 Co-Simulation Acrobot (``--fmi3 PATH``), beside
+         the FMI 2.0 rows
 
 The cases run round-robin.  Then the recording cost (trace.csv as written now, by pyarrow's CSV
 writer and by the former per-value repr), the VNHC controller's step, and the full CLI run of
-Fig. 5 (--no-plots, trace.csv written, imports included).  The machine may be shared: each case runs --repeat times and the MEDIAN is
-reported (the best in brackets).  Nothing fails on time.
+Fig. 5 (--no-plots, trace.csv written, imports included).  The machine may be shared: each case
+runs --repeat times and the MEDIAN is reported (the best in brackets).  Nothing fails on time.
 
 Run: ``python benchmarks/bench_loops.py [--fig5 PATH] [--bench PATH] [--repeat N]``.
 """
@@ -47,9 +49,9 @@ from pysim.cosim.trace import ParquetTraceWriter, TraceWriter  # noqa: E402
 STEP, STOP = 0.002, 30.0
 
 
-def alone() -> dict:
+def alone(fmu: str = "${FMU_DIR}/Acrobot.fmu") -> dict:
     return {"simulation": {"step": STEP, "stop_time": STOP},
-            "components": {"plant": {"fmu": "${FMU_DIR}/Acrobot.fmu", "start": {"q_u": 0.3}}}}
+            "components": {"plant": {"fmu": fmu, "start": {"q_u": 0.3}}}}
 
 
 def system_for(path: Path) -> tuple[SystemDescription, str]:
@@ -108,6 +110,7 @@ def main(
     fig5: Annotated[Path, typer.Option(help="Scenario for case (a).")] = REPO / "scenarios/fig5_injection.toml",
     bench: Annotated[Path, typer.Option(help="Scenario for case (c).")] = REPO / "scenarios/bench_servo.toml",
     repeat: Annotated[int, typer.Option(help="Runs per case; the median is reported.")] = 5,
+    fmi3: Annotated[Path | None, typer.Option(help="An FMI 3.0 Co-Simulation Acrobot for cases (a0-3), (b-3).")] = None,
 ) -> None:
     """Print µs/step, ratio to fmpy and real-time factor (30 s at 2 ms = 15,000 steps)."""
     from fmpy import simulate_fmu
@@ -131,6 +134,12 @@ def main(
         ("(a0-py) Python loop, Acrobot alone", "no blocks", master_run(sys_a0, False)),
         ("(c-py)  Python loop, 3-FMU chain", label_c, master_run(sys_c, False)),
     ]
+    if fmi3 is not None:
+        sys_3 = build_system(alone(str(fmi3.resolve())), REPO)
+        cases += [(f"(a0-3) {loop}, FMI 3.0 Acrobot alone", fmi3.name, master_run(sys_3, native)),
+                  ("(b-3)  fmpy.simulate_fmu, FMI 3.0 Acrobot", "output_interval 2 ms",
+                   lambda: simulate_fmu(str(fmi3), step_size=STEP, stop_time=STOP, output_interval=STEP,
+                                        start_values={"q_u": 0.3}))]
     if "controller" in sys_a.blocks:
         sys_gen = load_system(fig5, {"controller.generated": True}, STEP, STOP)
         cases.insert(4, ("(a-gen) native, generated controller", label_a, master_run(sys_gen, native)))
@@ -149,6 +158,8 @@ def main(
         wall = statistics.median(walls)
         print(f"{name:38s} {wall / n * 1e6:9.2f} {min(walls) / n * 1e6:8.2f} {wall / base:7.2f} {STOP / wall:10.1f} "
               f"{wall:8.3f}  {label}")
+    if fmi3 is None:
+        print("(no FMI 3.0 rows: give an FMI 3.0 Co-Simulation Acrobot with --fmi3 PATH)")
 
     trace = Master(sys_a).run(None)
     with tempfile.TemporaryDirectory() as tmp:
@@ -175,7 +186,7 @@ def main(
         ctl = VNHCController(model=AcrobotParams.table_one().as_dict(), generated=generated)
         ctl.reset(0.0, u)
         ctl.step(0.1, u, y)  # the generated one compiles (or loads its cached library) here
-        per = [t / 100_000 for t in timeit.repeat(lambda: ctl.step(0.1, u, y), number=100_000, repeat=repeat)]
+        per = [t / 100_000 for t in timeit.repeat(lambda ctl=ctl: ctl.step(0.1, u, y), number=100_000, repeat=repeat)]
         what = "generated C" if generated else "Python"
         print(f"VNHC controller step (torque mode, {what:11s}): {statistics.median(per) * 1e6:.2f} µs/call "
               f"[{min(per) * 1e6:.2f}]")

@@ -237,7 +237,7 @@ def test_check_prints_each_fmus_version_interface_and_loop(c_fmu_dir, tmp_path):
     proc = run_cli(tmp_path, data, "check")
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
-    assert "FMI 3.0 Co-Simulation: fixed-step co-simulation, stepped on the Python path" in out
+    assert "FMI 3.0 Co-Simulation: fixed-step co-simulation, stepped in the native core (when built)" in out
     assert "Event Mode after each step that needs it (event_mode = true)" in out
     assert "FMI 2.0 Co-Simulation: fixed-step co-simulation, stepped in the native core" in out
     assert "FMI 1.0 Co-Simulation: fixed-step co-simulation, stepped on the Python path" in out

@@ -13,9 +13,9 @@ per-tick buffers) is reused as is, over the FMI 1.0 functions.  What differs is 
   ``fmiResetSlave``, ``fmiTerminateSlave``, ``fmiFreeSlaveInstance``.  A value set after
   initialization is therefore only accepted for inputs (the FMU's rule), e.g. not a state
   from an ``[initial]`` provider;
-* the native stepping core calls FMI 2.0 function types (an ``fmi2Boolean`` is an int, and
-  ``fmi2DoStep``'s flag too), so an FMI 1.0 FMU runs on the Python path for stepped
-  components; ``pysim check`` says so.
+* the native stepping core calls FMI 2.0 and 3.0 function types (an ``fmi2Boolean`` is an int,
+  and ``fmi2DoStep``'s flag too; FMI 1.0's are chars), so an FMI 1.0 FMU runs on the Python
+  path for stepped components, beside the native units; ``pysim check`` says so.
 """
 
 from __future__ import annotations

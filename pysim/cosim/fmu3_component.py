@@ -23,12 +23,9 @@ What FMI 3.0 changes for a master, and what this class does with it:
   anyway is an error;
 * the resources folder is passed as a path (FMI 3.0), the ``instantiationToken`` as fmpy does.
 
-Why not the native stepping core: its units call FMI 2.0's ``fmi2DoStep`` and the three
-FMI 2.0 getters and setters through one C signature each; an FMI 3.0 unit needs another
-``DoStep`` (four out-parameters, Event Mode after it) and up to eleven typed getters and
-setters with an ``nValues`` argument.  FMI 3.0 components therefore run on the engine's
-Python path for stepped components (the native core still runs the FMI 2.0 FMUs and the
-blocks of the same system); ``pysim check`` says so.
+The native stepping core runs FMI 3.0 units too (``core.c``: ``fmi3DoStep``, Event Mode after
+it, and each typed group of :meth:`FMU3Component.bind` with its C type), on the same buffers as
+the Python methods here, which stay the reference and the fallback (``native=False``).
 """
 
 from __future__ import annotations
@@ -62,7 +59,7 @@ from fmpy.model_description import ModelDescription, ModelVariable, read_model_d
 
 from pysim.cosim.component import Variable
 from pysim.cosim.errors import STATUS_NAMES, ComponentError
-from pysim.cosim.fmu_component import LOG_LINES_KEPT, extracted_dir, variable_unit
+from pysim.cosim.fmu_component import LOG_LINES_KEPT, _untyped, extracted_dir, variable_unit
 
 FMI3_WARNING, FMI3_ERROR, FMI3_FATAL = 1, 3, 4
 NUMERIC_C_TYPES = {"Float32": fmi3Float32, "Float64": fmi3Float64, "Int8": fmi3Int8, "UInt8": fmi3UInt8,
@@ -132,6 +129,10 @@ def interface_of3(md: ModelDescription) -> dict[str, Variable]:
     return out
 
 
+def _address(fn: Any) -> int:
+    return ctypes.cast(fn, ctypes.c_void_p).value
+
+
 class _Element:
     """Where one engine variable lives: its FMI variable and its index among that variable's values."""
 
@@ -155,8 +156,10 @@ class _Group:
             self.offset[v.valueReference] = n
             n += int(np.prod(v.shape)) if v.shape else 1
         self.n = n
-        self.buf = (NUMERIC_C_TYPES[call_type] * n)()
-        self.view = np.ctypeslib.as_array(self.buf) if n else np.zeros(0)
+        # A plain numpy array handed to C by address: numpy casts it to and from float64 fast
+        # (a view of a ctypes array of a narrow type is cast 10-20x slower, measured).
+        self.view = np.zeros(n, dtype=np.dtype(NUMERIC_C_TYPES[call_type]))
+        self.buf = ctypes.c_void_p(self.view.ctypes.data)
 
 
 class FMU3Component:
@@ -226,6 +229,9 @@ class FMU3Component:
             raise ComponentError(self.name, None, "fmi3InstantiateCoSimulation", FMI3_ERROR, self.log,
                                  "the FMU returned no instance") from None
         self._c = self._slave.component
+        # fmi3DoStep's out-parameters, allocated once (the loop passes the same pointers every tick)
+        self._flags = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64())
+        self._flag_refs = tuple(ctypes.byref(f) for f in self._flags)
         self._shadow = {}
         self._failed_status = 0
         self._initialized = False
@@ -268,8 +274,10 @@ class FMU3Component:
                 flat = [ctypes.string_at(p, s) if p else b"" for p, s in zip(buf, sizes, strict=True)]
             return {v.valueReference: [x] for v, x in zip(variables, flat, strict=True)}
         group = _Group(call_type, variables)
-        self._check(self._fns[fn](self._c, group.vr, len(variables), group.buf, group.n), fn, self._time)
-        values = [bool(x) if call_type == "Boolean" else x for x in group.buf]
+        status = _untyped(self._fns[fn])(ctypes.c_void_p(self._c), group.vr, ctypes.c_size_t(len(variables)), group.buf,
+                                         ctypes.c_size_t(group.n))
+        self._check(status, fn, self._time)
+        values = group.view.tolist()
         return {v.valueReference: values[group.offset[v.valueReference]:][:int(np.prod(v.shape)) if v.shape else 1]
                 for v in variables}
 
@@ -380,6 +388,8 @@ class FMU3Component:
         self._readers: list[tuple[Any, tuple, np.ndarray, np.ndarray, np.ndarray, str]] = []
         self._writers: list[tuple[Any, tuple, np.ndarray, np.ndarray, np.ndarray, str]] = []
         self._groups: list[_Group] = []
+        self._native_groups: list[tuple] = []  # what native_unit hands to the C core, group by group
+        self.native_group_names: list[str] = []
         for names, slots, readers in ((list(outputs), list(range(out_start, out_start + len(outputs))), self._readers),
                                       (list(inputs), list(in_slots), self._writers)):
             for call_type, variables in self._whole(names).items():
@@ -390,7 +400,7 @@ class FMU3Component:
                 signal_idx = np.array([p[0] for p in pairs], dtype=np.intp)
                 buf_idx = np.array([p[1] for p in pairs], dtype=np.intp)
                 verb = "Get" if readers is self._readers else "Set"
-                fn = self._fns[f"fmi3{verb}{call_type}"]
+                fn = _untyped(self._fns[f"fmi3{verb}{call_type}"])
                 args = (c, group.vr, ctypes.c_size_t(len(variables)), group.buf, ctypes.c_size_t(group.n))
                 if verb == "Set":  # start from the FMU's current values: an unbound element changes nothing
                     current = self._get_whole(call_type, variables)
@@ -398,6 +408,14 @@ class FMU3Component:
                         o = group.offset[v.valueReference]
                         group.view[o:o + len(current[v.valueReference])] = current[v.valueReference]
                 readers.append((fn, args, group.view, buf_idx, signal_idx, f"fmi3{verb}{call_type}"))
+                self._native_groups.append((verb == "Set", call_type, _address(self._fns[f"fmi3{verb}{call_type}"]),
+                                            group.vr, len(variables), group.buf.value, group.n, buf_idx, signal_idx))
+                self.native_group_names.append(f"fmi3{verb}{call_type}")
+        # Outputs of a narrow type are copied element by element from a list: numpy's cast of a
+        # small int8/uint16/bool array to float64 costs 10-20 us a call here, the loop 1-5 (measured).
+        self._narrow = [(fn, args, view.tolist, list(zip(signal_idx.tolist(), buf_idx.tolist(), strict=True)), label)
+                        for fn, args, view, buf_idx, signal_idx, label in self._readers if view.dtype != np.float64]
+        self._readers = [r for r in self._readers if r[2].dtype == np.float64]
         self._signals = signals
 
     # ------------------------------------------------------------ per tick
@@ -409,6 +427,13 @@ class FMU3Component:
             if status:
                 self._check(status, label, t)
             s[signal_idx] = view[buf_idx]
+        for fn, args, values, pairs, label in self._narrow:
+            status = fn(*args)
+            if status:
+                self._check(status, label, t)
+            x = values()
+            for slot, k in pairs:
+                s[slot] = x[k]
 
     def write_inputs(self, t: float) -> None:
         """The bound inputs from the signal vector to the FMU (float64 cast to each C type as numpy casts)."""
@@ -422,9 +447,8 @@ class FMU3Component:
     def do_step(self, t: float, h: float) -> None:
         """fmi3DoStep from ``t`` over ``h``; Event Mode after it when used and asked for."""
         self._time = t
-        event, terminate, early, last = fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()
-        status = self._fns["fmi3DoStep"](self._c, t, h, True, ctypes.byref(event), ctypes.byref(terminate),
-                                         ctypes.byref(early), ctypes.byref(last))
+        event, terminate, early, last = self._flags
+        status = self._fns["fmi3DoStep"](self._c, t, h, True, *self._flag_refs)
         if status:
             self._check(status, "fmi3DoStep", t)
         if terminate.value:
@@ -439,6 +463,29 @@ class FMU3Component:
             self._time = t + h
             self._check(self._fns["fmi3EnterEventMode"](self._c), "fmi3EnterEventMode", t + h)
             self._update_discrete_states()
+
+    def native_unit(self) -> dict[str, Any]:
+        """What :mod:`pysim.cosim.native` needs to do this FMU's per-tick calls in C (after bind):
+        the life-cycle functions and the groups :meth:`bind` allocated (kept alive here), so the
+        C core and the Python path exchange the same buffers."""
+        return {"fmi": 3, "instance": self._c if isinstance(self._c, int) else self._c.value,
+                "event_mode": self.event_mode, "do_step": _address(self._fns["fmi3DoStep"]),
+                "enter_event_mode": _address(self._fns["fmi3EnterEventMode"]),
+                "update_discrete_states": _address(self._fns["fmi3UpdateDiscreteStates"]),
+                "enter_step_mode": _address(self._fns["fmi3EnterStepMode"]), "groups": self._native_groups}
+
+    def native_failed(self, status: int, function: str, t: float) -> None:
+        """Raise the error the Python path raises for ``function`` failing at ``t`` in the C core."""
+        self._time = t
+        self._failed_status = max(self._failed_status, FMI3_ERROR)
+        if function == "fmi3DoStep (terminateSimulation)":
+            raise ComponentError(self.name, t, "fmi3DoStep", status, self.log,
+                                 f"the FMU asked to terminate the simulation (last successful time {t:.6g} s)")
+        if function == "fmi3DoStep (earlyReturn)":
+            raise ComponentError(self.name, t, "fmi3DoStep", FMI3_ERROR, self.log,
+                                 f"the FMU returned early at {t:.6g} s although earlyReturnAllowed is false")
+        self._check(status, function, t)
+        raise ComponentError(self.name, t, function, FMI3_ERROR, self.log, "the FMU asked to terminate the simulation")
 
     def events(self) -> list[dict]:
         return []

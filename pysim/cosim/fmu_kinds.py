@@ -5,8 +5,9 @@ on what an FMU is and how it runs, and a new kind (FMI 1.0/2.0/3.0 Model Exchang
 by the engine) is then one more branch of :func:`fmu_kind`, not edits across the engine.
 Everything that stays unsupported is refused here by name, with what works instead.
 
-Supported: FMI 1.0 Co-Simulation (stand-alone), FMI 2.0 Co-Simulation (the native stepping core
-when built) and FMI 3.0 Co-Simulation (every type, arrays, Event Mode on request).
+Supported: FMI 1.0 Co-Simulation (stand-alone; the Python path), FMI 2.0 and FMI 3.0
+Co-Simulation (the native stepping core when built; FMI 3.0 with every type, arrays, Event Mode on
+request).
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ class FMUKind:
     def describe(self) -> str:
         """One line for ``pysim check``: what the engine will do with this FMU."""
         where = ("stepped in the native core (when built)" if self.native
-                 else "stepped on the Python path (the native core runs FMI 2.0 Co-Simulation only)")
+                 else "stepped on the Python path (the native core runs FMI 2.0 and 3.0 Co-Simulation)")
         extra = f", {self.details}" if self.details else ""
         interface = {"CoSimulation": "Co-Simulation", "ModelExchange": "Model Exchange"}.get(self.interface, self.interface)
         return f"FMI {self.fmi_version} {interface}: fixed-step co-simulation, {where}{extra}"
@@ -81,7 +82,7 @@ def _fmi3_cs(md: ModelDescription, table: Mapping[str, Any], fmu: str) -> FMUKin
     details = ("Event Mode after each step that needs it (event_mode = true)" if event_mode
                else "events handled inside fmi3DoStep" + (" (the FMU offers Event Mode: event_mode = true uses it)"
                                                            if md.coSimulation.hasEventMode else ""))
-    return FMUKind("3.0", "CoSimulation", FMU3Component, interface_of3, native=False,
+    return FMUKind("3.0", "CoSimulation", FMU3Component, interface_of3, native=True,
                    options={"event_mode": event_mode}, details=details)
 
 

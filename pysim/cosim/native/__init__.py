@@ -2,7 +2,8 @@
 master's fast loop.
 
 Why: see ``core.c``.  The master's semantics are not re-implemented here, only re-scheduled:
-the C core does what each FMUComponent's ``do_step``/``read_outputs``/``write_inputs`` and each
+the C core does what each FMUComponent's (FMI 2.0) and FMU3Component's (FMI 3.0)
+``do_step``/``read_outputs``/``write_inputs`` and each
 BlockComponent's ``write_inputs``/``read_outputs`` would do, in the same order, on the same
 buffers, and everything else (initialization, flushing, progress, Python stepped components such
 as the HIL bench) stays in Python.  Two schedules:
@@ -41,7 +42,11 @@ HEADERS = (HERE / "core.h",)
 LIB_PATH = HERE.parents[2] / "build" / "native" / "libpysim_core.so"
 ENV = "PYSIM_NATIVE"
 KINDS = ("Real", "Integer", "Boolean")
-FUNCTIONS = ["fmi2DoStep"] + [f"fmi2Get{k}" for k in KINDS] + [f"fmi2Set{k}" for k in KINDS]
+FUNCTIONS = ["fmi2DoStep"] + [f"fmi2Get{k}" for k in KINDS] + [f"fmi2Set{k}" for k in KINDS] + [
+    "fmi3DoStep", "fmi3DoStep (terminateSimulation)", "fmi3DoStep (earlyReturn)", "fmi3EnterEventMode",
+    "fmi3UpdateDiscreteStates", "fmi3EnterStepMode"]  # core.h's F_* and F3_* codes
+F3_GROUP = 100  # a failing FMI 3.0 group: F3_GROUP + its index in the unit's groups
+CTYPES = ("Float32", "Float64", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64", "Boolean")
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
 
 _p, _i64, _i32, _f64 = ctypes.c_void_p, ctypes.c_int64, ctypes.c_int32, ctypes.c_double
@@ -50,7 +55,14 @@ _p, _i64, _i32, _f64 = ctypes.c_void_p, ctypes.c_int64, ctypes.c_int32, ctypes.c
 class _Unit(ctypes.Structure):
     _fields_ = [("instance", _p), ("do_step", _p), ("get", _p * 3), ("set", _p * 3),
                 ("out_start", _i64), ("n_out", _i64 * 3), ("out_vr", _p * 3), ("out_buf", _p * 3),
-                ("n_in", _i64 * 3), ("in_vr", _p * 3), ("in_slot", _p * 3), ("in_buf", _p * 3)]
+                ("n_in", _i64 * 3), ("in_vr", _p * 3), ("in_slot", _p * 3), ("in_buf", _p * 3),
+                ("fmi3", _i32), ("event_mode", _i32), ("do_step3", _p), ("enter_event", _p), ("update_discrete", _p),
+                ("enter_step", _p), ("n_groups", _i64), ("groups", _p)]
+
+
+class _Group3(ctypes.Structure):
+    _fields_ = [("input", _i32), ("ctype", _i32), ("fn", _p), ("vr", _p), ("nvr", _i64), ("buf", _p), ("nvalues", _i64),
+                ("n", _i64), ("buf_idx", _p), ("slot", _p)]
 
 
 class _Core(ctypes.Structure):
@@ -160,8 +172,11 @@ class NativeLoop:
         self.others = [c for c in comps if c not in self.fmus]
         units = (_Unit * max(1, len(self.fmus)))()
         self._keep: list[Any] = [units]
-        for unit, comp in zip(units, self.fmus):
+        for unit, comp in zip(units, self.fmus, strict=False):  # units has one entry even for no FMU
             info = comp.native_unit()
+            if info.get("fmi") == 3:
+                self._fill_fmi3(unit, info)
+                continue
             unit.instance, unit.do_step, unit.out_start = info["instance"], info["do_step"], info["out_start"]
             for j, kind in enumerate(KINDS):
                 unit.get[j], unit.set[j] = info["get"][kind], info["set"][kind]
@@ -181,7 +196,7 @@ class NativeLoop:
         self._keep += [delay_src, rec_idx, s]
         self.block_names = list(master.blocks)
         table = (_PyBlock * max(1, len(self.block_names)))()
-        for entry, block in zip(table, master.blocks.values()):
+        for entry, block in zip(table, master.blocks.values(), strict=False):
             step, u, y, slots = block.native_block()
             if not (u.flags.c_contiguous and u.dtype == np.float64):
                 raise ValueError(f"block '{block.name}': the native core needs a C-contiguous float64 input buffer")
@@ -198,6 +213,21 @@ class NativeLoop:
         self._follow()
         self.ref = ctypes.byref(self.core)
 
+    def _fill_fmi3(self, unit: _Unit, info: dict[str, Any]) -> None:
+        """An FMI 3.0 unit: its life-cycle functions and one Group3 per typed get/set (see core.h)."""
+        unit.fmi3, unit.event_mode, unit.instance = 1, int(info["event_mode"]), info["instance"]
+        unit.do_step3, unit.enter_event = info["do_step"], info["enter_event_mode"]
+        unit.update_discrete, unit.enter_step = info["update_discrete_states"], info["enter_step_mode"]
+        groups = (_Group3 * max(1, len(info["groups"])))()
+        for g, (is_input, call_type, fn, vr, nvr, buf, nvalues, buf_idx, slots) in zip(groups, info["groups"], strict=False):
+            buf_idx = np.ascontiguousarray(buf_idx, dtype=np.int64)
+            slots = np.ascontiguousarray(slots, dtype=np.int64)
+            self._keep += [buf_idx, slots]
+            g.input, g.ctype, g.fn, g.vr, g.nvr = int(is_input), CTYPES.index(call_type), fn, _addr(vr), nvr
+            g.buf, g.nvalues, g.n, g.buf_idx, g.slot = buf, nvalues, len(buf_idx), _addr(buf_idx), _addr(slots)
+        self._keep.append(groups)
+        unit.n_groups, unit.groups = len(info["groups"]), ctypes.addressof(groups)
+
     def _follow(self) -> None:
         """Point the core at the buffer's current chunk (after a checkpoint may have started one)."""
         chunk = self.buffer.current
@@ -210,7 +240,9 @@ class NativeLoop:
         if rc:
             core = self.core
             self._sync()
-            self.fmus[core.fail_unit].native_failed(core.fail_status, FUNCTIONS[core.fail_function], core.fail_time)
+            comp, code = self.fmus[core.fail_unit], core.fail_function
+            function = comp.native_group_names[code - F3_GROUP] if code >= F3_GROUP else FUNCTIONS[code]
+            comp.native_failed(core.fail_status, function, core.fail_time)
             raise RuntimeError(f"native core: {FUNCTIONS[core.fail_function]} failed with status "
                                f"{core.fail_status} but the component raised nothing")  # pragma: no cover
 
@@ -277,7 +309,7 @@ class NativeLoop:
                 elif method == "do_step":
                     calls.append(lambda k, tp, t, dt, f=seg.do_step: f(tp, dt))
                 else:
-                    calls.append(lambda k, tp, t, dt, f=getattr(seg, method): f(t))
+                    calls.append(lambda k, tp, t, dt, f=getattr(seg, method): f(t))  # noqa: B008 (bound now, on purpose)
             return calls
 
         steps, reads, writes = phase(lib.pysim_step, "do_step"), phase(lib.pysim_read, "read_outputs"), \
