@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -129,6 +130,8 @@ def test_a_wrong_instantiation_token_fails_with_the_fmus_own_message(c_fmu_dir, 
 def test_event_mode_through_the_api_is_bit_identical_to_fmpy(c_fmu_dir, native):
     fmu = str(c_fmu_dir / "TypedIO3.fmu")
     loaded = pysim.load(system({"t3": {"fmu": fmu, "event_mode": True}}))
+    reloaded = pysim.load(tomllib.loads(loaded.to_toml()))  # as from the run folder's system.toml
+    assert reloaded.fmus["t3"].kind.options == {"event_mode": True}
     result = pysim.simulate(loaded, native=native)
     assert result.status == "completed", result.error
     ref = simulate_fmu(fmu, step_size=H, stop_time=1.0, output_interval=H, output=NUMERIC, use_event_mode=True)
@@ -152,6 +155,19 @@ def test_without_event_mode_the_fmu_handles_its_events_the_same(c_fmu_dir):
     for name in ("ticks", "crossings"):
         assert np.array_equal(ref[name].astype(float), without.signal(f"t3.{name}")), name
         assert np.array_equal(with_mode.signal(f"t3.{name}"), without.signal(f"t3.{name}")), name
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_a_failing_or_terminating_step_is_reported_alike_by_both_loops(c_fmu_dir, native):
+    fmu = str(c_fmu_dir / "TypedIO3.fmu")
+    failed = pysim.simulate(pysim.load(system({"t3": {"fmu": fmu, "parameters": {"fail_at": 0.5}}})), native=native)
+    assert failed.status == "failed"
+    assert "component 't3': fmi3DoStep returned fmi3Error at t=0.5 s" in failed.error
+    assert "failing as asked: t = 0.51 > fail_at = 0.5" in failed.error  # the FMU's own log
+    assert len(failed.time) == 51  # rows 0 .. 0.5 s
+    stopped = pysim.simulate(pysim.load(system({"t3": {"fmu": fmu, "parameters": {"stop_at": 0.25}}})), native=native)
+    assert stopped.status == "failed"
+    assert "fmi3DoStep returned fmi3OK at t=0.25 s: the FMU asked to terminate the simulation" in stopped.error
 
 
 # ------------------------------------------------------------------ arrays: connected element by element
@@ -203,7 +219,7 @@ def test_every_fmi3_type_is_range_checked_with_the_variable_named(c_fmu_dir):
 def _with_clock(member: str, data: bytes) -> bytes:
     if member != "modelDescription.xml":
         return data
-    return data.replace(b"  </ModelVariables>", b'    <Clock name="tick" valueReference="40" causality="input" '
+    return data.replace(b"  </ModelVariables>", b'    <Clock name="tick" valueReference="90" causality="input" '
                         b'variability="discrete" intervalVariability="constant" intervalDecimal="0.1" />\n  </ModelVariables>')
 
 

@@ -864,6 +864,7 @@ class _Builder:
                 for key in ("parameters", "start", "roles"):
                     if raw.get(key):
                         entry[key] = dict(raw[key])
+                entry.update({key: raw[key] for key in sorted(FMU_TABLE_KEYS) if key in raw})
             elif isinstance(spec, ClassSpec):
                 entry = {"component": spec.target}
                 if spec.parameters:

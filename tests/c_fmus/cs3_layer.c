@@ -236,7 +236,13 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     if (communicationStepSize <= 0) return fail(c, "fmi3DoStep: step size %g <= 0", communicationStepSize);
     if (fabs(currentCommunicationPoint - c->time) > 1e-9 * (1 + fabs(c->time)))
         return fail(c, "fmi3DoStep: communication point %.17g, but the FMU is at %.17g", currentCommunicationPoint, c->time);
-    if (M.step(c, currentCommunicationPoint, communicationStepSize)) {
+    const int stepped = M.step(c, currentCommunicationPoint, communicationStepSize);
+    if (stepped == STEP_FAIL) return fmi3Error;
+    if (stepped == STEP_TERMINATE) {
+        *terminateSimulation = fmi3True;
+        return fmi3OK;
+    }
+    if (stepped) {
         c->event_pending = 1;
         if (c->event_mode_used) {
             *eventHandlingNeeded = fmi3True;

@@ -41,6 +41,8 @@ typedef union {
 
 typedef struct Instance3 Instance3;
 
+enum { STEP_FAIL = -1, STEP_TERMINATE = -2 };
+
 typedef struct {
     const char *token; /* the instantiationToken */
     int n_vars;        /* VARS[0] .. VARS[n_vars - 1]; VARS[vr].name NULL: no such vr */
@@ -50,7 +52,8 @@ typedef struct {
     /* From the inputs, parameters and discrete states: the outputs (after set, step, update). */
     void (*calculate)(Instance3 *c);
     /* Advance the continuous part from t to t + h; return 1 if an event falls at t + h (its
-     * discrete update is then done by update(), now or in Event Mode). */
+     * discrete update is then done by update(), now or in Event Mode), STEP_FAIL to fail the
+     * step (after logging why), STEP_TERMINATE to ask the importer to stop. */
     int (*step)(Instance3 *c, double t, double h);
     /* The discrete update at an event; sets c->next_event_time (or leaves it at +inf). */
     void (*update)(Instance3 *c);

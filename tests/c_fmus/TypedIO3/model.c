@@ -11,6 +11,8 @@
  *   o_bool = flag xor b_in xor (ticks odd)                     o_mode = mode (Enumeration)
  *   w[i] = gain v[i] + i + t  (i = 1..n)      M[r, j] = 10 r + j + t  (r = 1..2, j = 1..n)
  *   label_len = strlen(label)                 blob_sum = sum of the bytes of blob
+ * The step ending past fail_at fails (fmi3Error, logged), the one past stop_at asks to terminate
+ * (both off by default: negative).
  * n (UInt64, structural parameter, start 3) sizes v, w and M. With Event Mode the events'
  * discrete update happens in fmi3UpdateDiscreteStates, without it at the end of fmi3DoStep:
  * the outputs at a communication point are the same either way.
@@ -24,7 +26,7 @@
 
 enum { TIME, N, GAIN, K32, I8, U8, I16, U16, I32, U32, I64, U64, FLAG, MODE, LABEL, BLOB, U, V, PERIOD, SCALE,
        Y64, Y32, O_I8, O_U8, O_I16, O_U16, O_I32, O_U32, O_I64, O_U64, O_BOOL, O_MODE, W, MAT, LABEL_LEN, BLOB_SUM,
-       CROSSINGS, TICKS, I_IN, B_IN, N_VARS };
+       CROSSINGS, TICKS, I_IN, B_IN, FAIL_AT, STOP_AT, N_VARS };
 enum { X_TICKS, X_CROSSINGS, X_NEXT_TICK, X_TIME_EVENT, X_STATE_EVENT };
 
 #define PI 3.14159265358979323846
@@ -70,6 +72,8 @@ static const Var3 vars[N_VARS] = {
     [TICKS] = {"ticks", T_INT32, C_OUTPUT, 0, NULL, 0, {0}, {0}},
     [I_IN] = {"i_in", T_INT32, C_INPUT, 0, NULL, 0, {0}, {0}},
     [B_IN] = {"b_in", T_BOOLEAN, C_INPUT, 0, NULL, 0, {0}, {0}},
+    [FAIL_AT] = {"fail_at", T_FLOAT64, C_PARAMETER, -1, NULL, 0, {0}, {0}},
+    [STOP_AT] = {"stop_at", T_FLOAT64, C_PARAMETER, -1, NULL, 0, {0}, {0}},
 };
 
 static int instantiate(Instance3 *c, const char *resource_path) {
@@ -128,6 +132,11 @@ static void calculate(Instance3 *c) {
 
 static int step(Instance3 *c, double t, double h) {
     const double t1 = t + h;
+    if (c->v[FAIL_AT][0].f >= 0 && t1 > c->v[FAIL_AT][0].f + 1e-12) {
+        log3(c, fmi3Error, "failing as asked: t = %g > fail_at = %g", t1, c->v[FAIL_AT][0].f);
+        return STEP_FAIL;
+    }
+    if (c->v[STOP_AT][0].f >= 0 && t1 > c->v[STOP_AT][0].f + 1e-12) return STEP_TERMINATE;
     c->x[X_TIME_EVENT] = t1 >= c->x[X_NEXT_TICK] - 1e-12;
     c->x[X_STATE_EVENT] = z(t) < 0 && z(t1) >= 0;
     return c->x[X_TIME_EVENT] || c->x[X_STATE_EVENT];

@@ -67,6 +67,8 @@
     <Int32 name="ticks" valueReference="37" causality="output" variability="discrete" />
     <Int32 name="i_in" valueReference="38" causality="input" variability="discrete" start="0" />
     <Boolean name="b_in" valueReference="39" causality="input" variability="discrete" start="false" />
+    <Float64 name="fail_at" valueReference="40" causality="parameter" variability="fixed" start="-1" description="the step past it fails (negative: never)" />
+    <Float64 name="stop_at" valueReference="41" causality="parameter" variability="fixed" start="-1" description="the step past it asks to terminate (negative: never)" />
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="20" />
