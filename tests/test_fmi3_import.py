@@ -212,6 +212,9 @@ def test_every_fmi3_type_is_range_checked_with_the_variable_named(c_fmu_dir):
     with pytest.raises(pysim.SystemFileError) as info:
         pysim.load(base, overrides={"t3.v[4]": 1.0})
     assert "no variable 'v[4]'" in str(info.value) and "v[3]" in str(info.value)
+    with pytest.raises(pysim.SystemFileError) as info:
+        pysim.load({**base, "recording": {"signals": ["t3.M"]}})
+    assert "'t3.M' does not exist ('M' is an array: name its elements, M[1,1] .. M[2,3])" in str(info.value)
 
 
 # ------------------------------------------------------------------ refused by name

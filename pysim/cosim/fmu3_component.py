@@ -156,8 +156,8 @@ class _Group:
             self.offset[v.valueReference] = n
             n += int(np.prod(v.shape)) if v.shape else 1
         self.n = n
-        # A plain numpy array handed to C by address: numpy casts it to and from float64 fast
-        # (a view of a ctypes array of a narrow type is cast 10-20x slower, measured).
+        # A numpy array handed to C by its address: the typed calls of the Python path and the
+        # native core's groups exchange values through the same memory.
         self.view = np.zeros(n, dtype=np.dtype(NUMERIC_C_TYPES[call_type]))
         self.buf = ctypes.c_void_p(self.view.ctypes.data)
 
@@ -387,7 +387,7 @@ class FMU3Component:
         c = ctypes.c_void_p(self._c if isinstance(self._c, int) else self._c.value)
         self._readers: list[tuple[Any, tuple, np.ndarray, np.ndarray, np.ndarray, str]] = []
         self._writers: list[tuple[Any, tuple, np.ndarray, np.ndarray, np.ndarray, str]] = []
-        self._groups: list[_Group] = []
+        self._groups: list[_Group] = []  # keeps the buffers alive: the native core holds their addresses
         self._native_groups: list[tuple] = []  # what native_unit hands to the C core, group by group
         self.native_group_names: list[str] = []
         for names, slots, readers in ((list(outputs), list(range(out_start, out_start + len(outputs))), self._readers),

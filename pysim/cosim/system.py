@@ -359,8 +359,9 @@ class _Builder:
                     self.problems.append(f"component '{name}': no parameter '{role}'; parameters: "
                                          f"{listing(spec.names_with_causality('parameter'))}")
                 else:
-                    self.problems.append(f"component '{name}': no variable '{role}'; variables that take a start "
-                                         f"value: {listing(settable)}")
+                    self.problems.append(f"component '{name}': no variable '{role}'"
+                                         f"{_array_hint(spec.variables, spec.resolve(role))}; variables that take a "
+                                         f"start value: {listing(settable)}")
                 continue
             if var.causality == "structuralParameter":
                 self.problems.append(f"component '{name}': '{role}' is a structural parameter (it sizes the FMU's arrays, "
@@ -679,6 +680,7 @@ class _Builder:
             self.problems.append(
                 f"{where}: component '{comp}' ({spec.title}) has no variable '{name}'"
                 + (f" (role -> '{spec.resolve(name)}')" if name in spec.roles else "")
+                + _array_hint(spec.variables, spec.resolve(name))
                 + f"; its {wanted}s: {listing(available)}")
             return None
         if var.causality != wanted:
@@ -772,7 +774,8 @@ class _Builder:
             recordable = [spec.role_of(v.name) for v in spec.variables.values()
                           if v.type in NUMERIC_TYPES and v.causality in ("input", "output")]
             why = f"is a {var.type}, which cannot be recorded" if var is not None and var.type not in NUMERIC_TYPES else (
-                f"is a {var.causality}, not a signal" if var is not None and var.type in NUMERIC_TYPES else "does not exist")
+                f"is a {var.causality}, not a signal" if var is not None and var.type in NUMERIC_TYPES
+                else "does not exist" + _array_hint(spec.variables, spec.resolve(name)))
             self.problems.append(f"{where}: '{comp}.{name}' {why}; signals of '{comp}': {listing(recordable)}")
             return None
         return Endpoint(comp, name, var.name)
@@ -906,6 +909,12 @@ class _Builder:
         if conns:
             out["connections"] = conns
         return out
+
+
+def _array_hint(variables: Mapping[str, Variable], name: str) -> str:
+    """`` ('w' is an array: name its elements, w[1] .. w[3])`` when ``name`` is one (FMI 3.0), else ""."""
+    elements = [v for v in variables if v.startswith(f"{name}[")]
+    return f" ('{name}' is an array: name its elements, {elements[0]} .. {elements[-1]})" if elements else ""
 
 
 def read_model_values(plant: FMUSpec | ClassSpec, roles: Sequence[str]) -> dict[str, float]:
