@@ -283,3 +283,50 @@ def test_pythonfmu3_and_pythonfmu_fmus_are_bit_identical_to_fmpy(third_party, tm
                 assert np.array_equal(values, ours[f"osc.{column}"].to_numpy()), (name, column)
                 assert np.array_equal(values, via_api.signal(f"osc.{column}")), (name, column)
         assert np.array_equal(ours["osc.steps"], np.arange(101))
+
+
+def _reference_jacobi(fmu3: str, fmu2: str, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """x of both oscillators, each one's force the other's x of the step before: a Jacobi loop
+    written with fmpy's own FMU3Slave and FMU2Slave, the oracle for the engine's wiring."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+
+    md3, md2 = read_model_description(fmu3), read_model_description(fmu2)
+    vr3 = {v.name: v.valueReference for v in md3.modelVariables}
+    vr2 = {v.name: v.valueReference for v in md2.modelVariables}
+    s3 = FMU3Slave(guid=md3.guid, unzipDirectory=extract(fmu3), modelIdentifier=md3.coSimulation.modelIdentifier)
+    s2 = FMU2Slave(guid=md2.guid, unzipDirectory=extract(fmu2), modelIdentifier=md2.coSimulation.modelIdentifier)
+    s3.instantiate()
+    s2.instantiate()
+    s3.enterInitializationMode(startTime=0.0, stopTime=n * H)
+    s2.setupExperiment(startTime=0.0, stopTime=n * H)
+    s2.enterInitializationMode()
+    s3.exitInitializationMode()
+    s2.exitInitializationMode()
+    x3, x2 = [s3.getFloat64([vr3["x"]])[0]], [s2.getReal([vr2["x"]])[0]]
+    for k in range(1, n + 1):
+        s3.setFloat64([vr3["force"]], [x2[-1]])
+        s2.setReal([vr2["force"]], [x3[-1]])
+        t = (k - 1) * H
+        s3.doStep(t, k * H - t)
+        s2.doStep(t, k * H - t)
+        x3.append(s3.getFloat64([vr3["x"]])[0])
+        x2.append(s2.getReal([vr2["x"]])[0])
+    for s in (s3, s2):
+        s.terminate()
+        s.freeInstance()
+    return np.array(x3), np.array(x2)
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_third_party_fmi3_and_fmi2_fmus_connected_match_a_jacobi_loop_over_fmpy(third_party, native):
+    fmu3, fmu2 = str(third_party / "Oscillator3.fmu"), str(third_party / "Oscillator2.fmu")
+    data = system({"o3": {"fmu": fmu3}, "o2": {"fmu": fmu2}},
+                  connections=[{"from": "o3.x", "to": "o2.force"}, {"from": "o2.x", "to": "o3.force"}])
+    result = pysim.simulate(pysim.load(data), native=native)
+    assert result.status == "completed", result.error
+    x3, x2 = _reference_jacobi(fmu3, fmu2, 100)
+    assert np.array_equal(result.signal("o3.x"), x3)
+    assert np.array_equal(result.signal("o2.x"), x2)
+    assert not np.array_equal(x3, simulate_fmu(fmu3, step_size=H, stop_time=1.0, output_interval=H)["x"])  # coupled
