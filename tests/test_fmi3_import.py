@@ -202,8 +202,8 @@ def test_every_fmi3_type_is_range_checked_with_the_variable_named(c_fmu_dir):
                                     "t3.flag": 1, "t3.mode": 1.5, "t3.n": 4})
     msg = str(info.value)
     assert "parameters 'i8' must fit an Int8 (-128 .. 127), got 128" in msg
-    assert "parameters 'u8' must fit an UInt8 (0 .. 255), got -1" in msg
-    assert f"parameters 'u64' must fit an UInt64 (0 .. {2**64 - 1}), got {2**64}" in msg
+    assert "parameters 'u8' must fit a UInt8 (0 .. 255), got -1" in msg
+    assert f"parameters 'u64' must fit a UInt64 (0 .. {2**64 - 1}), got {2**64}" in msg
     assert "parameters 'blob' must be a string of hex digits (Binary" in msg
     assert "parameters 'k32' must be a number (Real), got 'x'" in msg
     assert "parameters 'flag' must be true or false (Boolean), got 1" in msg

@@ -105,7 +105,8 @@ def coerce(variable: Variable, value: Any) -> tuple[Any, str | None]:
             return None, f"must be an integer (Integer), got {value!r}"
         low, high = INTEGER_RANGES.get(variable.fmi_type, INTEGER_RANGES[None])
         if not low <= int(value) < high:
-            what = f"an {variable.fmi_type}" if variable.fmi_type else "a 32-bit Integer"
+            t = variable.fmi_type
+            what = (f"an {t}" if t[0] in "EI" else f"a {t}") if t else "a 32-bit Integer"  # an Int8, a UInt8
             return None, f"must fit {what} ({low} .. {high - 1}), got {value!r}"
         return int(value), None
     if kind == "Boolean":
