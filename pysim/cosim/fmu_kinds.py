@@ -50,7 +50,8 @@ class FMUKind:
                  else "stepped on the Python path (the native core runs FMI 2.0 and 3.0 Co-Simulation)")
         extra = f", {self.details}" if self.details else ""
         interface = {"CoSimulation": "Co-Simulation", "ModelExchange": "Model Exchange"}.get(self.interface, self.interface)
-        return f"FMI {self.fmi_version} {interface}: fixed-step co-simulation, {where}{extra}"
+        what = "fixed-step co-simulation" if self.interface == "CoSimulation" else "integrated by the engine"
+        return f"FMI {self.fmi_version} {interface}: {what}, {where}{extra}"
 
 
 def _fmi2_cs(md: ModelDescription, table: Mapping[str, Any]) -> FMUKind:
