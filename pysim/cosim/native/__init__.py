@@ -170,9 +170,9 @@ class NativeLoop:
         comps = list(master.components.values())
         self.fmus = [c for c in comps if callable(getattr(c, "native_unit", None))]
         self.others = [c for c in comps if c not in self.fmus]
-        units = (_Unit * max(1, len(self.fmus)))()
+        units = (_Unit * max(1, len(self.fmus)))()  # >= 1 entry: without FMUs the spare one stays unused
         self._keep: list[Any] = [units]
-        for unit, comp in zip(units, self.fmus, strict=False):  # units has one entry even for no FMU
+        for unit, comp in zip(units, self.fmus, strict=False):
             info = comp.native_unit()
             if info.get("fmi") == 3:
                 self._fill_fmi3(unit, info)
@@ -195,7 +195,7 @@ class NativeLoop:
             raise ValueError("the native core needs a C-contiguous float64 signal vector")
         self._keep += [delay_src, rec_idx, s]
         self.block_names = list(master.blocks)
-        table = (_PyBlock * max(1, len(self.block_names)))()
+        table = (_PyBlock * max(1, len(self.block_names)))()  # >= 1 entry, as units
         for entry, block in zip(table, master.blocks.values(), strict=False):
             step, u, y, slots = block.native_block()
             if not (u.flags.c_contiguous and u.dtype == np.float64):
@@ -309,7 +309,8 @@ class NativeLoop:
                 elif method == "do_step":
                     calls.append(lambda k, tp, t, dt, f=seg.do_step: f(tp, dt))
                 else:
-                    calls.append(lambda k, tp, t, dt, f=getattr(seg, method): f(t))  # noqa: B008 (bound now, on purpose)
+                    fn = getattr(seg, method)
+                    calls.append(lambda k, tp, t, dt, f=fn: f(t))
             return calls
 
         steps, reads, writes = phase(lib.pysim_step, "do_step"), phase(lib.pysim_read, "read_outputs"), \
