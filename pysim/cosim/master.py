@@ -60,7 +60,6 @@ from pysim.cosim.block_component import BlockComponent
 from pysim.cosim.checkpoints import Checkpoints, Flush
 from pysim.cosim.component import order_by_type
 from pysim.cosim.errors import BlockError, ComponentError, RunInterrupted
-from pysim.cosim.fmu_component import FMUComponent
 from pysim.cosim.spec import ClassSpec, Endpoint, FMUSpec, SystemDescription
 from pysim.cosim.trace_buffer import TraceBuffer
 
@@ -121,8 +120,6 @@ class Master:
 
     # ------------------------------------------------------------ set-up
     def _create(self, name: str, spec: FMUSpec | ClassSpec) -> Any:
-        if isinstance(spec, FMUSpec):
-            return FMUComponent(name, spec.path, spec.md)
         return spec.create()
 
     def _instantiate(self) -> None:

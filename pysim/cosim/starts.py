@@ -181,10 +181,8 @@ def verify(spec: Any) -> list[str]:
     key = (str(spec.path), stat.st_size, stat.st_mtime_ns, tuple(sorted(spec.starts.items())))
     if key in _verified:
         return []
-    from pysim.cosim.fmu_component import FMUComponent
-
     states, targets = list(spec.starts), list(spec.starts.values())
-    comp = FMUComponent(spec.name, spec.path, spec.md)
+    comp = spec.create()
     try:
         comp.instantiate()
         comp.setup(0.0, 1.0, spec.initial_values)

@@ -43,6 +43,8 @@ from pysim.cosim.component import NUMERIC_TYPES, Variable, coerce, protocol_prob
 from pysim.cosim.errors import SystemFileError
 from pysim.cosim.fmu_binary import binary_problems
 from pysim.cosim.fmu_component import interface_of
+from pysim.cosim.fmu_kinds import TABLE_KEYS as FMU_TABLE_KEYS
+from pysim.cosim.fmu_kinds import UnsupportedFMU, fmu_kind
 from pysim.cosim.plugins import import_target, kwargs_problems, listing
 from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
 from pysim.cosim.starts import assign, hint, parse_starts, written_directly
@@ -54,7 +56,7 @@ FMU_DIR_ENV = "PYSIM_FMU_DIR"
 
 TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "analysis", "initial"}
 SIM_KEYS = {"step", "stop_time"}
-FMU_KEYS = {"fmu", "parameters", "start", "roles", "starts"}
+FMU_KEYS = {"fmu", "parameters", "start", "roles", "starts"} | FMU_TABLE_KEYS
 BLOCK_KEYS = {"block", "parameters", "model_from", "inputs"}
 CLASS_KEYS = {"component", "parameters", "start", "roles", "interface"}
 CONN_KEYS = {"from", "to", "delay", "convert"}
@@ -365,8 +367,13 @@ class _Builder:
                     self.problems.append(f"component '{name}': no parameter '{role}'; parameters: "
                                          f"{listing(spec.names_with_causality('parameter'))}")
                 else:
-                    self.problems.append(f"component '{name}': no variable '{role}'; variables that take a start "
-                                         f"value: {listing(settable)}")
+                    self.problems.append(f"component '{name}': no variable '{role}'"
+                                         f"{_array_hint(spec.variables, spec.resolve(role))}; variables that take a "
+                                         f"start value: {listing(settable)}")
+                continue
+            if var.causality == "structuralParameter":
+                self.problems.append(f"component '{name}': '{role}' is a structural parameter (it sizes the FMU's arrays, "
+                                     f"laid out at load time from its start value {var.start}); it cannot be set")
                 continue
             if section == "parameters" and not var.is_parameter:
                 self.problems.append(f"component '{name}': '{role}' is not a settable parameter (causality "
@@ -399,20 +406,18 @@ class _Builder:
         if md is None:
             return
         path = self._fmu_path(table["fmu"])
-        if md.fmiVersion != "2.0":
-            self.problems.append(f"component '{name}': {path.name} is FMI {md.fmiVersion}; only FMI 2.0 is supported")
-            return
-        if md.coSimulation is None:
-            self.problems.append(f"component '{name}': {path.name} is not a co-simulation FMU (it only offers Model "
-                                 "Exchange); rebuild it with the Co-Simulation interface")
+        try:
+            kind = fmu_kind(md, table, path.name)
+        except UnsupportedFMU as exc:
+            self.problems.append(f"component '{name}': {exc}")
             return
         binary = binary_problems(path, md)
         if binary:
             self.problems += [f"component '{name}': {p}" for p in binary]
             return
-        variables = interface_of(md)
+        variables = kind.interface_of(md)
         roles = self._roles(name, table, variables, path.name)
-        spec = FMUSpec(name, variables, roles, path=path, md=md)
+        spec = FMUSpec(name, variables, roles, path=path, md=md, kind=kind)
         spec.starts, bad = parse_starts(name, table.get("starts"), spec)  # before the values that go through it
         self.problems += bad
         self._typed(name, spec, "parameters", table.get("parameters", {}))
@@ -698,6 +703,7 @@ class _Builder:
             self.problems.append(
                 f"{where}: component '{comp}' ({spec.title}) has no variable '{name}'"
                 + (f" (role -> '{spec.resolve(name)}')" if name in spec.roles else "")
+                + _array_hint(spec.variables, spec.resolve(name))
                 + f"; its {wanted}s: {listing(available)}")
             return None
         if var.causality != wanted:
@@ -791,7 +797,8 @@ class _Builder:
             recordable = [spec.role_of(v.name) for v in spec.variables.values()
                           if v.type in NUMERIC_TYPES and v.causality in ("input", "output")]
             why = f"is a {var.type}, which cannot be recorded" if var is not None and var.type not in NUMERIC_TYPES else (
-                f"is a {var.causality}, not a signal" if var is not None and var.type in NUMERIC_TYPES else "does not exist")
+                f"is a {var.causality}, not a signal" if var is not None and var.type in NUMERIC_TYPES
+                else "does not exist" + _array_hint(spec.variables, spec.resolve(name)))
             self.problems.append(f"{where}: '{comp}.{name}' {why}; signals of '{comp}': {listing(recordable)}")
             return None
         return Endpoint(comp, name, var.name)
@@ -883,6 +890,7 @@ class _Builder:
                 for key in ("parameters", "start", "roles", "starts"):
                     if raw.get(key):
                         entry[key] = dict(raw[key])
+                entry.update({key: raw[key] for key in sorted(FMU_TABLE_KEYS) if key in raw})
             elif isinstance(spec, ClassSpec):
                 entry = {"component": spec.target}
                 if spec.parameters:
@@ -926,6 +934,12 @@ class _Builder:
         return out
 
 
+def _array_hint(variables: Mapping[str, Variable], name: str) -> str:
+    """`` ('w' is an array: name its elements, w[1] .. w[3])`` when ``name`` is one (FMI 3.0), else ""."""
+    elements = [v for v in variables if v.startswith(f"{name}[")]
+    return f" ('{name}' is an array: name its elements, {elements[0]} .. {elements[-1]})" if elements else ""
+
+
 def read_model_values(plant: FMUSpec | ClassSpec, roles: Sequence[str]) -> dict[str, float]:
     """Instantiate ``plant`` briefly, enter initialization mode and read ``roles``.
 
@@ -945,12 +959,10 @@ def read_model_values(plant: FMUSpec | ClassSpec, roles: Sequence[str]) -> dict[
             else:
                 raise KeyError(f"'{plant.name}' declares no start value for '{r}'")
         return values
-    from pysim.cosim.fmu_component import FMUComponent
-
     missing = [r for r in roles if plant.resolve(r) not in plant.variables]
     if missing:
         raise KeyError(f"'{plant.name}' ({plant.path.name}) has no variable(s) {missing}; map them with roles")
-    comp = FMUComponent(plant.name, plant.path, plant.md)
+    comp = plant.create()
     try:
         comp.instantiate()
         comp.setup(0.0, 1.0, plant.initial_values)
