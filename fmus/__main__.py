@@ -1,4 +1,4 @@
-"""`python -m fmus build`: export the Modelica package's models as FMI 2.0 Co-Simulation FMUs."""
+"""`python -m fmus build`: export the Modelica package's models as FMI 2.0 and/or 3.0 FMUs (Co-Simulation + Model Exchange)."""
 
 from __future__ import annotations
 
@@ -17,15 +17,17 @@ def build_cmd(
     models: list[str] | None = typer.Argument(None, help="Model names (default: every model of the package)."),
     out: Path = typer.Option(OUT_DIR, "--out", help="Folder for the .fmu files."),
     package: Path = typer.Option(PACKAGE_DIR, "--package", help="Modelica package folder (package.mo inside)."),
+    fmi: str = typer.Option("2", "--fmi", help="FMI versions, comma-separated: 2 (<out>/<Model>.fmu), "
+                            "3 (<out>/fmi3/<Model>.fmu), or 2,3."),
 ) -> None:
-    """Export models to FMUs (pymoca front end, CasADi C code, the shared FMI 2.0 layer)."""
+    """Export models to FMUs (pymoca front end, CasADi C code, the shared FMI 2.0 and 3.0 layers)."""
     try:
-        results = build(models or None, out, package)
+        results = build(models or None, out, package, fmi)
     except (ModelicaError, BuildError) as err:
         typer.secho(f"error: {err}", fg=typer.colors.RED, err=True)
-        raise typer.Exit(2)
+        raise typer.Exit(2) from err
     for r in results:
-        typer.echo(f"{r.model:<18} {r.path}  ({r.seconds:.2f} s)")
+        typer.echo(f"{r.model:<24} FMI {r.fmi_version}.0  {r.path}  ({r.seconds:.2f} s)")
 
 
 @app.command("list")
@@ -35,7 +37,7 @@ def list_cmd(package: Path = typer.Option(PACKAGE_DIR, "--package", help="Modeli
         tree = parse_package(package)
     except ModelicaError as err:
         typer.secho(f"error: {err}", fg=typer.colors.RED, err=True)
-        raise typer.Exit(2)
+        raise typer.Exit(2) from err
     for name in model_classes(tree, package.name):
         typer.echo(name)
 

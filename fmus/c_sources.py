@@ -1,6 +1,7 @@
 """The per-model C sources: CasADi's generated equations and a small model.c describing the model.
 
-Only these two files differ between FMUs; fmus/c/fmi2_layer.c is shared by all of them.
+Only these two files differ between FMUs; fmus/c/core.c and the FMI layers (fmi2_layer.c, fmi3_layer.c)
+are shared by all of them.
 """
 
 from __future__ import annotations

@@ -1,4 +1,7 @@
-"""modelDescription.xml for an FMI 2.0 FMU (Co-Simulation and Model Exchange), from the variable layout."""
+"""modelDescription.xml for an FMI 2.0 FMU (Co-Simulation and Model Exchange), from the variable layout.
+
+The unit definitions and the choice of initial unknowns are the same in FMI 3.0 (model_description_fmi3.py).
+"""
 
 from __future__ import annotations
 
@@ -14,6 +17,29 @@ STEP_SIZE = 0.002  # the bench's 500 Hz loop
 
 def _fmt(x: float) -> str:
     return repr(float(x))
+
+
+def add_unit_definitions(root: ET.Element, exposed: list[FmuVariable]) -> None:
+    """<UnitDefinitions> with the base-unit exponents of every unit used (the same in FMI 2.0 and 3.0)."""
+    units = sorted({v.source.unit for v in exposed if v.source.unit})
+    if units:
+        unit_defs = ET.SubElement(root, "UnitDefinitions")
+        for unit in units:
+            u = ET.SubElement(unit_defs, "Unit", {"name": unit})
+            exps = base_exponents(unit)
+            if exps:
+                ET.SubElement(u, "BaseUnit", {k: str(v) for k, v in exps.items()})
+
+
+def initial_unknowns(exposed: list[FmuVariable]) -> list[FmuVariable]:
+    """FMI 2.0 (p. 60), and FMI 3.0 alike: outputs, calculated parameters, states and derivatives that
+    are calculated, in the order of the variable list."""
+    state_names = {v.derivative_of for v in exposed if v.derivative_of is not None}
+    return [
+        v for v in exposed
+        if v.initial == "calculated"
+        and (v.causality in ("output", "calculatedParameter") or v.name in state_names or v.derivative_of is not None)
+    ]
 
 
 def model_description(
@@ -58,14 +84,7 @@ def model_description(
         },
     )
     exposed = [v for v in variables if v.exposed]
-    units = sorted({v.source.unit for v in exposed if v.source.unit})
-    if units:
-        unit_defs = ET.SubElement(root, "UnitDefinitions")
-        for unit in units:
-            u = ET.SubElement(unit_defs, "Unit", {"name": unit})
-            exps = base_exponents(unit)
-            if exps:
-                ET.SubElement(u, "BaseUnit", {k: str(v) for k, v in exps.items()})
+    add_unit_definitions(root, exposed)
     categories = ET.SubElement(root, "LogCategories")
     ET.SubElement(categories, "Category", {"name": "logStatusError", "description": "Errors, always logged"})
     ET.SubElement(
@@ -110,16 +129,10 @@ def model_description(
         der_el = ET.SubElement(structure, "Derivatives")
         for v in derivatives:
             ET.SubElement(der_el, "Unknown", {"index": str(position[v.name])})
-    # FMI 2.0 (p. 60): outputs, calculated parameters, states and derivatives that are calculated.
-    state_names = {v.derivative_of for v in derivatives}
-    initial_unknowns = [
-        v for v in exposed
-        if v.initial == "calculated"
-        and (v.causality in ("output", "calculatedParameter") or v.name in state_names or v.derivative_of is not None)
-    ]
-    if initial_unknowns:
+    unknowns = initial_unknowns(exposed)
+    if unknowns:
         iu = ET.SubElement(structure, "InitialUnknowns")
-        for v in sorted(initial_unknowns, key=lambda v: position[v.name]):
+        for v in unknowns:
             ET.SubElement(iu, "Unknown", {"index": str(position[v.name])})
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"

@@ -1,4 +1,5 @@
-/* The contract between the shared FMI 2.0 layer (fmi2_layer.c) and one generated model (model.c).
+/* The contract between the shared code (core.c, under fmi2_layer.c and fmi3_layer.c) and one generated
+ * model (model.c).
  *
  * Like the Modelica Association's Reference-FMUs, the FMI functions are written once and every
  * model only describes itself. All Real variables live in one array whose index is the value
@@ -9,7 +10,7 @@
  *
  * so that the CasADi-generated functions read and write contiguous slices of it directly. The
  * last entry is the integrator's own parameter (the bound on the RK4 sub-step, read only by
- * fmi2DoStep), placed after everything the equations read so that it never shifts a slice.
+ * fmi2DoStep and fmi3DoStep), placed after everything the equations read so that it never shifts a slice.
  */
 #ifndef ACROBOT_COSIM_MODEL_H
 #define ACROBOT_COSIM_MODEL_H
