@@ -26,7 +26,7 @@ from .explicit_ode import ExplicitModel, make_explicit
 from .frontend import ModelicaError, flatten, model_classes, parse_package
 from .layout import FmuVariable, layout
 from .model_description import model_description
-from .model_description_fmi3 import model_description_fmi3
+from .model_description_fmi3 import build_description, model_description_fmi3
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE_DIR = ROOT / "modelica" / "AcrobotCosim"
@@ -123,8 +123,13 @@ def c_compiler() -> str:
     return compiler
 
 
+def _c_files(spec: FmiVersion) -> list[str]:
+    """The C files an FMU of this version compiles, in sources/ (the headers come from the importer)."""
+    return [spec.layer, "core.c", "model.c", "model_equations.c"]
+
+
 def _compile(src: Path, library: Path, spec: FmiVersion) -> None:
-    sources = [spec.layer, "core.c", "model.c", "model_equations.c"]
+    sources = _c_files(spec)
     cmd = [c_compiler(), *CFLAGS, "-I", str(src), "-I", str(fmi_headers(spec.number)), *[str(src / f) for f in sources],
            "-o", str(library), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -143,8 +148,12 @@ def _package(model: ExplicitModel, variables: list[FmuVariable], generated: Path
         shutil.copytree(generated, src)
         for f in (*SHARED_SOURCES, spec.layer):
             shutil.copy(C_DIR / f, src / f)
-        describe = model_description if spec.number == 2 else model_description_fmi3
-        (work / "modelDescription.xml").write_text(describe(model, variables, guid, tool))
+        if spec.number == 2:
+            (work / "modelDescription.xml").write_text(model_description(model, variables, guid, tool))
+        else:
+            (work / "modelDescription.xml").write_text(model_description_fmi3(model, variables, guid, tool))
+            # FMI 3.0 describes how to compile the sources an FMU ships (fmi3BuildDescription.xsd).
+            (src / "buildDescription.xml").write_text(build_description(name, _c_files(spec)))
         binaries = work / "binaries" / spec.platform
         binaries.mkdir(parents=True)
         _compile(src, binaries / f"{name}{fmpy.sharedLibraryExtension}", spec)

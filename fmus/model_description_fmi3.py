@@ -110,3 +110,15 @@ def model_description_fmi3(model: ExplicitModel, variables: list[FmuVariable], t
         unknown("InitialUnknown", v, initial)
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def build_description(model_identifier: str, c_files: list[str]) -> str:
+    """sources/buildDescription.xml: the C files to compile into the model's binary, and libm."""
+    root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    config = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": model_identifier})
+    files = ET.SubElement(config, "SourceFileSet", {"language": "C99"})
+    for name in c_files:
+        ET.SubElement(files, "SourceFile", {"name": name})
+    ET.SubElement(config, "Library", {"name": "m", "external": "true", "description": "the C math library (-lm)"})
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"

@@ -20,6 +20,7 @@ import fmpy
 import numpy as np
 import pytest
 from fmpy.fmi3 import FMU3Model, FMU3Slave
+from fmpy.model_description import read_build_description
 from fmpy.validation import validate_fmu
 
 from fmus.build import FMI_VERSIONS, BuildError, build, parse_fmi_versions
@@ -100,6 +101,9 @@ def test_fmi3_fmus_sit_beside_the_fmi2_ones_and_say_what_they_offer(fmus, tmp_pa
         assert f"binaries/{fmpy.platform_tuple}/{model}{fmpy.sharedLibraryExtension}" in names
         assert {"sources/fmi3_layer.c", "sources/core.c", "sources/model.c", "sources/model_equations.c"} <= names
         assert not any(n.startswith("sources/fmi2") or n.endswith("Functions.h") for n in names), names
+        [config] = read_build_description(fmus[model, 3], validate=True)  # against fmi3BuildDescription.xsd
+        listed = {f"sources/{f}" for fs in config.sourceFileSets for f in fs.sourceFiles}
+        assert config.modelIdentifier == model and listed == {n for n in names if n.endswith(".c")}
     units = {u.name: u.baseUnit for u in fmpy.read_model_description(fmus["Acrobot", 3]).unitDefinitions}
     assert units["N.m"].kg == 1 and units["N.m"].m == 2 and units["N.m"].s == -2
 
