@@ -211,6 +211,24 @@ def test_declared_dependencies_are_the_only_ones(fmus, model):
     fmu.freeInstance()
 
 
+def test_me_derivatives_in_initialization_mode_are_those_at_the_start(fmus):
+    """FMI 3.0 lets an importer read the derivatives in Initialization Mode (e.g. to pick a first step)."""
+    fmu, md = open_me(fmus["Acrobot", 3], [])
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    n = md.numberOfContinuousStates
+    fmu.enterInitializationMode()
+    fmu.setFloat64([vr["q_u"]], [0.5])
+    early, later = (ctypes.c_double * n)(), (ctypes.c_double * n)()
+    fmu.getContinuousStateDerivatives(early, n)
+    fmu.exitInitializationMode()
+    fmu.updateDiscreteStates()
+    fmu.enterContinuousTimeMode()
+    fmu.getContinuousStateDerivatives(later, n)
+    assert list(early) == list(later) and early[2] < 0, "gravity pulls the raised leg back"
+    fmu.terminate()
+    fmu.freeInstance()
+
+
 # ------------------------------------------------------------------ FMU state
 
 def open_cs(path: Path, logs: list[str], **instantiate) -> FMU3Slave:

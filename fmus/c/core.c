@@ -292,7 +292,11 @@ int core_get_states(Core *c, double x[], size_t n, const char *fn) {
 int core_get_derivatives(Core *c, double dx[], size_t n, const char *fn) {
     if (n != (size_t)M.n_x) return core_fail(c, "%s: %zu derivatives asked, the model has %d", fn, n, M.n_x);
     if (n && !dx) return core_fail(c, "%s: NULL argument", fn);
-    if (core_refresh(c, fn)) return 1;
+    if (c->state == S_INIT) {
+        if (core_initial_values(c)) return 1;
+    } else if (core_refresh(c, fn)) {
+        return 1;
+    }
     memcpy(dx, c->v + OFF_DX, sizeof(double) * n);
     return 0;
 }

@@ -468,7 +468,10 @@ fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 cont
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[], size_t nContinuousStates) {
-    if (ready(INST(instance), 1, -1, "fmi3GetContinuousStateDerivatives")) return fmi3Error;
+    /* FMI 3.0 allows it in Initialization Mode too: the derivatives at the start values. */
+    if (!(instance && CORE(instance)->state == S_INIT && CORE(instance)->model_exchange) &&
+        ready(INST(instance), 1, -1, "fmi3GetContinuousStateDerivatives"))
+        return fmi3Error;
     return status(core_get_derivatives(CORE(instance), derivatives, nContinuousStates, "fmi3GetContinuousStateDerivatives"));
 }
 
