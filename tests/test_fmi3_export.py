@@ -160,6 +160,17 @@ def test_every_model_fmi3_cs_equals_its_fmi2_cs(fmus, model):
     assert_same(runs[0], runs[1], f"{model} CS, FMI 2.0 vs 3.0")
 
 
+@pytest.mark.parametrize("model", MODELS)
+def test_every_model_fmi3_me_equals_its_fmi2_me_under_cvode(fmus, model):
+    """From the start values with the inputs at their starts (a table would give CVode kinks):
+    the same right-hand side, so the same solver steps. Observed bit for bit; asserted 1e-12."""
+    kwargs = dict(fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10, stop_time=5.0, output_interval=H)
+    md = fmpy.read_model_description(fmus[model, 2])
+    me2, me3 = (fmpy.simulate_fmu(fmus[model, v], output=recorded(md), **kwargs) for v in (2, 3))
+    assert me2.dtype.names == me3.dtype.names and len(me2) == len(me3) == 2501
+    assert max(float(np.max(np.abs(me2[n] - me3[n]))) for n in me2.dtype.names) <= 1e-12
+
+
 # ------------------------------------------------------------------ the declared dependencies
 
 def open_me(path: Path, logs: list[str]) -> tuple[FMU3Model, object]:
