@@ -15,7 +15,7 @@ from .units import base_exponents
 STEP_SIZE = 0.002  # the bench's 500 Hz loop
 
 
-def _fmt(x: float) -> str:
+def fmt_real(x: float) -> str:
     return repr(float(x))
 
 
@@ -90,7 +90,7 @@ def model_description(
     ET.SubElement(
         root,
         "DefaultExperiment",
-        {"startTime": "0.0", "stopTime": "10.0", "stepSize": _fmt(STEP_SIZE)},
+        {"startTime": "0.0", "stopTime": "10.0", "stepSize": fmt_real(STEP_SIZE)},
     )
     mv = ET.SubElement(root, "ModelVariables")
     # ModelStructure and `derivative` refer to variables by their 1-based position in this list.
@@ -110,13 +110,13 @@ def model_description(
         if v.source.unit:
             real["unit"] = v.source.unit
         if v.source.min != -float("inf"):
-            real["min"] = _fmt(v.source.min)
+            real["min"] = fmt_real(v.source.min)
         if v.source.max != float("inf"):
-            real["max"] = _fmt(v.source.max)
+            real["max"] = fmt_real(v.source.max)
         if v.derivative_of is not None:
             real["derivative"] = str(position[v.derivative_of])
         if v.initial != "calculated":
-            real["start"] = _fmt(v.start)
+            real["start"] = fmt_real(v.start)
         ET.SubElement(sv, "Real", real)
     structure = ET.SubElement(root, "ModelStructure")
     outputs = [v for v in exposed if v.causality == "output"]

@@ -15,7 +15,7 @@ from datetime import UTC, datetime
 from .dependencies import dependencies
 from .explicit_ode import ExplicitModel
 from .layout import FmuVariable
-from .model_description import STEP_SIZE, _fmt, add_unit_definitions, initial_unknowns
+from .model_description import STEP_SIZE, add_unit_definitions, fmt_real, initial_unknowns
 
 
 def time_value_reference(variables: list[FmuVariable]) -> int:
@@ -65,7 +65,7 @@ def model_description_fmi3(model: ExplicitModel, variables: list[FmuVariable], t
     add_unit_definitions(root, exposed)
     categories = ET.SubElement(root, "LogCategories")
     ET.SubElement(categories, "Category", {"name": "logStatusError", "description": "Errors, always logged"})
-    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": "10.0", "stepSize": _fmt(STEP_SIZE)})
+    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": "10.0", "stepSize": fmt_real(STEP_SIZE)})
     mv = ET.SubElement(root, "ModelVariables")
     vr = {v.name: v.vr for v in variables}
     ET.SubElement(mv, "Float64", {"name": "time", "valueReference": str(time_value_reference(variables)),
@@ -84,11 +84,11 @@ def model_description_fmi3(model: ExplicitModel, variables: list[FmuVariable], t
         if v.source.unit:
             attrs["unit"] = v.source.unit
         if v.source.min != -float("inf"):
-            attrs["min"] = _fmt(v.source.min)
+            attrs["min"] = fmt_real(v.source.min)
         if v.source.max != float("inf"):
-            attrs["max"] = _fmt(v.source.max)
+            attrs["max"] = fmt_real(v.source.max)
         if v.initial != "calculated":
-            attrs["start"] = _fmt(v.start)
+            attrs["start"] = fmt_real(v.start)
         if v.derivative_of is not None:
             attrs["derivative"] = str(vr[v.derivative_of])
         ET.SubElement(mv, "Float64", attrs)
