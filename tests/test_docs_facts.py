@@ -24,9 +24,8 @@ from hil.virtual_bench.config import BenchConfig
 ROOT = Path(__file__).resolve().parent.parent
 # docs/fmu-export.md still says "All four FMUs" on main; it is being edited on another branch, so it
 # joins this list when that edit is merged.
-NOT_YET_CHECKED = {"docs/fmu-export.md"}
 DOCS = [p for p in [ROOT / "README.md", ROOT / "CONTRIBUTING.md", ROOT / "hil" / "README.md", *sorted(ROOT.glob("docs/*.md"))]
-        if p.exists() and p.relative_to(ROOT).as_posix() not in NOT_YET_CHECKED]
+        if p.exists()]
 SCENARIOS = ROOT / "scenarios"
 NUMBERS = {w: i for i, w in enumerate("zero one two three four five six seven eight nine ten eleven twelve".split())}
 
