@@ -111,7 +111,8 @@ def main(
     fig5: Annotated[Path, typer.Option(help="Scenario for case (a).")] = REPO / "scenarios/fig5_injection.toml",
     bench: Annotated[Path, typer.Option(help="Scenario for case (c).")] = REPO / "scenarios/bench_servo.toml",
     repeat: Annotated[int, typer.Option(help="Runs per case; the median is reported.")] = 5,
-    fmi3: Annotated[Path | None, typer.Option(help="An FMI 3.0 Co-Simulation Acrobot for cases (a0-3), (b-3).")] = None,
+    fmi3: Annotated[Path | None, typer.Option(help="An FMI 3.0 Co-Simulation Acrobot for cases (a0-3), (b-3) "
+                                              "[default: the exporter's, build/fmus/fmi3/Acrobot.fmu, if built]")] = None,
 ) -> None:
     """Print µs/step, ratio to fmpy and real-time factor (30 s at 2 ms = 15,000 steps)."""
     from fmpy import simulate_fmu
@@ -119,6 +120,8 @@ def main(
     fmu = default_fmu_dir() / "Acrobot.fmu"
     if not fmu.is_file():
         raise SystemExit(f"{fmu} not found: build the FMUs first (python -m fmus build)")
+    if fmi3 is None and (default_fmu_dir() / "fmi3" / "Acrobot.fmu").is_file():
+        fmi3 = default_fmu_dir() / "fmi3" / "Acrobot.fmu"
     native = native_core.library() is not None
     n = round(STOP / STEP)
     sys_a, label_a = system_for(fig5)
@@ -160,7 +163,7 @@ def main(
         print(f"{name:38s} {wall / n * 1e6:9.2f} {min(walls) / n * 1e6:8.2f} {wall / base:7.2f} {STOP / wall:10.1f} "
               f"{wall:8.3f}  {label}")
     if fmi3 is None:
-        print("(no FMI 3.0 rows: give an FMI 3.0 Co-Simulation Acrobot with --fmi3 PATH)")
+        print("(no FMI 3.0 rows: build them with python -m fmus build --fmi 2,3, or give --fmi3 PATH)")
 
     trace = Master(sys_a).run(None)
     with tempfile.TemporaryDirectory() as tmp:
