@@ -162,14 +162,17 @@ class FMUComponent:
     """A named FMU instance with preallocated exchange buffers (see module docstring)."""
 
     direct_feedthrough = False
+    #: the modelDescription element this class runs, and fmpy's class that loads its library
+    interface = "coSimulation"
+    fmpy_class = FMU2Slave
 
     def __init__(self, name: str, fmu_path: Path, model_description: ModelDescription | None = None,
                  logging_on: bool = False) -> None:
         self.name = name
         self.path = Path(fmu_path)
         self.md = model_description or read_model_description(str(self.path))
-        if self.md.coSimulation is None:
-            raise ValueError(f"component '{name}': {self.path.name} is not a co-simulation FMU")
+        if getattr(self.md, self.interface) is None:
+            raise ValueError(f"component '{name}': {self.path.name} has no {self.interface} interface")
         self.variables: dict[str, Variable] = interface_of(self.md)
         self._vrs = {v.name: v.valueReference for v in self.md.modelVariables}
         self.logging_on = logging_on
@@ -195,8 +198,8 @@ class FMUComponent:
         """Load the binary and create the instance with our logger callback."""
         unzipdir = extracted_dir(self.path)
         try:
-            self._slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzipdir),
-                                    modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+            self._slave = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(unzipdir), instanceName=self.name,
+                                          modelIdentifier=getattr(self.md, self.interface).modelIdentifier)
         except Exception as exc:
             raise ComponentError(self.name, None, "loading the shared library", FMI2_FATAL, self.log,
                                  f"{type(exc).__name__}: {exc}") from None
@@ -212,7 +215,7 @@ class FMUComponent:
             pass
         self._callbacks = callbacks  # keep the ctypes objects alive as long as the instance
         self._fns = self._slave._functions
-        self._do_step_fn = self._fns["fmi2DoStep"]
+        self._do_step_fn = self._fns.get("fmi2DoStep")  # None in Model Exchange
         try:  # fmpy passes resources/ of the extracted FMU as fmuResourceLocation (a file: URI)
             self._slave.instantiate(callbacks=callbacks, loggingOn=self.logging_on)
         except Exception:

@@ -61,6 +61,7 @@ from pysim.cosim.checkpoints import Checkpoints, Flush
 from pysim.cosim.component import order_by_type
 from pysim.cosim.errors import BlockError, ComponentError, RunInterrupted
 from pysim.cosim.fmu_component import FMUComponent
+from pysim.cosim.fmu_me import ModelExchangeFMU
 from pysim.cosim.spec import ClassSpec, Endpoint, FMUSpec, SystemDescription
 from pysim.cosim.trace_buffer import TraceBuffer
 
@@ -122,6 +123,8 @@ class Master:
     # ------------------------------------------------------------ set-up
     def _create(self, name: str, spec: FMUSpec | ClassSpec) -> Any:
         if isinstance(spec, FMUSpec):
+            if spec.interface == "ModelExchange":
+                return ModelExchangeFMU(name, spec.path, spec.md, rtol=spec.rtol, method=spec.method)
             return FMUComponent(name, spec.path, spec.md)
         return spec.create()
 

@@ -50,6 +50,9 @@ class FMUSpec(_Common):
     md: ModelDescription | None = field(default=None, repr=False)
     parameters: dict[str, Any] = field(default_factory=dict)  # FMU variable names
     start: dict[str, Any] = field(default_factory=dict)  # FMU variable names
+    interface: str = "CoSimulation"  # or "ModelExchange": the engine integrates it (pysim.cosim.fmu_me)
+    rtol: float | None = None  # Model Exchange only; None: the solver's default
+    method: str | None = None  # Model Exchange only: "BDF" (None) or "Adams"
 
     @property
     def initial_values(self) -> dict[str, Any]:
@@ -59,6 +62,17 @@ class FMUSpec(_Common):
     @property
     def title(self) -> str:
         return f"{self.path} ({self.md.modelName})"
+
+    @property
+    def runs_as(self) -> str:
+        """FMI version, interface and what the engine does with it, as ``pysim check`` prints it."""
+        head = f"FMI {self.md.fmiVersion} {self.interface}"
+        if self.interface != "ModelExchange":
+            return head
+        from pysim.cosim.fmu_me import DEFAULT_METHOD, DEFAULT_RTOL, SOLVER
+
+        solver = SOLVER if self.method in (None, DEFAULT_METHOD) else f"{SOLVER} {self.method}"
+        return f"{head} ({solver}, rtol {self.rtol if self.rtol is not None else DEFAULT_RTOL:g})"
 
 
 @dataclass
@@ -200,7 +214,7 @@ class SystemDescription:
         lines = [f"step {self.step} s, stop_time {self.stop_time} s, {self.n_ticks} ticks"]
         for name, spec in self.components.items():
             if isinstance(spec, FMUSpec):
-                lines.append(f"FMU   {name}: {spec.title}")
+                lines.append(f"FMU   {name}: {spec.title}, {spec.runs_as}")
                 if spec.initial_values:
                     lines.append(f"        set before init: {spec.initial_values}")
             elif isinstance(spec, ClassSpec):

@@ -42,6 +42,7 @@ from pysim.cosim.component import NUMERIC_TYPES, Variable, coerce, protocol_prob
 from pysim.cosim.errors import SystemFileError
 from pysim.cosim.fmu_binary import binary_problems
 from pysim.cosim.fmu_component import interface_of
+from pysim.cosim.fmu_me import METHODS
 from pysim.cosim.plugins import import_target, kwargs_problems, listing
 from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
 
@@ -51,7 +52,9 @@ FMU_DIR_ENV = "PYSIM_FMU_DIR"
 
 TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "analysis", "initial"}
 SIM_KEYS = {"step", "stop_time"}
-FMU_KEYS = {"fmu", "parameters", "start", "roles"}
+FMU_KEYS = {"fmu", "parameters", "start", "roles", "interface", "rtol", "method"}
+SOLVER_KEYS = ("rtol", "method")  # Model Exchange only: the engine's solver
+INTERFACES = {"CoSimulation": "coSimulation", "ModelExchange": "modelExchange"}
 BLOCK_KEYS = {"block", "parameters", "model_from", "inputs"}
 CLASS_KEYS = {"component", "parameters", "start", "roles", "interface"}
 CONN_KEYS = {"from", "to", "delay", "convert"}
@@ -251,6 +254,9 @@ class _Builder:
                 else:
                     table["fmu"] = str(value)
                 continue
+            if name in ("interface", *SOLVER_KEYS) and "fmu" in table:
+                table[name] = value
+                continue
             roles = table.get("roles", {}) if isinstance(table.get("roles", {}), dict) else {}
             if "fmu" in table:
                 md = self._model_description(comp, table, quiet=True)
@@ -387,9 +393,8 @@ class _Builder:
         if md.fmiVersion != "2.0":
             self.problems.append(f"component '{name}': {path.name} is FMI {md.fmiVersion}; only FMI 2.0 is supported")
             return
-        if md.coSimulation is None:
-            self.problems.append(f"component '{name}': {path.name} is not a co-simulation FMU (it only offers Model "
-                                 "Exchange); rebuild it with the Co-Simulation interface")
+        interface, (rtol, method) = self._fmu_interface(name, table, md, path)
+        if interface is None:
             return
         binary = binary_problems(path, md)
         if binary:
@@ -397,10 +402,56 @@ class _Builder:
             return
         variables = interface_of(md)
         roles = self._roles(name, table, variables, path.name)
-        spec = FMUSpec(name, variables, roles, path=path, md=md)
+        spec = FMUSpec(name, variables, roles, path=path, md=md, interface=interface, rtol=rtol,
+                       method=method)
         self._typed(name, spec, "parameters", table.get("parameters", {}))
         self._typed(name, spec, "start", table.get("start", {}))
         self.components[name] = spec
+
+    def _fmu_interface(self, name: str, table: dict[str, Any], md: ModelDescription,
+                       path: Path) -> tuple[str | None, tuple[float | None, str | None]]:
+        """(interface, (rtol, method)): the interface asked for with ``interface = ...``, else
+        Co-Simulation when the FMU has it (its own solver, as its tool tuned it), else Model
+        Exchange; rtol and method of the engine's solver only for Model Exchange."""
+        offered = [k for k, attr in INTERFACES.items() if getattr(md, attr) is not None]
+        asked = table.get("interface")
+        if asked is None:
+            interface = offered[0] if offered else None
+        elif asked not in INTERFACES:
+            self.problems.append(f"component '{name}': interface = {asked!r} is not an FMI interface; use one of "
+                                 f"{listing(INTERFACES)} ({path.name} offers {listing(offered)})")
+            return None, (None, None)
+        elif asked not in offered:
+            self.problems.append(f"component '{name}': {path.name} has no {asked} interface; it offers "
+                                 f"{listing(offered)}")
+            return None, (None, None)
+        else:
+            interface = asked
+        if interface is None:
+            self.problems.append(f"component '{name}': {path.name} declares neither CoSimulation nor ModelExchange")
+            return None, (None, None)
+        if interface == "ModelExchange" and md.fmiVersion != "2.0":
+            cs = " or its CoSimulation interface (interface = \"CoSimulation\")" if "CoSimulation" in offered else ""
+            self.problems.append(f"component '{name}': {path.name} is FMI {md.fmiVersion} Model Exchange, which the engine "
+                                 f"does not integrate yet (Model Exchange is FMI 2.0 only); use an FMI 2.0 export{cs}")
+            return None, (None, None)
+        given = [k for k in SOLVER_KEYS if k in table]
+        if given and interface != "ModelExchange":
+            self.problems.append(f"component '{name}': {' and '.join(given)} {'set' if len(given) > 1 else 'sets'} the engine's solver for a Model "
+                                 f"Exchange FMU; {path.name} runs as CoSimulation, which integrates itself (set "
+                                 "interface = \"ModelExchange\" to integrate it here)")
+            return None, (None, None)
+        rtol, method = table.get("rtol"), table.get("method")
+        if rtol is not None:
+            if isinstance(rtol, bool) or not isinstance(rtol, (int, float)) or not 0 < rtol < 1:
+                self.problems.append(f"component '{name}': rtol must be a number in (0, 1), e.g. 1e-8; got {rtol!r}")
+                return None, (None, None)
+            rtol = float(rtol)
+        if method is not None and method not in METHODS:
+            self.problems.append(f"component '{name}': method = {method!r} is not a CVode method; use one of "
+                                 f"{listing(METHODS)}")
+            return None, (None, None)
+        return interface, (rtol, method)
 
     def _class_component(self, name: str, table: dict[str, Any]) -> None:
         unknown = set(table) - CLASS_KEYS
@@ -856,6 +907,9 @@ class _Builder:
                 for key in ("parameters", "start", "roles"):
                     if raw.get(key):
                         entry[key] = dict(raw[key])
+                for key in ("interface", *SOLVER_KEYS):
+                    if key in raw:
+                        entry[key] = raw[key]
             elif isinstance(spec, ClassSpec):
                 entry = {"component": spec.target}
                 if spec.parameters:
@@ -919,11 +973,13 @@ def read_model_values(plant: FMUSpec | ClassSpec, roles: Sequence[str]) -> dict[
                 raise KeyError(f"'{plant.name}' declares no start value for '{r}'")
         return values
     from pysim.cosim.fmu_component import FMUComponent
+    from pysim.cosim.fmu_me import ModelExchangeFMU
 
     missing = [r for r in roles if plant.resolve(r) not in plant.variables]
     if missing:
         raise KeyError(f"'{plant.name}' ({plant.path.name}) has no variable(s) {missing}; map them with roles")
-    comp = FMUComponent(plant.name, plant.path, plant.md)
+    comp = FMUComponent(plant.name, plant.path, plant.md) if plant.interface == "CoSimulation" else \
+        ModelExchangeFMU(plant.name, plant.path, plant.md, rtol=plant.rtol, method=plant.method)
     try:
         comp.instantiate()
         comp.setup(0.0, 1.0, plant.initial_values)

@@ -1,15 +1,17 @@
-"""Hand-written FMI 2.0 Co-Simulation FMUs for the tests, and broken copies of any FMU.
+"""Hand-written FMI 2.0 FMUs for the tests, and broken copies of any FMU.
 
 The FMUs stand for "an FMU from another tool": each model is a folder ``<Name>/`` with one C
 file (``model.c``), its static ``modelDescription.xml`` and, if it has them, ``resources/``.
-They share only ``cs_layer.c`` (the FMI layer, Reference-FMUs style) and nothing with the
-project's exporter, so an engine test with them is a test against the standard, not against
-the exporter's habits. Models:
+They share only ``cs_layer.c`` (the FMI layer, Reference-FMUs style; ``me_layer.c`` adds Model
+Exchange) and nothing with the project's exporter, so an engine test with them is a test
+against the standard, not against the exporter's habits. Models:
 
 - ``TypedIO``: every type and causality, outputs in closed form (see ``TypedIO/model.c``), a
   gain read from ``resources/gain.txt``; instantiation fails with a log if it is missing.
 - ``Crashy``: ``y = x * time``; above ``threshold`` it aborts, segfaults, hangs or returns
   fmi2Error at ``t_fault`` (``mode`` 0..3; see ``Crashy/model.c``).
+- ``BouncingBall``: Model Exchange only; a state event (the bounce, counted in a second event
+  iteration), a time event (a kick at ``t_kick``) and a step event (the apex); see its model.c.
 
 The broken copies (truncated library, wrong architecture, not an ELF file, no binaries for
 this platform) are for load-time checks: the damage is done to a copy of a real FMU, so the
@@ -31,6 +33,7 @@ from fmus.build import BuildError, c_compiler, fmi2_headers
 
 HERE = Path(__file__).resolve().parent
 LAYER = HERE / "cs_layer.c"
+ME_LAYER = HERE / "me_layer.c"  # beside LAYER for a model with <ModelExchange>
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
           "-Werror=implicit-function-declaration"]
 EM_AARCH64 = 183  # ELF e_machine of 64-bit ARM
@@ -64,12 +67,15 @@ def build_c_fmu(name: str, out_dir: Path) -> Path:
         raise ValueError(f"no test FMU '{name}' in {HERE}; available: {', '.join(available)}")
     folder = HERE / name
     md = fmpy.read_model_description(str(folder / "modelDescription.xml"), validate=False)
-    if md.coSimulation is None or md.coSimulation.modelIdentifier != name:
-        raise BuildError(f"{folder / 'modelDescription.xml'}: expected <CoSimulation modelIdentifier=\"{name}\">")
+    interfaces = [i for i in (md.coSimulation, md.modelExchange) if i is not None]
+    if not interfaces or any(i.modelIdentifier != name for i in interfaces):
+        raise BuildError(f"{folder / 'modelDescription.xml'}: expected <CoSimulation> or <ModelExchange> with "
+                         f"modelIdentifier=\"{name}\"")
+    layers = [LAYER] + ([ME_LAYER] if md.modelExchange is not None else [])
     library = f"binaries/{fmpy.platform}/{name}{fmpy.sharedLibraryExtension}"
     with tempfile.TemporaryDirectory() as tmp:
         so = Path(tmp) / Path(library).name
-        cmd = [c_compiler(), *CFLAGS, "-I", str(HERE), "-I", str(fmi2_headers()), str(LAYER), str(folder / "model.c"),
+        cmd = [c_compiler(), *CFLAGS, "-I", str(HERE), "-I", str(fmi2_headers()), *map(str, layers), str(folder / "model.c"),
                "-o", str(so), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:

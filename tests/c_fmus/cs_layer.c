@@ -1,6 +1,7 @@
-/* The FMI 2.0 Co-Simulation layer of the hand-written test FMUs: state machine, argument and
- * causality checks, typed getters and setters, logging, the resource location. The model
- * (MODEL, in <Model>/model.c) only computes. See cs_layer.h for why these FMUs exist.
+/* The FMI 2.0 layer of the hand-written test FMUs: state machine, argument and causality checks,
+ * typed getters and setters, logging, the resource location, Co-Simulation's fmi2DoStep (Model
+ * Exchange's functions are in me_layer.c). The model (MODEL, in <Model>/model.c) only
+ * computes. See cs_layer.h for why these FMUs exist.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -9,8 +10,6 @@
 #include <string.h>
 
 #include "cs_layer.h"
-
-enum { S_INSTANTIATED, S_INIT, S_STEP, S_TERMINATED, S_ERROR };
 
 #define M MODEL
 
@@ -120,11 +119,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->logging_on = loggingOn;
     c->name = copy_string(instanceName ? instanceName : M.identifier);
     if (!c->name) { free(c); return NULL; }
-    if (fmuType != fmi2CoSimulation) {
-        log_error(c, "%s is a Co-Simulation FMU only; fmi2Instantiate was asked for type %d", M.identifier, (int)fmuType);
+    if ((fmuType == fmi2CoSimulation && !M.step) || (fmuType == fmi2ModelExchange && !M.me) ||
+        (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange)) {
+        log_error(c, "%s has no %s interface (fmi2Instantiate was asked for type %d)", M.identifier,
+                  fmuType == fmi2CoSimulation ? "Co-Simulation" : "Model Exchange", (int)fmuType);
         fmi2FreeInstance(c);
         return NULL;
     }
+    c->model_exchange = fmuType == fmi2ModelExchange;
     if (!guid || strcmp(guid, M.guid) != 0) {
         log_error(c, "GUID %s does not match this binary's %s", guid ? guid : "(null)", M.guid);
         fmi2FreeInstance(c);
@@ -180,7 +182,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
         return fmi2Error;
     }
     M.calculate(c);
-    c->state = S_STEP;
+    c->state = c->model_exchange ? S_EVENT : S_STEP; /* Model Exchange: event mode follows */
     return fmi2OK;
 }
 
@@ -220,8 +222,10 @@ static fmi2Status check_settable(Instance *c, const char *fn, const VarInfo *inf
         return fail(c, "%s: the instance is in an error or terminated state", fn);
     if (info->causality == OUTPUT || info->causality == CALCULATED_PARAMETER)
         return fail(c, "%s: %s is calculated by the FMU and cannot be set", fn, info->name);
-    if (info->causality == PARAMETER && !info->tunable && c->state == S_STEP)
-        return fail(c, "%s: %s is a fixed parameter; set it before fmi2ExitInitializationMode", fn, info->name);
+    if (((info->causality == PARAMETER && !info->tunable) || info->causality == STATE) &&
+        (c->state == S_STEP || c->state == S_EVENT || c->state == S_CONT))
+        return fail(c, "%s: %s is a %s; set it before fmi2ExitInitializationMode", fn, info->name,
+                    info->causality == STATE ? "state (its start value)" : "fixed parameter");
     return fmi2OK;
 }
 
@@ -359,6 +363,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
     Instance *c = (Instance *)comp;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!c) return fmi2Error;
+    if (c->model_exchange) return fail(c, "fmi2DoStep: this instance is Model Exchange");
     if (c->state != S_STEP)
         return fail(c, c->state == S_ERROR ? "fmi2DoStep: the instance failed earlier and cannot step"
                                            : "fmi2DoStep: call fmi2ExitInitializationMode first");

@@ -1,5 +1,5 @@
-/* The contract between the shared layer of the hand-written test FMUs (cs_layer.c) and one
- * model (<Model>/model.c).
+/* The contract between the shared layer of the hand-written test FMUs (cs_layer.c, with
+ * me_layer.c for Model Exchange) and one model (<Model>/model.c).
  *
  * These FMUs stand for "an FMU from another tool": they are written by hand in the style of the
  * Modelica Association's Reference-FMUs (one FMI layer, one small file per model) and share
@@ -14,9 +14,14 @@
 
 #include "fmi2Functions.h"
 
-#define MAX_VARS 8
+#define MAX_VARS 16
 
-typedef enum { PARAMETER, CALCULATED_PARAMETER, INPUT, OUTPUT } Causality;
+/* S_STEP: initialized Co-Simulation; S_EVENT and S_CONT: initialized Model Exchange, in event
+ * mode and in continuous-time mode (me_layer.c). */
+enum { S_INSTANTIATED, S_INIT, S_STEP, S_TERMINATED, S_ERROR, S_EVENT, S_CONT };
+
+/* STATE: an output with initial="exact" (a Model Exchange state): set before initialization only. */
+typedef enum { PARAMETER, CALCULATED_PARAMETER, INPUT, OUTPUT, STATE } Causality;
 
 typedef struct {
     const char *name;
@@ -25,6 +30,7 @@ typedef struct {
 } VarInfo;
 
 typedef struct Instance Instance;
+typedef struct MEModel MEModel; /* me_layer.h */
 
 typedef struct {
     const char *identifier;
@@ -41,10 +47,13 @@ typedef struct {
     int (*instantiate)(Instance *c, const char *resource_dir);
     /* At fmi2ExitInitializationMode: check the parameters (log and return fmi2Error if bad). */
     fmi2Status (*initialize)(Instance *c);
-    /* fmi2DoStep from t to t + h; c->time is still t. */
+    /* fmi2DoStep from t to t + h; c->time is still t. NULL: no Co-Simulation interface. */
     fmi2Status (*step)(Instance *c, double t, double h);
-    /* Outputs from time, parameters and inputs: after every set, step and initialization. */
+    /* Outputs (and, in Model Exchange, derivatives) from time, parameters, inputs and states:
+     * after every set, step and initialization. */
     void (*calculate)(Instance *c);
+    /* The Model Exchange interface (me_layer.h); NULL: Co-Simulation only. */
+    const MEModel *me;
 } Model;
 
 struct Instance {
@@ -53,13 +62,14 @@ struct Instance {
     fmi2CallbackFunctions cb;
     int logging_on;
     int state;
+    int model_exchange; /* instantiated as fmi2ModelExchange */
     double time;
     double r[MAX_VARS];
     int i[MAX_VARS];
     int b[MAX_VARS];
     char *s[MAX_VARS];
     double data[4]; /* the model's own constants, e.g. read from resources at instantiate; kept by fmi2Reset */
-    double x[4];    /* the model's discrete states: zero at instantiate and after fmi2Reset */
+    double x[8];    /* the model's discrete states: zero at instantiate and after fmi2Reset */
 };
 
 extern const Model MODEL;

@@ -67,4 +67,5 @@ const Model MODEL = {
     reals, integers, NULL, NULL,
     real_start, integer_start, NULL, NULL,
     NULL, initialize, step, calculate,
+    NULL,
 };

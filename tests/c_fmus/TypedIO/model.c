@@ -99,4 +99,5 @@ const Model MODEL = {
     reals, integers, booleans, strings,
     real_start, integer_start, boolean_start, string_start,
     instantiate, initialize, step, calculate,
+    NULL,
 };
