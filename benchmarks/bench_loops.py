@@ -11,6 +11,10 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (c)  our master on the three-FMU bench chain (Acrobot + ServoPID + WashoutFilter + Python blocks)
   (a-py), (a0-py), (c-py): the same with the pure-Python loop (PYSIM_NATIVE=0)
   (a-gen) (a) with the controller's torque law as CasADi-generated C (controller.generated = true)
+  (me-b)  fmpy.simulate_fmu(Acrobot.fmu, fmi_type="ModelExchange", solver="CVode", rtol 1e-8)
+  (me-a0) our master, the Acrobot alone integrated as Model Exchange (CVode, rtol 1e-8)
+  (me-a)  our master, the injection scenario with the plant as Model Exchange (CVode restarts at
+          every tick: the torque changes)
 
 The cases run round-robin.  Then the recording cost (trace.csv as written now, by pyarrow's CSV
 writer and by the former per-value repr), the VNHC controller's step, and the full CLI run of
@@ -131,6 +135,17 @@ def main(
         ("(a0-py) Python loop, Acrobot alone", "no blocks", master_run(sys_a0, False)),
         ("(c-py)  Python loop, 3-FMU chain", label_c, master_run(sys_c, False)),
     ]
+    as_me = alone()
+    as_me["components"]["plant"]["interface"] = "ModelExchange"
+    me_a0 = build_system(as_me, REPO)
+    cases += [
+        ("(me-b)  fmpy.simulate_fmu, ME CVode", "rtol 1e-8, output 2 ms",
+         lambda: simulate_fmu(str(fmu), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-8, stop_time=STOP,
+                              output_interval=STEP, start_values={"q_u": 0.3})),
+        (f"(me-a0) {loop}, Acrobot alone as ME", "CVode rtol 1e-8", master_run(me_a0, native)),
+        (f"(me-a)  {loop}, injection, plant as ME", label_a,
+         master_run(load_system(fig5, {"plant.interface": "ModelExchange"}, STEP, STOP), native)),
+    ]
     if "controller" in sys_a.blocks:
         sys_gen = load_system(fig5, {"controller.generated": True}, STEP, STOP)
         cases.insert(4, ("(a-gen) native, generated controller", label_a, master_run(sys_gen, native)))
@@ -139,7 +154,8 @@ def main(
     for _ in range(repeat):
         for name, _, fn in cases:
             walls[name] += timings(1, fn)
-    rows = [(name, label, walls[name]) for name, label, _ in cases]
+    rows = [(name, label, walls[name]) for name, label, _ in cases if not name.startswith("(me-")]
+    me_rows = [(name, label, walls[name]) for name, label, _ in cases if name.startswith("(me-")]
     fmpy_t = walls[cases[2][0]]
     base = statistics.median(fmpy_t)
     print(f"{n} steps of {STEP * 1e3:g} ms ({STOP:g} s simulated), median of {repeat} [best]; "
@@ -148,6 +164,15 @@ def main(
     for name, label, walls in rows:
         wall = statistics.median(walls)
         print(f"{name:38s} {wall / n * 1e6:9.2f} {min(walls) / n * 1e6:8.2f} {wall / base:7.2f} {STOP / wall:10.1f} "
+              f"{wall:8.3f}  {label}")
+    me_base = statistics.median(me_rows[0][2])
+    cs_alone = statistics.median(rows[1][2])
+    print(f"\nModel Exchange: ratio = wall / fmpy's ME loop's (me-b) in this run; (a0) as Co-Simulation: "
+          f"{cs_alone / n * 1e6:.2f} µs/step")
+    print(f"{'case':38s} {'µs/step':>9s} {'[best]':>8s} {'x fmpy ME':>9s} {'RT factor':>10s} {'wall s':>8s}  system")
+    for name, label, walls_me in me_rows:
+        wall = statistics.median(walls_me)
+        print(f"{name:38s} {wall / n * 1e6:9.2f} {min(walls_me) / n * 1e6:8.2f} {wall / me_base:9.2f} {STOP / wall:10.1f} "
               f"{wall:8.3f}  {label}")
 
     trace = Master(sys_a).run(None)

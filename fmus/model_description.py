@@ -39,6 +39,7 @@ def model_description(
         "ModelExchange",
         {
             "modelIdentifier": name,
+            "completedIntegratorStepNotNeeded": "true",  # no events: fmi2CompletedIntegratorStep does nothing
             "canGetAndSetFMUstate": "true",
             "canSerializeFMUstate": "true",
             "providesDirectionalDerivative": "false",

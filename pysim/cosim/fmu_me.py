@@ -32,8 +32,11 @@ The step, as the FMI 2.0 standard prescribes (section 3.1):
 * ``terminateSimulation`` ends the run as a failure naming it, with the trace so far.
 
 The per-evaluation calls (``fmi2SetTime``, ``fmi2SetContinuousStates``, ``fmi2GetDerivatives``,
-``fmi2GetEventIndicators``) go through typed ctypes prototypes on the raw C functions, not
-fmpy's logging wrappers.  The native core runs this component through its Python methods.
+``fmi2GetEventIndicators``) are made from C when the native core is built
+(``native/model_exchange.c``: CVode calls it directly), else from Python callbacks on the raw C
+functions; both give the same numbers.  The master's native loop steps this component through
+its Python methods (one CVode call per communication step, or per internal step when the FMU
+needs ``fmi2CompletedIntegratorStep``).
 """
 
 from __future__ import annotations
@@ -48,6 +51,7 @@ import numpy as np
 from fmpy.fmi2 import FMU2Model, fmi2Boolean, fmi2EventInfo, fmi2True
 from fmpy.model_description import ModelDescription
 
+from pysim.cosim import native as native_core
 from pysim.cosim.errors import ComponentError
 from pysim.cosim.fmu_component import FMI2_ERROR, FMI2_WARNING, FMUComponent
 
@@ -95,6 +99,7 @@ def _sundials() -> Any:
 
         extra = {}
         for lib, name, args, res in [(libraries.sundials_cvode, "CVodeSetStopTime", [_vp, _dbl], _int),
+                                     (libraries.sundials_cvode, "CVodeSetUserData", [_vp, _vp], _int),
                                      (libraries.sundials_nvecserial, "N_VGetArrayPointer_Serial", [_vp], _vp),
                                      (libraries.sundials_core, "SUNLinSolFree", [_vp], _int),
                                      (libraries.sundials_core, "SUNMatDestroy", [_vp], None),
@@ -104,6 +109,22 @@ def _sundials() -> Any:
             extra[name] = fn
         _SUNDIALS = SimpleNamespace(**{k: getattr(sundials, k) for k in dir(sundials) if not k.startswith("_")}, **extra)
     return _SUNDIALS
+
+
+class _MEUnit(ctypes.Structure):
+    """native/model_exchange.c's MEUnit: the FMU functions its right-hand side calls, and a failure."""
+
+    _fields_ = [("instance", _vp), ("set_time", _vp), ("set_states", _vp), ("get_derivatives", _vp),
+                ("get_event_indicators", _vp), ("data", _vp), ("nx", ctypes.c_int64), ("nz", ctypes.c_int64),
+                ("n", ctypes.c_int64), ("fail_function", ctypes.c_int32), ("fail_status", ctypes.c_int32),
+                ("fail_time", _dbl)]
+
+
+_ME_FUNCTIONS = {1: "fmi2SetTime", 2: "fmi2SetContinuousStates", 3: "fmi2GetDerivatives", 4: "fmi2GetEventIndicators"}
+
+
+def _address(fn: Any) -> int:
+    return ctypes.cast(fn, _vp).value
 
 
 def _typed(proto: Any, fn: Any) -> Any:
@@ -168,8 +189,8 @@ class ModelExchangeFMU(FMUComponent):
         self._event_iteration(self._time)
         self._check(self._enter_ct(self._c), "fmi2EnterContinuousTimeMode", self._time)
         self._x = np.zeros(self.nx)
-        self._z = np.zeros(self.nz)
-        self._check(self._get_x(self._c, self._x.ctypes.data, self.nx), "fmi2GetContinuousStates", self._time)
+        self._x_addr = self._x.ctypes.data  # numpy's .ctypes costs microseconds per access: taken once
+        self._check(self._get_x(self._c, self._x_addr, self.nx), "fmi2GetContinuousStates", self._time)
         self._cvode = _CVode(self)
         self._restart = True
 
@@ -182,30 +203,29 @@ class ModelExchangeFMU(FMUComponent):
         discrete = [n for n in inputs if self.variables[n].variability != "continuous" or self.variables[n].type != "Real"]
         self._in_slots = np.array(list(in_slots), dtype=np.intp)
         self._discrete_slots = np.array([slot_of[n] for n in discrete], dtype=np.intp)
-        self._held = np.full(len(self._in_slots), np.nan)
-        self._held_discrete = np.full(len(self._discrete_slots), np.nan)
+        self._held = self._held_discrete = b""  # nothing set yet
         self._write_held = self.write_inputs
         if len(self._in_slots):
             self.write_inputs = self._write_inputs
 
     def _write_inputs(self, t: float) -> None:
         """Set the inputs; note a change (restart) and handle a discrete change as an event."""
-        values = self._signals.take(self._in_slots)
-        if np.array_equal(values, self._held):
+        values = self._signals.take(self._in_slots).tobytes()  # bytes: the cheapest exact comparison (NaN too)
+        if values == self._held:
             return
         self._held = values
         if not self._initialized or self._cvode is None:
             self._write_held(t)
             return
-        discrete = self._signals.take(self._discrete_slots)
-        if len(discrete) and not np.array_equal(discrete, self._held_discrete):
+        discrete = self._signals.take(self._discrete_slots).tobytes()
+        if discrete and discrete != self._held_discrete:
             self._held_discrete = discrete
             self._check(self._enter_event(self._c), "fmi2EnterEventMode", t)
             self._write_held(t)
             self._log_event(t, "input")
             self._event_iteration(t)
             self._check(self._enter_ct(self._c), "fmi2EnterContinuousTimeMode", t)
-            self._check(self._get_x(self._c, self._x.ctypes.data, self.nx), "fmi2GetContinuousStates", t)
+            self._check(self._get_x(self._c, self._x_addr, self.nx), "fmi2GetContinuousStates", t)
         else:
             self._write_held(t)
         self._restart = True
@@ -252,7 +272,7 @@ class ModelExchangeFMU(FMUComponent):
         self._event_iteration(t)
         self._check(self._enter_ct(self._c), "fmi2EnterContinuousTimeMode", t)
         if self._values_changed:
-            self._check(self._get_x(self._c, self._x.ctypes.data, self.nx), "fmi2GetContinuousStates", t)
+            self._check(self._get_x(self._c, self._x_addr, self.nx), "fmi2GetContinuousStates", t)
         if self._nominals_changed:
             self._cvode.update_tolerances()
         self._restart = True
@@ -302,7 +322,7 @@ class ModelExchangeFMU(FMUComponent):
         status = self._set_time(self._c, t)
         if status > FMI2_WARNING:
             self._check(status, "fmi2SetTime", t)
-        status = self._set_x(self._c, self._x.ctypes.data, self.nx) if self.nx else 0
+        status = self._set_x(self._c, self._x_addr, self.nx) if self.nx else 0
         if status > FMI2_WARNING:
             self._check(status, "fmi2SetContinuousStates", t)
 
@@ -344,10 +364,24 @@ class _CVode:
                                                          ctypes.POINTER(_dbl)), (self.n,))
         self.y_np[:] = fmu._x if fmu.nx else 0.0
         self.mem = sd.CVodeCreate(METHODS[fmu.method], self.ctx)
-        self._rhs = sd.CVRhsFn(self._rhs_fn)
-        self._roots = sd.CVRootFn(self._root_fn)
+        self._c = ctypes.c_void_p(fmu._c if isinstance(fmu._c, int) else fmu._c.value)
+        self._get_data = sd.N_VGetArrayPointer_Serial
+        lib = native_core.library() if native_core.wanted(None) else None
+        self.unit: _MEUnit | None = None
+        if lib is not None:  # CVode calls C, which calls the FMU (native/model_exchange.c)
+            fns = fmu._fns
+            self.unit = _MEUnit(self._c.value, _address(fns["fmi2SetTime"]), _address(fns["fmi2SetContinuousStates"]),
+                                _address(fns["fmi2GetDerivatives"]), _address(fns["fmi2GetEventIndicators"]),
+                                _address(self._get_data), fmu.nx, fmu.nz, self.n, 0, 0, 0.0)
+            self._rhs = sd.CVRhsFn(_address(lib.pysim_me_rhs))
+            self._roots = sd.CVRootFn(_address(lib.pysim_me_roots))
+        else:  # the same through Python callbacks (the native core not built, or PYSIM_NATIVE=0)
+            self._rhs = sd.CVRhsFn(self._rhs_fn)
+            self._roots = sd.CVRootFn(self._root_fn)
         self._err = sd.SUNErrHandlerFn(self._error_fn)
         self._ok(sd.CVodeInit(self.mem, self._rhs, fmu._time, self.y), "CVodeInit")
+        if self.unit is not None:
+            self._ok(sd.CVodeSetUserData(self.mem, ctypes.addressof(self.unit)), "CVodeSetUserData")
         self.update_tolerances()
         if fmu.nz:
             self._ok(sd.CVodeRootInit(self.mem, fmu.nz, self._roots), "CVodeRootInit")
@@ -359,9 +393,9 @@ class _CVode:
         self._ok(sd.SUNContext_PushErrHandler(self.ctx, self._err, None), "SUNContext_PushErrHandler")
         self.mode = CV_ONE_STEP if fmu.needs_completed_step else CV_NORMAL
         self.tret = _dbl(0.0)
+        self._tret_ref = ctypes.byref(self.tret)
         self.root_info = np.zeros(max(1, fmu.nz), dtype=np.int32)
-        self._c = ctypes.c_void_p(fmu._c if isinstance(fmu._c, int) else fmu._c.value)
-        self._get_data = sd.N_VGetArrayPointer_Serial
+        self._root_info_ptr = self.root_info.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
 
     def _ok(self, flag: int, what: str) -> None:
         if flag != CV_SUCCESS:
@@ -390,7 +424,14 @@ class _CVode:
         sd, fmu = self.sd, self.fmu
         self._ok(sd.CVodeSetStopTime(self.mem, t_stop), "CVodeSetStopTime")
         self.failure = None
-        flag = sd.CVode(self.mem, t_stop, self.y, ctypes.byref(self.tret), self.mode)
+        unit = self.unit
+        if unit is not None:
+            unit.fail_function = 0
+        flag = sd.CVode(self.mem, t_stop, self.y, self._tret_ref, self.mode)
+        if unit is not None and unit.fail_function:
+            self.failure = (_ME_FUNCTIONS[unit.fail_function], unit.fail_status, unit.fail_time)
+            if unit.fail_status > FMI2_DISCARD:
+                fmu._failed_status = max(fmu._failed_status, unit.fail_status)
         if flag < 0:
             if self.failure is not None:
                 function, status, t = self.failure
@@ -402,8 +443,7 @@ class _CVode:
             fmu._x[:] = self.y_np
         roots = None
         if flag == CV_ROOT_RETURN:
-            self._ok(sd.CVodeGetRootInfo(self.mem, self.root_info.ctypes.data_as(ctypes.POINTER(ctypes.c_int))),
-                     "CVodeGetRootInfo")
+            self._ok(sd.CVodeGetRootInfo(self.mem, self._root_info_ptr), "CVodeGetRootInfo")
             roots = self.root_info[:fmu.nz].copy()
         return flag, self.tret.value, roots
 

@@ -36,7 +36,7 @@ from pysim.cosim.errors import BlockError
 from pysim.cosim.trace_buffer import TraceBuffer
 
 HERE = Path(__file__).resolve().parent
-SOURCES = (HERE / "core.c", HERE / "python_blocks.c")
+SOURCES = (HERE / "core.c", HERE / "python_blocks.c", HERE / "model_exchange.c")
 HEADERS = (HERE / "core.h",)
 LIB_PATH = HERE.parents[2] / "build" / "native" / "libpysim_core.so"
 ENV = "PYSIM_NATIVE"
