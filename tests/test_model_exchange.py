@@ -266,3 +266,32 @@ def test_the_c_and_python_right_hand_sides_give_the_same_run(c_fmu_dir, monkeypa
     py = pysim.simulate(system)
     assert np.array_equal(c.to_pandas().to_numpy(), py.to_pandas().to_numpy())
     assert c.events == py.events
+
+
+def test_a_batch_varies_the_solver_tolerance(fmu_dir, tmp_path):
+    """A study over plant.rtol of Fig. 5 with the plant as ME: worker processes give the
+    in-process runs' numbers (the overrides and the component cross the process boundary)."""
+    from pysim.batch.command import EXIT_OK, run_batch
+    from tests.batch_support import table_without_wall
+
+    scenario = (ROOT / "scenarios" / "fig5_injection.toml").read_text().replace(
+        'fmu = "${FMU_DIR}/Acrobot.fmu"', 'fmu = "${FMU_DIR}/Acrobot.fmu"\ninterface = "ModelExchange"')
+    (tmp_path / "fig5_me.toml").write_text(scenario)
+    (tmp_path / "study.toml").write_text(f"""
+system = "{tmp_path / 'fig5_me.toml'}"
+seed = 1
+metrics = ["E_final", "max_abs_tau"]
+[simulation]
+stop_time = 1.0
+[vary."plant.rtol"]
+values = [1e-8, 1e-10]
+""")
+    outcome = run_batch(tmp_path / "study.toml", tmp_path / "out", progress=False, report=False, workers=1)
+    assert outcome.exit_code == EXIT_OK
+    rows = table_without_wall(tmp_path / "out" / "results.parquet").to_pylist()
+    assert [r["status"] for r in rows] == ["completed", "completed"]
+    for row in rows:
+        alone = pysim.simulate(pysim.load(tmp_path / "fig5_me.toml", overrides={"plant.rtol": row["plant.rtol"]},
+                                          stop_time=1.0))
+        assert row["E_final"] == alone.summary["E_final"]
+    assert rows[0]["E_final"] != rows[1]["E_final"]  # the tolerance reached the solver

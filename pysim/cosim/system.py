@@ -437,7 +437,8 @@ class _Builder:
             return None, (None, None)
         given = [k for k in SOLVER_KEYS if k in table]
         if given and interface != "ModelExchange":
-            self.problems.append(f"component '{name}': {' and '.join(given)} {'set' if len(given) > 1 else 'sets'} the engine's solver for a Model "
+            verb = "set" if len(given) > 1 else "sets"
+            self.problems.append(f"component '{name}': {' and '.join(given)} {verb} the engine's solver for a Model "
                                  f"Exchange FMU; {path.name} runs as CoSimulation, which integrates itself (set "
                                  "interface = \"ModelExchange\" to integrate it here)")
             return None, (None, None)
