@@ -30,17 +30,18 @@ def ball_system(c_fmu_dir: Path, **table) -> dict:
             "recording": {"signals": ["ball.h", "ball.v", "ball.bounces", "ball.apexes"]}}
 
 
-def ball_closed_form(t_grid: np.ndarray) -> tuple[list[float], int, np.ndarray]:
+def ball_closed_form(t_grid: np.ndarray, kicks: tuple[tuple[float, float], ...] = ((BALL["t_kick"], BALL["dv"]),)
+                     ) -> tuple[list[float], int, np.ndarray]:
     """(bounce times, apexes passed by the end, heights on t_grid): ballistic flights, the
-    restitution at each impact and the kick at t_kick, solved exactly (quadratics)."""
-    g, e, t_kick, dv, stop = BALL["g"], BALL["e"], BALL["t_kick"], BALL["dv"], BALL["stop"]
+    restitution at each impact and the kicks (time, dv) in order, solved exactly (quadratics)."""
+    g, e, stop = BALL["g"], BALL["e"], BALL["stop"]
     pieces = []  # (t0, h0, v0) of each flight segment
-    t, h, v, kicked, bounces, apexes = 0.0, BALL["h0"], 0.0, False, [], 0
+    t, h, v, pending, bounces, apexes = 0.0, BALL["h0"], 0.0, list(kicks), [], 0
     while t < stop:
         pieces.append((t, h, v))
         t_hit = t + (v + math.sqrt(v * v + 2 * g * h)) / g  # h + v s - g s^2 / 2 = 0
         t_apex = t + v / g if v > 0 else -math.inf
-        t_next = min(t_hit, t_kick if not kicked else math.inf)
+        t_next = min(t_hit, pending[0][0] if pending else math.inf)
         if t < t_apex <= min(t_next, stop):
             apexes += 1
         if t_next >= stop:
@@ -51,7 +52,7 @@ def ball_closed_form(t_grid: np.ndarray) -> tuple[list[float], int, np.ndarray]:
             bounces.append(t_hit)
             h, v = 0.0, -e * v
         else:
-            kicked, v = True, v + dv
+            v += pending.pop(0)[1]
         t = t_next
     starts = np.array([p[0] for p in pieces])
     idx = np.searchsorted(starts, t_grid, side="right") - 1
@@ -255,6 +256,26 @@ def test_bad_solver_settings_are_refused_by_name(fmu_dir, table, message):
 def test_an_interface_the_fmu_lacks_is_refused_naming_what_it_offers(c_fmu_dir):
     with pytest.raises(pysim.SystemFileError, match="has no CoSimulation interface; it offers ModelExchange"):
         pysim.load(ball_system(c_fmu_dir, interface="CoSimulation"), base_dir=ROOT)
+
+
+def test_a_changed_discrete_input_is_an_input_event(c_fmu_dir):
+    """One ball's bounces (a discrete Integer output) drive another's kicks (a discrete input,
+    which the FMU accepts in event mode only): each bounce of the first kicks the second up by
+    kick_dv at the next communication point, and its flights follow the closed form."""
+    data = ball_system(c_fmu_dir, rtol=1e-10)
+    data["components"]["kicked"] = {"fmu": str(c_fmu_dir / "BouncingBall.fmu"), "rtol": 1e-10,
+                                    "parameters": {"t_kick": 10.0, "kick_dv": 0.5}}
+    data["connections"] = [{"from": "ball.bounces", "to": "kicked.kicks"}]
+    data["recording"]["signals"].append("kicked.h")
+    result = pysim.simulate(pysim.load(data, base_dir=ROOT))
+    assert result.status == "completed", result.error
+    bounces, _, _ = ball_closed_form(result.time)
+    ticks = [math.ceil(t / H) for t in bounces]
+    assert all(k * H - t > 1e-6 for k, t in zip(ticks, bounces, strict=True))  # no bounce on a tick's edge
+    inputs = [e["t"] for e in result.events if e["block"] == "kicked" and e.get("event") == "input event"]
+    assert inputs == [k * H for k in ticks]
+    _, _, heights = ball_closed_form(result.time, tuple((k * H, 0.5) for k in ticks))
+    assert np.abs(result.signal("kicked.h") - heights).max() < 1e-6
 
 
 def test_the_c_and_python_right_hand_sides_give_the_same_run(c_fmu_dir, monkeypatch):

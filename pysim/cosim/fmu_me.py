@@ -214,18 +214,14 @@ class ModelExchangeFMU(FMUComponent):
         if values == self._held:
             return
         self._held = values
-        if not self._initialized or self._cvode is None:
+        discrete = self._signals.take(self._discrete_slots).tobytes()
+        if not self._initialized or self._cvode is None:  # initialization mode: any input may be set
+            self._held_discrete = discrete
             self._write_held(t)
             return
-        discrete = self._signals.take(self._discrete_slots).tobytes()
-        if discrete and discrete != self._held_discrete:
+        if discrete != self._held_discrete:  # discrete inputs are set in event mode (FMI 2.0, 3.2.1)
             self._held_discrete = discrete
-            self._check(self._enter_event(self._c), "fmi2EnterEventMode", t)
-            self._write_held(t)
-            self._log_event(t, "input")
-            self._event_iteration(t)
-            self._check(self._enter_ct(self._c), "fmi2EnterContinuousTimeMode", t)
-            self._check(self._get_x(self._c, self._x_addr, self.nx), "fmi2GetContinuousStates", t)
+            self._handle_event(t, "input", set_inputs=self._write_held)
         else:
             self._write_held(t)
         self._restart = True
@@ -265,10 +261,13 @@ class ModelExchangeFMU(FMUComponent):
         """The FMU's events (state, time, step, input), as events.json records them."""
         return list(self._events)
 
-    def _handle_event(self, t: float, kind: str, roots: Sequence[int] = ()) -> None:
-        """Event mode at ``t``, the event iteration, back to continuous time; restart from the states."""
+    def _handle_event(self, t: float, kind: str, roots: Sequence[int] = (), set_inputs: Any = None) -> None:
+        """Event mode at ``t`` (the inputs set there for an input event), the event iteration,
+        back to continuous time; restart from the states."""
         self._log_event(t, kind, roots)
         self._check(self._enter_event(self._c), "fmi2EnterEventMode", t)
+        if set_inputs is not None:
+            set_inputs(t)
         self._event_iteration(t)
         self._check(self._enter_ct(self._c), "fmi2EnterContinuousTimeMode", t)
         if self._values_changed:

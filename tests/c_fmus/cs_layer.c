@@ -226,6 +226,9 @@ static fmi2Status check_settable(Instance *c, const char *fn, const VarInfo *inf
         (c->state == S_STEP || c->state == S_EVENT || c->state == S_CONT))
         return fail(c, "%s: %s is a %s; set it before fmi2ExitInitializationMode", fn, info->name,
                     info->causality == STATE ? "state (its start value)" : "fixed parameter");
+    if (info->causality == DISCRETE_INPUT && c->state == S_CONT)
+        return fail(c, "%s: %s is a discrete input: set it in event mode (FMI 2.0, 3.2.1), not in continuous-time mode",
+                    fn, info->name);
     return fmi2OK;
 }
 

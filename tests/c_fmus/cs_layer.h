@@ -20,8 +20,10 @@
  * mode and in continuous-time mode (me_layer.c). */
 enum { S_INSTANTIATED, S_INIT, S_STEP, S_TERMINATED, S_ERROR, S_EVENT, S_CONT };
 
-/* STATE: an output with initial="exact" (a Model Exchange state): set before initialization only. */
-typedef enum { PARAMETER, CALCULATED_PARAMETER, INPUT, OUTPUT, STATE } Causality;
+/* STATE: an output with initial="exact" (a Model Exchange state): set before initialization only.
+ * DISCRETE_INPUT: an input with discrete variability; in Model Exchange settable in event mode
+ * (and before initialization) only. */
+typedef enum { PARAMETER, CALCULATED_PARAMETER, INPUT, OUTPUT, STATE, DISCRETE_INPUT } Causality;
 
 typedef struct {
     const char *name;

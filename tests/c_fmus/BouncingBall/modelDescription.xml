@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="BouncingBall" guid="{6f3c9d0a-2b7e-4c1f-9a55-0e8d7b1c4a21}"
-  description="A bouncing ball with a state event, a time event (a kick) and a step event (apex), Model Exchange only (hand-written test FMU)"
+  description="A bouncing ball with a state event, a time event (a kick), a step event (apex) and input events, Model Exchange only (hand-written test FMU)"
   generationTool="hand-written (acrobot-cosim tests/c_fmus)" variableNamingConvention="structured" numberOfEventIndicators="1">
   <ModelExchange modelIdentifier="BouncingBall" completedIntegratorStepNotNeeded="false" canGetAndSetFMUstate="false"
     canSerializeFMUstate="false" providesDirectionalDerivative="false" />
@@ -42,10 +42,16 @@
     <!-- 9 --><ScalarVariable name="dv" valueReference="8" description="velocity added by the kick" causality="parameter" variability="fixed" initial="exact">
       <Real start="3.0" unit="m/s" />
     </ScalarVariable>
-    <!-- 10 --><ScalarVariable name="bounces" valueReference="0" description="bounces so far (counted in a second event iteration)" causality="output" variability="discrete" initial="exact">
+    <!-- 10 --><ScalarVariable name="kick_dv" valueReference="9" description="velocity added per unit the input kicks rises" causality="parameter" variability="fixed" initial="exact">
+      <Real start="1.0" unit="m/s" />
+    </ScalarVariable>
+    <!-- 11 --><ScalarVariable name="bounces" valueReference="0" description="bounces so far (counted in a second event iteration)" causality="output" variability="discrete" initial="exact">
       <Integer start="0" />
     </ScalarVariable>
-    <!-- 11 --><ScalarVariable name="apexes" valueReference="1" description="apexes passed so far (step events)" causality="output" variability="discrete" initial="exact">
+    <!-- 12 --><ScalarVariable name="apexes" valueReference="1" description="apexes passed so far (step events)" causality="output" variability="discrete" initial="exact">
+      <Integer start="0" />
+    </ScalarVariable>
+    <!-- 13 --><ScalarVariable name="kicks" valueReference="2" description="each unit it rises kicks the ball up by kick_dv (an input event)" causality="input" variability="discrete">
       <Integer start="0" />
     </ScalarVariable>
   </ModelVariables>
@@ -53,8 +59,8 @@
     <Outputs>
       <Unknown index="1" dependencies="" />
       <Unknown index="3" dependencies="" />
-      <Unknown index="10" dependencies="" />
       <Unknown index="11" dependencies="" />
+      <Unknown index="12" dependencies="" />
     </Outputs>
     <Derivatives>
       <Unknown index="2" />
