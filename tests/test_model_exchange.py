@@ -226,6 +226,17 @@ def test_a_failing_model_exchange_fmu_ends_the_run_failed_with_its_partial_trace
     assert "failed" in (tmp_path / "run" / "run.json").read_text()
 
 
+def test_terminate_simulation_ends_the_run_naming_it(c_fmu_dir):
+    """The FMU asks to stop at t_terminate = 1 s (a time event): the run ends there, failed as for
+    a CS FMU that refuses to step, naming the request, with the trace up to it."""
+    result = pysim.simulate(pysim.load(ball_system(c_fmu_dir, parameters={"t_terminate": 1.0}), base_dir=ROOT))
+    assert result.status == "failed"
+    assert "terminateSimulation" in result.error and "fmi2NewDiscreteStates" in result.error
+    assert result.failed_component["time"] == 1.0
+    assert result.time[-1] == pytest.approx(1.0 - H)
+    assert len(state_events(result)) == 1  # the first bounce (0.45 s) came before
+
+
 def test_events_reach_events_json(c_fmu_dir, tmp_path):
     pysim.simulate(pysim.load(ball_system(c_fmu_dir), base_dir=ROOT), out=tmp_path / "run")
     text = (tmp_path / "run" / "events.json").read_text()

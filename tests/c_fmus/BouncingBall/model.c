@@ -8,29 +8,30 @@
  *   time event    at t_kick: v := v + dv (nextEventTime, from initialization on)
  *   step event    fmi2CompletedIntegratorStep asks for event mode at the first completed step
  *                 after the apex (v went from > 0 to <= 0); apexes counts them
+ *   terminate     at t_terminate (a time event) the FMU asks to end the simulation
  *   input event   each unit the Integer input kicks rises adds kick_dv to v; as FMI 2.0 says,
  *                 a discrete input is set in event mode only (fmi2SetInteger refuses it in
  *                 continuous-time mode), so an importer must make a change an event
  *
  * Real:    h (0, state, output), der_h (1), v (2, state, output), der_v (3), g (4), e (5),
- *          v_min (6), t_kick (7), dv (8), kick_dv (9)  (parameters 4-9)
+ *          v_min (6), t_kick (7), dv (8), kick_dv (9), t_terminate (10)  (parameters 4-10)
  * Integer: bounces (0, output), apexes (1, output), kicks (2, input)
  */
 #include <math.h>
 
 #include "me_layer.h"
 
-enum { H, DER_H, V, DER_V, G, E, V_MIN, T_KICK, DV, KICK_DV };
+enum { H, DER_H, V, DER_V, G, E, V_MIN, T_KICK, DV, KICK_DV, T_TERMINATE };
 enum { BOUNCES, APEXES, KICKS };
 enum { PENDING_BOUNCE, KICKED, RESTING, RISING, PENDING_APEX, KICKS_SEEN };
 
 static const VarInfo reals[] = {
     {"h", STATE, 0}, {"der(h)", OUTPUT, 0}, {"v", STATE, 0}, {"der(v)", OUTPUT, 0}, {"g", PARAMETER, 0},
     {"e", PARAMETER, 0}, {"v_min", PARAMETER, 0}, {"t_kick", PARAMETER, 0}, {"dv", PARAMETER, 0},
-    {"kick_dv", PARAMETER, 0},
+    {"kick_dv", PARAMETER, 0}, {"t_terminate", PARAMETER, 0},
 };
 static const VarInfo integers[] = {{"bounces", OUTPUT, 0}, {"apexes", OUTPUT, 0}, {"kicks", DISCRETE_INPUT, 0}};
-static const double real_start[] = {1.0, 0.0, 0.0, -9.81, 9.81, 0.8, 0.05, 1.7, 3.0, 1.0};
+static const double real_start[] = {1.0, 0.0, 0.0, -9.81, 9.81, 0.8, 0.05, 1.7, 3.0, 1.0, 1e9};
 static const int integer_start[] = {0, 0, 0};
 static const int state_vr[] = {H, V};
 static const int derivative_vr[] = {DER_H, DER_V};
@@ -89,10 +90,9 @@ static void event_update(Instance *c, fmi2EventInfo *info) {
         info->newDiscreteStatesNeeded = fmi2True;
         info->valuesOfContinuousStatesChanged = fmi2True;
     }
-    if (!c->x[KICKED]) {
-        info->nextEventTimeDefined = fmi2True;
-        info->nextEventTime = c->r[T_KICK];
-    }
+    if (c->time >= c->r[T_TERMINATE]) info->terminateSimulation = fmi2True;
+    info->nextEventTimeDefined = fmi2True;
+    info->nextEventTime = c->x[KICKED] || c->r[T_TERMINATE] < c->r[T_KICK] ? c->r[T_TERMINATE] : c->r[T_KICK];
 }
 
 static int step_event(Instance *c) {
@@ -108,7 +108,7 @@ static const MEModel ME_MODEL = {2, 1, state_vr, derivative_vr, event_indicators
 
 const Model MODEL = {
     "BouncingBall", "{6f3c9d0a-2b7e-4c1f-9a55-0e8d7b1c4a21}",
-    10, 3, 0, 0,
+    11, 3, 0, 0,
     reals, integers, NULL, NULL,
     real_start, integer_start, NULL, NULL,
     NULL, initialize, NULL, calculate,

@@ -45,13 +45,16 @@
     <!-- 10 --><ScalarVariable name="kick_dv" valueReference="9" description="velocity added per unit the input kicks rises" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.0" unit="m/s" />
     </ScalarVariable>
-    <!-- 11 --><ScalarVariable name="bounces" valueReference="0" description="bounces so far (counted in a second event iteration)" causality="output" variability="discrete" initial="exact">
+    <!-- 11 --><ScalarVariable name="t_terminate" valueReference="10" description="the FMU asks to end the simulation then (a time event)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="1e9" unit="s" />
+    </ScalarVariable>
+    <!-- 12 --><ScalarVariable name="bounces" valueReference="0" description="bounces so far (counted in a second event iteration)" causality="output" variability="discrete" initial="exact">
       <Integer start="0" />
     </ScalarVariable>
-    <!-- 12 --><ScalarVariable name="apexes" valueReference="1" description="apexes passed so far (step events)" causality="output" variability="discrete" initial="exact">
+    <!-- 13 --><ScalarVariable name="apexes" valueReference="1" description="apexes passed so far (step events)" causality="output" variability="discrete" initial="exact">
       <Integer start="0" />
     </ScalarVariable>
-    <!-- 13 --><ScalarVariable name="kicks" valueReference="2" description="each unit it rises kicks the ball up by kick_dv (an input event)" causality="input" variability="discrete">
+    <!-- 14 --><ScalarVariable name="kicks" valueReference="2" description="each unit it rises kicks the ball up by kick_dv (an input event)" causality="input" variability="discrete">
       <Integer start="0" />
     </ScalarVariable>
   </ModelVariables>
@@ -59,8 +62,8 @@
     <Outputs>
       <Unknown index="1" dependencies="" />
       <Unknown index="3" dependencies="" />
-      <Unknown index="11" dependencies="" />
       <Unknown index="12" dependencies="" />
+      <Unknown index="13" dependencies="" />
     </Outputs>
     <Derivatives>
       <Unknown index="2" />
