@@ -102,6 +102,18 @@ def test_bouncing_ball_matches_fmpys_model_exchange_loop(c_fmu_dir):
     assert np.abs(ref_h - result.signal("ball.h")).max() < 1e-4
 
 
+@pytest.mark.parametrize("t_kick", [850 * H - 1e-13, 850 * H + 1e-13, 1.7011])
+def test_a_time_event_near_or_between_communication_points_happens_once_at_its_time(c_fmu_dir, t_kick):
+    """A time event a hair before or after a tick, or between two ticks: CVode stops there exactly,
+    and the FMU sees time >= t_kick (no repeated or lost event)."""
+    result = pysim.simulate(pysim.load(ball_system(c_fmu_dir, parameters={"t_kick": t_kick}), base_dir=ROOT))
+    assert result.status == "completed", result.error
+    kicks = [e["t"] for e in result.events if e.get("event") == "time event"]
+    assert len(kicks) == 1 and abs(kicks[0] - t_kick) <= 1e-12
+    _, _, heights = ball_closed_form(result.time, ((t_kick, BALL["dv"]),))
+    assert np.abs(result.signal("ball.h") - heights).max() < 1e-4
+
+
 def test_at_a_tight_rtol_every_event_is_located_to_1e_8_s(c_fmu_dir):
     """Where the integration error is small, what is left is the root finder's: every bounce time
     within 1e-8 s of the closed form."""

@@ -244,6 +244,10 @@ class ModelExchangeFMU(FMUComponent):
                                  f"newDiscreteStatesNeeded still true after {MAX_EVENT_ITERATIONS} event iterations "
                                  "at one instant (the FMU's event iteration does not converge)")
         self._next_event = info.nextEventTime if info.nextEventTimeDefined else math.inf
+        if self._next_event <= t:
+            raise ComponentError(self.name, t, "fmi2NewDiscreteStates", FMI2_ERROR, self.log,
+                                 f"nextEventTime = {self._next_event!r} is not after the event at t = {t!r} (FMI 2.0 "
+                                 "asks for a later time; this would repeat the event forever)")
 
     def _terminate(self, t: float, function: str) -> None:
         raise ComponentError(self.name, t, function, FMI2_DISCARD, self.log,
@@ -287,8 +291,7 @@ class ModelExchangeFMU(FMUComponent):
         while True:
             span = SAME_TIME * max(1.0, abs(t_end))
             if self._next_event <= t_cur + span:  # a time event now (also one left at a communication point)
-                self._at(t_cur)
-                self._handle_event(t_cur, "time")
+                t_cur = self._time_event(t_cur)
                 continue
             if t_end - t_cur <= span:
                 break
@@ -309,12 +312,21 @@ class ModelExchangeFMU(FMUComponent):
             if flag == CV_ROOT_RETURN:
                 self._handle_event(t_cur, "state", roots)
             elif self._next_event <= t_cur + SAME_TIME * max(1.0, abs(t_cur)):
-                self._handle_event(t_cur, "time")
+                t_cur = self._time_event(t_cur)
             elif step_event:
                 self._handle_event(t_cur, "step")
         if t_cur != t_end:
             self._at(t_end)
         self._time = t_end
+
+    def _time_event(self, t: float) -> float:
+        """The time event due at ``t`` (or within SAME_TIME after it): the FMU is put at exactly its
+        nextEventTime, so that its own ``time >= t_event`` test holds; returns that time."""
+        t = max(t, self._next_event)
+        self._at(t)
+        self._time = t
+        self._handle_event(t, "time")
+        return t
 
     def _at(self, t: float) -> None:
         """The FMU at time ``t`` with the solver's states (CVode evaluates it elsewhere in between)."""
