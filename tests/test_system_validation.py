@@ -218,17 +218,18 @@ def test_step_and_stop_time_overrides(fmu_dir: Path) -> None:
     assert "not a whole number of steps" in problems(base(), step=0.003)
 
 
-def test_not_co_simulation_fmu(fmu_dir: Path, tmp_path: Path) -> None:
+def test_an_fmu_without_co_simulation_is_integrated_as_model_exchange(fmu_dir: Path, tmp_path: Path) -> None:
+    """Once refused; now the engine integrates it (tests/test_model_exchange.py runs it)."""
     me_only = tmp_path / "AcrobotME.fmu"
     with zipfile.ZipFile(fmu_dir / "Acrobot.fmu") as zin, zipfile.ZipFile(me_only, "w") as zout:
         for item in zin.infolist():
             data = zin.read(item.filename)
             if item.filename == "modelDescription.xml":
-                data = re.sub(rb"<CoSimulation [^>]*/>", b'<ModelExchange modelIdentifier="Acrobot" />', data)
+                data = re.sub(rb"<CoSimulation [^>]*/>", b"", data)
             zout.writestr(item, data)
     data = base()
     data["components"]["plant"]["fmu"] = str(me_only)
-    assert "is not a co-simulation FMU" in problems(data)
+    assert build_system(data, Path(".")).components["plant"].interface == "ModelExchange"
 
 
 def test_missing_fmu_file_says_how_to_build(fmu_dir: Path) -> None:
