@@ -1,6 +1,6 @@
 """The co-simulation engine: system files, the component protocol, FMU and Python components,
 the fixed-step master, run folders.
 
-Nothing in here knows about a plant family; it runs any FMI 2.0 co-simulation FMUs, Python
-blocks and Python components, and hands [initial] and [analysis] to the classes a system
-file names."""
+Nothing in here knows about a plant family; it runs FMI 2.0 FMUs (Co-Simulation, or Model
+Exchange integrated by CVode: fmu_me.py), Python blocks and Python components, and hands
+[initial] and [analysis] to the classes a system file names."""
