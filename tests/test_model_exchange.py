@@ -249,10 +249,15 @@ def test_terminate_simulation_ends_the_run_naming_it(c_fmu_dir):
     assert len(state_events(result)) == 1  # the first bounce (0.45 s) came before
 
 
-def test_events_reach_events_json(c_fmu_dir, tmp_path):
-    pysim.simulate(pysim.load(ball_system(c_fmu_dir), base_dir=ROOT), out=tmp_path / "run")
+def test_the_run_folder_keeps_the_events_and_the_solver_settings(c_fmu_dir, tmp_path):
+    """events.json holds the FMU's events; system.toml re-runs the same ME set-up, bit for bit."""
+    first = pysim.simulate(pysim.load(ball_system(c_fmu_dir, method="Adams", rtol=1e-9), base_dir=ROOT),
+                           out=tmp_path / "run")
     text = (tmp_path / "run" / "events.json").read_text()
     assert "state event" in text and "time event" in text and "step event" in text
+    again = pysim.load(tmp_path / "run" / "system.toml")
+    assert "FMI 2.0 ModelExchange (CVode Adams, rtol 1e-09)" in again.wiring()
+    assert np.array_equal(pysim.simulate(again).to_pandas().to_numpy(), first.to_pandas().to_numpy())
 
 
 def test_check_prints_the_interface_and_the_solver(fmu_dir):
