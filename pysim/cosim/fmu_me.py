@@ -8,7 +8,7 @@ fmpy ships, :mod:`fmpy.sundials`) integrates the FMU's states over the communica
 
 Why CVode with a dense Newton solver: it is the solver fmpy, OMSimulator and PyFMI use for
 Model Exchange, error-controlled, with a root finder that locates state events to
-``100 * uround * (|t| + |h|)`` (below 1e-11 s for runs of hours).  BDF by default, which does
+``100 * uround * (|t| + |h|)`` (8e-11 s an hour into a run).  BDF by default, which does
 not stall on the stiff models tools export (servos, friction); ``method = "Adams"`` for smooth
 non-stiff plants (see docs/model-exchange.md for the measurements).  Tolerances: ``rtol``
 (default 1e-8, per component), and ``atol_i = rtol * nominal_i`` from
