@@ -16,7 +16,7 @@ from scipy.integrate import solve_ivp
 
 import pysim
 from pysim.cosim.system import read_model_values
-from tests.c_fmus import rewrite_fmu
+from tests.c_fmus import rewrite_fmu, truncated_copy
 from tests.reference_acrobot import TABLE_I, plant
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -344,3 +344,12 @@ values = [1e-8, 1e-10]
                                           stop_time=1.0))
         assert row["E_final"] == alone.summary["E_final"]
     assert rows[0]["E_final"] != rows[1]["E_final"]  # the tolerance reached the solver
+
+
+def test_a_broken_model_exchange_library_is_reported_at_load(c_fmu_dir, tmp_path):
+    """The load-time binary check looks at the library the component will load (ME here)."""
+    broken = truncated_copy(c_fmu_dir / "BouncingBall.fmu", tmp_path / "BouncingBall.fmu")
+    data = ball_system(c_fmu_dir)
+    data["components"]["ball"]["fmu"] = str(broken)
+    with pytest.raises(pysim.SystemFileError, match="BouncingBall"):
+        pysim.load(data, base_dir=ROOT)

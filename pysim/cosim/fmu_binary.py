@@ -83,15 +83,16 @@ sys.stdout.write(" ".join(missing)); sys.exit(3 if missing else 0)
 """
 
 
-def binary_problems(fmu_path: Path, model_description) -> list[str]:
+def binary_problems(fmu_path: Path, model_description, model_exchange: bool = False) -> list[str]:
     """Every reason why ``fmu_path``'s shared library for this platform cannot be loaded here;
     an empty list when it can. ``model_description`` is fmpy's ``ModelDescription`` of the
     FMU (it names the library). The Co-Simulation library is checked, or the Model Exchange
-    one for an FMU without Co-Simulation. Never loads the library into this process.
+    one for an FMU without Co-Simulation or run as Model Exchange (``model_exchange``: the two
+    may be different libraries). Never loads the library into this process.
     ``fmu_path`` must exist (the caller reports a missing file with its own context)."""
     fmu_path = Path(fmu_path)
     st = fmu_path.stat()
-    cs = model_description.coSimulation
+    cs = None if model_exchange else model_description.coSimulation
     interface = cs if cs is not None else model_description.modelExchange
     if interface is None:
         return [f"{fmu_path.name}: the modelDescription.xml declares neither <CoSimulation> nor <ModelExchange>, "

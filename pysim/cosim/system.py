@@ -396,7 +396,7 @@ class _Builder:
         interface, (rtol, method) = self._fmu_interface(name, table, md, path)
         if interface is None:
             return
-        binary = binary_problems(path, md)
+        binary = binary_problems(path, md, model_exchange=interface == "ModelExchange")
         if binary:
             self.problems += [f"component '{name}': {p}" for p in binary]
             return
