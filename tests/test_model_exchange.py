@@ -353,3 +353,12 @@ def test_a_broken_model_exchange_library_is_reported_at_load(c_fmu_dir, tmp_path
     data["components"]["ball"]["fmu"] = str(broken)
     with pytest.raises(pysim.SystemFileError, match="BouncingBall"):
         pysim.load(data, base_dir=ROOT)
+
+
+def test_past_the_kept_events_only_their_count_is_logged(c_fmu_dir, monkeypatch):
+    from pysim.cosim import fmu_me
+
+    monkeypatch.setattr(fmu_me, "EVENTS_KEPT", 3)
+    result = pysim.simulate(pysim.load(ball_system(c_fmu_dir), base_dir=ROOT))
+    mine = [e for e in result.events if e["block"] == "ball"]
+    assert len(mine) == 4 and mine[-1]["event"] == "15 more events not kept (the first 3 are)"  # 8 + 9 + 1 in all

@@ -163,7 +163,7 @@ class FMUComponent:
 
     direct_feedthrough = False
     #: the modelDescription element this class runs, and fmpy's class that loads its library
-    interface = "coSimulation"
+    md_element = "coSimulation"
     fmpy_class = FMU2Slave
 
     def __init__(self, name: str, fmu_path: Path, model_description: ModelDescription | None = None,
@@ -171,8 +171,8 @@ class FMUComponent:
         self.name = name
         self.path = Path(fmu_path)
         self.md = model_description or read_model_description(str(self.path))
-        if getattr(self.md, self.interface) is None:
-            raise ValueError(f"component '{name}': {self.path.name} has no {self.interface} interface")
+        if getattr(self.md, self.md_element) is None:
+            raise ValueError(f"component '{name}': {self.path.name} has no {self.md_element} interface")
         self.variables: dict[str, Variable] = interface_of(self.md)
         self._vrs = {v.name: v.valueReference for v in self.md.modelVariables}
         self.logging_on = logging_on
@@ -199,7 +199,7 @@ class FMUComponent:
         unzipdir = extracted_dir(self.path)
         try:
             self._slave = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(unzipdir), instanceName=self.name,
-                                          modelIdentifier=getattr(self.md, self.interface).modelIdentifier)
+                                          modelIdentifier=getattr(self.md, self.md_element).modelIdentifier)
         except Exception as exc:
             raise ComponentError(self.name, None, "loading the shared library", FMI2_FATAL, self.log,
                                  f"{type(exc).__name__}: {exc}") from None

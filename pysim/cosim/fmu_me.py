@@ -134,7 +134,7 @@ def _typed(proto: Any, fn: Any) -> Any:
 class ModelExchangeFMU(FMUComponent):
     """An FMI 2.0 Model Exchange FMU integrated by CVode between communication points (see module docstring)."""
 
-    interface = "modelExchange"
+    md_element = "modelExchange"
     fmpy_class = FMU2Model
     native_unit = None  # the native core steps it through its Python methods
 
@@ -262,8 +262,11 @@ class ModelExchangeFMU(FMUComponent):
             self._events.append(entry)
 
     def events(self) -> list[dict]:
-        """The FMU's events (state, time, step, input), as events.json records them."""
-        return list(self._events)
+        """The FMU's events (state, time, step, input), as events.json records them; past
+        EVENTS_KEPT (a chattering model) only how many more there were."""
+        more = self.events_counted - len(self._events)
+        tail = [{"t": self._time, "event": f"{more} more events not kept (the first {EVENTS_KEPT} are)"}] if more else []
+        return list(self._events) + tail
 
     def _handle_event(self, t: float, kind: str, roots: Sequence[int] = (), set_inputs: Any = None) -> None:
         """Event mode at ``t`` (the inputs set there for an input event), the event iteration,
