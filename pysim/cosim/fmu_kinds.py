@@ -7,7 +7,7 @@ Everything that stays unsupported is refused here by name, with what works inste
 
 Supported: FMI 1.0 Co-Simulation (stand-alone; the Python path), FMI 2.0 and FMI 3.0
 Co-Simulation (the native stepping core when built; FMI 3.0 with every type, arrays, Event Mode on
-request).
+request), and FMI 2.0 Model Exchange (integrated by the engine with CVode, pysim.cosim.fmu_me).
 """
 
 from __future__ import annotations
@@ -21,7 +21,10 @@ from fmpy.model_description import ModelDescription
 
 from pysim.cosim.component import Variable
 
-TABLE_KEYS = {"event_mode"}  # the component-table keys read here (beside fmu, parameters, start, roles)
+SOLVER_KEYS = ("rtol", "method")  # Model Exchange only: the engine's solver
+# the component-table keys read here (beside fmu, parameters, start, roles, starts)
+TABLE_KEYS = {"event_mode", "interface", *SOLVER_KEYS}
+INTERFACES = {"CoSimulation": "coSimulation", "ModelExchange": "modelExchange"}
 
 
 class UnsupportedFMU(ValueError):
@@ -33,7 +36,7 @@ class FMUKind:
     """How the engine runs one FMU: its version, its interface, the class and its options."""
 
     fmi_version: str
-    interface: str  # "CoSimulation" (or, once built, "ModelExchange")
+    interface: str  # "CoSimulation" or "ModelExchange"
     factory: Callable[..., Any]  # (name, path, model_description, **options) -> component
     interface_of: Callable[[ModelDescription], dict[str, Variable]]
     native: bool  # its per-tick calls can run in the native stepping core
@@ -46,13 +49,13 @@ class FMUKind:
 
     def describe(self) -> str:
         """One line for ``pysim check``: what the engine will do with this FMU."""
+        if self.interface == "ModelExchange":
+            return (f"FMI {self.fmi_version} Model Exchange ({self.details}): integrated by the engine, its right-hand "
+                    "side called from C (when the native core is built)")
         where = ("stepped in the native core (when built)" if self.native
                  else "stepped on the Python path (the native core runs FMI 2.0 and 3.0 Co-Simulation)")
         extra = f", {self.details}" if self.details else ""
-        interface = {"CoSimulation": "Co-Simulation", "ModelExchange": "Model Exchange"}.get(self.interface, self.interface)
-        what = "fixed-step co-simulation" if self.interface == "CoSimulation" else "integrated by the engine"
-        return f"FMI {self.fmi_version} {interface}: {what}, {where}{extra}"
-
+        return f"FMI {self.fmi_version} Co-Simulation: fixed-step co-simulation, {where}{extra}"
 
 def _fmi2_cs(md: ModelDescription, table: Mapping[str, Any]) -> FMUKind:
     from pysim.cosim.fmu_component import FMUComponent, interface_of
@@ -87,12 +90,59 @@ def _fmi3_cs(md: ModelDescription, table: Mapping[str, Any], fmu: str) -> FMUKin
                    options={"event_mode": event_mode}, details=details)
 
 
+def _fmi2_me(md: ModelDescription, table: Mapping[str, Any]) -> FMUKind:
+    from pysim.cosim.fmu_component import interface_of
+    from pysim.cosim.fmu_me import DEFAULT_METHOD, DEFAULT_RTOL, METHODS, SOLVER, ModelExchangeFMU
+
+    rtol, method = table.get("rtol"), table.get("method")
+    if rtol is not None:
+        if isinstance(rtol, bool) or not isinstance(rtol, (int, float)) or not 0 < rtol < 1:
+            raise UnsupportedFMU(f"rtol must be a number in (0, 1), e.g. 1e-8; got {rtol!r}")
+        rtol = float(rtol)
+    if method is not None and method not in METHODS:
+        raise UnsupportedFMU(f"method = {method!r} is not a CVode method; use one of {', '.join(sorted(METHODS))}")
+    solver = SOLVER if method in (None, DEFAULT_METHOD) else f"{SOLVER} {method}"
+    details = f"{solver}, rtol {rtol if rtol is not None else DEFAULT_RTOL:g}"
+    return FMUKind("2.0", "ModelExchange", ModelExchangeFMU, interface_of, native=False,
+                   options={"rtol": rtol, "method": method}, details=details)
+
+
+def _interface(md: ModelDescription, table: Mapping[str, Any], fmu: str) -> str | None:
+    """The interface asked for with ``interface = ...``, else Co-Simulation when the FMU has it
+    (its own solver, as its tool tuned it), else Model Exchange; None if it has neither."""
+    offered = [k for k, attr in INTERFACES.items() if getattr(md, attr, None) is not None]
+    asked = table.get("interface")
+    if asked is None:
+        return offered[0] if offered else None
+    if asked not in INTERFACES:
+        raise UnsupportedFMU(f"interface = {asked!r} is not an FMI interface; use one of {', '.join(INTERFACES)} "
+                             f"({fmu} offers {', '.join(offered) or 'neither'})")
+    if asked not in offered:
+        raise UnsupportedFMU(f"{fmu} has no {asked} interface; it offers {', '.join(offered) or 'neither'}")
+    return asked
+
+
 def fmu_kind(md: ModelDescription, table: Mapping[str, Any], fmu: str = "the FMU") -> FMUKind:
     """How to run the FMU described by ``md`` with the component table ``table`` (``fmu``
     names it in messages); raises :class:`UnsupportedFMU` naming what is not supported."""
     version = md.fmiVersion or "?"
+    if version not in ("1.0", "2.0") and not version.startswith("3."):
+        raise UnsupportedFMU(f"{fmu} is FMI {version}, which the engine does not know; it runs FMI 1.0, 2.0 and 3.0 "
+                             "Co-Simulation FMUs and FMI 2.0 Model Exchange FMUs")
     if "event_mode" in table and not version.startswith("3."):
         raise UnsupportedFMU(f"event_mode is an FMI 3.0 Co-Simulation option, and {fmu} is FMI {version}; remove it")
+    interface = _interface(md, table, fmu)
+    given = [k for k in SOLVER_KEYS if k in table]
+    if given and interface == "CoSimulation":
+        verb = "set" if len(given) > 1 else "sets"
+        raise UnsupportedFMU(f"{' and '.join(given)} {verb} the engine's solver for a Model Exchange FMU; {fmu} runs as "
+                             "CoSimulation, which integrates itself (set interface = \"ModelExchange\" to integrate it here)")
+    if interface == "ModelExchange":
+        if version == "2.0":
+            return _fmi2_me(md, table)
+        cs = " or its Co-Simulation interface (interface = \"CoSimulation\")" if md.coSimulation is not None else ""
+        raise UnsupportedFMU(f"{fmu} is FMI {version} Model Exchange, which the engine does not integrate yet (Model "
+                             f"Exchange is FMI 2.0 only); use an FMI 2.0 export{cs}")
     if version.startswith("3."):
         if md.coSimulation is not None:
             return _fmi3_cs(md, table, fmu)
@@ -105,10 +155,4 @@ def fmu_kind(md: ModelDescription, table: Mapping[str, Any], fmu: str = "the FMU
     elif version == "1.0":
         if md.coSimulation is not None:
             return _fmi1_cs(md, table)
-    else:
-        raise UnsupportedFMU(f"{fmu} is FMI {version}, which the engine does not know; it runs FMI 1.0, 2.0 and 3.0 "
-                             "Co-Simulation FMUs")
-    if md.modelExchange is not None:
-        raise UnsupportedFMU(f"{fmu} is not a co-simulation FMU (it only offers Model Exchange, FMI {version}); "
-                             "rebuild it with the Co-Simulation interface")
     raise UnsupportedFMU(f"{fmu} declares no interface the engine runs (FMI {version}, no Co-Simulation)")

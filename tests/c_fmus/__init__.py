@@ -1,11 +1,12 @@
-"""Hand-written FMI 1.0, 2.0 and 3.0 Co-Simulation FMUs for the tests, and broken copies of any FMU.
+"""Hand-written FMI 1.0, 2.0 and 3.0 FMUs for the tests, and broken copies of any FMU.
 
 The FMUs stand for "an FMU from another tool": each model is a folder ``<Name>/`` with one C
 file (``model.c``), its static ``modelDescription.xml`` and, if it has them, ``resources/``.
 They share only the FMI layer of their version (Reference-FMUs style: ``cs_layer.c`` for FMI
-2.0, ``cs3_layer.c`` for FMI 3.0, ``cs1_layer.c`` for FMI 1.0, picked by the modelDescription's
-``fmiVersion``) and nothing with the project's exporter, so an engine test with them is a test
-against the standard, not against the exporter's habits. The headers are fmpy's. Models:
+2.0, with ``me_layer.c`` beside it for Model Exchange, ``cs3_layer.c`` for FMI 3.0,
+``cs1_layer.c`` for FMI 1.0, picked by the modelDescription's ``fmiVersion``) and nothing with
+the project's exporter, so an engine test with them is a test against the standard, not
+against the exporter's habits. The headers are fmpy's. Models:
 
 - ``TypedIO``: every type and causality, outputs in closed form (see ``TypedIO/model.c``), a
   gain read from ``resources/gain.txt``; instantiation fails with a log if it is missing.
@@ -18,6 +19,8 @@ against the standard, not against the exporter's habits. The headers are fmpy's.
   and a Binary parameter, a time event and a state event (Event Mode optional), a value read
   from ``resources/scale.txt`` (see ``TypedIO3/model.c``).
 - ``TypedIO1`` (FMI 1.0): every FMI 1.0 type, a gain read from ``resources/gain.txt``.
+- ``BouncingBall``: Model Exchange only; a state event (the bounce, counted in a second event
+  iteration), a time event (a kick at ``t_kick``) and a step event (the apex); see its model.c.
 
 The broken copies (truncated library, wrong architecture, not an ELF file, no binaries for
 this platform) are for load-time checks: the damage is done to a copy of a real FMU, so the
@@ -39,6 +42,7 @@ from fmus.build import BuildError, c_compiler, fmi2_headers
 
 HERE = Path(__file__).resolve().parent
 LAYERS = {"1.0": HERE / "cs1_layer.c", "2.0": HERE / "cs_layer.c", "3.0": HERE / "cs3_layer.c"}  # by fmiVersion
+ME_LAYER = HERE / "me_layer.c"  # beside the FMI 2.0 layer for a model with <ModelExchange>
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
           "-Werror=implicit-function-declaration"]
 EM_AARCH64 = 183  # ELF e_machine of 64-bit ARM
@@ -73,14 +77,19 @@ def build_c_fmu(name: str, out_dir: Path) -> Path:
         raise ValueError(f"no test FMU '{name}' in {HERE}; available: {', '.join(available)}")
     folder = HERE / name
     md = fmpy.read_model_description(str(folder / "modelDescription.xml"), validate=False)
-    if md.coSimulation is None or md.coSimulation.modelIdentifier != name:
-        raise BuildError(f"{folder / 'modelDescription.xml'}: expected <CoSimulation modelIdentifier=\"{name}\">")
+    interfaces = [i for i in (md.coSimulation, md.modelExchange) if i is not None]
+    if not interfaces or any(i.modelIdentifier != name for i in interfaces):
+        raise BuildError(f"{folder / 'modelDescription.xml'}: expected <CoSimulation> or <ModelExchange> with "
+                         f"modelIdentifier=\"{name}\"")
+    if md.modelExchange is not None and md.fmiVersion != "2.0":
+        raise BuildError(f"{folder / 'modelDescription.xml'}: Model Exchange test FMUs are FMI 2.0 (me_layer.c)")
+    layers = [LAYERS[md.fmiVersion]] + ([ME_LAYER] if md.modelExchange is not None else [])
     platform = fmpy.platform_tuple if md.fmiVersion == "3.0" else fmpy.platform  # x86_64-linux, linux64
     library = f"binaries/{platform}/{name}{fmpy.sharedLibraryExtension}"
     with tempfile.TemporaryDirectory() as tmp:
         so = Path(tmp) / Path(library).name
         cmd = [c_compiler(), *CFLAGS, f"-DMODEL_IDENTIFIER={name}", "-I", str(HERE), "-I", str(fmi2_headers()),
-               str(LAYERS[md.fmiVersion]), str(folder / "model.c"),
+               *map(str, layers), str(folder / "model.c"),
                "-o", str(so), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
