@@ -22,6 +22,7 @@ import typer
 
 from pysim.api import load, simulate
 from pysim.cosim.errors import RunFolderError, RunInterrupted, SystemFileError
+from pysim.cosim.folder_kind import MIXED, STUDY, folder_kind, mixed_problem
 from pysim.cosim.run_folder import folder_status
 from pysim.cosim.spec import ClassSpec, SystemDescription
 from pysim.cosim.system import parse_override
@@ -123,7 +124,8 @@ def run(
                                             "is still running).")] = False,
     debug: DebugOpt = False,
 ) -> None:
-    """Simulate a system; write trace.csv (or trace.parquet), system.toml, run.json, events.json, summary.json and plots into --out."""
+    """Simulate a system; write trace.csv (or trace.parquet), system.toml, run.json, events.json, summary.json and
+    plots into --out."""
     system = _load(scenario, set_, stop_time, step, fmu)
     device_clocked = any(isinstance(spec, ClassSpec) for spec in system.stepped.values())
     bar = _Bar(system.n_ticks, eager=device_clocked) if system.n_ticks >= PROGRESS_MIN_TICKS else None
@@ -139,8 +141,9 @@ def run(
         if bar:
             bar.close()
         name = exc.signal_name if isinstance(exc, RunInterrupted) else "SIGINT"
-        tell(f"interrupted by {name}: partial results in {out_dir} (trace.csv, run.json, events.json, "
-             "summary.json where it could be computed)")
+        partial = getattr(exc, "result", None)
+        files = ", ".join(partial.files) if partial is not None and partial.files else "run.json"
+        tell(f"interrupted by {name}: partial results in {out_dir} ({files})")
         raise typer.Exit(128 + int(getattr(signal, name, signal.SIGINT))) from None
     except Exception:
         if bar:
@@ -154,9 +157,13 @@ def run(
     for w in result.warnings[len(system.warnings):]:
         tell("warning: " + w)
     if result.status != "completed":
-        t_last = result.time[-1] if result.rows else 0.0
-        tell(f"run failed after {result.ticks} of {system.n_ticks} steps (trace up to t={t_last:.6g} s "
-             f"in {out_dir}/trace.csv):")
+        if result.trace_file:
+            where = f"{out_dir}/{result.trace_file} holds {result.trace_rows} rows"
+            if result.trace_rows:
+                where += f", up to t={result.time[result.trace_rows - 1]:.6g} s"
+        else:
+            where = "no trace file" + (" (--trace none)" if trace == "none" else "")
+        tell(f"run failed after {result.ticks} of {system.n_ticks} steps ({where}):")
         tell(result.error or "")
     rtf = result.ticks * system.step / result.wall_time if result.wall_time else float("nan")
     say(f"{result.status}: {result.ticks} steps, {result.wall_time:.3g} s wall, "
@@ -166,13 +173,30 @@ def run(
 
 
 @app.command()
-def status(folder: Annotated[Path, typer.Argument(help="A run folder (the --out of a run).")]) -> None:
-    """Say what a run folder holds: running, completed, failed, interrupted, or crashed (its process died)."""
+def status(folder: Annotated[Path, typer.Argument(help="A run folder (the --out of a run) or a study folder "
+                                                      "(the --out of a batch).")]) -> None:
+    """Say what a folder holds: a run (running, completed, failed, interrupted, or crashed: its process died)
+    or a batch study (its runs done, failed, crashed, and whether it can be resumed)."""
+    if not folder.is_dir():
+        _error(f"{folder} " + ("is a file, not a run or study folder" if folder.exists() else "does not exist")
+               + "; give the folder a run or a batch wrote (their --out)")
+        raise typer.Exit(EXIT_FAILED)
+    kind = folder_kind(folder)
+    if kind == MIXED:
+        _error(f"{folder} {mixed_problem(folder)}")
+        raise typer.Exit(EXIT_FAILED)
+    if kind == STUDY:
+        from pysim.batch.status import study_status
+
+        info = study_status(folder)
+        say(json.dumps(info, indent=2))
+        raise typer.Exit(0 if info["status"] in ("finished", "running") and not info.get("problem") else EXIT_FAILED)
     info = folder_status(folder)
     if info is None:
-        _error(f"{folder} holds no run (no run.json)")
+        _error(f"{folder} holds no run and no batch study (no run.json, no journal.jsonl); give the --out of a run or a batch")
         raise typer.Exit(EXIT_FAILED)
-    keys = ("status", "error", "system", "started", "pid", "host", "ticks_done", "ticks_planned", "t_last_recorded")
+    keys = ("status", "error", "system", "started", "pid", "host", "ticks_done", "ticks_planned", "trace_file",
+            "rows_recorded", "t_last_recorded")
     say(json.dumps({k: info.get(k) for k in keys if k in info}, indent=2))
     if info["status"] not in ("completed", "running"):
         raise typer.Exit(EXIT_FAILED)
@@ -186,11 +210,12 @@ def batch(
     dask: Annotated[str | None, typer.Option("--dask", help="'local' or a scheduler address tcp://host:8786.")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted batch in --out.")] = False,
     runs: Annotated[int | None, typer.Option("--runs", help="Run only the first N runs of the study.")] = None,
+    debug: DebugOpt = False,
 ) -> None:
     """Run a study of many co-simulations and write results.parquet, study.json and report.png."""
     from pysim.batch.command import main as batch_main
 
-    raise typer.Exit(batch_main(study, out_dir, workers, dask, resume, runs))
+    raise typer.Exit(batch_main(study, out_dir, workers, dask, resume, runs, debug=debug))
 
 
 class _Bar:

@@ -21,6 +21,7 @@ crashed or timed out (their rows say why), 2 invalid study, 128 + the signal whe
 from __future__ import annotations
 
 import datetime as dt
+import errno
 import json
 import os
 import platform
@@ -36,12 +37,14 @@ from typing import Any
 
 from pysim.batch import engine
 from pysim.batch.case import make_payload
+from pysim.batch.checks import BatchSetupError, check_dask_address, check_out_folder, check_workers
 from pysim.batch.journal import Journal, JournalError
 from pysim.batch.progress import Progress
 from pysim.batch.results import write_results, write_trace
 from pysim.batch.sampling import Case, make_cases
 from pysim.batch.study import Study, StudyError, import_callable, parse_study
 from pysim.batch.worker import WorkerProcess, WorkerStartError
+from pysim.cosim.folder_kind import lock_directory, unlock_directory
 
 EXIT_OK, EXIT_SOME_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 STUDY_JSON = "study.json"
@@ -169,16 +172,54 @@ def run_batch(study_path: Path, out_dir: Path, workers: int = 1, dask: str | Non
     """The whole command (see module docstring); raises StudyError / JournalError / WorkerStartError."""
     t_start = time.perf_counter()
     started_at = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
-    prep = prepare(study_path, runs)
-    study = prep.study
     out_dir = Path(out_dir)
-    journal = Journal(out_dir, study.fingerprint(), resume)
+    check_out_folder(out_dir)
+    check_workers(workers, dask)
+    check_dask_address(dask)
+    prep = prepare(study_path, runs)
+    lock = _lock(out_dir, resume)
+    try:
+        return _run_locked(prep, out_dir, workers, dask, resume, progress, report, log, t_start, started_at)
+    finally:
+        if lock is not None:
+            unlock_directory(lock)
+
+
+def _lock(out_dir: Path, resume: bool) -> int | None:
+    """Hold the study folder for this batch (created if missing): a second batch into it, with or
+    without --resume, would mix two journals' worth of appends."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        lock = lock_directory(out_dir)
+    except OSError as exc:
+        raise BatchSetupError(f"output folder {out_dir}: {exc.strerror}; choose a folder you can write", 1) from None
+    if lock is None:
+        raise BatchSetupError(f"output folder {out_dir} is in use by a batch that is still running; wait for it to "
+                              f"end (see `pysim status {out_dir}`) or choose another --out", 1)
+    return lock
+
+
+def _disk_message(exc: OSError, where: str, out_dir: Path, study: Study, done: int, total: int) -> str:
+    what = "the disk is full" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else (exc.strerror or str(exc))
+    head = "disk full" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else "cannot write the study folder"
+    return (f"{head}: {where} ({what}); {done} of {total} runs are recorded in {out_dir / 'journal.jsonl'} (a run in "
+            f"flight when it happened is not, and runs again); free some space and continue with "
+            f"`pysim batch {study.source} --out {out_dir} --resume`")
+
+
+def _run_locked(prep: Prepared, out_dir: Path, workers: int, dask: str | None, resume: bool, progress: bool,
+                report: bool, log: Any, t_start: float, started_at: str) -> Outcome:
+    study = prep.study
+    journal = Journal(out_dir, study.fingerprint(), resume, study.runs, str(Path(study.source).resolve()),
+                      accepted=(study.legacy_fingerprint(),))
     todo = [c for c in prep.cases if c.run not in journal.rows]
     counts = Counter(r["status"] for r in journal.rows.values())
+    workers = min(workers, max(1, len(todo)))  # a worker with no case to run only costs its start-up
     backend: Any = None
     extra: dict[str, Any] = {}
     bar: Progress | None = None
     interrupted = False
+    disk_error: tuple[OSError, str] | None = None
     exit_interrupted = EXIT_INTERRUPTED
     handled = (signal.SIGTERM, signal.SIGHUP)
     previous = {s: signal.signal(s, _on_signal) for s in handled} if _main_thread() else {}
@@ -191,29 +232,41 @@ def run_batch(study_path: Path, out_dir: Path, workers: int = 1, dask: str | Non
         else:
             from pysim.batch.dask_backend import DaskBackend
 
+            backend = DaskBackend(study, dask, workers, make_payload(study, prep.system))  # a dead address fails first
             probe = WorkerProcess(study)  # the metrics check runs here, before the cluster gets any work
             try:
                 info = probe.wait_ready()
             finally:
                 probe.stop()
             check_probe(study, info)
-            backend = DaskBackend(study, dask, workers, make_payload(study, prep.system))
             extra = backend.info()
         check_probe(study, info)
-        journal.begin()
+        try:
+            journal.begin()
+        except OSError as exc:
+            disk_error = (exc, f"cannot begin {journal.path.name}")
+            raise _Stop from None
         if resume:
-            log(f"resuming: {len(journal.rows)} of {len(prep.cases)} runs already done, {len(todo)} to go")
+            note = " (its journal was empty)" if journal.was_empty else ""
+            log(f"resuming: {len(journal.rows)} of {len(prep.cases)} runs already done, {len(todo)} to go{note}")
         bar = Progress(len(prep.cases), len(journal.rows), sum(v for k, v in counts.items() if k != "completed"),
                        enabled=progress)
 
         def on_row(row: dict[str, Any], trace: bytes | None) -> None:
-            if trace is not None:
-                write_trace(out_dir, row["run"], trace)
-            journal.record(row)
+            nonlocal disk_error
+            try:
+                if trace is not None:
+                    write_trace(out_dir, row["run"], trace)
+                journal.record(row)
+            except OSError as exc:
+                disk_error = (exc, f"run {row['run']} could not be recorded")
+                raise _Stop from None
             counts[row["status"]] += 1
             bar.update(row["status"] != "completed")
 
         backend.run(todo, on_row)
+    except _Stop:
+        pass
     except KeyboardInterrupt as exc:
         interrupted = True
         exit_interrupted = 128 + getattr(exc, "signum", signal.SIGINT)
@@ -229,14 +282,28 @@ def run_batch(study_path: Path, out_dir: Path, workers: int = 1, dask: str | Non
             signal.signal(s, handler)
     wall = time.perf_counter() - t_start
     done = len(journal.rows)
-    if journal._f is None:  # never began: only KeyboardInterrupt during start-up gets here
+    if disk_error is not None:
+        try:
+            _write_study_json(out_dir, study, prep, counts, wall, started_at, "stopped: " + disk_error[1], dask,
+                              workers, extra)
+        except OSError:
+            pass  # the message says what is on disk: the journal
+        return Outcome(EXIT_SOME_FAILED, dict(counts), wall, done, out_dir,
+                       _disk_message(disk_error[0], disk_error[1], out_dir, study, done, len(prep.cases)))
+    if not journal.began:  # never began: only KeyboardInterrupt during start-up gets here
         return Outcome(exit_interrupted, dict(counts), wall, done, out_dir, "interrupted before the first run")
     outcome = Outcome(exit_interrupted if interrupted else EXIT_OK, dict(counts), wall, done, out_dir)
-    if not interrupted:
-        write_results(out_dir, study, journal.rows.values())
-        if any(k != "completed" for k in counts):
-            outcome.exit_code = EXIT_SOME_FAILED
-    _write_study_json(out_dir, study, prep, counts, wall, started_at, interrupted, dask, workers, extra)
+    try:
+        if not interrupted:
+            write_results(out_dir, study, journal.rows.values())
+            if any(k != "completed" for k in counts):
+                outcome.exit_code = EXIT_SOME_FAILED
+        _write_study_json(out_dir, study, prep, counts, wall, started_at, "interrupted" if interrupted else "finished",
+                          dask, workers, extra)
+    except OSError as exc:
+        return Outcome(EXIT_SOME_FAILED, dict(counts), wall, done, out_dir,
+                       _disk_message(exc, "results.parquet or study.json could not be written", out_dir, study, done,
+                                     len(prep.cases)))
     if interrupted:
         outcome.message = (f"interrupted: {done} of {len(prep.cases)} runs are recorded in {journal.path}; "
                            f"continue with --resume")
@@ -255,6 +322,10 @@ def run_batch(study_path: Path, out_dir: Path, workers: int = 1, dask: str | Non
     return outcome
 
 
+class _Stop(Exception):
+    """Stops the batch at once after a disk problem (kept in ``disk_error``)."""
+
+
 def _main_thread() -> bool:
     import threading
 
@@ -262,9 +333,10 @@ def _main_thread() -> bool:
 
 
 def _write_study_json(out_dir: Path, study: Study, prep: Prepared, counts: Counter, wall: float, started_at: str,
-                      interrupted: bool, dask: str | None, workers: int, extra: dict[str, Any]) -> None:
+                      status: str, dask: str | None, workers: int, extra: dict[str, Any]) -> None:
     info = {
-        "status": "interrupted" if interrupted else "finished",
+        "kind": "study",
+        "status": status,
         "study_file": study.source,
         "study_text": study.text,
         "study": {**{k: v for k, v in asdict(study).items() if k != "text"}, "system": str(study.system)},
@@ -276,24 +348,46 @@ def _write_study_json(out_dir: Path, study: Study, prep: Prepared, counts: Count
         "versions": versions(),
         "environment": environment("dask" if dask else "local", workers, {**({"dask": dask} if dask else {}), **extra}),
     }
-    (Path(out_dir) / STUDY_JSON).write_text(json.dumps(info, indent=2, default=str) + "\n")
+    _write_atomic(Path(out_dir) / STUDY_JSON, info)
+
+
+def _write_atomic(path: Path, info: dict[str, Any]) -> None:
+    """study.json as a whole or not at all (a full disk leaves no half of it, nor its temp file)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(json.dumps(info, indent=2, default=str) + "\n")
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _add_to_study_json(out_dir: Path, extra: dict[str, Any]) -> None:
     path = Path(out_dir) / STUDY_JSON
     info = json.loads(path.read_text())
     info.update(extra)
-    path.write_text(json.dumps(info, indent=2, default=str) + "\n")
+    _write_atomic(path, info)
 
 
 def main(study_path: Path, out_dir: Path, workers: int = 1, dask: str | None = None, resume: bool = False,
-         runs: int | None = None) -> int:
+         runs: int | None = None, debug: bool = False) -> int:
     """CLI entry: prints errors for people, returns the exit code."""
     try:
         outcome = run_batch(study_path, out_dir, workers, dask, resume, runs,
                             log=lambda text: print(text, file=sys.stderr))
+    except BatchSetupError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code
     except (StudyError, JournalError, WorkerStartError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
-    print(outcome.message, file=sys.stderr if outcome.exit_code > EXIT_INVALID else sys.stdout)
+    except Exception:
+        if debug:
+            raise
+        import traceback
+
+        print(f"error: unexpected {traceback.format_exc(limit=0).strip()} (rerun with --debug for the traceback)",
+              file=sys.stderr)
+        return EXIT_SOME_FAILED
+    print(outcome.message, file=sys.stderr if outcome.exit_code != EXIT_OK else sys.stdout)
     return outcome.exit_code

@@ -23,6 +23,7 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from pysim.batch.case import Payload
+from pysim.batch.checks import BatchSetupError
 from pysim.batch.sampling import Case
 from pysim.batch.study import Study
 from pysim.batch.worker import Timeouts, WorkerProcess, lost_row
@@ -70,7 +71,16 @@ class DaskBackend:
                                         dashboard_address=None)
             self.client = Client(self.cluster)
         else:
-            self.client = Client(address, timeout=30)
+            import dask
+
+            timeout = dask.config.get("distributed.comm.timeouts.connect")
+            try:
+                self.client = Client(address, timeout=timeout)
+            except (OSError, TimeoutError) as exc:
+                raise BatchSetupError(
+                    f"--dask {address}: no Dask scheduler answered within {timeout} ({type(exc).__name__}: "
+                    f"{str(exc).splitlines()[0] if str(exc) else 'no detail'}); start one there (`dask scheduler`, "
+                    "then `dask worker ADDRESS`), check the address, or use --dask local", 1) from None
         self.address = self.client.scheduler.address
         self.futures: list[Any] = []
 
