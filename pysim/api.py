@@ -13,11 +13,13 @@ it can come back from a worker process.
 
 from __future__ import annotations
 
-import json
+import errno
+import os
 import platform
 import signal
 import sys
 import threading
+import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,10 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from pysim.cosim import processors
+from pysim.cosim import plausibility, processors
 from pysim.cosim.errors import RunFolderError, RunInterrupted
 from pysim.cosim.master import Master, RunTrace
-from pysim.cosim.run_folder import EVENTS_FILE, SUMMARY_FILE, SYSTEM_FILE, RunFolder, write_json_atomic
+from pysim.cosim.run_folder import EVENTS_FILE, RUN_FILE, SUMMARY_FILE, SYSTEM_FILE, RunFolder, os_problem, write_json_atomic
 from pysim.cosim.spec import ClassSpec, SystemDescription
 from pysim.cosim.system import build_system, load_system
 from pysim.cosim.trace import FILE_NAMES, FORMATS, TraceWriteError, open_writer
@@ -42,13 +44,34 @@ def load(source: str | Path | Mapping[str, Any] | SystemDescription, overrides: 
          fmu_dir: str | Path | None = None) -> SystemDescription:
     """A checked system from a TOML path, a parsed dict, or an already loaded system (re-checked
     with the new overrides: the cheap way to make the many variants of a batch)."""
+    overrides = plausibility.checked_overrides(overrides)
     fmu_dir = Path(fmu_dir) if fmu_dir is not None else None
     if isinstance(source, SystemDescription):
         base = Path(source.source).parent if source.source.endswith(".toml") else Path(".")
-        return build_system(source.resolved, base, source.source, overrides, step, stop_time, fmu_dir)
-    if isinstance(source, Mapping):
-        return build_system(source, Path(base_dir or "."), "<dict>", overrides, step, stop_time, fmu_dir)
-    return load_system(source, overrides, step, stop_time, fmu_dir)
+        plausibility.check_initial_settings(source.source, source.resolved, overrides)
+        system = build_system(source.resolved, base, source.source, overrides, step, stop_time, fmu_dir)
+    elif isinstance(source, Mapping):
+        plausibility.check_initial_settings("<dict>", source, overrides)
+        system = build_system(source, Path(base_dir or "."), "<dict>", overrides, step, stop_time, fmu_dir)
+    elif isinstance(source, (str, Path)):
+        plausibility.check_initial_settings(str(source), _toml_or_none(Path(source)), overrides)
+        system = load_system(source, overrides, step, stop_time, fmu_dir)
+    else:
+        raise TypeError(f"load() takes a system file path, a parsed dict or a loaded system, not "
+                        f"{type(source).__name__} {source!r:.60}; e.g. pysim.load(\"scenarios/fig5_injection.toml\")")
+    plausibility.check_starts(system)
+    warning = plausibility.size_warning(system)
+    if warning is not None:
+        system.warnings.append(warning)
+    return system
+
+
+def _toml_or_none(path: Path) -> dict[str, Any] | None:
+    """The file's TOML for the checks in front of the builder; None lets the builder name the problem."""
+    try:
+        return tomllib.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
 
 
 def package_versions() -> dict[str, str]:
@@ -72,6 +95,9 @@ class Result(RunTrace):
     summary: dict[str, Any] | None = None
     out_dir: Path | None = None
     warnings: list[str] = field(default_factory=list)
+    trace_file: str | None = None  # what holds the trace in out_dir: trace.csv, trace.parquet(.parts) or None
+    trace_rows: int = 0  # rows of the trace there (all rows in memory when nothing is written)
+    files: list[str] = field(default_factory=list)  # the run folder's files, as run.json lists them
 
     @property
     def time(self) -> np.ndarray:
@@ -149,6 +175,18 @@ class _TraceSink:
         if self.writer is not None:
             self.writer.close()
 
+    @property
+    def rows_on_disk(self) -> int:
+        return self.writer.rows_on_disk if self.writer is not None else 0
+
+    def on_disk(self) -> str | None:
+        """What holds the trace after close(): its file, a Parquet parts folder, or None."""
+        return self.writer.on_disk() if self.writer is not None else None
+
+    @property
+    def join_error(self) -> str | None:
+        return getattr(self.writer, "join_error", None)
+
 
 def _run_info(system: SystemDescription, result: Result) -> dict[str, Any]:
     return {
@@ -159,8 +197,10 @@ def _run_info(system: SystemDescription, result: Result) -> dict[str, Any]:
         "stop_time": system.stop_time,
         "ticks_planned": system.n_ticks,
         "ticks_done": result.ticks,
-        "rows_recorded": result.rows,
-        "t_last_recorded": float(result.data[-1, 0]) if result.rows else None,
+        "t_stopped": result.ticks * system.step,
+        "trace_file": result.trace_file,
+        "rows_recorded": result.trace_rows,
+        "t_last_recorded": float(result.data[result.trace_rows - 1, 0]) if result.trace_rows else None,
         "wall_time_s": round(result.wall_time, 6),
         "real_time_factor": (result.ticks * system.step / result.wall_time) if result.wall_time > 0 else None,
         "versions": package_versions(),
@@ -184,6 +224,9 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
     ``trace``: "csv" (trace.csv), "parquet" (trace.parquet) or "none" (no trace file; the
     result still holds the data).  ``native``: the C stepping core (None: when built, unless
     ``PYSIM_NATIVE=0``); False runs the pure-Python loop, which gives the same numbers."""
+    if not isinstance(system, SystemDescription):
+        raise TypeError(f"simulate() takes a loaded system, not {type(system).__name__} {system!r:.80}; "
+                        "load it first: pysim.simulate(pysim.load(\"path/to/system.toml\"))")
     if trace not in FORMATS:
         raise ValueError(f"trace={trace!r}: choose one of {', '.join(FORMATS)}")
     trace_format = trace
@@ -207,16 +250,13 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
             sink.close()  # the trace is complete on disk before run.json says so
         result = _result(system, trace, folder)
         result.warnings += _component_warnings(master)
-        if sink is not None and sink.error is not None:
-            result.status = "failed"
-            result.error = (f"{sink.error.strerror}. The run stopped at t={result.time[-1]:.6g} s; "
-                            f"run.json says failed where it could still be written.")
-            result.exception = sink.error
+        if sink is not None:
+            _note_trace_on_disk(result, folder, sink, system.step)
         result.summary = _summary(system, trace, result)
         if folder is not None:
             _write_outputs(system, trace, result, folder, plots, title or Path(system.source).stem, master)
     except OSError as exc:
-        raise RunFolderError(str(out), f"{exc.strerror or exc}") from None
+        raise RunFolderError(str(out), os_problem(exc)) from None
     finally:
         if sink is not None:
             sink.close()
@@ -226,6 +266,26 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
         trace.exception.result = result  # type: ignore[attr-defined]
         raise trace.exception
     return result
+
+
+def _note_trace_on_disk(result: Result, folder: RunFolder, sink: _TraceSink, step: float) -> None:
+    """Make the result say what the trace on disk holds (which file, how many rows), and a
+    write failure the run's failure: these are the numbers run.json and the messages give."""
+    result.trace_file, result.trace_rows = sink.on_disk(), sink.rows_on_disk
+    folder.files = [n for n in folder.files if n != sink.path.name] + ([result.trace_file] if result.trace_file else [])
+    if sink.join_error:
+        result.warnings.append(sink.join_error)
+    if sink.error is None:
+        return
+    rows, t_kept = result.trace_rows, (f", t = 0 to {result.time[result.trace_rows - 1]:.6g} s" if result.trace_rows else "")
+    kept = f"{result.trace_file} keeps its {rows} complete rows{t_kept}" if result.trace_file else "no trace file is left"
+    code = sink.error.errno
+    head = "disk full" if code in (errno.ENOSPC, errno.EDQUOT) else \
+        f"the trace could not be written ({os.strerror(code) if code else sink.error.strerror})"
+    lost = " (the rows after them were simulated but not written)" if result.rows > result.trace_rows else ""
+    result.status = "failed"
+    result.error = f"{head}: {kept}; the run stopped at t={result.ticks * step:.6g} s{lost}"
+    result.exception = sink.error
 
 
 def _component_warnings(master: Master) -> list[str]:
@@ -256,7 +316,7 @@ def _result(system: SystemDescription, trace: RunTrace, folder: RunFolder | None
     if isinstance(trace.exception, (KeyboardInterrupt, RunInterrupted)):
         fields["exception"] = None  # re-raised by simulate, not kept as the run's failure
     return Result(**fields, ticks_planned=system.n_ticks, out_dir=folder.path if folder else None,
-                  warnings=list(system.warnings))
+                  warnings=list(system.warnings), trace_rows=trace.rows)
 
 
 def _summary(system: SystemDescription, trace: RunTrace, result: Result) -> dict[str, Any] | None:
@@ -270,33 +330,62 @@ def _summary(system: SystemDescription, trace: RunTrace, result: Result) -> dict
 def _write_outputs(system: SystemDescription, trace: RunTrace, result: Result, folder: RunFolder, plots: bool,
                    title: str, master: Master) -> None:
     """events.json, summary.json, figures, the components' own files (e.g. a bench's timing.csv),
-    and the final run.json (last, so 'running' means unfinished)."""
-    disk_full = result.exception is not None and isinstance(result.exception, TraceWriteError)
-    if not disk_full:
-        try:
-            (folder.path / EVENTS_FILE).write_text(json.dumps(processors.jsonable(result.events), indent=2) + "\n")
-            folder.add_files([EVENTS_FILE])
-            if result.summary is not None:
-                write_json_atomic(folder.path / SUMMARY_FILE, result.summary)
-                folder.add_files([SUMMARY_FILE])
+    and the final run.json (last, so 'running' means unfinished).
+
+    On a full disk the final run.json goes first (with the reserve if need be), saying that
+    nothing else was written; events.json and summary.json are then tried in the space left,
+    and run.json rewritten to list them; if that rewrite fails they are removed again, so that
+    run.json and the files always agree.  Figures and component files are not tried then."""
+    disk_full = isinstance(result.exception, TraceWriteError)
+    if disk_full:
+        final_error, advice = result.error, ". Free some space, or choose another --out, and run it again"
+        result.error = f"{final_error}; events.json and summary.json were not written either (no space left){advice}"
+        _write_run_json(system, result, folder)
+    written: list[str] = []
+    try:
+        _write_json(folder.path / EVENTS_FILE, processors.jsonable(result.events), written)
+        if result.summary is not None:
+            _write_json(folder.path / SUMMARY_FILE, result.summary, written)
+        if not disk_full:
             if plots and result.rows > 1:
-                folder.add_files(p.name for p in _figures(system, trace, folder.path, title, result))
+                written += [p.name for p in _figures(system, trace, folder.path, title, result)]
             for name, comp in master.components.items():
                 write = getattr(comp, "write_artifacts", None)
                 if callable(write):
                     try:
-                        folder.add_files(Path(p).name for p in write(folder.path, plots) or [])
+                        written += [Path(p).name for p in write(folder.path, plots) or []]
                     except OSError:
                         raise  # a disk problem is the run's, reported below, not the component's
                     except Exception as exc:
                         result.warnings.append(f"component '{name}' could not write its files: {type(exc).__name__}: {exc}")
-        except OSError as exc:
+    except OSError as exc:
+        if not disk_full:
             result.status, result.error = "failed", f"cannot write the run's files in {folder.path}: {exc.strerror}"
+    if disk_full:
+        if not written:
+            return
+        missing = [n for n in (EVENTS_FILE, SUMMARY_FILE) if n not in written and (n == EVENTS_FILE or result.summary)]
+        result.error = (f"{final_error}; {' and '.join(written)} {'was' if len(written) == 1 else 'were'} written in the "
+                        f"space left{'; ' + ' and '.join(missing) + ' not' if missing else ''}{advice}")
+    folder.add_files(written)
     try:
-        folder.write_run_json(_run_info(system, result))
+        _write_run_json(system, result, folder)
     except RunFolderError:
         if not disk_full:
             raise
+        for name in written:  # the first run.json, which does not list them, stands
+            (folder.path / name).unlink(missing_ok=True)
+        folder.files = [n for n in folder.files if n not in written]
+
+
+def _write_json(path: Path, payload: Any, written: list[str]) -> None:
+    write_json_atomic(path, payload)
+    written.append(path.name)
+
+
+def _write_run_json(system: SystemDescription, result: Result, folder: RunFolder) -> None:
+    folder.write_run_json(_run_info(system, result))
+    result.files = sorted(set(folder.files) | {RUN_FILE})
 
 
 def _figures(system: SystemDescription, trace: RunTrace, out_dir: Path, title: str, result: Result) -> list[Path]:

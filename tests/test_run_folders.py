@@ -177,7 +177,7 @@ def test_full_disk_gives_one_paragraph_and_no_torn_line(fmu_dir, tmp_path):
     try:
         res = cli("run", str(ROOT / "scenarios" / "fig5_injection.toml"), "--out", str(disk / "run"), "--no-plots")
         assert res.returncode == 1
-        assert "the disk is full" in res.stderr and "Traceback" not in res.stderr
+        assert "disk full" in res.stderr and "Traceback" not in res.stderr
         text = (disk / "run" / "trace.csv").read_text()
         assert text.endswith("\n")
         lines = text.splitlines()
@@ -185,7 +185,9 @@ def test_full_disk_gives_one_paragraph_and_no_torn_line(fmu_dir, tmp_path):
         trace = pd.read_csv(disk / "run" / "trace.csv")
         assert np.isfinite(trace.to_numpy()).all() and list(trace["time"]) == sorted(trace["time"])
         info = pysim.folder_status(disk / "run")
-        assert info["status"] in ("failed", "crashed")  # failed where run.json could still be written
+        assert info["status"] == "failed" and info["error"].startswith("disk full")  # never "crashed"
+        assert info["rows_recorded"] == len(trace) and info["t_last_recorded"] == trace["time"].iloc[-1]
+        assert f"holds {len(trace)} rows, up to t={trace['time'].iloc[-1]:.6g} s" in res.stderr
     finally:
         _umount(disk)
 

@@ -12,7 +12,7 @@ is stored as JSON text.  Traces (when kept) are one Parquet file per run in
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -61,9 +61,7 @@ def table(study: Study, rows: Iterable[dict[str, Any]]) -> pa.Table:
 def write_results(out_dir: Path, study: Study, rows: Iterable[dict[str, Any]]) -> Path:
     """Write results.parquet whole (to a temporary name first, so a reader never sees half a file)."""
     path = Path(out_dir) / RESULTS_FILE
-    tmp = path.with_suffix(".parquet.tmp")
-    pq.write_table(table(study, rows), tmp)
-    tmp.replace(path)
+    _write_whole(path, path.with_suffix(".parquet.tmp"), lambda tmp: pq.write_table(table(study, rows), tmp))
     return path
 
 
@@ -72,7 +70,16 @@ def write_trace(out_dir: Path, run: int, data: bytes) -> Path:
     folder = Path(out_dir) / TRACES_DIR
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"run_{run:06d}.parquet"
-    tmp = path.with_suffix(".tmp")
-    tmp.write_bytes(data)
-    tmp.replace(path)
+    _write_whole(path, path.with_suffix(".tmp"), lambda tmp: tmp.write_bytes(data))
     return path
+
+
+def _write_whole(path: Path, tmp: Path, write: Callable[[Path], Any]) -> None:
+    """``write(tmp)``, then rename it to ``path``: a reader sees the whole file or none, and a
+    failure (a full disk) leaves no temporary file behind."""
+    try:
+        write(tmp)
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise

@@ -98,7 +98,7 @@ class TraceWriter:
         if bad.size:
             pieces = text.split(b"null")
             names = [b"nan" if np.isnan(x) else (b"inf" if x > 0 else b"-inf") for x in bad.tolist()]
-            text = b"".join(p + n for p, n in zip(pieces, names)) + pieces[-1]
+            text = b"".join(p + n for p, n in zip(pieces, names, strict=False)) + pieces[-1]
         return text
 
     def flush(self, data: np.ndarray, upto: int) -> None:
@@ -113,6 +113,10 @@ class TraceWriter:
             os.close(self._fd)
             self._fd = -1
 
+    def on_disk(self) -> str | None:
+        """The name of the file that holds the trace now (None if it is gone)."""
+        return self.path.name if self.path.exists() else None
+
 
 class ParquetTraceWriter:
     """The same contract as :class:`TraceWriter` for ``trace.parquet`` (see module docstring)."""
@@ -123,6 +127,7 @@ class ParquetTraceWriter:
         self.columns = list(columns)
         self.written = 0
         self.rows_on_disk = 0
+        self.join_error: str | None = None
         self._n_parts = 0
         self.path.unlink(missing_ok=True)
         shutil.rmtree(self.parts, ignore_errors=True)
@@ -140,7 +145,7 @@ class ParquetTraceWriter:
             os.replace(partial, final)
         except OSError as exc:
             partial.unlink(missing_ok=True)
-            raise _disk_problem(exc, self.path, self.rows_on_disk) from None
+            raise _disk_problem(exc, self.parts, self.rows_on_disk) from None
         self._n_parts += 1
 
     def flush(self, data: np.ndarray, upto: int) -> None:
@@ -151,7 +156,8 @@ class ParquetTraceWriter:
         self.written = upto
 
     def close(self) -> None:
-        """Join the parts into trace.parquet; on failure the parts folder stays (nothing lost)."""
+        """Join the parts into trace.parquet; on failure the parts folder stays (nothing lost) and
+        ``join_error`` says why."""
         if not self.parts.is_dir():
             return
         import pyarrow as pa
@@ -162,10 +168,20 @@ class ParquetTraceWriter:
             parts = sorted(self.parts.glob("part-*.parquet"))
             pq.write_table(pa.concat_tables([pq.read_table(p) for p in parts]), partial, **PARQUET_OPTIONS)
             os.replace(partial, self.path)
-        except OSError:
+        except OSError as exc:
             partial.unlink(missing_ok=True)
+            what = "the disk is full" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else exc.strerror
+            self.join_error = (f"{self.path.name} was not written ({what}): the trace's {self.rows_on_disk} rows "
+                               f"stay in {self.parts.name}/, which pandas reads as one table "
+                               f"(pd.read_parquet(\"{self.parts}\"))")
             return
         shutil.rmtree(self.parts, ignore_errors=True)
+
+    def on_disk(self) -> str | None:
+        """The name of what holds the trace now: trace.parquet, its parts folder, or None."""
+        if self.path.exists():
+            return self.path.name
+        return self.parts.name if self.parts.is_dir() else None
 
 
 def open_writer(folder: Path, columns: list[str], fmt: str) -> TraceWriter | ParquetTraceWriter:
