@@ -89,7 +89,7 @@ def _grid_figure(plt: Any, study: Study, tab: dict[str, list[Any]], metric: str,
     kx, ky = keys[1], keys[0]  # the last key varies fastest: columns
     xs, ys = vary[kx], vary[ky]
     grid = np.full((len(ys), len(xs)), np.nan)
-    for run, val in zip(tab["run"], y):
+    for run, val in zip(tab["run"], y, strict=True):
         if run < len(xs) * len(ys):
             grid[run // len(xs), run % len(xs)] = val
     im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
@@ -126,7 +126,8 @@ def _sampled_figure(plt: Any, study: Study, tab: dict[str, list[Any]], metric: s
     ax.set_ylabel("runs")
     missing = int((~ok).sum())
     ax.set_title(f"{missing} runs without a value" if missing else "every run has a value", fontsize=10)
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:  # none when no run has a value and there is no band
+        ax.legend(fontsize=8)
     if plane:
         kx, ky = plane
         ax2 = axes[0, 1]
