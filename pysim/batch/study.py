@@ -36,6 +36,7 @@ SIM_KEYS = {"step", "stop_time"}
 TRACES = ("none", "all", "failed")
 DEFAULT_MAX_TRIES = 10_000
 DEFAULT_TIMEOUT_FACTOR = 20.0
+MAX_RUNS = 1_000_000  # every case is drawn up front and journaled: ~1 KiB of memory each (see docs/batch.md)
 DEFAULT_MIN_TIMEOUT_S = 5.0  # a 2-s floor killed a 35-ms run at load 6 on 2 cores (seen in the tests)
 
 
@@ -108,7 +109,19 @@ class Study:
         return tuple(v.key for v in self.vary)
 
     def fingerprint(self) -> str:
-        """Identifies the batch a journal belongs to: the study, its base system file and the run count."""
+        """Identifies the batch a journal belongs to: what the study and its base system file say
+        (their parsed TOML, so an edited comment, blank line or spelling of a number such as 1e-3
+        for 0.001 is no change; a reordered table is, as it can reorder columns or a design's
+        dimensions) and the run count."""
+        h = hashlib.sha256()
+        h.update(_meaning(self.text.encode()))
+        h.update(_meaning(self.system.read_bytes()) if self.system.exists() else b"")
+        h.update(json.dumps({"runs": self.runs}).encode())
+        return h.hexdigest()[:16]
+
+    def legacy_fingerprint(self) -> str:
+        """The fingerprint of the study's text, as journals written before :meth:`fingerprint` read
+        the meaning have it: such a journal is still resumed."""
         h = hashlib.sha256()
         h.update(self.text.encode())
         h.update(self.system.read_bytes() if self.system.exists() else b"")
@@ -124,6 +137,14 @@ class Study:
         if self.traces == "none":
             return False
         return run in self.traces
+
+
+def _meaning(text: bytes) -> bytes:
+    """A TOML file's parsed content as canonical JSON (keys in file order); its bytes when it is not TOML."""
+    try:
+        return json.dumps(tomllib.loads(text.decode()), default=str, allow_nan=True).encode()
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return text
 
 
 def _is_number(x: Any) -> bool:
@@ -380,6 +401,10 @@ class _Parser:
             n = override
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             self.bad(f"the number of runs must be an integer >= 1, got {n!r} (zero runs would do nothing)")
+            return 1
+        if n > MAX_RUNS:
+            self.bad(f"{n:,} runs is more than the {MAX_RUNS:,} one study can hold (every case is drawn and kept in "
+                     "memory before the first run); split it into several studies (each with its own seed), or use --runs")
             return 1
         return n
 
