@@ -190,7 +190,7 @@ def status(folder: Annotated[Path, typer.Argument(help="A run folder (the --out 
 
         info = study_status(folder)
         say(json.dumps(info, indent=2))
-        raise typer.Exit(0 if info["status"] in ("finished", "running") and not info.get("problem") else EXIT_FAILED)
+        raise typer.Exit(0 if info["status"] in ("finished", "running") else EXIT_FAILED)
     info = folder_status(folder)
     if info is None:
         _error(f"{folder} holds no run and no batch study (no run.json, no journal.jsonl); give the --out of a run or a batch")

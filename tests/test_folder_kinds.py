@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -159,3 +161,28 @@ def test_a_damaged_run_json_is_named_and_overwrite_replaces_it(run_folder, tmp_p
     res = cli("run", str(FIG5), "--out", str(out), "--stop-time", "0.2", "--no-plots", "--overwrite")
     assert res.returncode == 0, res.stderr
     assert pysim.folder_status(out)["status"] == "completed"
+
+
+def test_a_running_batch_holds_its_folder(fmu_dir, tmp_path):
+    """While a batch runs, status says so and a second batch into the folder is refused (it
+    would append to the same journal); once it is stopped, status says how far it got."""
+    study = study_file(tmp_path, runs=40).read_text().replace("stop_time = 0.2", "stop_time = 20.0")
+    path = tmp_path / "long.toml"
+    path.write_text(study)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "pysim", "batch", str(path), "--out", str(out), "--workers", "1"],
+                            cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        end = time.monotonic() + 120
+        while not (out / "journal.jsonl").exists() and time.monotonic() < end:
+            time.sleep(0.1)
+        info = json.loads(cli("status", str(out)).stdout)
+        assert info["status"] == "running" and info["runs"] == 40
+        second = cli("batch", str(path), "--out", str(out), "--resume")
+        assert second.returncode == 1 and "is in use by a batch that is still running" in second.stderr
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=120)
+    assert proc.returncode == 143
+    info = json.loads(cli("status", str(out)).stdout)
+    assert info["status"] == "interrupted" and info["resumable"] is True and info["recorded"] < 40
