@@ -124,8 +124,8 @@ def run(
                                             "is still running).")] = False,
     debug: DebugOpt = False,
 ) -> None:
-    """Simulate a system; write trace.csv (or trace.parquet), system.toml, run.json, events.json, summary.json and
-    plots into --out."""
+    """Simulate a system; write trace.csv (or trace.parquet), system.toml, run.json, events.json, summary.json and plots
+    into --out."""
     system = _load(scenario, set_, stop_time, step, fmu)
     device_clocked = any(isinstance(spec, ClassSpec) for spec in system.stepped.values())
     bar = _Bar(system.n_ticks, eager=device_clocked) if system.n_ticks >= PROGRESS_MIN_TICKS else None

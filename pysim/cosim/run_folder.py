@@ -180,8 +180,9 @@ class RunFolder:
             what = f"status {info.get('status', 'unknown')}"
             if info.get("started"):
                 what += f", started {info['started']}"
-            raise RunFolderError(str(self.path), f"already holds a run ({what}: {', '.join(p.name for p in old)}); use "
-                                                 "--overwrite to replace it (overwrite=True in Python), or choose another folder")
+            raise RunFolderError(str(self.path), f"already holds a run ({what}: {', '.join(p.name for p in old)}); "
+                                                 "use --overwrite to replace it (overwrite=True in Python), "
+                                                 "or choose another folder")
         for p in old:
             try:
                 shutil.rmtree(p) if p.is_dir() else p.unlink()

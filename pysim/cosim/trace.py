@@ -98,7 +98,7 @@ class TraceWriter:
         if bad.size:
             pieces = text.split(b"null")
             names = [b"nan" if np.isnan(x) else (b"inf" if x > 0 else b"-inf") for x in bad.tolist()]
-            text = b"".join(p + n for p, n in zip(pieces, names, strict=False)) + pieces[-1]
+            text = b"".join(p + n for p, n in zip(pieces[:-1], names, strict=True)) + pieces[-1]
         return text
 
     def flush(self, data: np.ndarray, upto: int) -> None:
