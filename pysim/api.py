@@ -30,7 +30,16 @@ import numpy as np
 from pysim.cosim import plausibility, processors
 from pysim.cosim.errors import RunFolderError, RunInterrupted
 from pysim.cosim.master import Master, RunTrace
-from pysim.cosim.run_folder import EVENTS_FILE, RUN_FILE, SUMMARY_FILE, SYSTEM_FILE, RunFolder, os_problem, write_json_atomic
+from pysim.cosim.run_folder import (
+    EVENTS_FILE,
+    RUN_FILE,
+    SUMMARY_FILE,
+    SYSTEM_FILE,
+    RunFolder,
+    os_problem,
+    write_json_atomic,
+    write_text_atomic,
+)
 from pysim.cosim.spec import ClassSpec, SystemDescription
 from pysim.cosim.system import build_system, load_system
 from pysim.cosim.trace import FILE_NAMES, FORMATS, TraceWriteError, open_writer
@@ -232,11 +241,12 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
     trace_format = trace
     folder = RunFolder.claim(out, overwrite) if out is not None else None
     sink: _TraceSink | None = None
+    ran = False
     try:
         if folder is not None:
             folder.add_files([SYSTEM_FILE])
             folder.write_run_json({"status": "running", "system": system.source, "ticks_planned": system.n_ticks})
-            (folder.path / SYSTEM_FILE).write_text(system.to_toml())
+            write_text_atomic(folder.path / SYSTEM_FILE, system.to_toml())
             if trace_format != "none":
                 sink = _TraceSink(folder.path, ["time"] + [ep.label for ep in system.recording], trace_format)
                 folder.add_files([sink.path.name])
@@ -246,6 +256,7 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
         with _Signals():
             trace = master.run(sink, progress, progress_every or max(1, system.n_ticks // 200),
                                flush_seconds=_flush_seconds(system))
+        ran = True
         if sink is not None:
             sink.close()  # the trace is complete on disk before run.json says so
         result = _result(system, trace, folder)
@@ -255,8 +266,11 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
         result.summary = _summary(system, trace, result)
         if folder is not None:
             _write_outputs(system, trace, result, folder, plots, title or Path(system.source).stem, master)
-    except OSError as exc:
-        raise RunFolderError(str(out), os_problem(exc)) from None
+    except (OSError, RunFolderError) as exc:
+        error = exc if isinstance(exc, RunFolderError) else RunFolderError(str(out), os_problem(exc))
+        if folder is not None and not ran:  # after the run, run.json's own write is what failed
+            _record_folder_failure(system, folder, error)
+        raise error from None
     finally:
         if sink is not None:
             sink.close()
@@ -266,6 +280,18 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
         trace.exception.result = result  # type: ignore[attr-defined]
         raise trace.exception
     return result
+
+
+def _record_folder_failure(system: SystemDescription, folder: RunFolder, error: RunFolderError) -> None:
+    """A run stopped by its folder (a full disk before the first row, ...) still ends with a
+    run.json that says so, not a 'running' one that status would call crashed; best effort."""
+    try:
+        folder.files = [n for n in folder.files if (folder.path / n).exists()]
+        folder.write_run_json({"status": "failed", "error": error.problem, "system": system.source,
+                               "ticks_planned": system.n_ticks, "ticks_done": 0, "trace_file": None,
+                               "rows_recorded": 0, "t_last_recorded": None})
+    except (OSError, RunFolderError):
+        pass
 
 
 def _note_trace_on_disk(result: Result, folder: RunFolder, sink: _TraceSink, step: float) -> None:
@@ -361,6 +387,7 @@ def _write_outputs(system: SystemDescription, trace: RunTrace, result: Result, f
     except OSError as exc:
         if not disk_full:
             result.status, result.error = "failed", f"cannot write the run's files in {folder.path}: {exc.strerror}"
+    first_error = result.error
     if disk_full:
         if not written:
             return
@@ -376,6 +403,7 @@ def _write_outputs(system: SystemDescription, trace: RunTrace, result: Result, f
         for name in written:  # the first run.json, which does not list them, stands
             (folder.path / name).unlink(missing_ok=True)
         folder.files = [n for n in folder.files if n not in written]
+        result.error, result.files = first_error, sorted(set(folder.files) | {RUN_FILE})
 
 
 def _write_json(path: Path, payload: Any, written: list[str]) -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -19,6 +20,7 @@ from pathlib import Path
 
 import pandas as pd
 import pyarrow.parquet as pq
+import pytest
 
 import pysim
 from tests.small_disk import fill, small_disk
@@ -147,3 +149,29 @@ def test_batch_on_a_full_disk_stops_with_the_runs_recorded_and_resumes(fmu_dir, 
         assert done.returncode == 0, done.stderr
         table = pq.read_table(out / "results.parquet").to_pydict()
         assert table["run"] == list(range(6)) and set(table["status"]) == {"completed"}
+
+
+@pytest.mark.parametrize("trace", ["csv", "parquet"])
+def test_at_every_fill_level_the_message_run_json_and_files_agree(fmu_dir, tmp_path, trace):
+    """The disk full at each point of a run's start (before run.json, before the trace's header,
+    at its first flush, while joining the Parquet parts, while writing summary and events): the
+    run is refused with no run.json, or its run.json agrees with the files and the message
+    quotes its error.  (A sweep of 26 levels found a parts folder left unlisted and a join that
+    succeeded after run.json said it had not; both are fixed.)"""
+    with small_disk(tmp_path / "disk", "100k") as disk:
+        for leave in range(14_000, 40_000, 4_000):
+            for p in disk.iterdir():
+                shutil.rmtree(p) if p.is_dir() else p.unlink()
+            fill(disk, leave)
+            out = disk / "run"
+            res = cli("run", str(FIG5), "--out", str(out), "--no-plots", "--trace", trace)
+            assert res.returncode == 1 and "Traceback" not in res.stderr, (leave, res.stderr)
+            if not (out / "run.json").exists():
+                assert "the disk is full" in res.stderr and not [p for p in out.iterdir() if p.name != ".pysim.lock"]
+                continue
+            info = pysim.folder_status(out)
+            assert info["status"] == "failed" and info["error"] in res.stderr, (leave, info, res.stderr)
+            files_agree(out, info)
+            if info["trace_file"]:
+                rows = len(pd.read_csv(out / "trace.csv")) if trace == "csv" else len(pq.read_table(out / info["trace_file"]))
+                assert rows == info["rows_recorded"], leave

@@ -56,15 +56,21 @@ def os_problem(exc: OSError) -> str:
     return f"{exc.strerror or exc} ; choose another folder"
 
 
-def write_json_atomic(path: Path, payload: Any) -> None:
-    """Write JSON so that a reader sees the old or the new file, never half of one."""
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write a file so that a reader sees the old or the new file, never half of one (and a full
+    disk leaves neither half a file nor its temporary file)."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        tmp.write_text(json.dumps(payload, indent=2, default=str, allow_nan=False) + "\n")
+        tmp.write_text(text)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def write_json_atomic(path: Path, payload: Any) -> None:
+    """JSON by :func:`write_text_atomic`."""
+    write_text_atomic(path, json.dumps(payload, indent=2, default=str, allow_nan=False) + "\n")
 
 
 def read_run_record(folder: Path) -> tuple[dict[str, Any] | None, str | None]:

@@ -71,7 +71,12 @@ class TraceWriter:
         self.rows_on_disk = 0
         self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self._size = 0
-        self._append((",".join(columns) + "\n").encode())
+        try:
+            self._append((",".join(columns) + "\n").encode())
+        except OSError:
+            self.close()
+            self.path.unlink(missing_ok=True)  # a writer that could not start leaves nothing
+            raise
 
     def _append(self, payload: Any) -> None:
         view = memoryview(payload)
@@ -129,10 +134,15 @@ class ParquetTraceWriter:
         self.rows_on_disk = 0
         self.join_error: str | None = None
         self._n_parts = 0
+        self._closed = False
         self.path.unlink(missing_ok=True)
         shutil.rmtree(self.parts, ignore_errors=True)
-        self.parts.mkdir()
-        self._write(np.zeros((0, len(columns))))  # a folder with a run in it always has its trace
+        try:
+            self.parts.mkdir()
+            self._write(np.zeros((0, len(columns))))  # a folder with a run in it always has its trace
+        except OSError:
+            shutil.rmtree(self.parts, ignore_errors=True)  # a writer that could not start leaves nothing
+            raise
 
     def _write(self, rows: np.ndarray) -> None:
         import pyarrow as pa
@@ -158,8 +168,9 @@ class ParquetTraceWriter:
     def close(self) -> None:
         """Join the parts into trace.parquet; on failure the parts folder stays (nothing lost) and
         ``join_error`` says why."""
-        if not self.parts.is_dir():
+        if self._closed or not self.parts.is_dir():
             return
+        self._closed = True  # once: a later try that succeeds would change the file under run.json's feet
         import pyarrow as pa
         import pyarrow.parquet as pq
 
