@@ -62,7 +62,7 @@ def study_status(folder: str | Path) -> dict[str, Any]:
     else:
         out["status"] = "stopped"  # a parent killed, a full disk: no study.json says how it ended
     out["resumable"], out["why"] = _resumable(head, study_file, runs, problem, journal.exists())
-    if out["resumable"] and out["status"] != "finished":
+    if out["resumable"] and out["status"] != "finished" and study_file:
         out["resume_with"] = f"python -m pysim batch {study_file} --out {folder} --resume"
     return out
 
@@ -73,6 +73,9 @@ def _resumable(head: dict[str, Any], study_file: str | None, runs: Any, problem:
         return False, problem
     if not has_journal:
         return False, f"no {JOURNAL_FILE}: nothing to resume from"
+    if not head and not study_file:
+        return True, ("its journal is empty (the batch stopped before recording a run); --resume with the study "
+                      "file starts it from run 0")
     if not study_file or not Path(study_file).is_file():
         return False, f"the study file {study_file!r} the journal names is not there; --resume needs the same study"
     from pysim.batch.study import StudyError, parse_study
