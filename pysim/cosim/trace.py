@@ -71,12 +71,7 @@ class TraceWriter:
         self.rows_on_disk = 0
         self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self._size = 0
-        try:
-            self._append((",".join(columns) + "\n").encode())
-        except OSError:
-            self.close()
-            self.path.unlink(missing_ok=True)  # a writer that could not start leaves nothing
-            raise
+        self._append((",".join(columns) + "\n").encode())
 
     def _append(self, payload: Any) -> None:
         view = memoryview(payload)
@@ -86,6 +81,8 @@ class TraceWriter:
                 view = view[n:]
         except OSError as exc:
             os.ftruncate(self._fd, self._size)  # back to the last complete line
+            if not self._size:  # the header itself: the writer never started (open_writer removes the file)
+                self.close()
             raise _disk_problem(exc, self.path, self.rows_on_disk) from None
         self._size += len(payload)
 
@@ -137,12 +134,8 @@ class ParquetTraceWriter:
         self._closed = False
         self.path.unlink(missing_ok=True)
         shutil.rmtree(self.parts, ignore_errors=True)
-        try:
-            self.parts.mkdir()
-            self._write(np.zeros((0, len(columns))))  # a folder with a run in it always has its trace
-        except OSError:
-            shutil.rmtree(self.parts, ignore_errors=True)  # a writer that could not start leaves nothing
-            raise
+        self.parts.mkdir()
+        self._write(np.zeros((0, len(columns))))  # a folder with a run in it always has its trace
 
     def _write(self, rows: np.ndarray) -> None:
         import pyarrow as pa
@@ -198,4 +191,9 @@ class ParquetTraceWriter:
 def open_writer(folder: Path, columns: list[str], fmt: str) -> TraceWriter | ParquetTraceWriter:
     """The writer for ``fmt`` ("csv" or "parquet") in a run folder."""
     path = Path(folder) / FILE_NAMES[fmt]
-    return TraceWriter(path, columns) if fmt == "csv" else ParquetTraceWriter(path, columns)
+    try:
+        return TraceWriter(path, columns) if fmt == "csv" else ParquetTraceWriter(path, columns)
+    except OSError:  # a writer that could not start leaves nothing (a full disk before the header)
+        path.unlink(missing_ok=True)
+        shutil.rmtree(path.with_name(path.name + PARTS_SUFFIX), ignore_errors=True)
+        raise
