@@ -87,6 +87,8 @@ class TraceWriter:
                 view = view[n:]
         except OSError as exc:
             os.ftruncate(self._fd, self._size)  # back to the last complete line
+            if not self._size:  # the header itself: the writer never started (open_writer removes the file)
+                self.close()
             raise _disk_problem(exc, self.path, self.rows_on_disk) from None
         self._size += len(payload)
 
@@ -119,6 +121,10 @@ class TraceWriter:
             os.close(self._fd)
             self._fd = -1
 
+    def on_disk(self) -> str | None:
+        """The name of the file that holds the trace now (None if it is gone)."""
+        return self.path.name if self.path.exists() else None
+
 
 class ParquetTraceWriter:
     """The same contract as :class:`TraceWriter` for ``trace.parquet`` (see module docstring)."""
@@ -129,7 +135,9 @@ class ParquetTraceWriter:
         self.columns = list(columns)
         self.written = 0
         self.rows_on_disk = 0
+        self.join_error: str | None = None
         self._n_parts = 0
+        self._closed = False
         self.path.unlink(missing_ok=True)
         shutil.rmtree(self.parts, ignore_errors=True)
         self.parts.mkdir()
@@ -146,7 +154,7 @@ class ParquetTraceWriter:
             os.replace(partial, final)
         except OSError as exc:
             partial.unlink(missing_ok=True)
-            raise _disk_problem(exc, self.path, self.rows_on_disk) from None
+            raise _disk_problem(exc, self.parts, self.rows_on_disk) from None
         self._n_parts += 1
 
     def flush(self, data: np.ndarray, upto: int) -> None:
@@ -157,9 +165,11 @@ class ParquetTraceWriter:
         self.written = upto
 
     def close(self) -> None:
-        """Join the parts into trace.parquet; on failure the parts folder stays (nothing lost)."""
-        if not self.parts.is_dir():
+        """Join the parts into trace.parquet; on failure the parts folder stays (nothing lost) and
+        ``join_error`` says why."""
+        if self._closed or not self.parts.is_dir():
             return
+        self._closed = True  # once: a later try that succeeds would change the file under run.json's feet
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -168,13 +178,28 @@ class ParquetTraceWriter:
             parts = sorted(self.parts.glob("part-*.parquet"))
             pq.write_table(pa.concat_tables([pq.read_table(p) for p in parts]), partial, **PARQUET_OPTIONS)
             os.replace(partial, self.path)
-        except OSError:
+        except OSError as exc:
             partial.unlink(missing_ok=True)
+            what = "the disk is full" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else exc.strerror
+            self.join_error = (f"{self.path.name} was not written ({what}): the trace's {self.rows_on_disk} rows "
+                               f"stay in {self.parts.name}/, which pandas reads as one table "
+                               f"(pd.read_parquet(\"{self.parts}\"))")
             return
         shutil.rmtree(self.parts, ignore_errors=True)
+
+    def on_disk(self) -> str | None:
+        """The name of what holds the trace now: trace.parquet, its parts folder, or None."""
+        if self.path.exists():
+            return self.path.name
+        return self.parts.name if self.parts.is_dir() else None
 
 
 def open_writer(folder: Path, columns: list[str], fmt: str) -> TraceWriter | ParquetTraceWriter:
     """The writer for ``fmt`` ("csv" or "parquet") in a run folder."""
     path = Path(folder) / FILE_NAMES[fmt]
-    return TraceWriter(path, columns) if fmt == "csv" else ParquetTraceWriter(path, columns)
+    try:
+        return TraceWriter(path, columns) if fmt == "csv" else ParquetTraceWriter(path, columns)
+    except OSError:  # a writer that could not start leaves nothing (a full disk before the header)
+        path.unlink(missing_ok=True)
+        shutil.rmtree(path.with_name(path.name + PARTS_SUFFIX), ignore_errors=True)
+        raise
