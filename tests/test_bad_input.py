@@ -102,3 +102,21 @@ def test_unknown_variable_lists_what_exists(fmu_dir):
     res = cli("check", str(FIG5), "--set", "plant.q_x=1")
     assert res.returncode == 2
     assert "no variable 'q_x'; variables that take a start value:" in res.stderr and "dq_u" in res.stderr
+
+
+def test_an_fmi_version_edited_by_hand_is_named_not_dumped(fmu_dir, tmp_path):
+    """An FMI 2.0 FMU whose fmiVersion was edited to 3.0: fmpy's schema check lists every element
+    that breaks the FMI 3.0 schema; the user is told, in one paragraph, that the file does not match
+    the version it declares, with the count, the first problems and the fix."""
+    from tests.c_fmus import rewrite_fmu
+
+    def edit(member: str, data: bytes) -> bytes:
+        return data.replace(b'fmiVersion="2.0"', b'fmiVersion="3.0"') if member == "modelDescription.xml" else data
+
+    fake = rewrite_fmu(fmu_dir / "Acrobot.fmu", tmp_path / "Fake3.fmu", edit)
+    proc = cli("check", str(fig5_with(tmp_path, fake)))
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    err = proc.stderr
+    assert "Fake3.fmu's modelDescription.xml does not follow the FMI 3.0 schema it declares" in err
+    assert "5 problems" in err and "and 3 more" in err and "export it again" in err
+    assert "Traceback" not in err and err.count("ERROR (line") == 2

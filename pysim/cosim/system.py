@@ -65,6 +65,39 @@ KIND_KEYS = ("fmu", "block", "component")
 __all__ = ["SystemFileError", "load_system", "build_system", "parse_value", "parse_override", "default_fmu_dir"]
 
 
+def unreadable_model_description(path: Path, exc: Exception) -> str:
+    """Why an FMU's modelDescription.xml could not be read, in a line or three.
+
+    fmpy's schema validation lists every element that breaks the schema of the version the file
+    declares; for a file whose fmiVersion was edited, or an FMU damaged on the way, that is a
+    screenful saying one thing: the file does not match the version it claims."""
+    from fmpy.model_description import ValidationError
+
+    if isinstance(exc, ValidationError):
+        problems = [str(p).strip() for p in getattr(exc, "problems", [])] or [str(exc)]
+        version = _declared_version(path)
+        shown = "; ".join(problems[:2]) + (f"; and {len(problems) - 2} more" if len(problems) > 2 else "")
+        return (f"{path.name}'s modelDescription.xml does not follow the FMI {version} schema it declares "
+                f"({len(problems)} problem{'s' if len(problems) != 1 else ''}: {shown}); the FMU was damaged or edited "
+                "by hand: export it again from its tool")
+    return (f"cannot read modelDescription.xml of {path}: {type(exc).__name__}: {exc} "
+            "(is it an FMU, i.e. a zip file with a modelDescription.xml?)")
+
+
+def _declared_version(path: Path) -> str:
+    """The fmiVersion attribute as written in the FMU's modelDescription.xml, or '?'."""
+    import re
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            head = zf.read("modelDescription.xml")[:4096].decode("utf-8", "replace")
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return "?"
+    found = re.search(r'fmiVersion\s*=\s*"([^"]*)"', head)
+    return found.group(1) if found else "?"
+
+
 def default_fmu_dir() -> Path:
     """Where ``${FMU_DIR}`` points: ``$PYSIM_FMU_DIR`` or ``<repo>/build/fmus``."""
     env = os.environ.get(FMU_DIR_ENV)
@@ -313,8 +346,7 @@ class _Builder:
             return model_description(path)
         except Exception as exc:
             if not quiet:
-                self.problems.append(f"component '{name}': cannot read modelDescription.xml of {path}: "
-                                     f"{type(exc).__name__}: {exc} (is it an FMU, i.e. a zip file?)")
+                self.problems.append(f"component '{name}': {unreadable_model_description(path, exc)}")
             return None
 
     def _component(self, name: str, table: dict[str, Any]) -> None:
