@@ -73,7 +73,10 @@ def realtime(stall_ms: float = 5.0, attempts: int = 3) -> Callable:
     (see the module's docstring). ``stall_ms``: the shortest stop of the machine that can break the
     test's own limits. Each repeat gets a fresh ``tmp_path`` (a subfolder), so nothing of an earlier
     attempt is read again. The device logs are looked for under the test's ``tmp_path``, or under a
-    ``bench_factory``'s, whose benches are stopped first (a bench writes its STATS as it stops)."""
+    ``bench_factory``'s, whose benches are stopped first (a bench writes its STATS as it stops).
+
+    The test also gets pytest's ``realtime`` marker, so that the quick tier (``-m "not realtime"``)
+    leaves it out without a second mark to forget."""
 
     def wrap(test: Callable) -> Callable:
         @functools.wraps(test)
@@ -107,6 +110,6 @@ def realtime(stall_ms: float = 5.0, attempts: int = 3) -> Callable:
                     reasons.append(reason)
                     warnings.warn(MachineStall(f"{test.__name__} repeated: {reason}"), stacklevel=1)
 
-        return run
+        return pytest.mark.realtime(run)
 
     return wrap

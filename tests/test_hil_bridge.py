@@ -35,6 +35,8 @@ from pysim.cosim.errors import SystemFileError
 from tests.hil_support import check_and_its_children, freeze_child, rows_in
 from tests.realtime import realtime
 
+pytestmark = pytest.mark.realtime
+
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "hil_virtual.toml"
 START = {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}}
@@ -404,6 +406,7 @@ def test_virtual_bench_ends_when_the_host_is_killed(fmu_dir, tmp_path):
     assert not alive
 
 
+@pytest.mark.bench
 def test_hil_benchmark_prints_figures(fmu_dir):
     """benchmarks/bench_hil.py keeps working (0.5 s, no baseline; no timing asserted)."""
     proc = subprocess.run([sys.executable, "benchmarks/bench_hil.py", "-n", "0.5", "--no-baseline"], cwd=ROOT,

@@ -12,6 +12,8 @@ import pytest
 
 from tests.machine_stops import start_stops, stop_stops, windows
 
+pytestmark = pytest.mark.realtime
+
 SLEEPER = """
 import os, time
 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))

@@ -142,7 +142,7 @@ def test_a_raising_block_gives_the_same_result_in_both_loops(fmu_dir, tmp_path, 
 
 
 @pytest.mark.parametrize("chunk_rows", [1, 7, 500, 501])
-@pytest.mark.parametrize("scenario", ["fig5_injection", "bench_servo", "hil_virtual"])
+@pytest.mark.parametrize("scenario", ["fig5_injection", "bench_servo", pytest.param("hil_virtual", marks=pytest.mark.realtime)])
 def test_trace_chunk_boundaries_change_nothing(fmu_dir, monkeypatch, scenario, chunk_rows):
     """Rows land in their chunks whatever the chunk size, in every loop: FMUs and blocks (fig5),
     FMU chains (bench_servo), a Python stepped component (hil_virtual: compared by shape only,

@@ -16,6 +16,8 @@ import pytest
 from hil.virtual_bench import spawn
 from tests.realtime import MachineStall, lateness_since, realtime
 
+pytestmark = pytest.mark.realtime
+
 
 def bench_stopped_for(folder: Path, seconds: float) -> None:
     """A real virtual bench, run 0.3 s with a stop of ``seconds`` in it, its log in ``folder``."""

@@ -32,6 +32,8 @@ from hil.protocol import (
 from hil.virtual_bench import spawn
 from tests.realtime import realtime
 
+pytestmark = pytest.mark.realtime
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
