@@ -32,7 +32,7 @@ fi
 # ~30 of them again on every run (0.17 s of a 0.9 s CLI run, measured).  An edited module is
 # simply compiled again in memory (the cache records the source's mtime).
 .venv/bin/python -m compileall -q pysim hil fmus >/dev/null
-.venv/bin/python -m fmus build
+.venv/bin/python -m fmus build --if-stale
 .venv/bin/python -m pysim.cosim.native build
 if .venv/bin/python -c "import sys; from hil.emulator import emulator_available; sys.exit(bool(emulator_available()))"; then
     .venv/bin/python -m hil.firmware.build && .venv/bin/python -m hil.emulator.build

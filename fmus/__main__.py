@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from .build import OUT_DIR, PACKAGE_DIR, BuildError, build
+from .cache import build_if_stale, source_hash
 from .frontend import ModelicaError, model_classes, parse_package
 
 app = typer.Typer(add_completion=False, help="Build FMUs from the project's Modelica package.")
@@ -17,13 +18,17 @@ def build_cmd(
     models: list[str] | None = typer.Argument(None, help="Model names (default: every model of the package)."),
     out: Path = typer.Option(OUT_DIR, "--out", help="Folder for the .fmu files."),
     package: Path = typer.Option(PACKAGE_DIR, "--package", help="Modelica package folder (package.mo inside)."),
+    if_stale: bool = typer.Option(False, "--if-stale", help="Build nothing if --out holds a complete build of the same "
+                                  "sources, exporter and tools (a hash in its .source-hash)."),
 ) -> None:
     """Export models to FMUs (pymoca front end, CasADi C code, the shared FMI 2.0 layer)."""
     try:
-        results = build(models or None, out, package)
+        results = build_if_stale(models or None, out, package) if if_stale else build(models or None, out, package)
     except (ModelicaError, BuildError) as err:
         typer.secho(f"error: {err}", fg=typer.colors.RED, err=True)
         raise typer.Exit(2)
+    if if_stale and not results:
+        typer.echo(f"FMUs in {out} are up to date (source hash {source_hash(package)[:12]})")
     for r in results:
         typer.echo(f"{r.model:<18} {r.path}  ({r.seconds:.2f} s)")
 

@@ -1,4 +1,4 @@
-"""Shared fixtures: FMUs freshly built from modelica/ once per test session, and an fmpy slave opener."""
+"""Shared fixtures: the FMUs built from modelica/ (when their sources changed), and an fmpy slave opener."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from fmpy.fmi2 import (  # noqa: F401  (the C allocators fmpy passes to FMUs)
     free,
 )
 
-from fmus.build import build
+from fmus.cache import build_if_stale
 from pysim.cosim.system import FMU_DIR_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,9 +41,10 @@ def native_core() -> Path:
 
 @pytest.fixture(scope="session")
 def fmu_dir() -> Iterator[Path]:
-    """Every model built into build/fmus, so the tests always exercise the current sources,
-    and named as ``${FMU_DIR}`` for the system files (PYSIM_FMU_DIR)."""
-    build(out_dir=FMU_DIR)
+    """Every model built into build/fmus, so the tests always exercise the current sources (rebuilt
+    only when a source, the exporter or a tool changed: fmus/cache.py), and named as ``${FMU_DIR}``
+    for the system files (PYSIM_FMU_DIR)."""
+    build_if_stale(out_dir=FMU_DIR)
     previous = os.environ.get(FMU_DIR_ENV)
     os.environ[FMU_DIR_ENV] = str(FMU_DIR)
     yield FMU_DIR
