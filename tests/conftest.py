@@ -1,4 +1,5 @@
-"""Shared fixtures: the FMUs built from modelica/ (when their sources changed), and an fmpy slave opener."""
+"""Shared fixtures: the FMUs built from modelica/ (when their sources changed), the bench firmware and
+its emulator built once per session, and an fmpy slave opener."""
 
 from __future__ import annotations
 
@@ -52,6 +53,16 @@ def fmu_dir() -> Iterator[Path]:
         os.environ.pop(FMU_DIR_ENV, None)
     else:
         os.environ[FMU_DIR_ENV] = previous
+
+
+@pytest.fixture(scope="session")
+def emulated_firmware() -> Path:
+    """The release firmware's ELF and the emulator harness, built once per session at their default
+    places (build/firmware, build/emulator), where ``port = "emulated"`` looks. A skip, or a failure
+    under CI=true, without the AVR toolchain or libsimavr (tests/hil_support.py)."""
+    from tests.hil_support import build_emulated
+
+    return build_emulated("the emulated firmware")
 
 
 @pytest.fixture(scope="session")

@@ -96,11 +96,14 @@ def require_emulator(what: str) -> None:
         pytest.skip(msg)
 
 
-def build_emulated(what: str) -> None:
-    """The firmware and the harness built at their default places, where port = "emulated" looks."""
+def build_emulated(what: str) -> Path:
+    """The firmware and the harness built at their default places, where port = "emulated" looks:
+    the release firmware's ELF. Tests take it from the session fixture ``emulated_firmware``
+    (tests/conftest.py), so that one session builds it once."""
     require_emulator(what)
     from hil.emulator.build import build_emulator
     from hil.firmware.build import build_firmware
 
-    build_firmware()
+    elf = build_firmware().elf
     build_emulator()
+    return elf

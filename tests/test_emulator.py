@@ -33,23 +33,16 @@ from hil.protocol import (
     rad_to_encoder_counts,
 )
 from hil.stand_in import last_stats
-from tests.hil_support import require_emulator
 
-
-@pytest.fixture(scope="module")
-def firmware(tmp_path_factory):
-    require_emulator("firmware-in-the-loop")
-    from hil.firmware.build import build_firmware
-
-    return build_firmware(tmp_path_factory.mktemp("firmware")).elf
+pytestmark = pytest.mark.realtime
 
 
 @pytest.fixture
-def emulator(firmware, fmu_dir, tmp_path):
+def emulator(emulated_firmware, fmu_dir, tmp_path):
     started = []
 
     def _start(**options):
-        e = spawn(log_path=tmp_path / f"emulator{len(started)}.log", firmware=firmware, **options)
+        e = spawn(log_path=tmp_path / f"emulator{len(started)}.log", firmware=emulated_firmware, **options)
         started.append(e)
         return e
 
@@ -403,8 +396,8 @@ def test_disconnect_closes_the_port(emulator):
     assert "FAULT disconnect" in e.log_text() and stats(e.log_text())["exit"] == "disconnect fault"
 
 
-def test_bad_options_are_named(firmware, fmu_dir):
+def test_bad_options_are_named(emulated_firmware, fmu_dir):
     with pytest.raises(ValueError, match=r"rx_drop must lie in \[0, 1\], got 2.*encoder_cpr must be > 0"):
-        spawn(firmware=firmware, rx_drop=2, encoder_cpr=0)
+        spawn(firmware=emulated_firmware, rx_drop=2, encoder_cpr=0)
     with pytest.raises(TypeError, match="unknown emulator option.*wobble.*options: inner_step"):
-        spawn(firmware=firmware, wobble=1)
+        spawn(firmware=emulated_firmware, wobble=1)

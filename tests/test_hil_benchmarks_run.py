@@ -10,9 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.hil_support import build_emulated
-
 ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.bench
 
 
 def _run(*args: str) -> str:
@@ -28,15 +27,16 @@ def test_fuzz_script_prints_counts():
     assert len(re.findall(r"^  (flip1|flip2|flip3|truncate|insert|delete|garbage)\s+200\s+0$", out, re.M)) == 14  # both CRCs
 
 
+@pytest.mark.realtime
 def test_virtual_bench_benchmark_prints_timing(fmu_dir):
     out = _run("benchmarks/bench_virtual_bench.py", "-n", "0.5")
     assert out.count("device period error [us]") == 2 and out.count("round trip [us, device]") == 2
 
 
-def test_emulator_benchmark_prints_both_devices(fmu_dir):
+@pytest.mark.realtime
+def test_emulator_benchmark_prints_both_devices(fmu_dir, emulated_firmware):
     """bench_emulator.py: the unthrottled speed, then the same echo loop against the virtual bench
     and the emulated firmware (0.5 s each)."""
-    build_emulated("bench_emulator.py")
     out = _run("benchmarks/bench_emulator.py", "-n", "0.5")
     assert re.search(r"^emulator unthrottled, no host: 5\.0 s emulated in [0-9.]+ s wall", out, re.M), out
     for name in ("virtual bench", "emulated firmware"):

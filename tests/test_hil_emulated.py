@@ -20,20 +20,16 @@ import pytest
 
 import pysim
 from hil.bridge import BenchComponent
-from tests.hil_support import build_emulated, check_and_its_children, freeze_child
+from tests.hil_support import check_and_its_children, freeze_child
 from tests.realtime import realtime
+
+pytestmark = pytest.mark.realtime
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "hil_emulated.toml"
 START = {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}}
 LOOSE_TIMING = {"max_consecutive_misses": 20, "link_timeout": 0.1}  # as scenarios/hil_emulated.toml, which says why
 LOOSE_DEVICE = {"watchdog_ticks": 25}  # the scenario's firmware variant (it says why); the stall test runs the release build
-
-
-@pytest.fixture(scope="module")
-def built():
-    """The firmware and the harness at their default places, where port = "emulated" looks."""
-    build_emulated('port = "emulated"')
 
 
 def hil(tmp_path: Path, stop: float, name: str, emulated: dict | None = None, timing: dict | None = LOOSE_TIMING,
@@ -91,7 +87,7 @@ def test_unbuilt_firmware_is_named_at_instantiate(fmu_dir, tmp_path, monkeypatch
 
 # ---------------------------------------------------------------------------- a run
 @realtime(stall_ms=10)
-def test_emulated_run_gains_energy_like_the_cosimulation(built, fmu_dir, tmp_path):
+def test_emulated_run_gains_energy_like_the_cosimulation(emulated_firmware, fmu_dir, tmp_path):
     """5 s against the firmware vs bench_servo's co-simulation from the same start. Tolerances as
     in test_hil_bridge's virtual run (measured here: max |q_u difference| 0.010 rad over the first
     second, swing envelopes within 10%); the setpoint reaches the emulated servo about 1.8 ms after
@@ -120,7 +116,7 @@ def test_emulated_run_gains_energy_like_the_cosimulation(built, fmu_dir, tmp_pat
     assert len({g for _, g in goals}) > 50  # the controller's setpoints reached the servo
 
 
-def test_a_stopped_emulator_is_named_in_the_run_warnings(built, fmu_dir, tmp_path):
+def test_a_stopped_emulator_is_named_in_the_run_warnings(emulated_firmware, fmu_dir, tmp_path):
     """The emulator stopped (SIGSTOP) for 60 ms mid-run, as a stop of this machine stops it: emulated
     time stands still meanwhile, so the firmware's watchdog does not see it, the host's limits are
     set wider, and the run completes; its warnings say that the emulator fell that far behind real
@@ -140,7 +136,7 @@ def test_a_stopped_emulator_is_named_in_the_run_warnings(built, fmu_dir, tmp_pat
 
 
 # ---------------------------------------------------------------------------- device faults
-def test_version_mismatch_refused_at_handshake(built, fmu_dir, tmp_path):
+def test_version_mismatch_refused_at_handshake(emulated_firmware, fmu_dir, tmp_path):
     """A firmware built to speak protocol version 2 (emulated.protocol_version): refused by name, never armed."""
     result, out = hil(tmp_path, 2.0, "version", {"protocol_version": 2})
     assert result.status == "failed" and result.ticks == 0
@@ -150,7 +146,7 @@ def test_version_mismatch_refused_at_handshake(built, fmu_dir, tmp_path):
 
 
 @realtime(stall_ms=10)
-def test_reboot_is_a_named_error(built, fmu_dir, tmp_path):
+def test_reboot_is_a_named_error(emulated_firmware, fmu_dir, tmp_path):
     """The ATmega2560 is reset 1 s into the run: its new INFO (boot counter in EEPROM) or its tick
     starting over ends the run by name."""
     result, out = hil(tmp_path, 3.0, "reboot", {**LOOSE_DEVICE, "reboot_after": 1.0})
@@ -161,7 +157,7 @@ def test_reboot_is_a_named_error(built, fmu_dir, tmp_path):
 
 
 @realtime(stall_ms=10)
-def test_stall_trips_the_device_watchdog_and_the_host_timeout(built, fmu_dir, tmp_path):
+def test_stall_trips_the_device_watchdog_and_the_host_timeout(emulated_firmware, fmu_dir, tmp_path):
     """The device stops sending 0.5 s into the run (host -> device still works). The host's link
     timeout is set to 15 periods here so that the firmware's watchdog (5 periods) acts first: the
     servo receives legs straight at least 10 ms after the last setpoint and before the host's own
@@ -209,7 +205,7 @@ def test_stall_trips_the_device_watchdog_and_the_host_timeout(built, fmu_dir, tm
 
 @pytest.mark.parametrize("fault", ["silent", "error"])
 @realtime(stall_ms=10)
-def test_servo_fault_ends_the_run_by_name(built, fmu_dir, tmp_path, fault):
+def test_servo_fault_ends_the_run_by_name(emulated_firmware, fmu_dir, tmp_path, fault):
     """The emulated RX-24F stops answering (the firmware sets SERVO_TIMEOUT and sends ERROR
     SERVO_FAULT detail 0x100) or answers with the overload bit (servo_error 0x20, ERROR detail
     0x20): the host ends the run with a named servo fault, the trace so far on disk."""
