@@ -8,7 +8,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.bench
 
 
 def test_bench_loops_prints_every_case(fmu_dir):
@@ -24,7 +27,8 @@ def test_bench_loops_prints_every_case(fmu_dir):
 
 
 def test_bench_icpm_blocks_prints_both_sides(fmu_dir):
-    """Baseline (git archive of eef2adb) and this tree, per block and per run; both runs end at the same ||e||."""
+    """The blocks with numpy's algebra and with the tree's own, per block and per run; both compute the same
+    control, so both runs end at the same ||e||. No other commit is read: it runs in a shallow clone."""
     proc = subprocess.run([sys.executable, "benchmarks/bench_icpm_blocks.py", "--repeat", "1"], capture_output=True,
                           text=True, cwd=ROOT, env=dict(os.environ, PYSIM_FMU_DIR=str(fmu_dir)), timeout=300)
     assert proc.returncode == 0, proc.stderr
