@@ -106,6 +106,7 @@ def test_summary_peaks_of_oscillation():
     json.dumps(s)
 
 
+@pytest.mark.slow
 def test_plots_write_pngs(tmp_path):
     t = np.arange(0.0, 20.0, 0.01)
     q = 0.2 * t * np.sin(3 * t) + np.where(t > 15, 2.0 * (t - 15) ** 2, 0.0)

@@ -15,6 +15,8 @@ from pysim.batch.command import run_batch
 from pysim.batch.worker import child_env
 from tests.batch_support import crashy_system, fig5_random_study, table_without_wall, write
 
+pytestmark = pytest.mark.slow
+
 
 def _free_port() -> int:
     with socket.socket() as s:

@@ -17,6 +17,8 @@ from pysim.batch.command import EXIT_OK, EXIT_SOME_FAILED, run_batch
 from pysim.batch.journal import JOURNAL_FILE
 from tests.batch_support import ROOT, crashy_system, fig5_random_study, table_without_wall, write
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def crashy_fmu(tmp_path_factory) -> Path:

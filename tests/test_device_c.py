@@ -135,6 +135,7 @@ def test_servo_reading_bits(dev):
     assert t.status & Status.SERVO_RANGE and t.servo_error == 0x20 and t.status & Status.SPEED_VALID
 
 
+@pytest.mark.slow
 def test_agrees_with_the_virtual_bench_device(so):
     """The same random script (commands, gaps, modes) into both devices: tick by tick the same
     status bits, goal, encoder and last command, and replies of the same types and codes."""

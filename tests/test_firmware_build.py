@@ -12,6 +12,8 @@ import pytest
 
 from hil.firmware.build import APT_PACKAGES, FLASH_BYTES, RAM_BYTES, build_firmware, missing_tools
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def image(tmp_path_factory):

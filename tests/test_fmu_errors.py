@@ -115,6 +115,7 @@ end Clash;"""
         build(["Clash"], tmp_path / "out", package(tmp_path, Clash=body))
 
 
+@pytest.mark.slow
 def test_a_user_model_builds_and_runs(tmp_path):
     """The exporter is general: any continuous model of the supported subset becomes an FMU."""
     body = """model Decay "first-order decay"

@@ -85,6 +85,7 @@ def test_simulate_fmu_runs_the_acrobot(fmu_dir):
     assert np.all(np.abs(result["q_u"]) <= 0.5 + 1e-9) and result["q_u"][-1] != pytest.approx(0.5)
 
 
+@pytest.mark.slow
 def test_free_swing_matches_the_hamiltonian_reference(open_slave):
     fmu = run_acrobot(open_slave, 10.0, start={"q_u": 0.5})
     ref = reference_acrobot(10.0, 0.5)
@@ -153,6 +154,7 @@ def test_too_many_sub_steps_are_refused_with_the_fix(open_slave):
     s.fmu.doStep(0.0, 0.002)  # the step was refused, not the instance
 
 
+@pytest.mark.slow
 def test_time_varying_torque_matches_the_reference(open_slave):
     torque = lambda k: 0.01 * math.sin(2 * math.pi * 1.3 * k * H) + 0.004 * math.cos(7.0 * k * H)  # noqa: E731
     fmu = run_acrobot(open_slave, 10.0, torque=torque, start={"q_u": 0.5})
@@ -314,7 +316,7 @@ def washout(open_slave, inputs, h):
     return y
 
 
-@pytest.mark.parametrize("freq_hz", [0.5, 1.0, 2.0, 5.0, 10.0, 20.0])
+@pytest.mark.parametrize("freq_hz", [pytest.param(0.5, marks=pytest.mark.slow), 1.0, 2.0, 5.0, 10.0, 20.0])  # 0.5 Hz: the longest run
 def test_washout_gain_and_phase_match_s_over_Ts_plus_1(open_slave, freq_hz):
     """The model is the continuous washout: checked with a communication step fine enough
     (50 us) that sampling does not matter; the 2 ms behaviour is the next test."""

@@ -10,6 +10,9 @@ import sys
 from pathlib import Path
 
 import pyarrow.parquet as pq
+import pytest
+
+pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parent.parent
 STUDY = ROOT / "studies" / "icpm_cart_pendulum_perturbations.toml"

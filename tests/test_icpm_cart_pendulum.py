@@ -56,6 +56,7 @@ def continuous():
     return ContinuousMap(ctrl).jacobians(Z_STAR, 1e-4)
 
 
+@pytest.mark.slow
 def test_finite_difference_A_is_stable_under_eps(lin):
     spread = lin["eps_spread"]
     print("eps spread", spread)
@@ -63,6 +64,7 @@ def test_finite_difference_A_is_stable_under_eps(lin):
     assert max(spread["B_max_abs_diff"]) < 1e-3 * np.max(np.abs(lin["B"]))
 
 
+@pytest.mark.slow
 def test_cosimulated_map_approaches_the_continuous_map(lin, continuous):
     A_c, B_c = continuous
     dA = np.max(np.abs(np.array(lin["A"]) - A_c))
@@ -73,6 +75,7 @@ def test_cosimulated_map_approaches_the_continuous_map(lin, continuous):
     assert np.min(np.abs(eig_c - 1.0)) < 1e-4, "the continuous map has the neutral multiplier 1 (the orbit family)"
 
 
+@pytest.mark.slow
 def test_lqr_closes_the_loop(lin):
     A, B, K = (np.array(lin[k]) for k in ("A", "B", "K"))
     assert lin["controllable"] and np.linalg.matrix_rank(control.ctrb(A, B)) == 3
@@ -84,6 +87,7 @@ def test_lqr_closes_the_loop(lin):
     assert np.allclose(np.sort_complex(closed), np.sort_complex(E), atol=1e-9), "K is python-control's dlqr gain"
 
 
+@pytest.mark.slow
 def test_perturbed_start_converges_to_the_orbit(lin):
     """The paper's Sec. 4.3 start, K from the co-simulated map: ||e(k)|| falls >= 100x within 30 crossings."""
     system = pysim.load(SCENARIO, {"icpm.K": lin["K"], "icpm.gains": ""}, stop_time=20.0)
@@ -99,6 +103,7 @@ def test_perturbed_start_converges_to_the_orbit(lin):
     assert np.max(np.abs(theta[result.time > 5.0])) < 0.61, "stays in the stabilizable band |theta| < 0.61 (eq. 38)"
 
 
+@pytest.mark.slow
 def test_linearize_command_writes_the_json_keys(tmp_path, fmu_dir):
     out = tmp_path / "lin.json"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -114,6 +119,7 @@ def test_linearize_command_writes_the_json_keys(tmp_path, fmu_dir):
     assert all(len(p) == 2 for p in res["eig_closed"])
 
 
+@pytest.mark.slow
 def test_linearize_names_a_scenario_without_icpm_block(tmp_path, fmu_dir):
     text = SCENARIO.read_text()
     bad = tmp_path / "bad.toml"
@@ -134,6 +140,7 @@ def test_new_scenarios_load_and_check(fmu_dir, name):
     assert system.step <= (0.005 / 10 if name.startswith("icpm_cart") else 1e-4 / 5 if name == "icpm_tiptoebot" else 0.002)
 
 
+@pytest.mark.slow
 def test_fig4_start_at_rest_is_stabilized(fmu_dir):
     """Eq. (43): from rest upright the first impulse fires at t = 0 and the orbit is reached."""
     result = pysim.simulate(pysim.load(ROOT / "scenarios" / "icpm_cart_pendulum_fig4.toml", stop_time=12.0))
@@ -143,6 +150,7 @@ def test_fig4_start_at_rest_is_stabilized(fmu_dir):
     assert e[-1] < e[0] / 50
 
 
+@pytest.mark.slow
 def test_floquet_multipliers_match_the_closed_form(lin):
     """On the constraint manifold the VHC error obeys rho'' + kd rho' + kp rho = 0 independently of the orbit,
     so the transverse multipliers are exp(lambda T) for the roots lambda of s^2 + kd s + kp (kp = 2, kd = 1) and
@@ -160,6 +168,7 @@ def test_floquet_multipliers_match_the_closed_form(lin):
     assert 1.0 < neutral.real < 1.02 and abs(neutral.imag) < 1e-9
 
 
+@pytest.mark.slow
 def test_high_gain_impulse_approaches_the_ideal_impulse(fmu_dir):
     """One impulse at the first crossing, mu = 1 ms, h = 50 us: the active velocity lands on dq1_des and
     the passive velocity jumps as the impulse manifold (eq. 25) says, up to the O(mu) drift of the

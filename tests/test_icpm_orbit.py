@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import pysim
 from pysim.cosim.processors import RunData
@@ -13,6 +14,7 @@ from pysim.icpm.analysis import desired_orbit
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.slow
 def test_the_cart_orbit_passes_through_z_star_and_closes(fmu_dir):
     system = pysim.load(ROOT / "scenarios" / "icpm_cart_pendulum.toml", {})
     run = RunData(np.zeros(2), {}, {"m_c": 1.0, "m_p": 1.0, "l": 1.0, "g": 9.81, "b_x": 0.0}, [], "completed", system)

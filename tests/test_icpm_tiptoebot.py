@@ -10,6 +10,8 @@ import pytest
 
 from pysim.icpm.linearize import linearize
 
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "icpm_tiptoebot.toml"
 A_PRINTED = np.array([[-0.380, -0.080, 1.530, 0.800, 0.050], [0.000, -0.460, -0.080, -0.003, 0.730],

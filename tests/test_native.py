@@ -10,6 +10,7 @@ connections, on a Python component among the FMUs, and on a failing FMU.
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,17 @@ from pysim.cosim.spec import ClassSpec
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 H = 0.002
+SLOW_TICKS = 20_000  # the ICPM scenarios' 80 000 and 1e6 ticks took 1-6 min for both loops, the 2 ms ones 0.5-4 s
+
+
+def ticks(scenario: Path) -> float:
+    sim = tomllib.loads(scenario.read_text()).get("simulation", {})
+    return sim.get("stop_time", 0.0) / sim.get("step", 1.0)
+
+
+def scenario_case(scenario: Path):
+    """A scenario as a test case: marked slow when it has more ticks than SLOW_TICKS."""
+    return pytest.param(scenario, id=scenario.stem, marks=pytest.mark.slow if ticks(scenario) > SLOW_TICKS else ())
 
 
 def both(system: pysim.System, **kw) -> tuple[pysim.Result, pysim.Result]:
@@ -38,7 +50,7 @@ def assert_same(a: pysim.Result, b: pysim.Result) -> None:
     assert a.failed_component == b.failed_component
 
 
-@pytest.mark.parametrize("scenario", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+@pytest.mark.parametrize("scenario", [scenario_case(p) for p in SCENARIOS])
 def test_every_scenario_gives_the_same_trace_bit_for_bit(fmu_dir, scenario):
     system = pysim.load(scenario)
     if any(isinstance(spec, ClassSpec) for spec in system.stepped.values()):

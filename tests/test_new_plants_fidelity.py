@@ -92,6 +92,7 @@ def cart_force(k: int) -> dict:
     return {"u": 2.0 * math.sin(2 * math.pi * 0.7 * k * H) + 0.5 * math.cos(5.0 * k * H)}
 
 
+@pytest.mark.slow
 def test_cart_pendulum_forced_matches_the_lagrangian_reference(open_slave):
     start = dict(x=0.1, theta=0.4, dx=-0.1, dtheta=-0.2)  # the paper's Sec. 4.3 start
     fmu = run_fmu(open_slave, "CartPendulum", CART, 3.0, cart_force, start)
@@ -102,6 +103,7 @@ def test_cart_pendulum_forced_matches_the_lagrangian_reference(open_slave):
     assert np.ptp(fmu[:, 1]) > 1.0, "the pendulum falls over: the test covers large angles"
 
 
+@pytest.mark.slow
 def test_cart_pendulum_with_other_parameters_matches(open_slave):
     params = dict(m_c=2.5, m_p=0.3, l=0.6, g=9.81)
     start = dict(x=0.0, theta=0.2, dx=0.3, dtheta=0.0)
@@ -152,6 +154,7 @@ def tiptoe_torque(k: int) -> dict:
     return {"tau2": 0.8 * math.sin(2 * math.pi * 1.1 * t), "tau3": 0.3 * math.cos(2 * math.pi * 0.6 * t) - 0.1}
 
 
+@pytest.mark.slow
 def test_tiptoebot_forced_matches_the_paper_lagrangian(open_slave):
     start = dict(theta1=-0.1, theta2=0.2, theta3=0.05, dtheta1=3.3, dtheta2=-6.0, dtheta3=0.4)  # Sec. 5.4
     fmu = run_fmu(open_slave, "Tiptoebot", TIPTOE, 1.5, tiptoe_torque, start)
@@ -185,6 +188,7 @@ def vlp_command(k: int) -> dict:
     return {"l_cmd": 1.0 - 0.2 * math.sin(2 * math.pi * 1.3 * k * H)}
 
 
+@pytest.mark.slow
 def test_vlp_with_the_servo_matches_the_lagrangian_reference(open_slave):
     start = dict(q=0.4, p=0.0, l_servo=1.0)
     fmu = run_fmu(open_slave, "VariableLengthPendulum", ("q", "dq", "l", "p"), 5.0, vlp_command, start)

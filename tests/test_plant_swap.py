@@ -47,6 +47,7 @@ def rename_angles(text: str) -> str:
     return re.sub(r"\b(d?)q_(u|a)\b", r"\1theta_\2", text)
 
 
+@pytest.mark.slow
 def test_heavier_plant_behaves_as_the_physics_says(fmu_dir, tmp_path):
     """Doubling every mass and inertia doubles every momentum: with the VNHC atan(I p_u), the
     heavy plant at I = 10 moves exactly like the Table I plant at I = 20, with twice the torque,
@@ -67,6 +68,7 @@ def test_heavier_plant_behaves_as_the_physics_says(fmu_dir, tmp_path):
     assert "heavy" in (tmp_path / "a" / "system.toml").read_text(), "the run records which FMU it used"
 
 
+@pytest.mark.slow
 def test_plant_with_other_names_runs_through_roles(fmu_dir, tmp_path):
     renamed = variant_plant(tmp_path, "renamed", rename_angles)
     text = FIG5.read_text().replace(
@@ -82,6 +84,7 @@ def test_plant_with_other_names_runs_through_roles(fmu_dir, tmp_path):
     assert np.array_equal(ta["plant.q_u"].to_numpy(), tb["plant.q_u"].to_numpy())
 
 
+@pytest.mark.slow
 def test_plant_missing_a_required_variable_fails_at_load_naming_it(fmu_dir, tmp_path):
     renamed = variant_plant(tmp_path, "renamed", rename_angles)
     proc = pysim(fmu_dir, "check", str(FIG5), "--fmu", f"plant={renamed}")

@@ -88,6 +88,7 @@ def test_random_messages_both_ways(harness):
     assert [from_ints(line) for line in out if line.startswith("F")] == msgs  # Python -> C
 
 
+@pytest.mark.slow
 def test_fuzzed_stream_same_frames_and_counts(harness):
     """1e5 mutated frames, garbage and valid frames in one stream: both decoders must return the
     same frames and count the same rejects by reason (and the same discarded bytes)."""

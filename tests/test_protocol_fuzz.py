@@ -4,9 +4,12 @@ and decodes the next valid frame after any of them or after garbage."""
 
 from __future__ import annotations
 
+import pytest
+
 from hil.protocol import FRAME_SIZES, fuzz
 
 
+@pytest.mark.slow
 def test_fuzz_1e5():
     report = fuzz.run(100_000, seed=7)
     assert report["crashes"] == 0
@@ -25,6 +28,7 @@ def test_crc32_detects_every_1_to_3_bit_error_at_every_frame_size():
         assert fuzz.undetected_bit_errors(size) == 0, size
 
 
+@pytest.mark.slow
 def test_every_1_to_3_bit_error_in_a_frame_is_rejected_by_the_decoder():
     """Exhaustive and end to end, independent of the linearity argument: every pattern of 1, 2 or 3
     flipped bits in a HELLO frame (12 bytes unstuffed, C(96,3) + C(96,2) + 96 patterns), re-stuffed

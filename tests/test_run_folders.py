@@ -94,6 +94,7 @@ def test_run_json_says_running_from_the_start(fmu_dir, tmp_path):
     assert {"trace.csv", "summary.json", "events.json", "system.toml", "run.json"} <= set(final["files"])
 
 
+@pytest.mark.slow
 def test_sigkill_leaves_a_run_recognised_as_crashed(fmu_dir, tmp_path):
     out = tmp_path / "run"
     proc = start_run(slow_fig5(tmp_path), out)
@@ -116,6 +117,7 @@ def test_sigkill_leaves_a_run_recognised_as_crashed(fmu_dir, tmp_path):
     assert len(pd.read_csv(out / "trace.csv")) == 501  # the old rows are gone, not mixed in
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
 def test_sigterm_and_sighup_are_handled_like_ctrl_c(fmu_dir, tmp_path, sig, code):
     out = tmp_path / "run"
@@ -134,6 +136,7 @@ def test_sigterm_and_sighup_are_handled_like_ctrl_c(fmu_dir, tmp_path, sig, code
     assert json.loads((out / "events.json").read_text()) == []
 
 
+@pytest.mark.slow
 def test_a_folder_of_a_live_run_is_refused_even_with_overwrite(fmu_dir, tmp_path):
     out = tmp_path / "run"
     proc = start_run(slow_fig5(tmp_path), out)

@@ -167,6 +167,7 @@ def run_supervised(sup, q0, T, h=0.002, sub=2):
     return ts, qs, qas, ps, Is
 
 
+@pytest.mark.slow
 def test_oscillation_regulation_closed_loop_fig8a():
     q_des, delta = math.pi / 2, 0.05
     sup = OscillationSupervisor(q_des=q_des, delta=delta, model=D)
@@ -179,6 +180,7 @@ def test_oscillation_regulation_closed_loop_fig8a():
     assert sup.events()[-1]["mode"] == "straight"
 
 
+@pytest.mark.slow
 def test_rotation_regulation_closed_loop_fig9a():
     p_des, delta = 0.19, 0.02
     sup = RotationSupervisor(p_des=p_des, delta=delta, model=D)

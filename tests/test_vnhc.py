@@ -102,6 +102,7 @@ def test_torque_mode_converges_from_off_manifold():
     assert np.max(np.abs(hs[late])) < 1e-3
 
 
+@pytest.mark.slow
 def test_fig5_injection_rotates_with_pu_near_016():
     """Paper Fig. 5: Table I, I = 10, start on the manifold at (pi/32, 0)."""
     ctrl = torque_ctrl()
@@ -116,6 +117,7 @@ def test_fig5_injection_rotates_with_pu_near_016():
     assert s["pu_at_onset"] < 0.1815  # the paper's point: rotation starts below the nominal E_pi crossing
 
 
+@pytest.mark.slow
 def test_dissipation_from_rotation_stops_rotating():
     """Paper Fig. 7: I = -10 from (0, 0.18) on the manifold: slows down, stops rotating, decays."""
     ctrl = torque_ctrl()
