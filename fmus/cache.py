@@ -65,6 +65,11 @@ def _stamp_of(fmu: Path) -> list[int]:
     return [st.st_size, st.st_mtime_ns]
 
 
+def _options(options: dict) -> str:
+    """The build's other options (e.g. which FMI versions) as the stamp keeps them."""
+    return json.dumps(options, sort_keys=True, default=repr)
+
+
 def _read_stamp(out_dir: Path) -> dict | None:
     try:
         return json.loads((out_dir / STAMP).read_text())
@@ -72,41 +77,46 @@ def _read_stamp(out_dir: Path) -> dict | None:
         return None
 
 
-def is_fresh(out_dir: Path, digest: str, models: list[str] | None) -> bool:
-    """Whether ``out_dir`` holds a complete build of ``digest`` with ``models`` (None: every model)
-    in it, each FMU as that build wrote it."""
+def is_fresh(out_dir: Path, digest: str, models: list[str] | None, options: dict | None = None) -> bool:
+    """Whether ``out_dir`` holds a complete build of ``digest``, with the same ``options``, of
+    ``models`` (None: every model) or more, each FMU as that build wrote it."""
     stamp = _read_stamp(out_dir)
-    if not isinstance(stamp, dict) or stamp.get("hash") != digest or not isinstance(stamp.get("fmus"), dict):
+    if (not isinstance(stamp, dict) or stamp.get("hash") != digest or stamp.get("options") != _options(options or {})
+            or not isinstance(stamp.get("fmus"), dict) or not isinstance(stamp.get("models"), list)):
         return False
     if models is None and not stamp.get("all_models"):
         return False
-    if models is not None and not set(models) <= set(stamp["fmus"]):
+    if models is not None and not set(models) <= set(stamp["models"]):
         return False
-    for name, recorded in stamp["fmus"].items():
-        fmu = out_dir / f"{name}.fmu"
+    for relative, recorded in stamp["fmus"].items():
+        fmu = out_dir / relative
         if not fmu.is_file() or _stamp_of(fmu) != recorded:
             return False
     return True
 
 
-def _write_stamp(out_dir: Path, digest: str, results: list[BuildResult], all_models: bool) -> None:
-    stamp = {"hash": digest, "all_models": all_models, "fmus": {r.model: _stamp_of(r.path) for r in results}}
+def _write_stamp(out_dir: Path, digest: str, results: list[BuildResult], all_models: bool, options: dict) -> None:
+    # FMUs by their path under out_dir: one model may have several (one per FMI version)
+    stamp = {"hash": digest, "options": _options(options), "all_models": all_models,
+             "models": sorted({r.model for r in results}),
+             "fmus": {r.path.resolve().relative_to(out_dir.resolve()).as_posix(): _stamp_of(r.path) for r in results}}
     fd, partial = tempfile.mkstemp(prefix=f"{STAMP}.", suffix=".partial", dir=out_dir)
     with os.fdopen(fd, "w") as fh:
         json.dump(stamp, fh, indent=1)
     Path(partial).replace(out_dir / STAMP)
 
 
-def build_if_stale(models: list[str] | None = None, out_dir: Path = OUT_DIR, package_dir: Path = PACKAGE_DIR
-                   ) -> list[BuildResult]:
-    """Build as ``fmus.build.build`` does, unless ``out_dir`` already holds a complete build of the same
-    inputs (``source_hash``): then build nothing and return ``[]``."""
+def build_if_stale(models: list[str] | None = None, out_dir: Path = OUT_DIR, package_dir: Path = PACKAGE_DIR,
+                   **options) -> list[BuildResult]:
+    """Build as ``fmus.build.build(models, out_dir, package_dir, **options)`` does, unless ``out_dir``
+    already holds a complete build of the same inputs (``source_hash``) and options: then build
+    nothing and return ``[]``."""
     out_dir = Path(out_dir)
     digest = source_hash(package_dir)
-    if is_fresh(out_dir, digest, models):
+    if is_fresh(out_dir, digest, models, options):
         return []
     (out_dir / STAMP).unlink(missing_ok=True)  # from here until the last FMU, the folder is not a build of anything
-    results = build(models, out_dir, package_dir)
-    _write_stamp(out_dir, digest, results, all_models=models is None)
+    results = build(models, out_dir, package_dir, **options)
+    _write_stamp(out_dir, digest, results, models is None, options)
     return results
 

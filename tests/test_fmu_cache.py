@@ -14,7 +14,7 @@ import pytest
 
 from fmus import cache
 from fmus.build import PACKAGE_DIR
-from fmus.cache import STAMP, build_if_stale, source_hash
+from fmus.cache import STAMP, build_if_stale, is_fresh, source_hash
 from fmus.frontend import ModelicaError
 
 MODEL = ["WashoutFilter"]
@@ -52,6 +52,9 @@ def test_unchanged_sources_build_nothing_and_a_changed_one_rebuilds(package, tmp
     assert [r.model for r in build_if_stale(MODEL, out, package)] == MODEL
     first = built(out)
     assert build_if_stale(MODEL, out, package) == [] and built(out) == first  # not even rewritten
+    digest = source_hash(package)
+    assert is_fresh(out, digest, MODEL) and not is_fresh(out, digest, None)  # one model built, not all
+    assert not is_fresh(out, digest, MODEL, {"fmi_versions": "2,3"})  # a build with other options is another build
     mo = package / "WashoutFilter.mo"
     mo.write_text(mo.read_text().replace("= 0.01", "= 0.02", 1))  # the filter's default time constant
     assert [r.model for r in build_if_stale(MODEL, out, package)] == MODEL
