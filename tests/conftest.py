@@ -1,4 +1,5 @@
-"""Shared fixtures: FMUs freshly built from modelica/ once per test session, and an fmpy slave opener."""
+"""Shared fixtures: the FMUs built from modelica/ (when their sources changed), the bench firmware and
+its emulator built once per session, and an fmpy slave opener."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from fmpy.fmi2 import (  # the C allocators fmpy passes to FMUs
     free,
 )
 
-from fmus.build import build
+from fmus.cache import build_if_stale
 from pysim.cosim.system import FMU_DIR_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,9 +42,10 @@ def native_core() -> Path:
 
 @pytest.fixture(scope="session")
 def fmu_dir() -> Iterator[Path]:
-    """Every model built into build/fmus, so the tests always exercise the current sources,
-    and named as ``${FMU_DIR}`` for the system files (PYSIM_FMU_DIR)."""
-    build(out_dir=FMU_DIR)
+    """Every model built into build/fmus, so the tests always exercise the current sources (rebuilt
+    only when a source, the exporter or a tool changed: fmus/cache.py), and named as ``${FMU_DIR}``
+    for the system files (PYSIM_FMU_DIR)."""
+    build_if_stale(out_dir=FMU_DIR, fmi_versions="2,3")  # as setup.sh builds them, so neither rebuilds the other's
     previous = os.environ.get(FMU_DIR_ENV)
     os.environ[FMU_DIR_ENV] = str(FMU_DIR)
     yield FMU_DIR
@@ -51,6 +53,16 @@ def fmu_dir() -> Iterator[Path]:
         os.environ.pop(FMU_DIR_ENV, None)
     else:
         os.environ[FMU_DIR_ENV] = previous
+
+
+@pytest.fixture(scope="session")
+def emulated_firmware() -> Path:
+    """The release firmware's ELF and the emulator harness, built once per session at their default
+    places (build/firmware, build/emulator), where ``port = "emulated"`` looks. A skip, or a failure
+    under CI=true, without the AVR toolchain or libsimavr (tests/hil_support.py)."""
+    from tests.hil_support import build_emulated
+
+    return build_emulated("the emulated firmware")
 
 
 @pytest.fixture(scope="session")

@@ -12,23 +12,23 @@ import subprocess
 import sys
 from pathlib import Path
 
+import fmpy
 import numpy as np
 import pandas as pd
 import pytest
 from fmpy import simulate_fmu
 
 import pysim
-from fmus.build import build
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture(scope="module")
-def acrobot3(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("fmi3_exports")
-    (result,) = build(["Acrobot"], out_dir=out, fmi_versions=(3,))
-    assert result.fmi_version == 3
-    return result.path
+def acrobot3(fmu_dir) -> Path:
+    """The exporter's FMI 3.0 Acrobot, as setup.sh and the session's FMU build write it."""
+    path = fmu_dir / "fmi3" / "Acrobot.fmu"
+    assert fmpy.read_model_description(str(path)).fmiVersion == "3.0"
+    return path
 
 
 def test_fig5_through_the_fmi3_acrobot_is_the_fmi2_run_bit_for_bit(fmu_dir, acrobot3, tmp_path):
