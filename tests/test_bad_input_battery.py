@@ -8,7 +8,11 @@ unclear and lost are in tests/bad_input_battery.py's docstring.
 
 from __future__ import annotations
 
+import pytest
+
 from tests.bad_input_battery import cases, main
+
+pytestmark = pytest.mark.slow  # 33 real commands and API calls: ~45 s
 
 
 def test_every_bad_input_is_clear_and_nothing_is_lost(fmu_dir, capsys):

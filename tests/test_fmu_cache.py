@@ -99,9 +99,9 @@ def test_the_hash_covers_the_exporter_the_c_layer_and_the_tools(package, tmp_pat
         path.write_bytes(original + b"\n")
         seen.add(source_hash(package, code))
         path.write_bytes(original)
-    (code / "c" / "fmi3_layer.c").write_text("/* a new C file of the exporter */\n")
+    (code / "c" / "new_layer.c").write_text("/* a new C file of the exporter */\n")
     seen.add(source_hash(package, code))
-    (code / "c" / "fmi3_layer.c").unlink()
+    (code / "c" / "new_layer.c").unlink()
     (code / "notes.txt").write_text("not code: not an input\n")
     assert source_hash(package, code) == base
     monkeypatch.setattr(casadi, "__version__", "0.0.0")

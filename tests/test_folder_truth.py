@@ -124,6 +124,7 @@ high = 0.05
     return path
 
 
+@pytest.mark.slow  # a batch filling a tmpfs, then resumed: ~8 s
 def test_batch_on_a_full_disk_stops_with_the_runs_recorded_and_resumes(fmu_dir, tmp_path):
     study = _study(tmp_path)
     with small_disk(tmp_path / "disk", "120k") as disk:
@@ -151,6 +152,7 @@ def test_batch_on_a_full_disk_stops_with_the_runs_recorded_and_resumes(fmu_dir, 
         assert table["run"] == list(range(6)) and set(table["status"]) == {"completed"}
 
 
+@pytest.mark.slow  # a run per fill level: 3-6 s
 @pytest.mark.parametrize("trace", ["csv", "parquet"])
 def test_at_every_fill_level_the_message_run_json_and_files_agree(fmu_dir, tmp_path, trace):
     """The disk full at each point of a run's start (before run.json, before the trace's header,

@@ -198,6 +198,7 @@ def scipy_fig5(system, cs) -> np.ndarray:
     return np.array(qu)
 
 
+@pytest.mark.slow  # 30 s of Fig. 5 under CVode at rtol 1e-12: ~18 s
 def test_fig5_model_exchange_agrees_with_co_simulation_and_scipy(fmu_dir):
     """1e-6 rad over the 30 s of Fig. 5 needs rtol 1e-12: the loop amplifies an error by ~1e4
     towards the rotation onset (at rtol 1e-8 ME and CS differ by 2e-2 rad at 23 s; see
