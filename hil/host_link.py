@@ -117,8 +117,8 @@ class HostLink:
 
         Why kept: one read can hold the ACK and the telemetries behind it (a host that woke late); given
         to ``other``, which drops telemetry, they were lost, and the run started later after ARM than it
-        had to, while the device's watchdog runs from ARM (5 periods, 10 ms, on the firmware). A CI run's
-        first telemetry came 9.2 ms after ARM, four armed ticks late; this is one way that happens."""
+        had to, while the device's watchdog runs from ARM (5 periods, 10 ms, on the firmware): a few ticks
+        lost that way bring the first setpoint close to that watchdog."""
         end = time.perf_counter() + timeout
         while (left := end - time.perf_counter()) > 0:
             batch = self.read(left)

@@ -223,7 +223,8 @@ class _Bar:
     has lasted ``DELAY`` seconds of wall time: a run that ends sooner shows no bar and, unless
     ``eager``, never imports tqdm (~15-40 ms of a 0.4-0.9 s CLI run, measured).  ``eager``
     imports it before the run: for a run a device may clock, where an import in the middle of
-    the loop is a stall of as much (it ended a hil_virtual run with 20 missed ticks in CI)."""
+    the loop is a stall of as much: up to 20 ticks of a 2 ms device clock, the missed-tick limit
+    scenarios/hil_virtual.toml sets."""
 
     DELAY = 1.0
 

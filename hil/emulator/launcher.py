@@ -77,8 +77,9 @@ def firmware_for(protocol_version: int | None = None, watchdog_ticks: int | None
     its own folder: for another protocol version with -DHP_PROTOCOL_VERSION (as an old or newer
     firmware would be: its frames carry that version, its decoder accepts only it); for another
     watchdog with -DHP_WATCHDOG_TICKS (its INFO says so). Why a wider watchdog: the emulator is a
-    process on the host's own machine, and a stop of this VM delays the host's commands past the
-    release build's 10 ms as no separate MCU would see them (scenarios/hil_emulated.toml)."""
+    process on the host's own machine, and a stop of that machine (a shared VM stops for several ms)
+    delays the host's commands past the release build's 10 ms as no separate MCU would see them
+    (scenarios/hil_emulated.toml)."""
     v = PROTOCOL_VERSION if protocol_version is None else int(protocol_version)
     w = WATCHDOG_TICKS if watchdog_ticks is None else int(watchdog_ticks)
     problems = [f"protocol_version must lie in 0..255, got {protocol_version}"] if not 0 <= v <= 255 else []

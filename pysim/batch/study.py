@@ -37,7 +37,7 @@ TRACES = ("none", "all", "failed")
 DEFAULT_MAX_TRIES = 10_000
 DEFAULT_TIMEOUT_FACTOR = 20.0
 MAX_RUNS = 1_000_000  # every case is drawn up front and journaled: ~1 KiB of memory each (see docs/batch.md)
-DEFAULT_MIN_TIMEOUT_S = 5.0  # a 2-s floor killed a 35-ms run at load 6 on 2 cores (seen in the tests)
+DEFAULT_MIN_TIMEOUT_S = 5.0  # 20 x a 35-ms median is 0.7 s, yet such a run can take over 2 s at load 6 on 2 cores
 
 
 class StudyError(ValueError):
