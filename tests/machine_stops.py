@@ -1,13 +1,13 @@
-"""A stand-in for this VM's stops, to try the real-time tests against them before CI does.
+"""A stand-in for a shared VM's stops, to try the real-time tests against them on a quieter machine.
 
-Why: CI's VM stops for 6-12 ms several times a second (its hypervisor runs other guests), and the
-HIL tests failed CI three times on stops that the development machine, quieter that day, never
-showed. A stop halts every CPU at once; so does this: on each CPU a SCHED_FIFO 99 process (above
-the virtual bench's 10, the emulator's 10 and the host's 5) spins through the same windows, at
-random times (``every`` s apart on average, uniformly 0.5-1.5x that) and of random length
-(``ms`` = lo-hi). The stand-ins then see what they saw in CI: the virtual bench logged "7.0-9.8 ms
-late" under ``--every 0.2 --ms 5-9``, and the disconnect test on the old 6 ms timeout failed all 5
-attempts, as in CI. Linux's RT throttling (95%) bounds what a spinner can take.
+Why: a shared VM stops for 6-12 ms several times a second (its hypervisor runs other guests), and a
+quieter machine may show no such stop, so there a test says nothing of how it stands them. A stop
+halts every CPU at once; so does this: on each CPU a SCHED_FIFO 99 process (above the virtual
+bench's 10, the emulator's 10 and the host's 5) spins through the same windows, at random times
+(``every`` s apart on average, uniformly 0.5-1.5x that) and of random length (``ms`` = lo-hi). The
+stand-ins then see what they see on a shared VM: under ``--every 0.2 --ms 5-9`` the virtual bench
+logs "7.0-9.8 ms late", and the disconnect test on a 6 ms link timeout fails all 5 attempts. Linux's
+RT throttling (95%) bounds what a spinner can take.
 
     python -m tests.machine_stops --every 0.2 --ms 5-9 -- .venv/bin/python -m pytest tests/test_hil_bridge.py
 

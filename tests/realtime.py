@@ -1,12 +1,11 @@
 """Real-time tests on a machine that sometimes stops: a retry that needs the stand-in device's word for it.
 
 Why: the HIL tests run a 2 ms device clock against a host on a shared 2-core VM, and the VM stops
-now and then. A process at SCHED_FIFO 50 sleeping 1 ms woke up to 4.5 ms late on an idle machine,
-8 ms late during an emulated HIL run and 28 ms late during a CI run; a kernel trace (sched_switch/sched_wakeup)
-showed the CPU idle or running a lower priority meanwhile: the wake-up itself came late. The
-kernel also logged "sched: RT throttling activated" in a CI run. A stop longer than a test's limits
-allow (a 10 ms firmware watchdog, a 40 ms link timeout) ends the run as the product must end it,
-and says nothing of the code under test.
+now and then: a process at SCHED_FIFO 50 sleeping 1 ms wakes up to ~5 ms late on an idle machine and
+up to ~30 ms late on a loaded one, with the CPU idle or running a lower priority meanwhile (a kernel
+trace of sched_switch/sched_wakeup shows it): the wake-up itself comes late, which no priority
+fixes. A stop longer than a test's limits allow (a 10 ms firmware watchdog, a 40 ms link timeout)
+ends the run as the product must end it, and says nothing of the code under test.
 
 So a test marked ``@realtime(stall_ms=...)`` is repeated, up to ``attempts`` times in all, only when
 an attempt failed *and* the stand-in device's own clock says the machine stopped for ``stall_ms``
@@ -20,7 +19,7 @@ The STATS lines are read from every ``*.log`` and ``timing.json`` the attempt wr
 each repeat is a ``MachineStall`` warning in pytest's summary; a failure in the last attempt
 fails with the earlier attempts' reasons attached.
 
-To try a test against CI's stops (6-12 ms, several a second) on a quieter machine, run it under
+To try a test against a shared VM's stops (6-12 ms, several a second) on a quieter machine, run it under
 ``python -m tests.machine_stops`` (its docstring says how faithful that is).
 """
 

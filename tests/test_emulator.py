@@ -77,7 +77,7 @@ def torque_off_delay_ok(log: str, straight: float, limp: float) -> None:
     flight when the watchdog tripped still count as host frames), within a tick and a frame's bytes.
     A host frame in the tick of the torque-off write came after the decision: the firmware sends that
     tick's telemetry (torque off) first and writes the servo after it, so a quick host can answer in
-    between (seen in CI: an ARM 0.23 ms before the torque-off packet ended). No earlier frame can be in
+    between, a fraction of a millisecond before the torque-off packet ends. No earlier frame can be in
     that tick: it would have put the torque-off 1 s later."""
     last = max([t for t in host_frames(log) if t < limp - 0.002] + [straight])
     # (the log stamps a write when its packet ends: legs straight is 9 bytes, torque off 8, 22 us each)
@@ -204,11 +204,11 @@ def test_stall_trips_the_firmware_watchdog(emulator):
     within 6 periods of the last setpoint and torque off 1 s later.
 
     The premise is checked, not assumed: the device must still be armed when the stall comes. A host
-    starved > 10 ms while commanding trips the watchdog before it (seen in CI: legs straight 0.03 s
-    after ARM, the stall at 0.3 s). Its setpoints then go on into a SAFE device, each refused with
-    a NOT_ARMED, and that stream keeps the 16 MHz firmware busy enough that host frames are decoded
-    up to 7 ms after their last byte arrived (measured here; its torque-off timer runs from the
-    decode): a different test. Such an attempt is repeated, up to 3."""
+    starved > 10 ms while commanding trips the watchdog before it, in the 0.3 s before the stall
+    comes. Its setpoints then go on into a SAFE device, each refused with a NOT_ARMED, and that
+    stream keeps the 16 MHz firmware busy enough that host frames are decoded up to 7 ms after their
+    last byte arrived (measured here; its torque-off timer runs from the decode): a different test.
+    Such an attempt is repeated, up to 3."""
     for _ in range(3):
         e = emulator(stall_after=0.3, log_frames=True)
         c = BenchClient(e.path)
@@ -355,12 +355,12 @@ def test_profile_names_where_the_firmware_spends_its_cycles(emulator):
 
 
 def test_device_to_host_faults_are_counted_by_the_host_decoder(emulator):
-    """Frame by frame (the harness logs each device frame and its fate; the firmware numbers its
-    frames from 0 at boot): up to the last frame the host decoded, the host decoded exactly the
-    frames neither dropped nor corrupted, and rejected every corrupted one. The count starts at the
-    first frame decoded: pyserial's open() flushes what the pty held before it (seen in CI: frames
-    0-5, sent before this process got the port open), and a frame cut by that flush leaves a tail for
-    the decoder to reject."""
+    """Frame by frame (the harness logs each device frame and its fate; the firmware numbers its frames
+    from 0 at boot): up to the last frame the host decoded, the host decoded exactly the frames
+    neither dropped nor corrupted, and rejected every corrupted one. The count starts at the first
+    frame decoded: pyserial's open() flushes what the pty held before it (the frames sent before
+    this process got the port open), and a frame cut by that flush leaves a tail for the decoder to
+    reject."""
     import serial
 
     from hil.protocol import Decoder

@@ -1,17 +1,17 @@
 """The HIL bridge against the virtual bench over a real pty (no mocks): a run, each fault's
 documented outcome, the safe shutdown on Ctrl-C/SIGTERM, and load-time checks that open no port.
 
-Why the tests loosen two timing limits (``LOOSE``): this machine is shared by several agents
-(load 3-5 on 2 cores, measured); there the host misses ~1% of its 1 ms deadlines (a few ms of
-scheduling delay now and then, see benchmarks/bench_hil.py), and a run with the defaults (5
-consecutive misses, 6 ms of silence) can end on the machine's load rather than on what a test
-checks. The tests are about function; the timing targets are the benchmark's. The tests of the
-limits themselves (stall, disconnect) are loosened too: CI's VM stopped 6-8 ms several times a
-second, so a test on the default 6 ms silence measured the machine (their docstrings say what was
-seen). LOOSE_TIMING's 40 ms of silence rides out a stop of up to ~38 ms (seen in CI: 28 ms once;
-under tests/machine_stops.py's 15-30 ms stops every ~2 s, a 20 ms limit failed the 10 s run in 3
-attempts of 3), and LOOSE_DEVICE's 25-period watchdog (50 ms) stays above it; the stall test needs
-its silence limit under that watchdog, so it keeps 20 ms (STALL_TIMING).
+Why the tests loosen two timing limits (``LOOSE``): this machine is shared by several agents (load
+3-5 on 2 cores, measured); there the host misses ~1% of its 1 ms deadlines (a few ms of scheduling
+delay now and then, see benchmarks/bench_hil.py), and a run with the defaults (5 consecutive misses,
+6 ms of silence) can end on the machine's load rather than on what a test checks. The tests are
+about function; the timing targets are the benchmark's. The tests of the limits themselves (stall,
+disconnect) are loosened too: a shared VM stops for 6-8 ms several times a second, so a test on the
+default 6 ms silence would measure the machine. LOOSE_TIMING's 40 ms of silence rides out a stop of
+up to ~38 ms (the machine's stops reach ~30 ms, and a 20 ms limit does not outlast
+tests/machine_stops.py's 15-30 ms stops over a 10 s run), and LOOSE_DEVICE's 25-period watchdog
+(50 ms) stays above it; the stall test needs its silence limit under that watchdog, so it keeps
+20 ms (STALL_TIMING).
 """
 
 from __future__ import annotations
@@ -76,8 +76,8 @@ def device_seconds_since_arm(out: Path) -> float:
     bench times its faults on. ARM's time is the first telemetry's stamp less its command age: the
     device counts arming as a command, and the host sends no setpoint before its first tick.
 
-    Why not from the first telemetry: the run starts a few ticks after ARM, as many as the host takes
-    (seen in CI: 4 ticks, so the span from the first telemetry to the stall was 0.090 s)."""
+    Why not from the first telemetry: the run starts a few ticks after ARM, as many as the host takes,
+    and each shortens the span from the first telemetry to a fault the bench times from ARM."""
     rows = device_rows(out)
     first_age_us = int(rows[0][7])
     assert first_age_us < 0xFFFF, "the first telemetry's command age saturated: ARM's time is unknown"
@@ -210,7 +210,7 @@ def test_corruption_is_rejected_by_crc_and_counted(fmu_dir, tmp_path):
     assert rejected["crc"] > 0
     # each corrupted frame the host read is rejected (a byte turned 0x00 splits it into two rejects);
     # none gets through. The bench sends on until it is stopped, after the host closed the port: at
-    # most `unread` frames (sent less decoded less rejected) were never read (seen in CI: 29 corrupted, 28 rejects)
+    # most `unread` frames (sent less decoded less rejected) were never read (so rejects can be fewer than corruptions)
     bench = t["virtual_bench"]["link"]
     unread = max(0, bench["sent"] - bench["dropped"] - t["link"]["frames_ok"] - t["link"]["resyncs"])
     assert corrupted - unread <= t["link"]["resyncs"] <= 2 * corrupted, (corrupted, unread, t["link"])
@@ -224,10 +224,9 @@ def test_stall_ends_run_with_named_error(fmu_dir, tmp_path):
     works host -> device) arrives before the device's own watchdog.
 
     Why a 20 ms link timeout here, not the default 6 ms (3 periods): the limit is a setting and the
-    code the same for any value, but a stop of this VM as long as the timeout is, to the host, a
-    silent link, and ends the run before the fault. CI's VM stopped 6-8 ms several times a second
-    (seen: the disconnect test's 5 attempts in a row each ended 0.08-0.24 s after ARM, the bench
-    5.8-8.5 ms late), so a 6 ms test measured the machine. 20 ms, not LOOSE_TIMING's 40: the host's
+    code the same for any value, but a machine stop as long as the timeout is, to the host, a
+    silent link, and ends the run before the fault. A shared VM stops for 6-8 ms several times a
+    second, so a 6 ms test would measure the machine. 20 ms, not LOOSE_TIMING's 40: the host's
     limit must come before the device's 50 ms watchdog, which would otherwise race it."""
     result, out = hil(tmp_path, 2.0, "stall", {**LOOSE_DEVICE, "stall_after": 0.1}, STALL_TIMING)
     assert result.status == "failed"
@@ -254,8 +253,8 @@ def test_disconnect_ends_run_within_10ms_with_partial_results(fmu_dir, tmp_path)
     "the port was closed") within 10 ms of the last byte, long before its link timeout, and every
     tick up to then is on disk.
 
-    Why LOOSE_TIMING's 40 ms link timeout (see the stall test): on the default 6 ms, a stop of this
-    VM before the disconnect ended the run as a silent link first (CI: 5 attempts in a row)."""
+    Why LOOSE_TIMING's 40 ms link timeout (see the stall test): on the default 6 ms, a machine stop
+    before the disconnect ends the run as a silent link first."""
     result, out = hil(tmp_path, 5.0, "disconnect", {**LOOSE_DEVICE, "disconnect_after": 0.3}, LOOSE_TIMING)
     assert result.status == "failed"
     assert "link lost: the port was closed" in result.error, result.error
@@ -279,10 +278,10 @@ def test_device_reboot_is_a_named_error(fmu_dir, tmp_path):
     assert "the device rebooted" in result.error
     # the reboot comes 1 s after arming on the device's clock; the run's t counts the device's ticks,
     # which fall behind its clock by each overrun (the virtual bench re-anchors its 2 ms deadlines
-    # instead of catching up: hil/virtual_bench/pacing.py; seen here: t = 0.986 s at the reboot).
+    # instead of catching up: hil/virtual_bench/pacing.py), so t at the reboot can fall short of 1 s.
     # t can also lead the clock's span by less than a period: a telemetry is stamped when the bench
-    # wakes, so a first tick that woke late shortens the span (seen in CI: stamps 329384, 330963 us
-    # at ticks 0 and 1, then every 2 ms: t = 0.998 s over 0.997579 s)
+    # wakes, so a first tick that woke late shortens the span (by its lateness,
+    # under a period: a later one would be an overrun, which re-anchors the clock)
     since_arm = device_seconds_since_arm(out)  # the last telemetry before the reboot (see the stall test)
     assert 1.0 - PERIOD - 0.010 < since_arm < 1.0 + US, since_arm
     device_s = device_seconds(out)
@@ -308,8 +307,8 @@ def cli_run_one_second_in(out: Path, timing: dict) -> subprocess.Popen:
     overrides = ["--set", "bench.virtual={manifold = {q_u = 0.39269908169872414, p_u = 0.0, I = 10.0}, watchdog_ticks = 25}",
                  "--set", "bench.timing={" + ", ".join(f"{k} = {v}" for k, v in timing.items()) + "}"]
     # Ctrl-C as a terminal delivers it: a shell's background job (`pytest &` in a script) inherits SIGINT
-    # ignored, and Python then keeps ignoring it (seen: a fresh-clone run so started ran its 20 s out,
-    # twice); exec resets a handled signal to its default, so the child starts as from a terminal
+    # ignored, and Python then keeps ignoring it (the child would run its 20 s out, deaf to
+    # the Ctrl-C under test); exec resets a handled signal to its default, so the child starts as from a terminal
     saved = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         proc = subprocess.Popen([sys.executable, "-m", "pysim", "run", str(SCENARIO), "--stop-time", "20", "--out", str(out),
@@ -381,7 +380,7 @@ def test_a_stopped_stand_in_is_named_in_the_run_warnings(fmu_dir, tmp_path):
     said = [w for w in result.warnings if "virtual bench's own clock woke up to" in w]
     assert len(said) == 1 and said[0].startswith("component 'bench': "), result.warnings
     late = float(said[0].split(" up to ")[1].split(" ms")[0])
-    assert 55 <= late < 1000, said  # the 60 ms stop (a stop of this VM can only add to it)
+    assert 55 <= late < 1000, said  # the 60 ms stop (a machine stop can only add to it)
     assert said[0] in run_json(out)["warnings"]
     assert timing(out)["virtual_bench"]["period_error"]["max_us"] == pytest.approx(late * 1e3, abs=50)
 

@@ -165,8 +165,8 @@ def test_stall_trips_the_device_watchdog_and_the_host_timeout(emulated_firmware,
 
     Which goal write is the watchdog's: the last one before SAFE, if it is 512 and 10 ms or more
     after the last setpoint.  The setpoints' own goals are written some ticks after their frames
-    (2 ms, and up to 6 ms when simavr lags: seen in CI, where a last setpoint of 512 written 6 ms
-    late was once taken for the watchdog).  A run whose last setpoint was 512 already (the
+    (2 ms, and up to 6 ms when simavr lags: a last setpoint of 512 written that late is not the
+    watchdog's, hence the 10 ms).  A run whose last setpoint was 512 already (the
     watchdog then has nothing to write) is repeated, up to 3 runs; a watchdog that acted early
     would write 512 early in every run, and fail that way."""
     for attempt in range(3):
@@ -189,8 +189,8 @@ def test_stall_trips_the_device_watchdog_and_the_host_timeout(emulated_firmware,
         watchdog = [(t, g) for t, g in after if t >= last + 0.010 - 1e-4]
         if watchdog:
             break
-        # no watchdog write: the servo's goal must have been 512 already when SAFE came (seen in CI: the
-        # last two setpoints 512, so no write after the last), else nothing wrote legs straight
+        # no watchdog write: the servo's goal must have been 512 already when SAFE came (the last
+        # setpoints can be 512, leaving the watchdog nothing to write), else nothing wrote legs straight
         held = [g for t, g in goals if t < safe]
         assert held and held[-1] == 512, (last, after)
     else:

@@ -1,4 +1,4 @@
-"""tests/machine_stops.py, the stand-in for this VM's stops, does stop the machine: a SCHED_FIFO 10
+"""tests/machine_stops.py, the stand-in for a shared VM's stops, does stop the machine: a SCHED_FIFO 10
 sleeper (the virtual bench's priority) wakes late by about a stop, and the spinners are gone after."""
 
 from __future__ import annotations

@@ -54,8 +54,8 @@ def assert_same(a: pysim.Result, b: pysim.Result) -> None:
 def test_every_scenario_gives_the_same_trace_bit_for_bit(fmu_dir, scenario):
     system = pysim.load(scenario)
     if any(isinstance(spec, ClassSpec) for spec in system.stepped.values()):
-        # a device's own clock (HIL): no run repeats itself, in either loop (seen: every hil_virtual
-        # and hil_emulated pair differed); both loops' HIL runs are tested by the chunk test below
+        # a device's own clock (HIL): no run repeats itself, in either loop, as the device ticks on its
+        # own time, not the host's; both loops' HIL runs are tested by the chunk test below
         # and tests/test_hil_*.py, a missing bench by tests/test_hil_bridge.py
         pytest.skip(f"{scenario.name}: a device's clock, not bit-repeatable")
     a, b = both(system)
@@ -162,7 +162,7 @@ def test_trace_chunk_boundaries_change_nothing(fmu_dir, monkeypatch, scenario, c
     from pysim.cosim import trace_buffer
 
     # hil_virtual: the run's limits lifted (as benchmarks/bench_hil.py does), since this test is about
-    # rows, and a stop of this VM (up to 28 ms seen in CI) must not end it
+    # rows, and a machine stop (up to ~30 ms on a shared VM) must not end it
     loose = {"bench.timing": {"max_consecutive_misses": 10**6, "link_timeout": 0.5},
              "bench.virtual": {"manifold": {"q_u": 0.39269908169872414, "p_u": 0.0, "I": 10.0}, "watchdog_ticks": 255}}
     system = pysim.load(ROOT / "scenarios" / f"{scenario}.toml", stop_time=1.5,

@@ -101,13 +101,13 @@ def test_handshake_zero_arm_and_track_a_step(bench_factory):
     ticks = [t.tick for t in tels]
     assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), "telemetry skipped or repeated a tick"
     # for the whole 2 s, less the ~0.1 s before the first, on the device's clock: a count of ticks
-    # would fall short by each overrun's ticks, which the clock re-anchors past (seen: 881 and 895
-    # ticks, the bench 11 ms late)
+    # would fall short by each overrun's ticks, which the clock re-anchors past (a bench 11 ms
+    # late loses 5 ticks of 2 ms)
     assert tels[-1].timestamp_us - tels[0].timestamp_us >= 1.8e6, (len(tels), tels[0], tels[-1])
     dt = [(b2.timestamp_us - a.timestamp_us) for a, b2 in pairwise(tels)]
     # the device's own clock: the median period, as a tick later than a whole period re-anchors the
-    # clock instead of catching up (hil/virtual_bench/pacing.py), so that machine stalls (seen in CI:
-    # 200 ms of them in 2 s) lengthen the mean, not the clock
+    # clock instead of catching up (hil/virtual_bench/pacing.py), so that machine stalls
+    # lengthen the mean, not the clock
     assert sorted(dt)[len(dt) // 2] == pytest.approx(2000, abs=20)
     assert all(t.status & Status.ARMED and t.status & Status.TORQUE_ENABLED and not t.status & Status.WATCHDOG for t in tels)
     step = next(i for i, t in enumerate(tels) if t.goal_position == 662)
