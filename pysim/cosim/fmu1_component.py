@@ -36,7 +36,7 @@ from fmpy.fmi1 import (
 )
 
 from pysim.cosim.errors import ComponentError
-from pysim.cosim.fmu_component import FMI2_ERROR, FMI2_FATAL, FMUComponent, extracted_dir
+from pysim.cosim.fmu_component import FMI2_ERROR, FMI2_FATAL, FMUComponent, close_instance, extracted_dir
 
 _EXCHANGE = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
 _DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_char)
@@ -126,17 +126,4 @@ class FMU1Component(FMUComponent):
 
     def close(self) -> None:
         """Terminate (if the FMU is still in a state that allows it) and free the instance."""
-        if self._slave is None or self._c is None:
-            return
-        slave, self._slave = self._slave, None
-        try:
-            if self._failed_status < FMI2_ERROR and self._initialized:
-                self._life["terminate"](self._c)
-            if self._failed_status < FMI2_FATAL:
-                self._life["free"](self._c)
-        finally:
-            self._c = None
-            try:
-                slave.freeLibrary()
-            except Exception:  # pragma: no cover
-                pass
+        close_instance(self, self._life, "terminate", "free", FMI2_ERROR, FMI2_FATAL)

@@ -59,7 +59,7 @@ from fmpy.model_description import ModelDescription, ModelVariable, read_model_d
 
 from pysim.cosim.component import Variable
 from pysim.cosim.errors import STATUS_NAMES, ComponentError
-from pysim.cosim.fmu_component import LOG_LINES_KEPT, _untyped, extracted_dir, variable_unit
+from pysim.cosim.fmu_component import LOG_LINES_KEPT, _untyped, close_instance, extracted_dir, variable_unit
 
 FMI3_WARNING, FMI3_ERROR, FMI3_FATAL = 1, 3, 4
 NUMERIC_C_TYPES = {"Float32": fmi3Float32, "Float64": fmi3Float64, "Int8": fmi3Int8, "UInt8": fmi3UInt8,
@@ -500,17 +500,4 @@ class FMU3Component:
 
     def close(self) -> None:
         """Terminate (if the FMU is still in a state that allows it) and free the instance."""
-        if self._slave is None or self._c is None:
-            return
-        slave, self._slave = self._slave, None
-        try:
-            if self._failed_status < FMI3_ERROR and self._initialized:
-                self._fns["fmi3Terminate"](self._c)
-            if self._failed_status < FMI3_FATAL:
-                self._fns["fmi3FreeInstance"](self._c)
-        finally:
-            self._c = None
-            try:
-                slave.freeLibrary()
-            except Exception:  # pragma: no cover
-                pass
+        close_instance(self, self._fns, "fmi3Terminate", "fmi3FreeInstance", FMI3_ERROR, FMI3_FATAL)

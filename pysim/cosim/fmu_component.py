@@ -440,20 +440,27 @@ class FMUComponent:
 
     def close(self) -> None:
         """Terminate (if the FMU is still in a state that allows it) and free the instance."""
-        if self._slave is None or self._c is None:
-            return
-        slave, self._slave = self._slave, None
+        close_instance(self, self._fns, "fmi2Terminate", "fmi2FreeInstance", FMI2_ERROR, FMI2_FATAL)
+
+
+def close_instance(comp: Any, fns: Mapping[str, Any], terminate: str, free: str, error: int, fatal: int) -> None:
+    """End ``comp``'s instance, of any FMI version: ``fns[terminate]`` unless it failed with
+    ``error`` or worse or never initialized, ``fns[free]`` unless it failed ``fatal`` (the
+    standard forbids both calls then), and its library in any case; once only."""
+    if comp._slave is None or comp._c is None:
+        return
+    slave, comp._slave = comp._slave, None
+    try:
+        if comp._failed_status < error and comp._initialized:
+            fns[terminate](comp._c)
+        if comp._failed_status < fatal:
+            fns[free](comp._c)
+    finally:
+        comp._c = None
         try:
-            if self._failed_status < FMI2_ERROR and self._initialized:
-                self._fns["fmi2Terminate"](self._c)
-            if self._failed_status < FMI2_FATAL:
-                self._fns["fmi2FreeInstance"](self._c)
-        finally:
-            self._c = None
-            try:
-                slave.freeLibrary()
-            except Exception:  # pragma: no cover
-                pass
+            slave.freeLibrary()
+        except Exception:  # pragma: no cover
+            pass
 
 
 def _nothing(t: float) -> None:
