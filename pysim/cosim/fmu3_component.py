@@ -167,14 +167,17 @@ class FMU3Component:
 
     direct_feedthrough = False
     fmi_version = "3.0"
+    #: the modelDescription element this class runs, and fmpy's class that loads its library
+    md_element = "coSimulation"
+    fmpy_class = FMU3Slave
 
     def __init__(self, name: str, fmu_path: Path, model_description: ModelDescription | None = None,
                  logging_on: bool = False, event_mode: bool = False) -> None:
         self.name = name
         self.path = Path(fmu_path)
         self.md = model_description or read_model_description(str(self.path))
-        if self.md.coSimulation is None:
-            raise ValueError(f"component '{name}': {self.path.name} is not a co-simulation FMU")
+        if getattr(self.md, self.md_element) is None:
+            raise ValueError(f"component '{name}': {self.path.name} has no {self.md_element} interface")
         self.variables: dict[str, Variable] = interface_of3(self.md)
         self._elements: dict[str, _Element] = {}
         for v in self.md.modelVariables:
@@ -216,18 +219,17 @@ class FMU3Component:
         """Load the binary and create the instance (resources/ as a path, the instantiationToken)."""
         unzipdir = extracted_dir(self.path)
         try:
-            self._slave = FMU3Slave(guid=self.md.guid, unzipDirectory=str(unzipdir),
-                                    modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+            self._slave = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(unzipdir), instanceName=self.name,
+                                          modelIdentifier=getattr(self.md, self.md_element).modelIdentifier)
         except Exception as exc:
             raise ComponentError(self.name, None, "loading the shared library", FMI3_FATAL, self.log,
                                  f"{type(exc).__name__}: {exc}") from None
         self._fns = self._slave._functions
         try:
-            self._slave.instantiate(loggingOn=self.logging_on, eventModeUsed=self.event_mode, earlyReturnAllowed=False,
-                                    logMessage=self._logger, intermediateUpdate=self._intermediate_update)
+            self._create_instance()
         except Exception:
-            raise ComponentError(self.name, None, "fmi3InstantiateCoSimulation", FMI3_ERROR, self.log,
-                                 "the FMU returned no instance") from None
+            raise ComponentError(self.name, None, f"fmi3Instantiate{self.md_element[0].upper()}{self.md_element[1:]}",
+                                 FMI3_ERROR, self.log, "the FMU returned no instance") from None
         self._c = self._slave.component
         # fmi3DoStep's out-parameters, allocated once (the loop passes the same pointers every tick)
         self._flags = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64())
@@ -235,6 +237,10 @@ class FMU3Component:
         self._shadow = {}
         self._failed_status = 0
         self._initialized = False
+
+    def _create_instance(self) -> None:
+        self._slave.instantiate(loggingOn=self.logging_on, eventModeUsed=self.event_mode, earlyReturnAllowed=False,
+                                logMessage=self._logger, intermediateUpdate=self._intermediate_update)
 
     def _check(self, status: int, function: str, time: float | None) -> None:
         """Raise on Discard/Error/Fatal; a Warning only stays in the log."""

@@ -7,7 +7,8 @@ Everything that stays unsupported is refused here by name, with what works inste
 
 Supported: FMI 1.0 Co-Simulation (stand-alone; the Python path), FMI 2.0 and FMI 3.0
 Co-Simulation (the native stepping core when built; FMI 3.0 with every type, arrays, Event Mode on
-request), and FMI 2.0 Model Exchange (integrated by the engine with CVode, pysim.cosim.fmu_me).
+request), and FMI 2.0 and 3.0 Model Exchange (integrated by the engine with CVode, pysim.cosim.fmu_me
+and pysim.cosim.fmu3_me).
 """
 
 from __future__ import annotations
@@ -70,13 +71,17 @@ def _fmi1_cs(md: ModelDescription, table: Mapping[str, Any]) -> FMUKind:
     return FMUKind("1.0", "CoSimulation", FMU1Component, interface_of, native=False)
 
 
+def _no_clocks(md: ModelDescription, fmu: str, interface: str) -> None:
+    clocks = [v.name for v in md.modelVariables if v.type == "Clock"]
+    if clocks:
+        raise UnsupportedFMU(f"{fmu} has clocks ({', '.join(clocks[:5])}): clocked FMI 3.0 {interface} and Scheduled "
+                             "Execution are not supported; export it without clocks, or run it with fmpy.simulate_fmu")
+
+
 def _fmi3_cs(md: ModelDescription, table: Mapping[str, Any], fmu: str) -> FMUKind:
     from pysim.cosim.fmu3_component import FMU3Component, interface_of3
 
-    clocks = [v.name for v in md.modelVariables if v.type == "Clock"]
-    if clocks:
-        raise UnsupportedFMU(f"{fmu} has clocks ({', '.join(clocks[:5])}): clocked FMI 3.0 Co-Simulation and Scheduled "
-                             "Execution are not supported; export it without clocks, or run it with fmpy.simulate_fmu")
+    _no_clocks(md, fmu, "Co-Simulation")
     event_mode = table.get("event_mode", False)
     if not isinstance(event_mode, bool):
         raise UnsupportedFMU(f"event_mode must be true or false, got {event_mode!r}")
@@ -90,9 +95,8 @@ def _fmi3_cs(md: ModelDescription, table: Mapping[str, Any], fmu: str) -> FMUKin
                    options={"event_mode": event_mode}, details=details)
 
 
-def _fmi2_me(md: ModelDescription, table: Mapping[str, Any]) -> FMUKind:
-    from pysim.cosim.fmu_component import interface_of
-    from pysim.cosim.fmu_me import DEFAULT_METHOD, DEFAULT_RTOL, METHODS, SOLVER, ModelExchangeFMU
+def _me(md: ModelDescription, table: Mapping[str, Any], version: str) -> FMUKind:
+    from pysim.cosim.fmu_me import DEFAULT_METHOD, DEFAULT_RTOL, METHODS, SOLVER
 
     rtol, method = table.get("rtol"), table.get("method")
     if rtol is not None:
@@ -103,7 +107,17 @@ def _fmi2_me(md: ModelDescription, table: Mapping[str, Any]) -> FMUKind:
         raise UnsupportedFMU(f"method = {method!r} is not a CVode method; use one of {', '.join(sorted(METHODS))}")
     solver = SOLVER if method in (None, DEFAULT_METHOD) else f"{SOLVER} {method}"
     details = f"{solver}, rtol {rtol if rtol is not None else DEFAULT_RTOL:g}"
-    return FMUKind("2.0", "ModelExchange", ModelExchangeFMU, interface_of, native=False,
+    if version.startswith("3."):
+        from pysim.cosim.fmu3_component import interface_of3
+        from pysim.cosim.fmu3_me import ModelExchangeFMU3
+
+        factory, interface = ModelExchangeFMU3, interface_of3
+    else:
+        from pysim.cosim.fmu_component import interface_of
+        from pysim.cosim.fmu_me import ModelExchangeFMU
+
+        factory, interface = ModelExchangeFMU, interface_of
+    return FMUKind(version, "ModelExchange", factory, interface, native=False,
                    options={"rtol": rtol, "method": method}, details=details)
 
 
@@ -128,7 +142,7 @@ def fmu_kind(md: ModelDescription, table: Mapping[str, Any], fmu: str = "the FMU
     version = md.fmiVersion or "?"
     if version not in ("1.0", "2.0") and not version.startswith("3."):
         raise UnsupportedFMU(f"{fmu} is FMI {version}, which the engine does not know; it runs FMI 1.0, 2.0 and 3.0 "
-                             "Co-Simulation FMUs and FMI 2.0 Model Exchange FMUs")
+                             "Co-Simulation FMUs and FMI 2.0 and 3.0 Model Exchange FMUs")
     if "event_mode" in table and not version.startswith("3."):
         raise UnsupportedFMU(f"event_mode is an FMI 3.0 Co-Simulation option, and {fmu} is FMI {version}; remove it")
     interface = _interface(md, table, fmu)
@@ -138,11 +152,13 @@ def fmu_kind(md: ModelDescription, table: Mapping[str, Any], fmu: str = "the FMU
         raise UnsupportedFMU(f"{' and '.join(given)} {verb} the engine's solver for a Model Exchange FMU; {fmu} runs as "
                              "CoSimulation, which integrates itself (set interface = \"ModelExchange\" to integrate it here)")
     if interface == "ModelExchange":
-        if version == "2.0":
-            return _fmi2_me(md, table)
+        if version == "2.0" or version.startswith("3."):
+            if version.startswith("3."):
+                _no_clocks(md, fmu, "Model Exchange")
+            return _me(md, table, version)
         cs = " or its Co-Simulation interface (interface = \"CoSimulation\")" if md.coSimulation is not None else ""
         raise UnsupportedFMU(f"{fmu} is FMI {version} Model Exchange, which the engine does not integrate yet (Model "
-                             f"Exchange is FMI 2.0 only); use an FMI 2.0 export{cs}")
+                             f"Exchange is FMI 2.0 and 3.0 only); use an FMI 2.0 or 3.0 export{cs}")
     if version.startswith("3."):
         if md.coSimulation is not None:
             return _fmi3_cs(md, table, fmu)

@@ -1,4 +1,9 @@
-"""One FMI 2.0 Model Exchange FMU as a :mod:`pysim.cosim.component`: the engine integrates it.
+"""Model Exchange FMUs as :mod:`pysim.cosim.component` s: the engine integrates them.
+
+The integration is :class:`ModelExchangeMixin`, for every FMI version; :class:`ModelExchangeFMU`
+is its FMI 2.0 layer (FMI 3.0's is :mod:`pysim.cosim.fmu3_me`), each a handful of calls whose
+out-parameters differ between versions.  The rest of this docstring is written in FMI 2.0's
+names; FMI 3.0's are listed in ``fmu3_me``.
 
 Why this is an :class:`~pysim.cosim.fmu_component.FMUComponent`: everything but the step is the
 same as for a Co-Simulation FMU (loading, logging, typed get/set, the exchange buffers, status
@@ -120,9 +125,6 @@ class _MEUnit(ctypes.Structure):
                 ("fail_time", _dbl)]
 
 
-_ME_FUNCTIONS = {1: "fmi2SetTime", 2: "fmi2SetContinuousStates", 3: "fmi2GetDerivatives", 4: "fmi2GetEventIndicators"}
-
-
 def _address(fn: Any) -> int:
     return ctypes.cast(fn, _vp).value
 
@@ -131,12 +133,29 @@ def _typed(proto: Any, fn: Any) -> Any:
     return proto(ctypes.cast(fn, _vp).value)
 
 
-class ModelExchangeFMU(FMUComponent):
-    """An FMI 2.0 Model Exchange FMU integrated by CVode between communication points (see module docstring)."""
+#: The roles the solver calls, by FMI function (FMI 2.0's names; each version layer has its own).
+FMI2_FUNCTIONS = {"set_time": "fmi2SetTime", "set_states": "fmi2SetContinuousStates",
+                  "get_states": "fmi2GetContinuousStates", "get_derivatives": "fmi2GetDerivatives",
+                  "get_event_indicators": "fmi2GetEventIndicators", "get_nominals": "fmi2GetNominalsOfContinuousStates",
+                  "enter_event_mode": "fmi2EnterEventMode", "enter_continuous_time_mode": "fmi2EnterContinuousTimeMode",
+                  "exit_initialization_mode": "fmi2ExitInitializationMode", "new_discrete_states": "fmi2NewDiscreteStates",
+                  "completed_integrator_step": "fmi2CompletedIntegratorStep"}
+#: native/model_exchange.c's failure codes, by role
+_ME_ROLES = {1: "set_time", 2: "set_states", 3: "get_derivatives", 4: "get_event_indicators"}
+
+
+class ModelExchangeMixin:
+    """The engine's Model Exchange integration, for any FMI version (see module docstring).
+
+    Mixed in before a component class of one FMI version (the loading, typed get/set and
+    exchange buffers); the version layer gives ``FN`` (the FMI function of each role, all of
+    them with FMI 2.0's C signatures, which FMI 3.0's share), ``setup`` and the two calls whose
+    out-parameters differ between versions: :meth:`_new_discrete_states` and
+    :meth:`_completed_step`."""
 
     md_element = "modelExchange"
-    fmpy_class = FMU2Model
     native_unit = None  # the native core steps it through its Python methods
+    FN: Mapping[str, str]  # the version layer's FMI function of each role
 
     def __init__(self, name: str, fmu_path: Path, model_description: ModelDescription | None = None,
                  logging_on: bool = False, rtol: float | None = None, method: str | None = None) -> None:
@@ -155,42 +174,39 @@ class ModelExchangeFMU(FMUComponent):
         self._events: list[dict] = []
         self.events_counted = 0
 
+    # ------------------------------------------------------------ version layer
+    def _new_discrete_states(self, t: float) -> tuple[bool, bool, bool, bool, float]:
+        """One event iteration: (more needed, states changed, nominals changed, terminate, next time event or inf)."""
+        raise NotImplementedError
+
+    def _completed_step(self, t: float) -> tuple[bool, bool]:
+        """The completed integrator step: (enter event mode, terminate)."""
+        raise NotImplementedError
+
     # ------------------------------------------------------------ set-up
     def instantiate(self) -> None:
         super().instantiate()
-        fns = self._fns
-        self._set_time = _typed(_SET_TIME, fns["fmi2SetTime"])
-        self._set_x = _typed(_ARRAY, fns["fmi2SetContinuousStates"])
-        self._get_x = _typed(_ARRAY, fns["fmi2GetContinuousStates"])
-        self._get_dx = _typed(_ARRAY, fns["fmi2GetDerivatives"])
-        self._get_z = _typed(_ARRAY, fns["fmi2GetEventIndicators"])
-        self._get_nominals = _typed(_ARRAY, fns["fmi2GetNominalsOfContinuousStates"])
-        self._enter_event = _typed(_STATUS, fns["fmi2EnterEventMode"])
-        self._enter_ct = _typed(_STATUS, fns["fmi2EnterContinuousTimeMode"])
-        self._new_states = _typed(_NEW_STATES, fns["fmi2NewDiscreteStates"])
-        self._completed = _typed(_COMPLETED, fns["fmi2CompletedIntegratorStep"])
-        self._info = fmi2EventInfo()
-        self._enter_flag, self._terminate_flag = fmi2Boolean(), fmi2Boolean()
+        fns, fn = self._fns, self.FN
+        self._set_time = _typed(_SET_TIME, fns[fn["set_time"]])
+        self._set_x = _typed(_ARRAY, fns[fn["set_states"]])
+        self._get_x = _typed(_ARRAY, fns[fn["get_states"]])
+        self._get_dx = _typed(_ARRAY, fns[fn["get_derivatives"]])
+        self._get_z = _typed(_ARRAY, fns[fn["get_event_indicators"]])
+        self._get_nominals = _typed(_ARRAY, fns[fn["get_nominals"]])
+        self._enter_event = _typed(_STATUS, fns[fn["enter_event_mode"]])
+        self._enter_ct = _typed(_STATUS, fns[fn["enter_continuous_time_mode"]])
         self._events, self.events_counted = [], 0
-
-    def setup(self, start_time: float, stop_time: float, values: Mapping[str, Any]) -> None:
-        """As for CS, with the tolerance defined: an FMU may use it for its own iterations."""
-        assert self._slave is not None, "instantiate() first"
-        self._time = start_time
-        self._check(self._fns["fmi2SetupExperiment"](self._c, 1, self.rtol, start_time, 1, stop_time),
-                    "fmi2SetupExperiment", start_time)
-        self.set(values)
-        self._check(self._fns["fmi2EnterInitializationMode"](self._c), "fmi2EnterInitializationMode", start_time)
 
     def exit_initialization(self) -> None:
         """Exit initialization into event mode, iterate the initial event, start the solver."""
-        self._check(self._fns["fmi2ExitInitializationMode"](self._c), "fmi2ExitInitializationMode", self._time)
+        fn = self.FN
+        self._check(self._fns[fn["exit_initialization_mode"]](self._c), fn["exit_initialization_mode"], self._time)
         self._initialized = True
         self._event_iteration(self._time)
-        self._check(self._enter_ct(self._c), "fmi2EnterContinuousTimeMode", self._time)
+        self._check(self._enter_ct(self._c), fn["enter_continuous_time_mode"], self._time)
         self._x = np.zeros(self.nx)
         self._x_addr = self._x.ctypes.data  # numpy's .ctypes costs microseconds per access: taken once
-        self._check(self._get_x(self._c, self._x_addr, self.nx), "fmi2GetContinuousStates", self._time)
+        self._check(self._get_x(self._c, self._x_addr, self.nx), fn["get_states"], self._time)
         self._cvode = _CVode(self)
         self._restart = True
 
@@ -228,25 +244,25 @@ class ModelExchangeFMU(FMUComponent):
 
     # ------------------------------------------------------------ events
     def _event_iteration(self, t: float) -> None:
-        """fmi2NewDiscreteStates until the FMU needs no more (FMI 2.0, 3.1: event mode)."""
-        info = self._info
+        """The event iteration until the FMU needs no more (FMI 2.0, 3.1; FMI 3.0, 3.2.2: event mode)."""
+        name = self.FN["new_discrete_states"]
         self._values_changed = self._nominals_changed = False
         for _ in range(MAX_EVENT_ITERATIONS):
-            self._check(self._new_states(self._c, ctypes.byref(info)), "fmi2NewDiscreteStates", t)
-            self._values_changed |= bool(info.valuesOfContinuousStatesChanged)
-            self._nominals_changed |= bool(info.nominalsOfContinuousStatesChanged)
-            if info.terminateSimulation:
-                self._terminate(t, "fmi2NewDiscreteStates")
-            if not info.newDiscreteStatesNeeded:
+            more, values_changed, nominals_changed, terminate, next_event = self._new_discrete_states(t)
+            self._values_changed |= values_changed
+            self._nominals_changed |= nominals_changed
+            if terminate:
+                self._terminate(t, name)
+            if not more:
                 break
         else:
-            raise ComponentError(self.name, t, "fmi2NewDiscreteStates", FMI2_ERROR, self.log,
-                                 f"newDiscreteStatesNeeded still true after {MAX_EVENT_ITERATIONS} event iterations "
-                                 "at one instant (the FMU's event iteration does not converge)")
-        self._next_event = info.nextEventTime if info.nextEventTimeDefined else math.inf
+            raise ComponentError(self.name, t, name, FMI2_ERROR, self.log,
+                                 f"the FMU still needs discrete-state updates after {MAX_EVENT_ITERATIONS} event iterations "
+                                 "at one instant (its event iteration does not converge)")
+        self._next_event = next_event
         if self._next_event <= t:
-            raise ComponentError(self.name, t, "fmi2NewDiscreteStates", FMI2_ERROR, self.log,
-                                 f"nextEventTime = {self._next_event!r} is not after the event at t = {t!r} (FMI 2.0 "
+            raise ComponentError(self.name, t, name, FMI2_ERROR, self.log,
+                                 f"nextEventTime = {self._next_event!r} is not after the event at t = {t!r} (the standard "
                                  "asks for a later time; this would repeat the event forever)")
 
     def _terminate(self, t: float, function: str) -> None:
@@ -272,13 +288,14 @@ class ModelExchangeFMU(FMUComponent):
         """Event mode at ``t`` (the inputs set there for an input event), the event iteration,
         back to continuous time; restart from the states."""
         self._log_event(t, kind, roots)
-        self._check(self._enter_event(self._c), "fmi2EnterEventMode", t)
+        fn = self.FN
+        self._check(self._enter_event(self._c), fn["enter_event_mode"], t)
         if set_inputs is not None:
             set_inputs(t)
         self._event_iteration(t)
-        self._check(self._enter_ct(self._c), "fmi2EnterContinuousTimeMode", t)
+        self._check(self._enter_ct(self._c), fn["enter_continuous_time_mode"], t)
         if self._values_changed:
-            self._check(self._get_x(self._c, self._x_addr, self.nx), "fmi2GetContinuousStates", t)
+            self._check(self._get_x(self._c, self._x_addr, self.nx), fn["get_states"], t)
         if self._nominals_changed:
             self._cvode.update_tolerances()
         self._restart = True
@@ -307,11 +324,9 @@ class ModelExchangeFMU(FMUComponent):
             self._time = t_cur
             step_event = False
             if self.needs_completed_step:
-                self._check(self._completed(self._c, fmi2True, ctypes.byref(self._enter_flag),
-                                            ctypes.byref(self._terminate_flag)), "fmi2CompletedIntegratorStep", t_cur)
-                if self._terminate_flag.value:
-                    self._terminate(t_cur, "fmi2CompletedIntegratorStep")
-                step_event = bool(self._enter_flag.value)
+                step_event, terminate = self._completed_step(t_cur)
+                if terminate:
+                    self._terminate(t_cur, self.FN["completed_integrator_step"])
             if flag == CV_ROOT_RETURN:
                 self._handle_event(t_cur, "state", roots)
             elif self._next_event <= t_cur + SAME_TIME * max(1.0, abs(t_cur)):
@@ -335,10 +350,10 @@ class ModelExchangeFMU(FMUComponent):
         """The FMU at time ``t`` with the solver's states (CVode evaluates it elsewhere in between)."""
         status = self._set_time(self._c, t)
         if status > FMI2_WARNING:
-            self._check(status, "fmi2SetTime", t)
+            self._check(status, self.FN["set_time"], t)
         status = self._set_x(self._c, self._x_addr, self.nx) if self.nx else 0
         if status > FMI2_WARNING:
-            self._check(status, "fmi2SetContinuousStates", t)
+            self._check(status, self.FN["set_states"], t)
 
     # ------------------------------------------------------------ reuse / tear-down
     def reset(self) -> None:
@@ -355,6 +370,41 @@ class ModelExchangeFMU(FMUComponent):
             cvode.free()
 
 
+class ModelExchangeFMU(ModelExchangeMixin, FMUComponent):
+    """An FMI 2.0 Model Exchange FMU integrated by CVode between communication points (see module docstring)."""
+
+    fmpy_class = FMU2Model
+    FN = FMI2_FUNCTIONS
+
+    def instantiate(self) -> None:
+        super().instantiate()
+        self._new_states = _typed(_NEW_STATES, self._fns["fmi2NewDiscreteStates"])
+        self._completed = _typed(_COMPLETED, self._fns["fmi2CompletedIntegratorStep"])
+        self._info = fmi2EventInfo()
+        self._enter_flag, self._terminate_flag = fmi2Boolean(), fmi2Boolean()
+
+    def setup(self, start_time: float, stop_time: float, values: Mapping[str, Any]) -> None:
+        """As for CS, with the tolerance defined: an FMU may use it for its own iterations."""
+        assert self._slave is not None, "instantiate() first"
+        self._time = start_time
+        self._check(self._fns["fmi2SetupExperiment"](self._c, 1, self.rtol, start_time, 1, stop_time),
+                    "fmi2SetupExperiment", start_time)
+        self.set(values)
+        self._check(self._fns["fmi2EnterInitializationMode"](self._c), "fmi2EnterInitializationMode", start_time)
+
+    def _new_discrete_states(self, t: float) -> tuple[bool, bool, bool, bool, float]:
+        info = self._info
+        self._check(self._new_states(self._c, ctypes.byref(info)), "fmi2NewDiscreteStates", t)
+        return (bool(info.newDiscreteStatesNeeded), bool(info.valuesOfContinuousStatesChanged),
+                bool(info.nominalsOfContinuousStatesChanged), bool(info.terminateSimulation),
+                info.nextEventTime if info.nextEventTimeDefined else math.inf)
+
+    def _completed_step(self, t: float) -> tuple[bool, bool]:
+        self._check(self._completed(self._c, fmi2True, ctypes.byref(self._enter_flag), ctypes.byref(self._terminate_flag)),
+                    "fmi2CompletedIntegratorStep", t)
+        return bool(self._enter_flag.value), bool(self._terminate_flag.value)
+
+
 class _CVode:
     """CVode over one ME instance: BDF or Adams, dense Newton, root functions = the event indicators.
 
@@ -363,7 +413,7 @@ class _CVode:
     an exception cannot cross the C frames.  ``fmi2Discard`` in the right-hand side is a
     recoverable failure for CVode (it retries with a smaller step), as the standard intends."""
 
-    def __init__(self, fmu: ModelExchangeFMU) -> None:
+    def __init__(self, fmu: ModelExchangeMixin) -> None:
         sd = self.sd = _sundials()
         self.fmu = fmu
         self.n = max(1, fmu.nx)  # a model without states gets one dummy state (as fmpy does)
@@ -383,9 +433,9 @@ class _CVode:
         lib = native_core.library() if native_core.wanted(None) else None
         self.unit: _MEUnit | None = None
         if lib is not None:  # CVode calls C, which calls the FMU (native/model_exchange.c)
-            fns = fmu._fns
-            self.unit = _MEUnit(self._c.value, _address(fns["fmi2SetTime"]), _address(fns["fmi2SetContinuousStates"]),
-                                _address(fns["fmi2GetDerivatives"]), _address(fns["fmi2GetEventIndicators"]),
+            fns, fn = fmu._fns, fmu.FN
+            self.unit = _MEUnit(self._c.value, _address(fns[fn["set_time"]]), _address(fns[fn["set_states"]]),
+                                _address(fns[fn["get_derivatives"]]), _address(fns[fn["get_event_indicators"]]),
                                 _address(self._get_data), fmu.nx, fmu.nz, self.n, 0, 0, 0.0)
             self._rhs = sd.CVRhsFn(_address(lib.pysim_me_rhs))
             self._roots = sd.CVRootFn(_address(lib.pysim_me_roots))
@@ -420,8 +470,7 @@ class _CVode:
         """atol_i = rtol * nominal_i (fmpy's choice): a state of scale 1e3 is not held to 1e-8 absolute."""
         fmu = self.fmu
         if fmu.nx:
-            fmu._check(fmu._get_nominals(fmu._c, self.atol_np.ctypes.data, fmu.nx), "fmi2GetNominalsOfContinuousStates",
-                       fmu._time)
+            fmu._check(fmu._get_nominals(fmu._c, self.atol_np.ctypes.data, fmu.nx), fmu.FN["get_nominals"], fmu._time)
             self.atol_np[:] = np.abs(self.atol_np) * fmu.rtol
         else:
             self.atol_np[:] = 1.0
@@ -443,7 +492,7 @@ class _CVode:
             unit.fail_function = 0
         flag = sd.CVode(self.mem, t_stop, self.y, self._tret_ref, self.mode)
         if unit is not None and unit.fail_function:
-            self.failure = (_ME_FUNCTIONS[unit.fail_function], unit.fail_status, unit.fail_time)
+            self.failure = (fmu.FN[_ME_ROLES[unit.fail_function]], unit.fail_status, unit.fail_time)
             if unit.fail_status > FMI2_DISCARD:
                 fmu._failed_status = max(fmu._failed_status, unit.fail_status)
         if flag < 0:
@@ -471,11 +520,11 @@ class _CVode:
                 if status <= FMI2_WARNING:
                     status = fmu._get_dx(c, self._get_data(ydot), fmu.nx)
                     if status > FMI2_WARNING:
-                        return self._failed("fmi2GetDerivatives", status, t)
+                        return self._failed(fmu.FN["get_derivatives"], status, t)
                     return 0
-                return self._failed("fmi2SetContinuousStates", status, t)
+                return self._failed(fmu.FN["set_states"], status, t)
             if status > FMI2_WARNING:
-                return self._failed("fmi2SetTime", status, t)
+                return self._failed(fmu.FN["set_time"], status, t)
             ctypes.memset(self._get_data(ydot), 0, 8 * self.n)
             return 0
         except Exception as exc:  # pragma: no cover - defensive
@@ -489,10 +538,10 @@ class _CVode:
             if status <= FMI2_WARNING and fmu.nx:
                 status = fmu._set_x(c, self._get_data(y), fmu.nx)
             if status > FMI2_WARNING:
-                return self._failed("fmi2SetContinuousStates", status, t)
+                return self._failed(fmu.FN["set_states"], status, t)
             status = fmu._get_z(c, ctypes.cast(gout, _vp), fmu.nz)
             if status > FMI2_WARNING:
-                return self._failed("fmi2GetEventIndicators", status, t)
+                return self._failed(fmu.FN["get_event_indicators"], status, t)
             return 0
         except Exception as exc:  # pragma: no cover - defensive
             self.error_text = f"{type(exc).__name__}: {exc}"
