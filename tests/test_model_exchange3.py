@@ -1,6 +1,7 @@
-"""FMI 3.0 Model Exchange integrated by the engine (pysim.cosim.fmu3_me), against two oracles:
-the FMI 2.0 twin of the same exporter's FMU through the same engine (the same C core, the same
-CVode settings: the same doubles), and fmpy's own FMI 3.0 ME loop with CVode at rtol 1e-10."""
+"""FMI 3.0 Model Exchange integrated by the engine (pysim.cosim.fmu3_me), against independent
+oracles: the FMI 2.0 twin of the same FMU through the same engine (the exporter's Acrobot, one C
+core; the hand-written BouncingBall, the same equations: the same CVode settings give the same
+doubles), fmpy's own FMI 3.0 ME loop with CVode at rtol 1e-10, and the ball's closed form."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ import pysim
 from fmus.build import build
 from pysim.cosim.system import build_system
 from tests.c_fmus import rewrite_fmu
+from tests.test_model_exchange import BALL, ball_closed_form, state_events
 
 ROOT = Path(__file__).resolve().parent.parent
 H = 0.002
@@ -111,3 +113,48 @@ def test_fmi1_model_exchange_stays_refused_by_name(c_fmu_dir, tmp_path):
     assert md.fmiVersion == "1.0" and md.coSimulation is None and md.modelExchange is not None
     with pytest.raises(ValueError, match="FMI 1.0 Model Exchange, which the engine does not integrate yet"):
         build_system({"simulation": {"step": H, "stop_time": 1.0}, "components": {"m": {"fmu": str(me1)}}}, ROOT)
+
+
+# ------------------------------------------------------------------ events: the FMI 3.0 bouncing ball
+
+
+def ball3(c_fmu_dir: Path, model: str = "BouncingBall3", **table) -> dict:
+    return {"simulation": {"step": H, "stop_time": BALL["stop"]},
+            "components": {"ball": {"fmu": str(c_fmu_dir / f"{model}.fmu"), **table}},
+            "recording": {"signals": ["ball.h", "ball.v", "ball.bounces", "ball.apexes"]}}
+
+
+def test_fmi3_bouncing_ball_has_every_event_and_is_the_fmi2_balls_run(c_fmu_dir):
+    """State events (located from the event indicator), the second event iteration that counts
+    a bounce, the time event and the step events of fmi3CompletedIntegratorStep, against the
+    closed form; and the FMI 2.0 BouncingBall (the same equations) through the engine, bit for bit."""
+    result = pysim.simulate(pysim.load(ball3(c_fmu_dir), base_dir=ROOT))
+    assert result.status == "completed", result.error
+    bounces, apexes, heights = ball_closed_form(result.time)
+    seen = state_events(result)
+    assert len(seen) == len(bounces) == 8
+    assert abs(seen[0] - bounces[0]) < 1e-8
+    assert np.abs(np.array(seen) - bounces).max() < 3e-6  # rtol 1e-8's error in v, carried from flight to flight
+    assert result.signal("ball.bounces")[-1] == len(bounces)
+    assert result.signal("ball.apexes")[-1] == apexes == 9
+    assert [e["t"] for e in result.events if e.get("event") == "time event"] == [BALL["t_kick"]]
+    assert np.abs(result.signal("ball.h") - heights).max() < 1e-4
+    fmi2 = pysim.simulate(pysim.load(ball3(c_fmu_dir, "BouncingBall"), base_dir=ROOT))
+    assert np.array_equal(result.to_pandas().to_numpy(), fmi2.to_pandas().to_numpy())
+    assert result.events == fmi2.events
+
+
+def test_fmi3_bouncing_ball_matches_fmpys_model_exchange_loop(c_fmu_dir):
+    """Event times within 1e-6 s and heights within 1e-4 of fmpy's FMI 3.0 CVode loop at rtol 1e-10."""
+    result = pysim.simulate(pysim.load(ball3(c_fmu_dir, rtol=1e-10), base_dir=ROOT))
+    seen = state_events(result)
+    ref = fmpy.simulate_fmu(str(c_fmu_dir / "BouncingBall3.fmu"), fmi_type="ModelExchange", solver="CVode",
+                            relative_tolerance=1e-10, stop_time=BALL["stop"], output_interval=H, output=["h", "bounces"])
+    changed = np.nonzero(np.diff(ref["bounces"]))[0] + 1
+    assert len(changed) == len(seen) == 8
+    assert np.abs(ref["time"][changed] - np.array(seen)).max() < 1e-6
+    on_grid = np.isclose(ref["time"][:, None], result.time[None, :], rtol=0, atol=1e-12).any(axis=1)
+    _, last = np.unique(ref["time"][on_grid][::-1], return_index=True)  # at an event on a tick: the value after it
+    ref_h = ref["h"][on_grid][::-1][last]
+    assert len(ref_h) == len(result.time)
+    assert np.abs(ref_h - result.signal("ball.h")).max() < 1e-4

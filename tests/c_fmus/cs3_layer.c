@@ -3,9 +3,10 @@
  * Mode, logging, the resource path. The model (MODEL3, in <Model>/model.c) only computes. See
  * cs_layer.h for why these FMUs exist and cs3_layer.h for the variable table.
  *
- * Model Exchange, Scheduled Execution, clocks, FMU state and derivatives are not offered: those
- * functions exist (fmpy binds every FMI 3.0 function when it loads a library) and return
- * fmi3Error with a log line naming them.
+ * Scheduled Execution, clocks, FMU state and derivatives are not offered: those functions exist
+ * (fmpy binds every FMI 3.0 function when it loads a library) and return fmi3Error with a log
+ * line naming them.  Model Exchange likewise, unless the model is built with me3_layer.c
+ * (TEST_FMU_ME3 defined), which then has the Model Exchange functions.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -14,8 +15,6 @@
 #include <string.h>
 
 #include "cs3_layer.h"
-
-enum { S_INSTANTIATED, S_INIT, S_STEP, S_EVENT, S_TERMINATED, S_ERROR };
 
 #define M MODEL3
 
@@ -103,15 +102,11 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
     return fmi3OK;
 }
 
-fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
-                                         fmi3Boolean visible, fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
-                                         fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
-                                         size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
-                                         fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
+Instance3 *instantiate3(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
+                        fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage, int event_mode_used,
+                        int model_exchange) {
     Instance3 tmp = {0};
     Instance3 *c;
-    (void)visible; (void)loggingOn; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
-    (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
     tmp.env = instanceEnvironment;
     tmp.logger = logMessage;
     if (!instantiationToken || strcmp(instantiationToken, M.token) != 0) {
@@ -123,7 +118,8 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     if (!c) return NULL;
     *c = tmp;
     c->name = copy_string(instanceName ? instanceName : "");
-    c->event_mode_used = eventModeUsed;
+    c->event_mode_used = event_mode_used;
+    c->model_exchange = model_exchange;
     c->state = S_INSTANTIATED;
     set_start(c);
     if (M.instantiate && M.instantiate(c, resourcePath)) {
@@ -133,6 +129,17 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     return c;
 }
 
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
+                                         fmi3Boolean visible, fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
+                                         fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
+                                         fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
+    (void)visible; (void)loggingOn; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
+    (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
+    return instantiate3(instanceName, instantiationToken, resourcePath, instanceEnvironment, logMessage, eventModeUsed, 0);
+}
+
+#ifndef TEST_FMU_ME3
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
                                           fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
@@ -143,6 +150,7 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
     fail(&tmp, "this FMU offers Co-Simulation only");
     return NULL;
 }
+#endif
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
                                                fmi3Boolean visible, fmi3Boolean loggingOn,
@@ -185,12 +193,17 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     if (c->state != S_INIT) return fail(c, "fmi3ExitInitializationMode: not in Initialization Mode");
     if (M.initialize) M.initialize(c);
     M.calculate(c);
-    c->state = c->event_mode_used ? S_EVENT : S_STEP;
+    c->state = c->event_mode_used || c->model_exchange ? S_EVENT : S_STEP;
     return fmi3OK;
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
     Instance3 *c = (Instance3 *)instance;
+    if (c->model_exchange) {
+        if (c->state != S_CONT) return fail(c, "fmi3EnterEventMode: not in Continuous-Time Mode");
+        c->state = S_EVENT;
+        return fmi3OK;
+    }
     if (!c->event_mode_used) return fail(c, "fmi3EnterEventMode: the instance was created with eventModeUsed = false");
     if (c->state != S_STEP) return fail(c, "fmi3EnterEventMode: not in Step Mode");
     c->state = S_EVENT;
@@ -202,6 +215,18 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime) {
     Instance3 *c = (Instance3 *)instance;
     if (c->state != S_EVENT) return fail(c, "fmi3UpdateDiscreteStates: not in Event Mode");
+    if (c->model_exchange) {
+        int need = 0, changed = 0, terminate = 0;
+        M.me->event_update(c, &need, &changed, &terminate);
+        M.calculate(c);
+        *discreteStatesNeedUpdate = need ? fmi3True : fmi3False;
+        *terminateSimulation = terminate ? fmi3True : fmi3False;
+        *nominalsOfContinuousStatesChanged = fmi3False;
+        *valuesOfContinuousStatesChanged = changed ? fmi3True : fmi3False;
+        *nextEventTimeDefined = isfinite(c->next_event_time) ? fmi3True : fmi3False;
+        *nextEventTime = c->next_event_time;
+        return fmi3OK;
+    }
     if (c->event_pending) {
         M.update(c);
         c->event_pending = 0;
@@ -325,7 +350,7 @@ static const Var3 *lookup(Instance3 *c, fmi3ValueReference vr, Type t, int set, 
             for (size_t j = 0; j < n; j++) c->v[vr[i]][j].FIELD = values[k++];                                              \
         }                                                                                                                   \
         if (k != nValues) return fail(c, "fmi3Set" #Name ": nValues %zu, but the variables hold %zu", nValues, k);        \
-        if (c->state == S_STEP || c->state == S_EVENT || c->state == S_INIT) M.calculate(c);                                 \
+        if (c->state == S_STEP || c->state == S_EVENT || c->state == S_INIT || c->state == S_CONT) M.calculate(c);          \
         return fmi3OK;                                                                                                      \
     }
 
@@ -461,6 +486,7 @@ fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference 
     (void)vr; (void)n; (void)c; (void)r; NOT_OFFERED("fmi3SetShiftFraction");
 }
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) { NOT_OFFERED("fmi3EvaluateDiscreteStates"); }
+#ifndef TEST_FMU_ME3
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { NOT_OFFERED("fmi3EnterContinuousTimeMode"); }
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSet, fmi3Boolean *enter, fmi3Boolean *term) {
     (void)noSet; (void)enter; (void)term; NOT_OFFERED("fmi3CompletedIntegratorStep");
@@ -483,6 +509,7 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
 }
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *n) { (void)n; NOT_OFFERED("fmi3GetNumberOfEventIndicators"); }
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *n) { (void)n; NOT_OFFERED("fmi3GetNumberOfContinuousStates"); }
+#endif
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 orders[],
                                     fmi3Float64 values[], size_t n) {
     (void)vr; (void)nvr; (void)orders; (void)values; (void)n; NOT_OFFERED("fmi3GetOutputDerivatives");

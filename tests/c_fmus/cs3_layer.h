@@ -41,6 +41,23 @@ typedef union {
 
 typedef struct Instance3 Instance3;
 
+/* The states of an instance; S_CONT (Continuous-Time Mode) is Model Exchange's (me3_layer.c). */
+enum { S_INSTANTIATED, S_INIT, S_STEP, S_EVENT, S_TERMINATED, S_ERROR, S_CONT };
+
+/* What me3_layer.c needs beyond Model3 for Model Exchange (the FMI 3.0 sibling of me_layer.h):
+ * the importer integrates the states, the FMU only evaluates. */
+typedef struct {
+    int n_states, n_event_indicators;
+    const int *state_vr;      /* Float64 scalars: the continuous states, in state order */
+    const int *derivative_vr; /* Float64 scalars: their derivatives (calculate() sets them) */
+    void (*event_indicators)(Instance3 *c, double z[]);
+    /* One event iteration (fmi3UpdateDiscreteStates) at c->time: the layer presets the flags to
+     * "nothing needed"; the model sets what applies, and c->next_event_time (or +inf). */
+    void (*event_update)(Instance3 *c, int *need_update, int *values_changed, int *terminate);
+    /* fmi3CompletedIntegratorStep: nonzero asks for Event Mode (a step event); NULL: no call needed. */
+    int (*step_event)(Instance3 *c);
+} MEModel3;
+
 enum { STEP_FAIL = -1, STEP_TERMINATE = -2 };
 
 typedef struct {
@@ -59,6 +76,7 @@ typedef struct {
     void (*update)(Instance3 *c);
     /* Discrete states from the parameters at the end of initialization. */
     void (*initialize)(Instance3 *c);
+    const MEModel3 *me; /* NULL: Co-Simulation only */
 } Model3;
 
 struct Instance3 {
@@ -66,6 +84,7 @@ struct Instance3 {
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback logger;
     int event_mode_used;
+    int model_exchange;
     int state;
     double time;
     Value v[MAX_VARS3][MAX_ELEMS];
@@ -83,5 +102,9 @@ extern const Model3 MODEL3;
 /* Number of values of variable vr (the product of its extents). */
 size_t elems3(const Instance3 *c, int vr);
 void log3(Instance3 *c, fmi3Status status, const char *fmt, ...);
+/* A new instance (NULL after logging why), Co-Simulation or Model Exchange. */
+Instance3 *instantiate3(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
+                        fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage, int event_mode_used,
+                        int model_exchange);
 
 #endif

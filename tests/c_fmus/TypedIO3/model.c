@@ -152,4 +152,5 @@ static void update(Instance3 *c) {
     c->next_event_time = c->x[X_NEXT_TICK];
 }
 
-const Model3 MODEL3 = {"{3f1c2b9e-7a41-4e0d-9c55-0e4b7f1d2a63}", N_VARS, vars, instantiate, calculate, step, update, initialize};
+const Model3 MODEL3 = {"{3f1c2b9e-7a41-4e0d-9c55-0e4b7f1d2a63}", N_VARS, vars, instantiate, calculate, step, update, initialize,
+                       NULL};
