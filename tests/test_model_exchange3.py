@@ -15,7 +15,6 @@ import pytest
 
 import pysim
 from fmus.build import build
-from pysim.cosim.system import build_system
 from tests.c_fmus import rewrite_fmu
 from tests.test_model_exchange import BALL, ball_closed_form, state_events
 
@@ -97,22 +96,6 @@ def test_check_prints_fmi3_model_exchange_with_its_solver(acrobot3):
                           "plant.rtol=1e-10"], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "FMI 3.0 Model Exchange (CVode, rtol 1e-10): integrated by the engine" in out.stdout
-
-
-def test_fmi1_model_exchange_stays_refused_by_name(c_fmu_dir, tmp_path):
-    """An FMI 1.0 ME FMU (TypedIO1 without its <Implementation>, which is what makes it CS)."""
-    def drop_implementation(member: str, data: bytes) -> bytes:
-        if member != "modelDescription.xml":
-            return data
-        text = data.decode()
-        start, end = text.index("<Implementation"), text.index("</Implementation>") + len("</Implementation>")
-        return (text[:start] + text[end:]).encode()
-
-    me1 = rewrite_fmu(c_fmu_dir / "TypedIO1.fmu", tmp_path / "TypedIO1ME.fmu", drop_implementation)
-    md = fmpy.read_model_description(str(me1), validate=False)
-    assert md.fmiVersion == "1.0" and md.coSimulation is None and md.modelExchange is not None
-    with pytest.raises(ValueError, match="FMI 1.0 Model Exchange, which the engine does not integrate yet"):
-        build_system({"simulation": {"step": H, "stop_time": 1.0}, "components": {"m": {"fmu": str(me1)}}}, ROOT)
 
 
 # ------------------------------------------------------------------ events: the FMI 3.0 bouncing ball

@@ -2,6 +2,6 @@
 the fixed-step master, run folders.
 
 Nothing in here knows about a plant family; it runs FMI 1.0, 2.0 and 3.0 FMUs (Co-Simulation,
-or FMI 2.0 and 3.0 Model Exchange integrated by CVode: fmu_me.py, fmu3_me.py; the one dispatch
+or Model Exchange integrated by CVode: fmu_me.py, fmu3_me.py, fmu1_me.py; the one dispatch
 is fmu_kinds.py), Python blocks and Python components, and hands
 [initial] and [analysis] to the classes a system file names."""

@@ -53,13 +53,20 @@ class FMU1Component(FMUComponent):
     fmi_version = "1.0"
     _c_types = {"Real": fmi1Real, "Integer": fmi1Integer, "Boolean": ctypes.c_int8}  # fmiBoolean: char
     native_unit = None  # not in the native core: it calls FMI 2.0 function types (see module docstring)
+    #: the modelDescription element this class runs, fmpy's class that loads its library, the
+    #: instantiation function, and the life-cycle functions it calls (role -> FMI 1.0 name, type)
+    md_element = "coSimulation"
+    fmpy_class = FMU1Slave
+    instantiate_name = "fmi1InstantiateSlave"
+    LIFE = {"initialize": ("InitializeSlave", _INITIALIZE), "reset": ("ResetSlave", _STATUS_OF),
+            "terminate": ("TerminateSlave", _STATUS_OF), "free": ("FreeSlaveInstance", _FREE)}
 
     def instantiate(self) -> None:
         """Load the binary and create the slave with our logger callback."""
         unzipdir = extracted_dir(self.path)
         try:
-            self._slave = FMU1Slave(guid=self.md.guid, unzipDirectory=str(unzipdir),
-                                    modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+            self._slave = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(unzipdir), instanceName=self.name,
+                                          modelIdentifier=getattr(self.md, self.md_element).modelIdentifier)
         except Exception as exc:
             raise ComponentError(self.name, None, "loading the shared library", FMI2_FATAL, self.log,
                                  f"{type(exc).__name__}: {exc}") from None
@@ -77,20 +84,20 @@ class FMU1Component(FMUComponent):
         self._callbacks = callbacks
         raw = self._slave._functions
         # The FMI 2.0 names FMUComponent calls, over the FMI 1.0 functions, with void* value
-        # arrays (fmpy types fmiBoolean arrays as char*, the bound buffers are int8).
-        self._fns = {f"fmi2{verb}{kind}": _EXCHANGE(ctypes.cast(raw[f"fmi1{verb}{kind}"], ctypes.c_void_p).value)
-                     for verb in ("Get", "Set") for kind in KINDS}
-        address = {n: ctypes.cast(raw[f"fmi1{n}"], ctypes.c_void_p).value
-                   for n in ("DoStep", "InitializeSlave", "ResetSlave", "TerminateSlave", "FreeSlaveInstance")}
-        self._do_step_fn = _DO_STEP(address["DoStep"])
-        self._life = {"initialize": _INITIALIZE(address["InitializeSlave"]), "reset": _STATUS_OF(address["ResetSlave"]),
-                      "terminate": _STATUS_OF(address["TerminateSlave"]), "free": _FREE(address["FreeSlaveInstance"])}
+        # arrays (fmpy types fmiBoolean arrays as char*, the bound buffers are int8); beside
+        # them every FMI 1.0 function by its own name (fmpy's "fmi1<name>").
+        self._fns = {**raw, **{f"fmi2{verb}{kind}": _EXCHANGE(ctypes.cast(raw[f"fmi1{verb}{kind}"], ctypes.c_void_p).value)
+                               for verb in ("Get", "Set") for kind in KINDS}}
+        self._life = {role: proto(ctypes.cast(raw[f"fmi1{name}"], ctypes.c_void_p).value)
+                      for role, (name, proto) in self.LIFE.items()}
+        do_step = raw.get("fmi1DoStep")  # Co-Simulation only
+        self._do_step_fn = _DO_STEP(ctypes.cast(do_step, ctypes.c_void_p).value) if do_step else None
         try:  # fmpy passes the extracted FMU's folder as fmuLocation (a file: URI)
             self._slave.instantiate(functions=callbacks, loggingOn=self.logging_on)
         except Exception:
             self._slave.component = None
         if not self._slave.component:
-            raise ComponentError(self.name, None, "fmi1InstantiateSlave", FMI2_ERROR, self.log,
+            raise ComponentError(self.name, None, self.instantiate_name, FMI2_ERROR, self.log,
                                  "the FMU returned no instance")
         self._c = self._slave.component
         self._failed_status = 0

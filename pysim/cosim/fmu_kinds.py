@@ -7,8 +7,8 @@ Everything that stays unsupported is refused here by name, with what works inste
 
 Supported: FMI 1.0 Co-Simulation (stand-alone; the Python path), FMI 2.0 and FMI 3.0
 Co-Simulation (the native stepping core when built; FMI 3.0 with every type, arrays, Event Mode on
-request), and FMI 2.0 and 3.0 Model Exchange (integrated by the engine with CVode, pysim.cosim.fmu_me
-and pysim.cosim.fmu3_me).
+request), and FMI 1.0, 2.0 and 3.0 Model Exchange (integrated by the engine with CVode,
+pysim.cosim.fmu_me, fmu3_me and fmu1_me).
 """
 
 from __future__ import annotations
@@ -112,6 +112,11 @@ def _me(md: ModelDescription, table: Mapping[str, Any], version: str) -> FMUKind
         from pysim.cosim.fmu3_me import ModelExchangeFMU3
 
         factory, interface = ModelExchangeFMU3, interface_of3
+    elif version == "1.0":
+        from pysim.cosim.fmu1_me import ModelExchangeFMU1
+        from pysim.cosim.fmu_component import interface_of
+
+        factory, interface = ModelExchangeFMU1, interface_of
     else:
         from pysim.cosim.fmu_component import interface_of
         from pysim.cosim.fmu_me import ModelExchangeFMU
@@ -142,7 +147,7 @@ def fmu_kind(md: ModelDescription, table: Mapping[str, Any], fmu: str = "the FMU
     version = md.fmiVersion or "?"
     if version not in ("1.0", "2.0") and not version.startswith("3."):
         raise UnsupportedFMU(f"{fmu} is FMI {version}, which the engine does not know; it runs FMI 1.0, 2.0 and 3.0 "
-                             "Co-Simulation FMUs and FMI 2.0 and 3.0 Model Exchange FMUs")
+                             "Co-Simulation and Model Exchange FMUs")
     if "event_mode" in table and not version.startswith("3."):
         raise UnsupportedFMU(f"event_mode is an FMI 3.0 Co-Simulation option, and {fmu} is FMI {version}; remove it")
     interface = _interface(md, table, fmu)
@@ -152,13 +157,9 @@ def fmu_kind(md: ModelDescription, table: Mapping[str, Any], fmu: str = "the FMU
         raise UnsupportedFMU(f"{' and '.join(given)} {verb} the engine's solver for a Model Exchange FMU; {fmu} runs as "
                              "CoSimulation, which integrates itself (set interface = \"ModelExchange\" to integrate it here)")
     if interface == "ModelExchange":
-        if version == "2.0" or version.startswith("3."):
-            if version.startswith("3."):
-                _no_clocks(md, fmu, "Model Exchange")
-            return _me(md, table, version)
-        cs = " or its Co-Simulation interface (interface = \"CoSimulation\")" if md.coSimulation is not None else ""
-        raise UnsupportedFMU(f"{fmu} is FMI {version} Model Exchange, which the engine does not integrate yet (Model "
-                             f"Exchange is FMI 2.0 and 3.0 only); use an FMI 2.0 or 3.0 export{cs}")
+        if version.startswith("3."):
+            _no_clocks(md, fmu, "Model Exchange")
+        return _me(md, table, version)
     if version.startswith("3."):
         if md.coSimulation is not None:
             return _fmi3_cs(md, table, fmu)

@@ -1,9 +1,9 @@
 """Model Exchange FMUs as :mod:`pysim.cosim.component` s: the engine integrates them.
 
 The integration is :class:`ModelExchangeMixin`, for every FMI version; :class:`ModelExchangeFMU`
-is its FMI 2.0 layer (FMI 3.0's is :mod:`pysim.cosim.fmu3_me`), each a handful of calls whose
-out-parameters differ between versions.  The rest of this docstring is written in FMI 2.0's
-names; FMI 3.0's are listed in ``fmu3_me``.
+is its FMI 2.0 layer (FMI 3.0's is :mod:`pysim.cosim.fmu3_me`, FMI 1.0's
+:mod:`pysim.cosim.fmu1_me`), each a handful of calls whose out-parameters differ between
+versions.  The rest of this docstring is written in FMI 2.0's names; the others are listed there.
 
 Why this is an :class:`~pysim.cosim.fmu_component.FMUComponent`: everything but the step is the
 same as for a Co-Simulation FMU (loading, logging, typed get/set, the exchange buffers, status
@@ -133,6 +133,10 @@ def _typed(proto: Any, fn: Any) -> Any:
     return proto(ctypes.cast(fn, _vp).value)
 
 
+def _no_mode(c: Any) -> int:
+    return 0
+
+
 #: The roles the solver calls, by FMI function (FMI 2.0's names; each version layer has its own).
 FMI2_FUNCTIONS = {"set_time": "fmi2SetTime", "set_states": "fmi2SetContinuousStates",
                   "get_states": "fmi2GetContinuousStates", "get_derivatives": "fmi2GetDerivatives",
@@ -193,17 +197,23 @@ class ModelExchangeMixin:
         self._get_dx = _typed(_ARRAY, fns[fn["get_derivatives"]])
         self._get_z = _typed(_ARRAY, fns[fn["get_event_indicators"]])
         self._get_nominals = _typed(_ARRAY, fns[fn["get_nominals"]])
-        self._enter_event = _typed(_STATUS, fns[fn["enter_event_mode"]])
-        self._enter_ct = _typed(_STATUS, fns[fn["enter_continuous_time_mode"]])
+        # FMI 1.0 has no modes (no function for these roles)
+        self._enter_event = _typed(_STATUS, fns[fn["enter_event_mode"]]) if fn.get("enter_event_mode") else _no_mode
+        self._enter_ct = (_typed(_STATUS, fns[fn["enter_continuous_time_mode"]]) if fn.get("enter_continuous_time_mode")
+                          else _no_mode)
         self._events, self.events_counted = [], 0
+
+    def _exit_initialization_mode(self) -> None:
+        fn = self.FN
+        self._check(self._fns[fn["exit_initialization_mode"]](self._c), fn["exit_initialization_mode"], self._time)
 
     def exit_initialization(self) -> None:
         """Exit initialization into event mode, iterate the initial event, start the solver."""
         fn = self.FN
-        self._check(self._fns[fn["exit_initialization_mode"]](self._c), fn["exit_initialization_mode"], self._time)
+        self._exit_initialization_mode()
         self._initialized = True
         self._event_iteration(self._time)
-        self._check(self._enter_ct(self._c), fn["enter_continuous_time_mode"], self._time)
+        self._check(self._enter_ct(self._c), fn.get("enter_continuous_time_mode"), self._time)
         self._x = np.zeros(self.nx)
         self._x_addr = self._x.ctypes.data  # numpy's .ctypes costs microseconds per access: taken once
         self._check(self._get_x(self._c, self._x_addr, self.nx), fn["get_states"], self._time)
@@ -289,11 +299,11 @@ class ModelExchangeMixin:
         back to continuous time; restart from the states."""
         self._log_event(t, kind, roots)
         fn = self.FN
-        self._check(self._enter_event(self._c), fn["enter_event_mode"], t)
+        self._check(self._enter_event(self._c), fn.get("enter_event_mode"), t)
         if set_inputs is not None:
             set_inputs(t)
         self._event_iteration(t)
-        self._check(self._enter_ct(self._c), fn["enter_continuous_time_mode"], t)
+        self._check(self._enter_ct(self._c), fn.get("enter_continuous_time_mode"), t)
         if self._values_changed:
             self._check(self._get_x(self._c, self._x_addr, self.nx), fn["get_states"], t)
         if self._nominals_changed:

@@ -5,7 +5,7 @@ file (``model.c``), its static ``modelDescription.xml`` and, if it has them, ``r
 They share only the FMI layer of their version (Reference-FMUs style: ``cs_layer.c`` for FMI
 2.0, with ``me_layer.c`` beside it for Model Exchange, ``cs3_layer.c`` for FMI 3.0 (``me3_layer.c``
 beside it),
-``cs1_layer.c`` for FMI 1.0, picked by the modelDescription's ``fmiVersion``) and nothing with
+``cs1_layer.c`` for FMI 1.0 (``me1_layer.c`` beside it), picked by the modelDescription's ``fmiVersion``) and nothing with
 the project's exporter, so an engine test with them is a test against the standard, not
 against the exporter's habits. The headers are fmpy's. Models:
 
@@ -24,6 +24,8 @@ against the exporter's habits. The headers are fmpy's. Models:
   iteration), a time event (a kick at ``t_kick``) and a step event (the apex); see its model.c.
 - ``BouncingBall3`` (FMI 3.0, over ``cs3_layer.c`` and ``me3_layer.c``): BouncingBall's
   equations and events as FMI 3.0 Model Exchange (no input event, no terminate).
+- ``BouncingBall1`` (FMI 1.0, over ``cs1_layer.c`` and ``me1_layer.c``): the same as FMI 1.0
+  Model Exchange.
 
 The broken copies (truncated library, wrong architecture, not an ELF file, no binaries for
 this platform) are for load-time checks: the damage is done to a copy of a real FMU, so the
@@ -45,7 +47,8 @@ from fmus.build import BuildError, c_compiler, fmi2_headers
 
 HERE = Path(__file__).resolve().parent
 LAYERS = {"1.0": HERE / "cs1_layer.c", "2.0": HERE / "cs_layer.c", "3.0": HERE / "cs3_layer.c"}  # by fmiVersion
-ME_LAYERS = {"2.0": HERE / "me_layer.c", "3.0": HERE / "me3_layer.c"}  # beside the layer for a model with <ModelExchange>
+# beside the layer, for a model with <ModelExchange> (FMI 1.0: without <Implementation>)
+ME_LAYERS = {"1.0": HERE / "me1_layer.c", "2.0": HERE / "me_layer.c", "3.0": HERE / "me3_layer.c"}
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
           "-Werror=implicit-function-declaration"]
 EM_AARCH64 = 183  # ELF e_machine of 64-bit ARM
@@ -86,8 +89,7 @@ def build_c_fmu(name: str, out_dir: Path) -> Path:
                          f"modelIdentifier=\"{name}\"")
     me = md.modelExchange is not None
     if me and md.fmiVersion not in ME_LAYERS:
-        raise BuildError(f"{folder / 'modelDescription.xml'}: Model Exchange test FMUs are FMI 2.0 or 3.0 (me_layer.c, "
-                         "me3_layer.c)")
+        raise BuildError(f"{folder / 'modelDescription.xml'}: no Model Exchange layer for FMI {md.fmiVersion}")
     layers = [LAYERS[md.fmiVersion]] + ([ME_LAYERS[md.fmiVersion]] if me else [])
     defines = ["-DTEST_FMU_ME3"] if me and md.fmiVersion == "3.0" else []  # cs3_layer.c then leaves ME to me3_layer.c
     platform = fmpy.platform_tuple if md.fmiVersion == "3.0" else fmpy.platform  # x86_64-linux, linux64

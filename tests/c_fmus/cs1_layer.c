@@ -21,11 +21,9 @@
 #define FMI1(name) PASTE(MODEL_IDENTIFIER, name)
 #define EXPORT __attribute__((visibility("default")))
 
-enum { S_INSTANTIATED, S_RUNNING, S_TERMINATED };
-
 #define M MODEL1
 
-static void logf1(Instance1 *c, fmi1Status status, const char *fmt, ...) {
+void logf1(Instance1 *c, fmi1Status status, const char *fmt, ...) {
     char buf[1024];
     va_list ap;
     if (!c || !c->cb.logger) return;
@@ -53,14 +51,8 @@ static const char *uri_path(const char *uri) {
 EXPORT const char *FMI1(fmiGetTypesPlatform)(void) { return "standard32"; }
 EXPORT const char *FMI1(fmiGetVersion)(void) { return "1.0"; }
 
-EXPORT fmi1Component FMI1(fmiInstantiateSlave)(fmi1String instanceName, fmi1String fmuGUID, fmi1String fmuLocation,
-                                               fmi1String mimeType, fmi1Real timeout, fmi1Boolean visible,
-                                               fmi1Boolean interactive, fmi1CallbackFunctions functions,
-                                               fmi1Boolean loggingOn) {
-    Instance1 *c;
-    const char *dir = uri_path(fmuLocation);
-    (void)mimeType; (void)timeout; (void)visible; (void)interactive; (void)loggingOn;
-    c = (Instance1 *)calloc(1, sizeof *c);
+Instance1 *instantiate1(fmi1String instanceName, fmi1String fmuGUID, const char *dir, fmi1CallbackFunctions functions) {
+    Instance1 *c = (Instance1 *)calloc(1, sizeof *c);
     if (!c) return NULL;
     c->cb = functions;
     c->name = copy_string(instanceName ? instanceName : "");
@@ -75,7 +67,7 @@ EXPORT fmi1Component FMI1(fmiInstantiateSlave)(fmi1String instanceName, fmi1Stri
     memcpy(c->b, M.boolean_start, sizeof(int) * (size_t)M.n_boolean);
     for (int k = 0; k < M.n_string; k++) c->s[k] = copy_string(M.string_start[k]);
     if (M.instantiate && M.instantiate(c, dir)) {
-        logf1(c, fmi1Error, "instantiation failed (fmuLocation %s)", fmuLocation ? fmuLocation : "(null)");
+        logf1(c, fmi1Error, "instantiation failed (FMU folder %s)", dir ? dir : "(none)");
         for (int k = 0; k < M.n_string; k++) free(c->s[k]);
         free(c->name);
         free(c);
@@ -83,6 +75,14 @@ EXPORT fmi1Component FMI1(fmiInstantiateSlave)(fmi1String instanceName, fmi1Stri
     }
     c->state = S_INSTANTIATED;
     return c;
+}
+
+EXPORT fmi1Component FMI1(fmiInstantiateSlave)(fmi1String instanceName, fmi1String fmuGUID, fmi1String fmuLocation,
+                                               fmi1String mimeType, fmi1Real timeout, fmi1Boolean visible,
+                                               fmi1Boolean interactive, fmi1CallbackFunctions functions,
+                                               fmi1Boolean loggingOn) {
+    (void)mimeType; (void)timeout; (void)visible; (void)interactive; (void)loggingOn;
+    return instantiate1(instanceName, fmuGUID, uri_path(fmuLocation), functions);
 }
 
 EXPORT fmi1Status FMI1(fmiInitializeSlave)(fmi1Component comp, fmi1Real tStart, fmi1Boolean StopTimeDefined, fmi1Real tStop) {

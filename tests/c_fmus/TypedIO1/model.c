@@ -57,4 +57,4 @@ static void calculate(Instance1 *c) {
 
 const Model1 MODEL1 = {"{6b0d5a8e-1f3c-4d2a-9e7b-5c4a3b2d1e0f}", 5, 3, 2, 1, real_causality, integer_causality,
                        boolean_causality, string_causality, real_start, integer_start, boolean_start, string_start,
-                       instantiate, step, calculate};
+                       instantiate, step, calculate, NULL};
