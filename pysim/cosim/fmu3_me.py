@@ -60,6 +60,10 @@ class ModelExchangeFMU3(ModelExchangeMixin, FMU3Component):
         self._check(self._fns["fmi3EnterInitializationMode"](self._c, True, self.rtol, start_time, True, stop_time),
                     "fmi3EnterInitializationMode", start_time)
 
+    def _exit_initialization_mode(self) -> None:
+        super()._exit_initialization_mode()
+        self._shadow = {}  # from now on the FMU's own values, as FMU3Component.exit_initialization does
+
     def _new_discrete_states(self, t: float) -> tuple[bool, bool, bool, bool, float]:
         need, terminate, nominals, values, defined, next_time = self._flags3
         self._check(self._fns["fmi3UpdateDiscreteStates"](self._c, *self._flag3_refs), "fmi3UpdateDiscreteStates", t)
