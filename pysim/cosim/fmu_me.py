@@ -5,8 +5,9 @@ is its FMI 2.0 layer (FMI 3.0's is :mod:`pysim.cosim.fmu3_me`, FMI 1.0's
 :mod:`pysim.cosim.fmu1_me`), each a handful of calls whose out-parameters differ between
 versions.  The rest of this docstring is written in FMI 2.0's names; the others are listed there.
 
-Why this is an :class:`~pysim.cosim.fmu_component.FMUComponent`: everything but the step is the
-same as for a Co-Simulation FMU (loading, logging, typed get/set, the exchange buffers, status
+Why a mixin over each version's Co-Simulation component class (``FMUComponent``,
+``FMU3Component``, ``FMU1Component``): everything but the step is the same as for a
+Co-Simulation FMU (loading, logging, typed get/set, the exchange buffers, status
 checks, errors carrying the FMU's log), so recording, checks, run folders and batches need no
 second path.  Only ``do_step`` differs: instead of ``fmi2DoStep``, CVode (the SUNDIALS build
 fmpy ships, :mod:`fmpy.sundials`) integrates the FMU's states over the communication step.
