@@ -66,7 +66,9 @@ def _stamp_of(fmu: Path) -> list[int]:
 
 
 def _options(options: dict) -> str:
-    """The build's other options (e.g. which FMI versions) as the stamp keeps them."""
+    """The build's other options (e.g. which FMI versions) as the stamp keeps them: "2,3", (2, 3)
+    and "2.0,3" are one build, and no versions given is the exporter's default."""
+    options = {**options, "fmi_versions": list(parse_fmi_versions(options.get("fmi_versions", DEFAULT_FMI_VERSIONS)))}
     return json.dumps(options, sort_keys=True, default=repr)
 
 
@@ -112,8 +114,6 @@ def build_if_stale(models: list[str] | None = None, out_dir: Path = OUT_DIR, pac
     already holds a complete build of the same inputs (``source_hash``) and options: then build
     nothing and return ``[]``."""
     out_dir = Path(out_dir)
-    # "2,3", (2, 3) and "2.0,3" are one build, and no versions given is the exporter's default
-    options["fmi_versions"] = list(parse_fmi_versions(options.get("fmi_versions", DEFAULT_FMI_VERSIONS)))
     digest = source_hash(package_dir)
     if is_fresh(out_dir, digest, models, options):
         return []

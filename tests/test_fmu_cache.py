@@ -107,3 +107,12 @@ def test_the_hash_covers_the_exporter_the_c_layer_and_the_tools(package, tmp_pat
     monkeypatch.setattr(casadi, "__version__", "0.0.0")
     seen.add(source_hash(package, code))
     assert len(seen) == 6, "each change above must give its own hash"
+
+
+def test_the_same_versions_written_otherwise_are_the_same_build(package, tmp_path):
+    """setup.sh asks for --fmi 2,3 as a string, the tests' fixture as a string too, a script may
+    pass (2, 3): one build, so no caller rebuilds another's FMUs; and no versions is (2,)."""
+    from fmus.cache import _options
+
+    assert _options({"fmi_versions": "2,3"}) == _options({"fmi_versions": (2, 3)}) == _options({"fmi_versions": "2.0,3"})
+    assert _options({}) == _options({"fmi_versions": "2"}) != _options({"fmi_versions": "2,3"})
