@@ -32,12 +32,11 @@ FIG5_START = {"q_u": math.pi / 32, "q_a": 0.3}  # Fig. 5's q_u, off the manifold
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory) -> dict[tuple[str, int], Path]:
-    """Every model as FMI 2.0 and FMI 3.0, from one build call."""
-    out = tmp_path_factory.mktemp("fmus")
-    results = build(out_dir=out, fmi_versions=(2, 3))
-    assert [(r.model, r.fmi_version) for r in results] == [(m, v) for m in MODELS for v in (2, 3)]
-    return {(r.model, r.fmi_version): r.path for r in results}
+def fmus(fmu_dir) -> dict[tuple[str, int], Path]:
+    """Every model as FMI 2.0 and FMI 3.0: the session's build (``--fmi 2,3``, as setup.sh writes it)."""
+    paths = {(m, 2): fmu_dir / f"{m}.fmu" for m in MODELS} | {(m, 3): fmu_dir / "fmi3" / f"{m}.fmu" for m in MODELS}
+    assert all(p.is_file() for p in paths.values()), sorted(str(p) for p in paths.values() if not p.is_file())
+    return paths
 
 
 def torque_table(seconds: float) -> np.ndarray:
