@@ -36,7 +36,7 @@ from fmpy.fmi1 import (
 )
 
 from pysim.cosim.errors import ComponentError
-from pysim.cosim.fmu_component import FMI2_ERROR, FMI2_FATAL, FMUComponent, close_instance, extracted_dir
+from pysim.cosim.fmu_component import FMI2_ERROR, FMI2_FATAL, FMUComponent, close_instance, load_library
 
 _EXCHANGE = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
 _DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_char)
@@ -63,13 +63,7 @@ class FMU1Component(FMUComponent):
 
     def instantiate(self) -> None:
         """Load the binary and create the slave with our logger callback."""
-        unzipdir = extracted_dir(self.path)
-        try:
-            self._slave = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(unzipdir), instanceName=self.name,
-                                          modelIdentifier=getattr(self.md, self.md_element).modelIdentifier)
-        except Exception as exc:
-            raise ComponentError(self.name, None, "loading the shared library", FMI2_FATAL, self.log,
-                                 f"{type(exc).__name__}: {exc}") from None
+        load_library(self, FMI2_FATAL)
         callbacks = fmi1CallbackFunctions()
         callbacks.logger = fmi1CallbackLoggerTYPE(self._logger)
         callbacks.allocateMemory = fmi1CallbackAllocateMemoryTYPE(calloc)

@@ -59,7 +59,7 @@ from fmpy.model_description import ModelDescription, ModelVariable, read_model_d
 
 from pysim.cosim.component import Variable
 from pysim.cosim.errors import STATUS_NAMES, ComponentError
-from pysim.cosim.fmu_component import LOG_LINES_KEPT, _untyped, close_instance, extracted_dir, variable_unit
+from pysim.cosim.fmu_component import LOG_LINES_KEPT, _untyped, close_instance, load_library, variable_unit
 
 FMI3_WARNING, FMI3_ERROR, FMI3_FATAL = 1, 3, 4
 NUMERIC_C_TYPES = {"Float32": fmi3Float32, "Float64": fmi3Float64, "Int8": fmi3Int8, "UInt8": fmi3UInt8,
@@ -217,13 +217,7 @@ class FMU3Component:
 
     def instantiate(self) -> None:
         """Load the binary and create the instance (resources/ as a path, the instantiationToken)."""
-        unzipdir = extracted_dir(self.path)
-        try:
-            self._slave = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(unzipdir), instanceName=self.name,
-                                          modelIdentifier=getattr(self.md, self.md_element).modelIdentifier)
-        except Exception as exc:
-            raise ComponentError(self.name, None, "loading the shared library", FMI3_FATAL, self.log,
-                                 f"{type(exc).__name__}: {exc}") from None
+        load_library(self, FMI3_FATAL)
         self._fns = self._slave._functions
         try:
             self._create_instance()

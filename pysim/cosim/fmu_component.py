@@ -198,13 +198,7 @@ class FMUComponent:
 
     def instantiate(self) -> None:
         """Load the binary and create the instance with our logger callback."""
-        unzipdir = extracted_dir(self.path)
-        try:
-            self._slave = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(unzipdir), instanceName=self.name,
-                                          modelIdentifier=getattr(self.md, self.md_element).modelIdentifier)
-        except Exception as exc:
-            raise ComponentError(self.name, None, "loading the shared library", FMI2_FATAL, self.log,
-                                 f"{type(exc).__name__}: {exc}") from None
+        load_library(self, FMI2_FATAL)
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -441,6 +435,19 @@ class FMUComponent:
     def close(self) -> None:
         """Terminate (if the FMU is still in a state that allows it) and free the instance."""
         close_instance(self, self._fns, "fmi2Terminate", "fmi2FreeInstance", FMI2_ERROR, FMI2_FATAL)
+
+
+def load_library(comp: Any, fatal: int) -> None:
+    """Load ``comp``'s shared library through fmpy's class for its version and interface
+    (``comp.fmpy_class``, ``comp.md_element``); a library that will not load is the component's
+    error at status ``fatal``, with what the FMU logged."""
+    unzipdir = extracted_dir(comp.path)
+    try:
+        comp._slave = comp.fmpy_class(guid=comp.md.guid, unzipDirectory=str(unzipdir), instanceName=comp.name,
+                                      modelIdentifier=getattr(comp.md, comp.md_element).modelIdentifier)
+    except Exception as exc:
+        raise ComponentError(comp.name, None, "loading the shared library", fatal, comp.log,
+                             f"{type(exc).__name__}: {exc}") from None
 
 
 def close_instance(comp: Any, fns: Mapping[str, Any], terminate: str, free: str, error: int, fatal: int) -> None:
