@@ -60,7 +60,7 @@ from pysim.cosim.block_component import BlockComponent
 from pysim.cosim.checkpoints import Checkpoints, Flush
 from pysim.cosim.component import order_by_type
 from pysim.cosim.errors import BlockError, ComponentError, RunInterrupted
-from pysim.cosim.spec import ClassSpec, Endpoint, FMUSpec, SystemDescription
+from pysim.cosim.spec import Endpoint, SystemDescription
 from pysim.cosim.trace_buffer import TraceBuffer
 
 PARAMETER_CAUSALITIES = ("parameter", "calculatedParameter")
@@ -119,13 +119,10 @@ class Master:
         self._ticks_done = 0
 
     # ------------------------------------------------------------ set-up
-    def _create(self, name: str, spec: FMUSpec | ClassSpec) -> Any:
-        return spec.create()
-
     def _instantiate(self) -> None:
         sysd = self.system
         for name, spec in sysd.stepped.items():
-            comp = self._create(name, spec)
+            comp = spec.create()
             self.components[name] = comp  # registered first so close() frees a half-built system
             comp.instantiate()
             comp.setup(0.0, sysd.stop_time, spec.initial_values)

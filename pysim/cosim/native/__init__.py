@@ -243,7 +243,7 @@ class NativeLoop:
             comp, code = self.fmus[core.fail_unit], core.fail_function
             function = comp.native_group_names[code - F3_GROUP] if code >= F3_GROUP else FUNCTIONS[code]
             comp.native_failed(core.fail_status, function, core.fail_time)
-            raise RuntimeError(f"native core: {FUNCTIONS[core.fail_function]} failed with status "
+            raise RuntimeError(f"native core: {function} failed with status "
                                f"{core.fail_status} but the component raised nothing")  # pragma: no cover
 
     def _sync(self) -> None:
