@@ -132,6 +132,8 @@ def test_event_mode_through_the_api_is_bit_identical_to_fmpy(c_fmu_dir, native):
     loaded = pysim.load(system({"t3": {"fmu": fmu, "event_mode": True}}))
     reloaded = pysim.load(tomllib.loads(loaded.to_toml()))  # as from the run folder's system.toml
     assert reloaded.fmus["t3"].kind.options == {"event_mode": True}
+    overridden = pysim.load(system({"t3": {"fmu": fmu}}), overrides={"t3.event_mode": True})  # --set t3.event_mode=true
+    assert overridden.fmus["t3"].kind.options == {"event_mode": True}
     result = pysim.simulate(loaded, native=native)
     assert result.status == "completed", result.error
     ref = simulate_fmu(fmu, step_size=H, stop_time=1.0, output_interval=H, output=NUMERIC, use_event_mode=True)

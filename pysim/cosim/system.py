@@ -43,8 +43,8 @@ from pysim.cosim.component import NUMERIC_TYPES, Variable, coerce, protocol_prob
 from pysim.cosim.errors import SystemFileError
 from pysim.cosim.fmu_binary import binary_problems
 from pysim.cosim.fmu_component import interface_of
-from pysim.cosim.fmu_kinds import SOLVER_KEYS, UnsupportedFMU, fmu_kind
 from pysim.cosim.fmu_kinds import TABLE_KEYS as FMU_TABLE_KEYS
+from pysim.cosim.fmu_kinds import UnsupportedFMU, fmu_kind
 from pysim.cosim.plugins import import_target, kwargs_problems, listing
 from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
 from pysim.cosim.starts import assign, hint, parse_starts, written_directly
@@ -292,7 +292,7 @@ class _Builder:
                 else:
                     table["fmu"] = str(value)
                 continue
-            if name in ("interface", *SOLVER_KEYS) and "fmu" in table:
+            if name in FMU_TABLE_KEYS and "fmu" in table:  # how the FMU runs, not one of its variables
                 table[name] = value
                 continue
             roles = table.get("roles", {}) if isinstance(table.get("roles", {}), dict) else {}
