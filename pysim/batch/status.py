@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from pysim.batch.journal import JOURNAL_FILE, JournalError, read_journal
-from pysim.cosim.folder_kind import directory_is_locked
+from pysim.cosim.folder_kind import is_locked
 
 STUDY_JSON = "study.json"
 RESULTS_FILE = "results.parquet"
@@ -53,7 +53,7 @@ def study_status(folder: str | Path) -> dict[str, Any]:
     out: dict[str, Any] = {"kind": "study", "study_file": study_file, "runs": runs, "recorded": len(rows),
                            **{k: counts.get(k, 0) for k in ("completed", "failed", "crashed", "timeout")}}
     out["to_go"] = runs - len(rows) if isinstance(runs, int) else None
-    if directory_is_locked(folder):
+    if is_locked(folder):
         out["status"] = "running"
     elif isinstance(runs, int) and len(rows) >= runs and (folder / RESULTS_FILE).exists():
         out["status"] = "finished"

@@ -85,17 +85,21 @@ def lock_directory(folder: Path) -> int | None:
     return fd
 
 
-def directory_is_locked(folder: Path) -> bool:
-    """Whether a live process holds :func:`lock_directory` on ``folder``."""
+def is_locked(path: Path) -> bool:
+    """Whether a live process holds an exclusive ``flock`` on ``path``, a folder
+    (:func:`lock_directory`) or a file (a run's lock file); a missing path is not locked."""
     try:
-        fd = lock_directory(folder)
+        fd = os.open(path, os.O_RDONLY)
     except OSError:
         return False
-    if fd is None:
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return False
+    except OSError:
         return True
-    fcntl.flock(fd, fcntl.LOCK_UN)
-    os.close(fd)
-    return False
+    finally:
+        os.close(fd)
 
 
 def unlock_directory(fd: int) -> None:

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from pysim.cosim.errors import RunFolderError
-from pysim.cosim.folder_kind import refusal_for_run
+from pysim.cosim.folder_kind import is_locked, refusal_for_run
 
 RUN_FILE = "run.json"
 TRACE_FILE = "trace.csv"
@@ -96,21 +96,6 @@ def _read_run_json(folder: Path) -> dict[str, Any] | None:
     return read_run_record(folder)[0]
 
 
-def _lock_is_free(folder: Path) -> bool:
-    try:
-        fd = os.open(folder / LOCK_FILE, os.O_RDONLY)
-    except OSError:
-        return True
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        return True
-    except OSError:
-        return False
-    finally:
-        os.close(fd)
-
-
 def folder_status(folder: str | Path, _lock_held_by_caller: bool = False) -> dict[str, Any] | None:
     """run.json of a folder with ``status`` corrected: a ``running`` run whose lock is free crashed."""
     folder = Path(folder)
@@ -123,7 +108,7 @@ def folder_status(folder: str | Path, _lock_held_by_caller: bool = False) -> dic
         if traces:
             return {"status": "unknown", "error": f"{', '.join(traces)} without run.json (written by another tool?)"}
         return None
-    if info.get("status") == "running" and (_lock_held_by_caller or _lock_is_free(folder)):
+    if info.get("status") == "running" and (_lock_held_by_caller or not is_locked(folder / LOCK_FILE)):
         info = dict(info, status="crashed",
                     error=f"the process (pid {info.get('pid')} on {info.get('host')}) died without finishing the run; "
                           "the trace holds what was flushed before (at most ~1 s of simulated time is lost)")
