@@ -45,10 +45,9 @@ from pysim.batch.results import write_results, write_trace
 from pysim.batch.sampling import Case, make_cases
 from pysim.batch.study import Study, StudyError, import_callable, parse_study
 from pysim.batch.worker import WorkerProcess, WorkerStartError
-from pysim.cosim.folder_kind import lock_directory, unlock_directory
+from pysim.cosim.folder_kind import STUDY_JSON, lock_directory, unlock_directory
 
 EXIT_OK, EXIT_SOME_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
-STUDY_JSON = "study.json"
 
 
 @dataclass

@@ -25,9 +25,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from pysim.cosim.folder_kind import STUDY_MARKERS
+from pysim.cosim.folder_kind import JOURNAL_FILE
 
-JOURNAL_FILE = STUDY_MARKERS[0]
 FORMAT = 1
 
 

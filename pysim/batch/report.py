@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from pysim.batch.results import RESULTS_FILE
 from pysim.batch.study import Study
+from pysim.cosim.folder_kind import RESULTS_FILE
 
 REPORT_FILE = "report.png"
 

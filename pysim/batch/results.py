@@ -20,8 +20,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pysim.batch.study import Study
+from pysim.cosim.folder_kind import RESULTS_FILE
 
-RESULTS_FILE = "results.parquet"
 TRACES_DIR = "traces"
 FIXED = ("run", "seed")
 STATUS = ("status", "error", "wall_s")

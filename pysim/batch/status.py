@@ -15,11 +15,8 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from pysim.batch.journal import JOURNAL_FILE, JournalError, read_journal
-from pysim.cosim.folder_kind import is_locked
-
-STUDY_JSON = "study.json"
-RESULTS_FILE = "results.parquet"
+from pysim.batch.journal import JournalError, read_journal
+from pysim.cosim.folder_kind import JOURNAL_FILE, RESULTS_FILE, STUDY_JSON, is_locked
 
 
 def _study_json(folder: Path) -> tuple[dict[str, Any], str | None]:
@@ -45,8 +42,6 @@ def study_status(folder: str | Path) -> dict[str, Any]:
             head, rows, _ = read_journal(journal)
         except (JournalError, OSError) as exc:
             problem = str(exc)
-    elif info:
-        rows = {}
     runs = info.get("runs") or head.get("runs")
     study_file = info.get("study_file") or head.get("study_file")
     counts = Counter(str(r.get("status")) for r in rows.values())

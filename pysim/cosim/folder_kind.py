@@ -19,7 +19,8 @@ import os
 from pathlib import Path
 
 RUN_MARKERS = ("run.json", "trace.csv", "trace.parquet", "trace.parquet.parts")
-STUDY_MARKERS = ("journal.jsonl", "study.json", "results.parquet")
+JOURNAL_FILE, STUDY_JSON, RESULTS_FILE = "journal.jsonl", "study.json", "results.parquet"  # a study's records
+STUDY_MARKERS = (JOURNAL_FILE, STUDY_JSON, RESULTS_FILE)
 RUN, STUDY, MIXED = "run", "study", "mixed"
 
 
