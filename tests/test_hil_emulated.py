@@ -158,7 +158,9 @@ def test_reboot_is_a_named_error(emulated_firmware, fmu_dir, tmp_path):
 
 @realtime(stall_ms=10)
 def test_stall_trips_the_device_watchdog_and_the_host_timeout(emulated_firmware, fmu_dir, tmp_path):
-    """The device stops sending 0.5 s into the run (host -> device still works). The host's link
+    """The device stops sending 0.8 s into the run (host -> device still works), where the hip's
+    setpoint is about 575 counts, far from legs straight (512; near 0.5 s it crosses 512, and a
+    watchdog writing 512 over a 512 writes nothing). The host's link
     timeout is set to 15 periods here so that the firmware's watchdog (5 periods) acts first: the
     servo receives legs straight at least 10 ms after the last setpoint and before the host's own
     MODE SAFE arrives, from the firmware alone; then the host ends the run with the named error.
@@ -170,14 +172,14 @@ def test_stall_trips_the_device_watchdog_and_the_host_timeout(emulated_firmware,
     watchdog then has nothing to write) is repeated, up to 3 runs; a watchdog that acted early
     would write 512 early in every run, and fail that way."""
     for attempt in range(3):
-        result, out = hil(tmp_path, 3.0, f"stall{attempt}", {"stall_after": 0.5, "log_frames": True},
+        result, out = hil(tmp_path, 3.0, f"stall{attempt}", {"stall_after": 0.8, "log_frames": True},
                           {"max_consecutive_misses": 20, "link_timeout": 0.03})
         assert result.status == "failed" and "link lost: no " in result.error and "the device is stalled" in result.error
         assert "tick 2000 us, watchdog 5 ticks" in result.error  # the release build
         t = read(out, "timing.json")
         since = t["link_lost"].get("ms_since_last_frame", t["link_lost"]["ms_since_last_byte"])
         assert t["link_lost"]["cause"] == "silent" and 30.0 <= since < 40.0
-        assert 0.49 < result.time[-1] < 0.6
+        assert 0.79 < result.time[-1] < 0.9
         log = (out / "emulator.log").read_text()
         stall = fault_time(log, "stall")
         host = [(float(t), int(n)) for t, n in re.findall(r"^t=([0-9.]+) HOST frame of (\d+) bytes", log, re.M)]
