@@ -1,4 +1,4 @@
-"""Command line: ``python -m pysim run|check|status|batch``.
+"""Command line: ``python -m pysim run|check|status|batch|export-ssp``.
 
 Why a thin layer: everything a run does lives in :mod:`pysim.api` (load, simulate, the run
 folder); the CLI only adds what a person at a terminal needs: string overrides, a progress
@@ -50,7 +50,8 @@ EXIT_FAILED, EXIT_INVALID = 1, 2
 TraceFormat = Literal["csv", "parquet", "none"]
 PROGRESS_MIN_TICKS = 2500  # ~5 s of simulated time at 2 ms: below that a bar is just noise
 
-ScenarioArg = Annotated[Path, typer.Argument(help="System description (TOML), e.g. scenarios/fig5_injection.toml.")]
+ScenarioArg = Annotated[Path, typer.Argument(help="System description (TOML, or an SSP: .ssp archive, its folder), "
+                                             "e.g. scenarios/fig5_injection.toml.")]
 SetOpt = Annotated[
     list[str] | None,
     typer.Option("--set", "-s", help="Override before validation, e.g. --set plant.b_u=0.001 (repeatable; "
@@ -170,6 +171,39 @@ def run(
         f"{rtf:.1f}x real time -> {out_dir}")
     if result.status != "completed":
         raise typer.Exit(EXIT_FAILED)
+
+
+@app.command("export-ssp")
+def export_ssp(
+    scenario: ScenarioArg,
+    out: Annotated[Path, typer.Argument(help="The SSP archive to write, e.g. plant.ssp (replaced if it exists).")],
+    set_: SetOpt = None,
+    fmu: FmuOpt = None,
+    stop_time: StopOpt = None,
+    step: StepOpt = None,
+    strict: Annotated[bool, typer.Option("--strict", help="Refuse (exit 2) when something of the system cannot go "
+                                         "into an SSP (Python blocks and their connections).")] = False,
+) -> None:
+    """Write the FMU part of a system as an SSP 1.0 archive: FMUs, connections, every value set before
+    initialization as the parameter set 'initialValues', the step in an annotation (docs/ssp.md)."""
+    from pysim.cosim.ssp.writer import export_ssp as write
+    from pysim.cosim.ssp.writer import left_out
+
+    system = _load(scenario, set_, stop_time, step, fmu)
+    missing = left_out(system)
+    if missing and strict:
+        _error(f"{scenario}: {len(missing)} part(s) cannot go into an SSP (--strict): " + "; ".join(missing))
+        raise typer.Exit(EXIT_INVALID)
+    try:
+        write(system, out)
+    except (OSError, ValueError) as exc:
+        _error(f"cannot write {out}: {exc}")
+        raise typer.Exit(EXIT_FAILED) from None
+    for line in missing:
+        tell(f"warning: left out of {out.name}: {line}")
+    say(f"wrote {out}: {len(system.fmus)} FMU(s), "
+        f"{sum(1 for c in system.connections if c.src.component in system.fmus and c.dst.component in system.fmus)} "
+        f"connection(s)" + (f"; {len(missing)} part(s) left out (listed above)" if missing else ""))
 
 
 @app.command()

@@ -127,6 +127,11 @@ def load_system(path: str | Path, overrides: Mapping[str, Any] | None = None, st
                 stop_time: float | None = None, fmu_dir: Path | None = None) -> SystemDescription:
     """Read a TOML system file and validate it (see module docstring)."""
     path = Path(path)
+    from pysim.cosim import ssp
+
+    if ssp.is_ssp(path):
+        data, base = ssp.read_ssp(path)
+        return build_system(data, base, str(path), overrides, step, stop_time, fmu_dir)
     try:
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
@@ -144,8 +149,27 @@ def build_system(data: Mapping[str, Any], base_dir: Path, source: str = "<dict>"
                  overrides: Mapping[str, Any] | None = None, step: float | None = None,
                  stop_time: float | None = None, fmu_dir: Path | None = None) -> SystemDescription:
     """Validate an already-parsed description (``base_dir`` anchors relative FMU paths)."""
-    return _Builder(copy.deepcopy(dict(data)), Path(base_dir), source, fmu_dir or default_fmu_dir()).build(
+    data = copy.deepcopy(dict(data))
+    if "include" in data:
+        from pysim.cosim import ssp
+
+        data = ssp.include(data, Path(base_dir), source)
+    return _Builder(data, Path(base_dir), source, fmu_dir or default_fmu_dir()).build(
         dict(overrides or {}), step, stop_time)
+
+
+def split_ref(text: str, names: Sequence[str]) -> tuple[str, str] | None:
+    """``"component.variable"`` -> (component, variable), the longest component name winning:
+    component names may hold dots (an SSP's nested systems flattened: ``Sub.Motor``), variable
+    names too (``body.frame_a.r[1]``)."""
+    best = None
+    for name in names:
+        if text.startswith(name + ".") and len(text) > len(name) + 1 and (best is None or len(name) > len(best)):
+            best = name
+    if best is None:
+        comp, dot, rest = text.partition(".")
+        return (comp, rest) if dot and comp and rest else None
+    return best, text[len(best) + 1:]
 
 
 _md_cache: dict[tuple[Path, int, int], ModelDescription] = {}
@@ -194,8 +218,6 @@ class _Builder:
             self.fail_if_problems()
         structural = []
         for name, table in comps.items():
-            if "." in name:
-                structural.append(f"component name '{name}' must not contain '.'")
             if not isinstance(table, dict):
                 structural.append(f"components.{name} must be a table")
         if structural:
@@ -265,11 +287,11 @@ class _Builder:
         comps = self.data["components"]
         parsed = []
         for key, value in overrides.items():
-            comp, dot, name = str(key).partition(".")
-            if not dot or not comp or not name:
+            ref = split_ref(str(key), list(comps) + ["initial", "analysis", "simulation"])
+            if ref is None:
                 self.problems.append(f"override {key!r} must be named component.name (e.g. plant.b_u)")
                 continue
-            parsed.append((key, comp, name, value))
+            parsed.append((key, *ref, value))
         # "comp.fmu" swaps the FMU (plant swapping); it goes first so that the other
         # overrides of that component are checked against the new FMU.
         for key, comp, name, value in sorted(parsed, key=lambda o: o[2] != "fmu"):
@@ -710,7 +732,7 @@ class _Builder:
         if not isinstance(text, str) or "." not in text:
             self.problems.append(f"{where}: {what} \"component.variable\", got {text!r}")
             return None
-        comp, _, name = text.partition(".")
+        comp, name = split_ref(text, list(self.components)) or text.partition(".")[::2]
         spec = self.components.get(comp)
         if spec is None:
             self.problems.append(f"{where}: no component '{comp}'; components: {listing(self.components)}")

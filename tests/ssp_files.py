@@ -1,0 +1,59 @@
+"""SSP files written by hand for the SSP tests (never by the exporter, whose output they check):
+an SSD text from its parts, and the folder or ``.ssp`` archive around it with the FMUs copied in."""
+
+from __future__ import annotations
+
+import shutil
+import zipfile
+from pathlib import Path
+
+HEAD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+    version="{version}" name="{name}">
+"""
+TAIL = "</ssd:SystemStructureDescription>\n"
+
+
+def connector(name: str, kind: str, unit: str | None = None, kind_type: str = "Real") -> str:
+    unit_attr = f' unit="{unit}"' if unit else ""
+    return f'<ssd:Connector name="{name}" kind="{kind}"><ssc:{kind_type}{unit_attr}/></ssd:Connector>'
+
+
+def ssv(values: dict[str, float | int | bool], name: str = "set") -> str:
+    """An .ssv file's text: Real for floats, Integer for ints, Boolean for bools."""
+    rows = []
+    for k, v in values.items():
+        kind = "Boolean" if isinstance(v, bool) else "Integer" if isinstance(v, int) else "Real"
+        text = ("true" if v else "false") if isinstance(v, bool) else repr(v)
+        rows.append(f'      <ssv:Parameter name="{k}"><ssv:{kind} value="{text}"/></ssv:Parameter>')
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n'
+            '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+            f'version="1.0" name="{name}">\n    <ssv:Parameters>\n' + "\n".join(rows)
+            + "\n    </ssv:Parameters>\n</ssv:ParameterSet>\n")
+
+
+def ssd(body: str, version: str = "1.0", name: str = "handmade") -> str:
+    return HEAD.format(version=version, name=name) + body + TAIL
+
+
+def write_folder(folder: Path, ssd_text: str, fmus: dict[str, Path], files: dict[str, str] | None = None) -> Path:
+    """An unpacked SSP: SystemStructure.ssd, ``fmus`` (archive name -> file) and text ``files``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "SystemStructure.ssd").write_text(ssd_text)
+    for arc, src in fmus.items():
+        (folder / arc).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(src, folder / arc)
+    for arc, text in (files or {}).items():
+        (folder / arc).parent.mkdir(parents=True, exist_ok=True)
+        (folder / arc).write_text(text)
+    return folder
+
+
+def zip_folder(folder: Path, archive: Path) -> Path:
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
+        for p in sorted(folder.rglob("*")):
+            if p.is_file():
+                zf.write(p, p.relative_to(folder).as_posix())
+    return archive
