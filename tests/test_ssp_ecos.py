@@ -1,0 +1,75 @@
+"""Ecos (``ecospy``, a C++ co-simulation engine) reads the SSP this project exports and steps it
+to the same states as this master, at every step, from the TOML file and from its SSP.
+
+The FMU-only chain of benchmarks/bench_ecos.py: Acrobot, ServoPID holding the hip at a fixed
+setpoint, WashoutFilter on both angles.  States (the plant's angles and rates: outputs with no
+direct feedthrough) agree; the outputs that depend directly on an input (the washout's
+``(q - x)/T``, the servo's proportional term) agree only once the master orders feedthrough
+within a tick (issue 17, item 4): that comparison is the strict xfail below, to flip then."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pysim
+from pysim.cosim.ssp.writer import PARAMETER_SET, export_ssp
+
+ecospy = pytest.importorskip("ecospy")
+
+STEP, STOP = 0.002, 6.0
+STATES = ("plant.q_u", "plant.q_a", "plant.dq_u", "plant.dq_a")
+FEEDTHROUGH = ("washout.dq_u", "washout.dq_a", "servo.tau")
+CHAIN = {
+    "simulation": {"step": STEP, "stop_time": STOP},
+    "components": {"plant": {"fmu": "${FMU_DIR}/Acrobot.fmu", "start": {"q_u": 0.3}, "parameters": {"b_u": 0.001}},
+                   "servo": {"fmu": "${FMU_DIR}/ServoPID.fmu", "start": {"q_ref": 0.2}},
+                   "washout": {"fmu": "${FMU_DIR}/WashoutFilter.fmu"}},
+    "connections": [{"from": "plant.q_u", "to": "washout.q_u"}, {"from": "plant.q_a", "to": "washout.q_a"},
+                    {"from": "plant.q_a", "to": "servo.q_meas"}, {"from": "servo.tau", "to": "plant.tau"}],
+}
+
+
+def ecos_trace(ssp: Path, names: tuple[str, ...]) -> np.ndarray:
+    """Ecos's values of ``names`` at t_0 .. t_N, read after every step."""
+    from ecospy import EcosSimulation
+
+    ids = [n.replace(".", "::") for n in names]
+    rows = []
+    with EcosSimulation(step_size=STEP, ssp_path=str(ssp)) as sim:
+        sim.init(parameter_set=PARAMETER_SET)
+        rows.append([sim.get_real(i) for i in ids])
+        for _ in range(round(STOP / STEP)):
+            sim.step()
+            rows.append([sim.get_real(i) for i in ids])
+    return np.array(rows)
+
+
+@pytest.fixture(scope="module")
+def runs(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    system = pysim.load(CHAIN)
+    ssp = tmp_path_factory.mktemp("ecos") / "chain.ssp"
+    assert export_ssp(system, ssp) == []
+    from_toml, from_ssp = pysim.simulate(system), pysim.simulate(pysim.load(ssp))
+    assert from_toml.status == from_ssp.status == "completed"
+    return {"ssp": ssp, "toml": from_toml, "from_ssp": from_ssp, "ecos": ecos_trace(ssp, STATES + FEEDTHROUGH)}
+
+
+@pytest.mark.parametrize("ours", ["toml", "from_ssp"])
+def test_ecos_reads_the_exported_ssp_and_steps_to_the_same_states(runs: dict, ours: str) -> None:
+    result, ecos = runs[ours], runs["ecos"]
+    assert ecos.shape == (result.rows, len(STATES) + len(FEEDTHROUGH))
+    for j, name in enumerate(STATES):
+        mine = result.signal(name)
+        assert np.ptp(mine) > 0.05, name  # a moving signal, not a resting one
+        assert np.max(np.abs(mine - ecos[:, j])) < 1e-12, (name, np.max(np.abs(mine - ecos[:, j])))
+
+
+@pytest.mark.xfail(strict=True, reason="feedthrough ordering (issue 17 item 4, the core developer's): the master records "
+                                       "a direct-feedthrough output with the previous tick's input; Ecos with this tick's")
+def test_ecos_and_this_master_agree_on_the_feedthrough_outputs(runs: dict) -> None:
+    result, ecos = runs["from_ssp"], runs["ecos"]
+    for j, name in enumerate(FEEDTHROUGH, start=len(STATES)):
+        assert np.max(np.abs(result.signal(name) - ecos[:, j])) < 1e-12, name
