@@ -21,12 +21,13 @@ def connector(name: str, kind: str, unit: str | None = None, kind_type: str = "R
     return f'<ssd:Connector name="{name}" kind="{kind}"><ssc:{kind_type}{unit_attr}/></ssd:Connector>'
 
 
-def ssv(values: dict[str, float | int | bool], name: str = "set") -> str:
-    """An .ssv file's text: Real for floats, Integer for ints, Boolean for bools."""
+def ssv(values: dict[str, float | int | bool | str], name: str = "set") -> str:
+    """An .ssv file's text: Real for floats, Integer for ints, Boolean for bools, String for strings."""
     rows = []
     for k, v in values.items():
-        kind = "Boolean" if isinstance(v, bool) else "Integer" if isinstance(v, int) else "Real"
-        text = ("true" if v else "false") if isinstance(v, bool) else repr(v)
+        kind = ("Boolean" if isinstance(v, bool) else "Integer" if isinstance(v, int)
+                else "String" if isinstance(v, str) else "Real")
+        text = ("true" if v else "false") if isinstance(v, bool) else v if isinstance(v, str) else repr(v)
         rows.append(f'      <ssv:Parameter name="{k}"><ssv:{kind} value="{text}"/></ssv:Parameter>')
     return ('<?xml version="1.0" encoding="UTF-8"?>\n'
             '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '

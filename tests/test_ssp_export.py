@@ -122,3 +122,26 @@ def test_cli_runs_the_export_with_the_step_it_carries(chain_toml: Path, tmp_path
                          capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert run.returncode == 0, run.stderr
     assert "completed: 1000 steps" in run.stdout
+
+
+def test_integer_boolean_and_string_values_and_connections_round_trip(tmp_path: Path, c_fmu_dir: Path) -> None:
+    fmu = str(c_fmu_dir / "TypedIO.fmu")
+    data = {"simulation": {"step": 0.1, "stop_time": 1.0},
+            "components": {"a": {"fmu": fmu, "parameters": {"offset": 3, "enabled": True, "mode": "quadratic"},
+                                 "start": {"increment": 2}},
+                           "b": {"fmu": fmu, "parameters": {"enabled": False, "k": 0.5}, "start": {"u": 0.25}}},
+            "connections": [{"from": "a.counter", "to": "b.increment"}, {"from": "a.above", "to": "b.invert"}]}
+    system = pysim.load(data)
+    out = tmp_path / "typed.ssp"
+    assert export_ssp(system, out) == []
+    read_ssd(str(out), validate=True)
+    with zipfile.ZipFile(out) as zf:
+        a_ssv = zf.read("resources/a.ssv").decode()
+    assert '<ssv:Integer value="3"/>' in a_ssv and '<ssv:Boolean value="true"/>' in a_ssv
+    assert '<ssv:String value="quadratic"/>' in a_ssv
+    again = pysim.load(out)
+    assert again.fmus["a"].parameters == {"offset": 3, "enabled": True, "mode": "quadratic"}
+    r1, r2 = pysim.simulate(system), pysim.simulate(again)
+    assert r1.status == r2.status == "completed"
+    assert r1.columns == r2.columns and np.array_equal(r1.data, r2.data)
+    assert np.array_equal(r2.signal("b.increment"), r2.signal("a.counter"))

@@ -62,6 +62,17 @@ def rig_body(extra_system: str = "", extra_connection: str = "", start_time: str
         <ssd:Connectors>
           {connector("angle", "input", "rad")}
         </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="nested">
+                <ssv:Parameters>
+                  <ssv:Parameter name="washout.T"><ssv:Real value="0.03"/></ssv:Parameter>
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
         <ssd:Elements>
           <ssd:Component name="washout" source="resources/WashoutFilter.fmu">
             <ssd:Connectors>
@@ -114,7 +125,8 @@ def test_the_handmade_ssp_loads_as_the_system_it_describes(rig: Path) -> None:
     # the top system's binding (prefix "the plant.", a file name with a space) wins over the component's own
     assert plant.parameters == {"b_u": 0.002, "m_a": 0.2}
     assert plant.start == {"q_u": 0.3}
-    assert system.fmus["bench.io.washout"].parameters == {"T": 0.02}
+    # the nested system's binding ("washout.T", resolved inside 'bench.io') wins over the component's .ssv
+    assert system.fmus["bench.io.washout"].parameters == {"T": 0.03}
     assert system.stop_time == 2.0 and system.step == H and system.n_ticks == 1000
     labels = {c.label for c in system.connections}
     assert "servo.tau -> the plant.tau" in labels
@@ -280,3 +292,28 @@ def test_cli_checks_and_runs_an_ssp_with_set(rig: Path, tmp_path: Path) -> None:
     header = (tmp_path / "out" / "trace.csv").read_text().splitlines()[0]
     assert "the plant.q_u" in header and "bench.io.washout.dq_u" in header
     assert math.isclose(float((tmp_path / "out" / "trace.csv").read_text().splitlines()[-1].split(",")[0]), 1.0)
+
+
+def test_typed_values_from_an_ssv_reach_an_fmu_with_every_fmi_type(tmp_path: Path, c_fmu_dir: Path) -> None:
+    body = f"""  <ssd:System name="typed">
+    <ssd:Elements>
+      <ssd:Component name="typed io" source="resources/TypedIO.fmu">
+        <ssd:Connectors>{connector("y", "output")}{connector("counter", "output", kind_type="Integer")}</ssd:Connectors>
+        <ssd:ParameterBindings><ssd:ParameterBinding source="resources/typed.ssv"/></ssd:ParameterBindings>
+      </ssd:Component>
+    </ssd:Elements>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="1"/>
+"""
+    values = {"offset": 5, "increment": 2, "enabled": True, "mode": "quadratic", "k": 2.0}
+    folder = write_folder(tmp_path / "typed", ssd(body), {"resources/TypedIO.fmu": c_fmu_dir / "TypedIO.fmu"},
+                          {"resources/typed.ssv": ssv(values)})
+    system = pysim.load(folder, step=0.1)
+    spec = system.fmus["typed io"]
+    assert spec.parameters == {"offset": 5, "enabled": True, "mode": "quadratic", "k": 2.0} and spec.start == {"increment": 2}
+    assert [type(spec.parameters[k]) for k in ("offset", "enabled", "mode", "k")] == [int, bool, str, float]
+    result = pysim.simulate(system)
+    assert result.status == "completed", result.error
+    assert np.array_equal(result.signal("typed io.counter"), 5 + 2 * np.arange(11))  # offset + increment per step
+    y = result.signal("typed io.y")
+    assert np.allclose(y[1:] / y[-1], (np.arange(1, 11) / 10) ** 2, rtol=1e-12, atol=0)  # k t^2: quadratic mode

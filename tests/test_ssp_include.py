@@ -100,3 +100,25 @@ def test_the_toml_adds_to_an_ssp_component_but_does_not_redeclare_it(tmp_path: P
     (tmp_path / "bad.toml").write_text('[include]\nssp = "missing.ssp"\n')
     with pytest.raises(SystemFileError, match=r"\[include\] ssp: .*missing.ssp not found"):
         pysim.load(tmp_path / "bad.toml")
+
+
+def test_the_worked_example_of_the_docs_runs_as_it_says(tmp_path: Path, fmu_dir: Path) -> None:
+    """docs/system-format.md#blocks-around-an-ssp: the SSP exported from bench_servo, the TOML as printed there."""
+    import re
+    import subprocess
+    import sys
+
+    text = (ROOT / "docs" / "system-format.md").read_text()
+    section = text[text.index("## Blocks around an SSP"):text.index("## Swapping the plant")]
+    toml = re.search(r"```toml\n(.*?)```", section, re.S).group(1)
+    proc = subprocess.run([sys.executable, "-m", "pysim", "export-ssp", "scenarios/bench_servo.toml",
+                           str(tmp_path / "bench_plant.ssp")], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.count("warning: left out") == 7  # the controller, its five connections, [analysis]
+    (tmp_path / "bench_vnhc.toml").write_text(toml)
+    a = pysim.simulate(pysim.load(tmp_path / "bench_vnhc.toml"))
+    b = pysim.simulate(pysim.load(ROOT / "scenarios" / "bench_servo.toml"))
+    assert a.status == b.status == "completed"
+    assert sorted(a.columns) == sorted(b.columns)
+    assert all(np.array_equal(a.data[:, a.columns.index(c)], b.data[:, b.columns.index(c)]) for c in b.columns)
+    assert a.summary == b.summary
