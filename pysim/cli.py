@@ -187,7 +187,7 @@ def export_ssp(
     """Write the FMU part of a system as an SSP 1.0 archive: FMUs, connections, every value set before
     initialization as the parameter set 'initialValues', the step in an annotation (docs/ssp.md)."""
     from pysim.cosim.ssp.writer import export_ssp as write
-    from pysim.cosim.ssp.writer import left_out
+    from pysim.cosim.ssp.writer import left_out, linear_connections
 
     system = _load(scenario, set_, stop_time, step, fmu)
     missing = left_out(system)
@@ -201,9 +201,11 @@ def export_ssp(
         raise typer.Exit(EXIT_FAILED) from None
     for line in missing:
         tell(f"warning: left out of {out.name}: {line}")
-    say(f"wrote {out}: {len(system.fmus)} FMU(s), "
-        f"{sum(1 for c in system.connections if c.src.component in system.fmus and c.dst.component in system.fmus)} "
-        f"connection(s)" + (f"; {len(missing)} part(s) left out (listed above)" if missing else ""))
+    fmus = system.fmus
+    n = len(linear_connections(system)) + sum(1 for c in system.connections
+                                             if c.src.component in fmus and c.dst.component in fmus)
+    note = f"; {len(missing)} part(s) left out (listed above)" if missing else ""
+    say(f"wrote {out}: {len(fmus)} FMU(s), {n} connection(s){note}")
 
 
 @app.command()

@@ -145,3 +145,23 @@ def test_integer_boolean_and_string_values_and_connections_round_trip(tmp_path: 
     assert r1.status == r2.status == "completed"
     assert r1.columns == r2.columns and np.array_equal(r1.data, r2.data)
     assert np.array_equal(r2.signal("b.increment"), r2.signal("a.counter"))
+
+
+def test_an_ssp_read_in_goes_back_with_its_linear_transformations(tmp_path: Path, fmu_dir: Path) -> None:
+    from tests.test_ssp_import import make_rig
+
+    system = pysim.load(make_rig(tmp_path / "rig", fmu_dir))
+    out = tmp_path / "again.ssp"
+    missing = export_ssp(system, out)
+    # the rad -> deg conversion has lost its units on the way in: it stays a block, listed
+    assert missing == ["block 'ssp:bench.io.washout.q_u' (pysim.cosim.ssp.units:ConnectionTransform)",
+                       "connection the plant.q_u -> ssp:bench.io.washout.q_u.u",
+                       "connection ssp:bench.io.washout.q_u.y -> bench.io.washout.q_u"]
+    read_ssd(str(out), validate=True)
+    with zipfile.ZipFile(out) as zf:
+        text = zf.read("SystemStructure.ssd").decode()
+    assert ('<ssd:Connection startElement="the plant" startConnector="q_a" endElement="servo" endConnector="q_meas">\n'
+            '        <ssc:LinearTransformation factor="2.0" offset="0.5"/>') in text
+    again = pysim.load(out)
+    assert again.blocks["ssp:servo.q_meas"].parameters == system.blocks["ssp:servo.q_meas"].parameters
+    assert again.fmus["the plant"].initial_values == system.fmus["the plant"].initial_values

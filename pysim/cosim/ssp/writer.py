@@ -8,6 +8,7 @@ at initialization.  The communication step goes in an annotation on ssd:DefaultE
 engine's options for an FMU (``interface``, ``rtol``, ...) in an annotation on its component, so
 that ``pysim run OUT.ssp`` repeats the TOML run bit for bit.
 
+A system read from an SSP goes back with its linear transformations on their connections.
 What cannot go in: Python blocks and Python components (an SSP holds FMUs), connections to them,
 ``delay = 1`` and ``convert = true`` connections (SSP has neither); they are listed, and
 :func:`export_ssp` returns that list for the caller to warn about or refuse (``--strict``).
@@ -26,8 +27,8 @@ from typing import Any
 from lxml import etree
 
 from pysim.cosim.fmu_kinds import TABLE_KEYS
-from pysim.cosim.spec import FMUSpec, SystemDescription
-from pysim.cosim.ssp.reader import ANNOTATION_NS, ANNOTATION_TYPE
+from pysim.cosim.spec import Endpoint, FMUSpec, SystemDescription
+from pysim.cosim.ssp.reader import ANNOTATION_NS, ANNOTATION_TYPE, TRANSFORM_BLOCK
 from pysim.cosim.ssp.xml import NS
 
 PARAMETER_SET = "initialValues"
@@ -46,12 +47,35 @@ def _text(value: Any) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
+def linear_connections(system: SystemDescription) -> dict[str, tuple[Endpoint, Endpoint, float, float]]:
+    """The connection blocks of an SSP read in (pysim.cosim.ssp.units.ConnectionTransform) that are one
+    linear transformation between two FMUs, by block name: (source, destination, factor, offset).
+    They go back into the SSP as the ssc:LinearTransformation they came from (the same arithmetic:
+    ``(x*factor + offset - 0.0)/1.0`` is ``factor*x + offset``); a unit conversion cannot (its units
+    are gone), and stays a block."""
+    fmus = system.fmus
+    ends: dict[str, dict[str, Endpoint]] = {}
+    for c in system.connections:
+        if c.dst.component in system.blocks and c.src.component in fmus and not c.delay:
+            ends.setdefault(c.dst.component, {})["src"] = c.src
+        if c.src.component in system.blocks and c.dst.component in fmus and not c.delay:
+            ends.setdefault(c.src.component, {})["dst"] = c.dst
+    out = {}
+    for name, spec in system.blocks.items():
+        stages = spec.parameters.get("stages") if spec.target == TRANSFORM_BLOCK else None
+        if stages and len(stages) == 1 and list(stages[0][2:]) == [0.0, 1.0] and len(ends.get(name, {})) == 2:
+            out[name] = (ends[name]["src"], ends[name]["dst"], float(stages[0][0]), float(stages[0][1]))
+    return out
+
+
 def left_out(system: SystemDescription) -> list[str]:
     """What of ``system`` an SSP cannot hold, one line each."""
-    fmus = system.fmus
+    fmus, carried = system.fmus, linear_connections(system)
     out = [f"{'block' if name in system.blocks else 'Python component'} '{name}' ({spec.title})"
-           for name, spec in system.components.items() if name not in fmus]
+           for name, spec in system.components.items() if name not in fmus and name not in carried]
     for c in system.connections:
+        if c.src.component in carried or c.dst.component in carried:
+            continue
         if c.src.component not in fmus or c.dst.component not in fmus:
             out.append(f"connection {c.label}")
         elif c.delay or c.convert:
@@ -144,13 +168,16 @@ def _ssd(system: SystemDescription, sources: dict[str, str]) -> Any:
             note = _el(notes, "ssc:Annotation", type=ANNOTATION_TYPE)
             etree.SubElement(note, f"{{{ANNOTATION_NS}}}Component", {k: _text(v) for k, v in options.items()},
                              nsmap={"pysim": ANNOTATION_NS})
-    connections = [c for c in system.connections
-                   if c.src.component in system.fmus and c.dst.component in system.fmus and not c.delay and not c.convert]
-    if connections:
+    plain = [(c.src, c.dst, None) for c in system.connections
+             if c.src.component in system.fmus and c.dst.component in system.fmus and not c.delay and not c.convert]
+    linear = [(src, dst, (factor, offset)) for src, dst, factor, offset in linear_connections(system).values()]
+    if plain or linear:
         holder = _el(top, "ssd:Connections")
-        for c in connections:
-            _el(holder, "ssd:Connection", startElement=c.src.component, startConnector=c.src.var,
-                endElement=c.dst.component, endConnector=c.dst.var)
+        for src, dst, transformation in plain + linear:
+            c = _el(holder, "ssd:Connection", startElement=src.component, startConnector=src.var,
+                    endElement=dst.component, endConnector=dst.var)
+            if transformation is not None:
+                _el(c, "ssc:LinearTransformation", factor=_text(transformation[0]), offset=_text(transformation[1]))
     experiment = _el(root, "ssd:DefaultExperiment", startTime="0", stopTime=_text(float(system.stop_time)))
     notes = _el(experiment, "ssd:Annotations")
     note = _el(notes, "ssc:Annotation", type=ANNOTATION_TYPE)
