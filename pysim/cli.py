@@ -202,8 +202,8 @@ def export_ssp(
     for line in missing:
         tell(f"warning: left out of {out.name}: {line}")
     fmus = system.fmus
-    n = len(linear_connections(system)) + sum(1 for c in system.connections
-                                             if c.src.component in fmus and c.dst.component in fmus)
+    n = len(linear_connections(system)) + sum(1 for c in system.connections if c.src.component in fmus
+                                             and c.dst.component in fmus and not c.delay and not c.convert)
     note = f"; {len(missing)} part(s) left out (listed above)" if missing else ""
     say(f"wrote {out}: {len(fmus)} FMU(s), {n} connection(s){note}")
 

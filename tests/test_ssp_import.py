@@ -317,3 +317,12 @@ def test_typed_values_from_an_ssv_reach_an_fmu_with_every_fmi_type(tmp_path: Pat
     assert np.array_equal(result.signal("typed io.counter"), 5 + 2 * np.arange(11))  # offset + increment per step
     y = result.signal("typed io.y")
     assert np.allclose(y[1:] / y[-1], (np.arange(1, 11) / 10) ** 2, rtol=1e-12, atol=0)  # k t^2: quadratic mode
+
+
+def test_an_unknown_element_is_refused_listing_the_systems_elements(tmp_path: Path, fmu_dir: Path) -> None:
+    folder = make_rig(tmp_path / "elem", fmu_dir,
+                      extra_connection='\n      <ssd:Connection startElement="bench" startConnector="angle" '
+                                       'endElement="servo" endConnector="q_meas"/>')
+    with pytest.raises(SystemFileError, match=r"connection startElement 'bench' is not an element of system 'top'; "
+                                              r"elements: bench.io, servo, the plant"):
+        pysim.load(folder)

@@ -75,6 +75,7 @@ class _Element:
     values: list[Value] = field(default_factory=list)
     interface: str | None = None  # implementation="CoSimulation"/"ModelExchange"; None: the engine chooses
     options: dict[str, Any] = field(default_factory=dict)  # engine options (rtol, method, event_mode) from our annotation
+    parent: str | None = None  # the path of the system it is an element of; None for the top system
 
 
 def read_ssp(path: str | Path) -> tuple[dict[str, Any], Path]:
@@ -97,6 +98,7 @@ class _Reader:
         self.elements: dict[str, _Element] = {}  # components and nested systems by path; "" is the top system
         self.edges: list[tuple[tuple[str, str], tuple[str, str], list[Stage], Any]] = []
         self.system_values: list[tuple[str, list[Value]]] = []  # (system path, its bound values), outer first
+        self.top_name = "top"  # the top ssd:System's name, for messages (its path is "")
 
     def fail_if_problems(self) -> None:
         if self.problems:
@@ -129,6 +131,7 @@ class _Reader:
             self._experiment(experiment, data["simulation"])
         for child in root:
             self._refuse_unsupported(child)
+        self.top_name = system.get("name", self.top_name)
         self._system(system, "")
         self.fail_if_problems()
         components = self._components()
@@ -211,7 +214,9 @@ class _Reader:
                         self._system(sub, full)
                     elif name_of(sub) == "ssd:Component":
                         self._component(sub, full)
-                    else:
+                    if full in self.elements:
+                        self.elements[full].parent = path
+                    elif name_of(sub) not in ("ssd:System", "ssd:Component"):
                         self.problems.append(f"{self.at(sub)}: element {name_of(sub)} is not supported; "
                                              "a system's elements may be ssd:Component (an FMU) and ssd:System")
         for child in el:
@@ -275,13 +280,12 @@ class _Reader:
             path = system if element is None else (f"{system}.{element}" if system else element)
             target = self.elements.get(path)
             if target is None or (element is not None and path == system):
-                names = [p.rpartition(".")[2] if system else p for p in self.elements
-                         if p and p.rpartition(".")[0] == system]
+                names = [self._relative(p, system) for p, e in self.elements.items() if e.parent == system]
                 self.problems.append(f"{self.at(c)}: connection {side}Element '{element}' is not an element of system "
-                                     f"'{system or 'top'}'; elements: {listing(names)}")
+                                     f"'{system or self.top_name}'; elements: {listing(names)}")
                 return
             if connector not in target.connectors:
-                self.problems.append(f"{self.at(c)}: '{path or 'the top system'}' has no connector '{connector}'; "
+                self.problems.append(f"{self.at(c)}: '{path or self.top_name}' has no connector '{connector}'; "
                                      f"its connectors: {listing(target.connectors)}")
                 return
             ends.append((path, connector))
@@ -362,20 +366,31 @@ class _Reader:
 
     def _resolve(self, system: str, v: Value) -> tuple[str, str] | None:
         """A system-level binding's ``Element.variable`` name -> (component path, variable)."""
-        inner = [p for p, e in self.elements.items() if not e.is_system and p.startswith(f"{system}." if system else "")]
+        inner = [p for p, e in self.elements.items() if not e.is_system and self._inside(p, system)]
         best = None
         for p in inner:
-            rel = p[len(system) + 1:] if system else p
-            if v.name.startswith(rel + ".") and (best is None or len(p) > len(best)):
+            if v.name.startswith(self._relative(p, system) + ".") and (best is None or len(p) > len(best)):
                 best = p
         if best is None:
-            rels = [p[len(system) + 1:] if system else p for p in inner]
-            self.problems.append(f"{v.where}: parameter '{v.name}' bound on system '{system or 'top'}' names no "
+            rels = [self._relative(p, system) for p in inner]
+            self.problems.append(f"{v.where}: parameter '{v.name}' bound on system '{system or self.top_name}' names no "
                                  f"component: write 'Component.variable' (components: {listing(rels)}), or set a "
                                  "prefix on the binding")
             return None
-        rel = best[len(system) + 1:] if system else best
-        return best, v.name[len(rel) + 1:]
+        return best, v.name[len(self._relative(best, system)) + 1:]
+
+    def _inside(self, path: str, system: str) -> bool:
+        parent = self.elements[path].parent
+        while parent is not None:
+            if parent == system:
+                return True
+            parent = self.elements[parent].parent
+        return False
+
+    @staticmethod
+    def _relative(path: str, system: str) -> str:
+        """An element's name as seen from a system it is inside (paths are built by joining with '.')."""
+        return path[len(system) + 1:] if system else path
 
     def _connections(self) -> tuple[list[dict[str, Any]], list[tuple[str, list[Stage]]]]:
         into: dict[tuple[str, str], list[tuple[tuple[str, str], list[Stage], Any]]] = {}
