@@ -326,3 +326,12 @@ def test_an_unknown_element_is_refused_listing_the_systems_elements(tmp_path: Pa
     with pytest.raises(SystemFileError, match=r"connection startElement 'bench' is not an element of system 'top'; "
                                               r"elements: bench.io, servo, the plant"):
         pysim.load(folder)
+
+
+def test_an_ssp_without_a_stop_time_asks_for_one(tmp_path: Path, fmu_dir: Path) -> None:
+    folder = make_rig(tmp_path / "nostop", fmu_dir)
+    ssd_path = folder / "SystemStructure.ssd"
+    ssd_path.write_text(ssd_path.read_text().replace(' stopTime="2.0"', ""))
+    with pytest.raises(SystemFileError, match=r"gives no stopTime; give one with --stop-time T"):
+        pysim.load(folder)
+    assert pysim.load(folder, stop_time=0.5).n_ticks == 250

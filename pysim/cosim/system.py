@@ -131,6 +131,10 @@ def load_system(path: str | Path, overrides: Mapping[str, Any] | None = None, st
 
     if ssp.is_ssp(path):
         data, base = ssp.read_ssp(path)
+        if stop_time is None and "stop_time" not in data.get("simulation", {}) \
+                and "simulation.stop_time" not in (overrides or {}):
+            raise SystemFileError(str(path), ["the SSP's ssd:DefaultExperiment gives no stopTime; "
+                                              "give one with --stop-time T (pysim.load(..., stop_time=T))"])
         return build_system(data, base, str(path), overrides, step, stop_time, fmu_dir)
     try:
         data = tomllib.loads(path.read_text())
