@@ -335,3 +335,17 @@ def test_an_ssp_without_a_stop_time_asks_for_one(tmp_path: Path, fmu_dir: Path) 
     with pytest.raises(SystemFileError, match=r"gives no stopTime; give one with --stop-time T"):
         pysim.load(folder)
     assert pysim.load(folder, stop_time=0.5).n_ticks == 250
+
+
+def test_an_identity_transformation_runs_exactly_as_the_plain_connection(tmp_path: Path, fmu_dir: Path) -> None:
+    """The block that carries a transformation adds no tick of delay and changes no initialization:
+    in the servo's loop (plant.q_a -> servo -> plant.tau), factor 1 and offset 0 give the plain run's bits."""
+    text = (make_rig(tmp_path / "rig", fmu_dir) / "SystemStructure.ssd").read_text()
+    identity, plain = make_rig(tmp_path / "identity", fmu_dir), make_rig(tmp_path / "plain", fmu_dir)
+    (identity / "SystemStructure.ssd").write_text(text.replace('factor="2.0" offset="0.5"', 'factor="1.0" offset="0.0"'))
+    (plain / "SystemStructure.ssd").write_text(text.replace('<ssc:LinearTransformation factor="2.0" offset="0.5"/>', ""))
+    a, b = pysim.simulate(pysim.load(identity)), pysim.simulate(pysim.load(plain))
+    assert "ssp:servo.q_meas.y" in a.columns and "ssp:servo.q_meas.y" not in b.columns
+    for label in b.columns[1:]:
+        assert np.array_equal(a.signal(label), b.signal(label)), label
+    assert np.ptp(b.signal("servo.tau")) > 0.01
