@@ -349,3 +349,16 @@ def test_an_identity_transformation_runs_exactly_as_the_plain_connection(tmp_pat
     for label in b.columns[1:]:
         assert np.array_equal(a.signal(label), b.signal(label)), label
     assert np.ptp(b.signal("servo.tau")) > 0.01
+
+
+def test_the_run_folder_system_toml_of_an_ssp_run_reruns_it(rig: Path, tmp_path: Path) -> None:
+    system = pysim.load(rig)
+    (tmp_path / "system.toml").write_text(system.to_toml())
+    again = pysim.load(tmp_path / "system.toml")
+    assert sorted(again.components) == sorted(system.components)  # the writer puts small tables inline, first
+    a, b = pysim.simulate(system), pysim.simulate(again)
+    assert sorted(a.columns) == sorted(b.columns)
+    for label in a.columns[1:]:
+        assert np.array_equal(a.signal(label), b.signal(label)), label
+    reloaded = pysim.load(system, overrides={"bench.io.washout.T": 0.05})  # a loaded system re-checked with overrides
+    assert reloaded.fmus["bench.io.washout"].parameters == {"T": 0.05}
