@@ -30,7 +30,8 @@ from pysim.cosim.system import parse_override
 app = typer.Typer(
     name="pysim",
     help="Fixed-step FMI 2.0 co-simulation of FMUs, Python blocks and devices.\n\n"
-    "A run is described by a system TOML file (components, connections; see docs/system-format.md).",
+    "A run is described by a system TOML file (components, connections; see docs/system-format.md) or an SSP "
+    "(.ssp archive or folder; docs/ssp.md).",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
