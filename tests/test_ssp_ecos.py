@@ -73,3 +73,58 @@ def test_ecos_and_this_master_agree_on_the_feedthrough_outputs(runs: dict) -> No
     result, ecos = runs["from_ssp"], runs["ecos"]
     for j, name in enumerate(FEEDTHROUGH, start=len(STATES)):
         assert np.max(np.abs(result.signal(name) - ecos[:, j])) < 1e-12, name
+
+
+HANDMADE_BODY = """  <ssd:System name="servo loop">
+    <ssd:Elements>
+      <ssd:Component name="plant" source="resources/Acrobot.fmu">
+        <ssd:Connectors>{plant}</ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="initialValues">
+                <ssv:Parameters>
+                  <ssv:Parameter name="q_u"><ssv:Real value="0.4"/></ssv:Parameter>
+                  <ssv:Parameter name="b_u"><ssv:Real value="0.002"/></ssv:Parameter>
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="servo" source="resources/ServoPID.fmu">
+        <ssd:Connectors>{servo}</ssd:Connectors>
+        <ssd:ParameterBindings><ssd:ParameterBinding source="resources/servo.ssv"/></ssd:ParameterBindings>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="plant" startConnector="q_a" endElement="servo" endConnector="q_meas">
+        <ssc:LinearTransformation factor="0.5" offset="0.1"/>
+      </ssd:Connection>
+      <ssd:Connection startElement="servo" startConnector="tau" endElement="plant" endConnector="tau"/>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="6"/>
+"""
+
+
+def test_ecos_and_this_master_read_a_handwritten_ssp_with_a_linear_transformation_alike(
+        tmp_path: Path, fmu_dir: Path) -> None:
+    """An independent reader of the same hand-written file: Ecos applies ``value*factor + offset``
+    and the named parameter set; the states agree at every step."""
+    from tests.ssp_files import connector, ssd, ssv, write_folder, zip_folder
+
+    plant = "".join(connector(n, "output") for n in ("q_u", "q_a", "dq_u", "dq_a")) + connector("tau", "input")
+    servo = connector("q_ref", "input") + connector("q_meas", "input") + connector("tau", "output")
+    folder = write_folder(tmp_path / "loop", ssd(HANDMADE_BODY.format(plant=plant, servo=servo)),
+                          {"resources/Acrobot.fmu": fmu_dir / "Acrobot.fmu", "resources/ServoPID.fmu": fmu_dir / "ServoPID.fmu"},
+                          {"resources/servo.ssv": ssv({"q_ref": 0.3, "k_p": 4.0}, name=PARAMETER_SET)})
+    archive = zip_folder(folder, tmp_path / "loop.ssp")
+    ours = pysim.simulate(pysim.load(archive))
+    assert ours.status == "completed", ours.error
+    ecos = ecos_trace(archive, STATES)
+    assert ecos.shape == (ours.rows, len(STATES))
+    for j, name in enumerate(STATES):
+        assert np.ptp(ours.signal(name)) > 0.05, name
+        diff = np.max(np.abs(ours.signal(name) - ecos[:, j]))
+        assert diff < 1e-12, (name, diff)
