@@ -110,6 +110,7 @@ def test_python_blocks_are_listed_and_left_out_or_refused_with_strict(tmp_path: 
     assert not strict_out.exists()
 
 
+@pytest.mark.slow  # 3.4 s on the shared machine: two CLI processes
 def test_cli_runs_the_export_with_the_step_it_carries(chain_toml: Path, tmp_path: Path) -> None:
     out = tmp_path / "chain.ssp"
     proc = subprocess.run([sys.executable, "-m", "pysim", "export-ssp", str(chain_toml), str(out), "--set", "plant.b_u=0.003",
