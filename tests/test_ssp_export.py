@@ -82,8 +82,10 @@ def test_an_fmu_only_system_exports_valid_and_runs_again_bit_for_bit(chain_toml:
     again = pysim.load(out)
     assert again.step == system.step and again.stop_time == system.stop_time
     assert again.fmus["washout"].kind.interface == "ModelExchange"
-    for name, spec in system.fmus.items():
-        assert again.fmus[name].initial_values == spec.initial_values, name
+    for name, spec in system.fmus.items():  # every parameter goes out, the FMU's default where the system set none
+        defaults = {v.name: v.start for v in spec.variables.values() if v.is_parameter}
+        assert again.fmus[name].initial_values == {**defaults, **spec.initial_values}, name
+    assert again.fmus["plant"].parameters["m_u"] == 0.2112 and again.fmus["plant"].parameters["b_u"] == 0.001
     a, b = pysim.simulate(system), pysim.simulate(again)
     assert a.status == b.status == "completed"
     assert a.columns == b.columns
@@ -141,7 +143,7 @@ def test_integer_boolean_and_string_values_and_connections_round_trip(tmp_path: 
     assert '<ssv:Integer value="3"/>' in a_ssv and '<ssv:Boolean value="true"/>' in a_ssv
     assert '<ssv:String value="quadratic"/>' in a_ssv
     again = pysim.load(out)
-    assert again.fmus["a"].parameters == {"offset": 3, "enabled": True, "mode": "quadratic"}
+    assert again.fmus["a"].parameters == {"k": 1.0, "threshold": 1.0, "offset": 3, "enabled": True, "mode": "quadratic"}
     r1, r2 = pysim.simulate(system), pysim.simulate(again)
     assert r1.status == r2.status == "completed"
     assert r1.columns == r2.columns and np.array_equal(r1.data, r2.data)
@@ -165,4 +167,4 @@ def test_an_ssp_read_in_goes_back_with_its_linear_transformations(tmp_path: Path
             '        <ssc:LinearTransformation factor="2.0" offset="0.5"/>') in text
     again = pysim.load(out)
     assert again.blocks["ssp:servo.q_meas"].parameters == system.blocks["ssp:servo.q_meas"].parameters
-    assert again.fmus["the plant"].initial_values == system.fmus["the plant"].initial_values
+    assert again.fmus["the plant"].parameters["b_u"] == 0.002 and again.fmus["the plant"].start == {"q_u": 0.3}

@@ -1,8 +1,9 @@
 """Export the FMU part of a system as an SSP 1.0 archive (``pysim export-ssp``).
 
 What goes in: every FMU (``resources/``), its inputs and outputs as connectors, the connections
-between FMUs, and every value the run sets before initialization (the file's parameters and
-start values, the overrides, what [initial] computed) as one parameter set named
+between FMUs, and every parameter (the FMU's default where the system sets none) and every value
+the run sets before initialization (the file's parameters and start values, the overrides, what
+[initial] computed) as one parameter set named
 :data:`PARAMETER_SET` in one ``.ssv`` per component, as Ecos and OMSimulator apply a named set
 at initialization.  The communication step goes in an annotation on ssd:DefaultExperiment, the
 engine's options for an FMU (``interface``, ``rtol``, ...) in an annotation on its component, so
@@ -186,9 +187,19 @@ def _ssd(system: SystemDescription, sources: dict[str, str]) -> Any:
     return root
 
 
+def exported_values(spec: FMUSpec) -> dict[str, Any]:
+    """Every parameter of the FMU (its own default where the system sets none: the set is the
+    component's whole table, to read and edit in the SSP), then the start values the run sets."""
+    values = {v.name: v.start for v in spec.variables.values()
+              if v.is_parameter and v.start is not None and v.type in SSP_TYPES and "[" not in v.name}
+    values.update(spec.parameters)
+    values.update(spec.start)
+    return values
+
+
 def _ssv(spec: FMUSpec) -> Any | None:
-    """The component's values as an ssv:ParameterSet, or None when it sets none."""
-    values = spec.initial_values
+    """The component's values as an ssv:ParameterSet, or None when it has none."""
+    values = exported_values(spec)
     if not values:
         return None
     pset = etree.Element(f"{{{NS['ssv']}}}ParameterSet", nsmap={"ssv": NS["ssv"]}, version="1.0", name=PARAMETER_SET)
