@@ -16,6 +16,7 @@ from __future__ import annotations
 import io
 import tempfile
 import time
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,9 +41,12 @@ class Payload:
 
 
 def make_payload(study: Study, system: Any) -> Payload:
-    """Read the base system file and its FMUs (done once, in the parent)."""
-    return Payload(study.system.read_text(),
-                   {name: (path.name, path.read_bytes()) for name, path in engine.fmu_paths(system).items()})
+    """Read the base system file and its FMUs (done once, in the parent).  A base system that is an
+    SSP, or includes one, goes as its resolved TOML: the FMUs travel as bytes, the SSP need not."""
+    text = study.system.read_text() if study.system.suffix == ".toml" else None
+    if text is None or "include" in tomllib.loads(text):
+        text = system.to_toml()
+    return Payload(text, {name: (path.name, path.read_bytes()) for name, path in engine.fmu_paths(system).items()})
 
 
 def trace_parquet(result: engine.Result) -> bytes:
@@ -66,7 +70,7 @@ class CaseRunner:
         if payload is not None:
             self._tmp = tempfile.TemporaryDirectory(prefix="pysim-batch-")
             folder = Path(self._tmp.name)
-            self.system_path = folder / study.system.name
+            self.system_path = folder / f"{study.system.stem}.toml"  # an SSP base arrives as its resolved TOML
             self.system_path.write_text(payload.system_text)
             for comp, (name, data) in payload.fmus.items():
                 (folder / f"{comp}-{name}").write_bytes(data)
