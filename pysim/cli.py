@@ -1,4 +1,4 @@
-"""Command line: ``python -m pysim run|check|status|batch``.
+"""Command line: ``python -m pysim run|check|status|batch|export-ssp``.
 
 Why a thin layer: everything a run does lives in :mod:`pysim.api` (load, simulate, the run
 folder); the CLI only adds what a person at a terminal needs: string overrides, a progress
@@ -30,7 +30,8 @@ from pysim.cosim.system import parse_override
 app = typer.Typer(
     name="pysim",
     help="Fixed-step FMI 2.0 co-simulation of FMUs, Python blocks and devices.\n\n"
-    "A run is described by a system TOML file (components, connections; see docs/system-format.md).",
+    "A run is described by a system TOML file (components, connections; see docs/system-format.md) or an SSP "
+    "(.ssp archive or folder; docs/ssp.md).",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -50,7 +51,8 @@ EXIT_FAILED, EXIT_INVALID = 1, 2
 TraceFormat = Literal["csv", "parquet", "none"]
 PROGRESS_MIN_TICKS = 2500  # ~5 s of simulated time at 2 ms: below that a bar is just noise
 
-ScenarioArg = Annotated[Path, typer.Argument(help="System description (TOML), e.g. scenarios/fig5_injection.toml.")]
+ScenarioArg = Annotated[Path, typer.Argument(help="System description (TOML, or an SSP: .ssp archive, its folder), "
+                                             "e.g. scenarios/fig5_injection.toml.")]
 SetOpt = Annotated[
     list[str] | None,
     typer.Option("--set", "-s", help="Override before validation, e.g. --set plant.b_u=0.001 (repeatable; "
@@ -170,6 +172,41 @@ def run(
         f"{rtf:.1f}x real time -> {out_dir}")
     if result.status != "completed":
         raise typer.Exit(EXIT_FAILED)
+
+
+@app.command("export-ssp")
+def export_ssp(
+    scenario: ScenarioArg,
+    out: Annotated[Path, typer.Argument(help="The SSP archive to write, e.g. plant.ssp (replaced if it exists).")],
+    set_: SetOpt = None,
+    fmu: FmuOpt = None,
+    stop_time: StopOpt = None,
+    step: StepOpt = None,
+    strict: Annotated[bool, typer.Option("--strict", help="Refuse (exit 2) when something of the system cannot go "
+                                         "into an SSP (Python blocks and their connections).")] = False,
+) -> None:
+    """Write the FMU part of a system as an SSP 1.0 archive: FMUs, connections, every value set before
+    initialization as the parameter set 'initialValues', the step in an annotation (docs/ssp.md)."""
+    from pysim.cosim.ssp.writer import export_ssp as write
+    from pysim.cosim.ssp.writer import left_out, linear_connections
+
+    system = _load(scenario, set_, stop_time, step, fmu)
+    missing = left_out(system)
+    if missing and strict:
+        _error(f"{scenario}: {len(missing)} part(s) cannot go into an SSP (--strict): " + "; ".join(missing))
+        raise typer.Exit(EXIT_INVALID)
+    try:
+        write(system, out)
+    except (OSError, ValueError) as exc:
+        _error(f"cannot write {out}: {exc}")
+        raise typer.Exit(EXIT_FAILED) from None
+    for line in missing:
+        tell(f"warning: left out of {out.name}: {line}")
+    fmus = system.fmus
+    n = len(linear_connections(system)) + sum(1 for c in system.connections if c.src.component in fmus
+                                             and c.dst.component in fmus and not c.delay and not c.convert)
+    note = f"; {len(missing)} part(s) left out (listed above)" if missing else ""
+    say(f"wrote {out}: {len(fmus)} FMU(s), {n} connection(s){note}")
 
 
 @app.command()
