@@ -36,8 +36,8 @@ from pysim.cosim.ssp.values import Value, bindings
 from pysim.cosim.ssp.xml import VERSIONS, at, name_of, parse, q
 from pysim.cosim.system import model_description, parse_value, unreadable_model_description
 
-ANNOTATION_TYPE = "org.acrobot-cosim.simulation"
-ANNOTATION_NS = "urn:acrobot-cosim:ssp"
+ANNOTATION_TYPE = "org.pysim.simulation"
+ANNOTATION_NS = "urn:pysim:ssp"
 TRANSFORM_BLOCK = "pysim.cosim.ssp.units:ConnectionTransform"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 IGNORED = {"ssd:ElementGeometry", "ssd:SystemGeometry", "ssd:GraphicalElements", "ssd:Annotations",
