@@ -52,7 +52,7 @@ class FMU1Component(FMUComponent):
 
     fmi_version = "1.0"
     _c_types = {"Real": fmi1Real, "Integer": fmi1Integer, "Boolean": ctypes.c_int8}  # fmiBoolean: char
-    native_unit = None  # not in the native core: it calls FMI 2.0 function types (see module docstring)
+    native = False  # not in the native core: it calls FMI 2.0 function types (see module docstring)
     #: the modelDescription element this class runs, fmpy's class that loads its library, the
     #: instantiation function, and the life-cycle functions it calls (role -> FMI 1.0 name, type)
     md_element = "coSimulation"

@@ -166,6 +166,7 @@ class FMU3Component:
     """A named FMI 3.0 Co-Simulation instance (see module docstring)."""
 
     direct_feedthrough = False
+    native = True  # the native core calls its FMI functions (native_unit)
     fmi_version = "3.0"
     #: the modelDescription element this class runs, and fmpy's class that loads its library
     md_element = "coSimulation"
@@ -473,6 +474,11 @@ class FMU3Component:
                 "enter_event_mode": _address(self._fns["fmi3EnterEventMode"]),
                 "update_discrete_states": _address(self._fns["fmi3UpdateDiscreteStates"]),
                 "enter_step_mode": _address(self._fns["fmi3EnterStepMode"]), "groups": self._native_groups}
+
+    def native_advanced(self, t: float) -> None:
+        """The native core stepped this FMU from ``t`` (its last step): the time its error
+        messages name, as :meth:`do_step` keeps it."""
+        self._time = t
 
     def native_failed(self, status: int, function: str, t: float) -> None:
         """Raise the error the Python path raises for ``function`` failing at ``t`` in the C core."""

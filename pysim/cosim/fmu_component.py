@@ -162,6 +162,7 @@ class FMUComponent:
     """A named FMU instance with preallocated exchange buffers (see module docstring)."""
 
     direct_feedthrough = False
+    native = True  # the native core calls its FMI functions (native_unit)
     fmi_version = "2.0"
     _c_types = _C_TYPES  # the C type of each kind's values (FMI 1.0's Boolean is a char)
     #: the modelDescription element this class runs, and fmpy's class that loads its library
@@ -401,6 +402,11 @@ class FMUComponent:
                 "get": {k: addr(self._fns[f"fmi2Get{k}"]) for k in ("Real", "Integer", "Boolean")},
                 "set": {k: addr(self._fns[f"fmi2Set{k}"]) for k in ("Real", "Integer", "Boolean")},
                 "out_start": self._out_start, "outputs": self._native_out, "inputs": self._native_in}
+
+    def native_advanced(self, t: float) -> None:
+        """The native core stepped this FMU from ``t`` (its last step): the time its error
+        messages name, as :meth:`do_step` keeps it."""
+        self._time = t
 
     def native_failed(self, status: int, function: str, t: float) -> None:
         """Raise the error the Python path raises for ``function`` failing at ``t`` in the C core."""

@@ -159,7 +159,7 @@ class ModelExchangeMixin:
     :meth:`_completed_step`."""
 
     md_element = "modelExchange"
-    native_unit = None  # the native core steps it through its Python methods
+    native = False  # stepped through its Python methods (CVode's right-hand side is C, model_exchange.c)
     FN: Mapping[str, str]  # the version layer's FMI function of each role
 
     def __init__(self, name: str, fmu_path: Path, model_description: ModelDescription | None = None,

@@ -58,9 +58,10 @@ import numpy as np
 from pysim.cosim import native as native_core
 from pysim.cosim.block_component import BlockComponent
 from pysim.cosim.checkpoints import Checkpoints, Flush
-from pysim.cosim.component import order_by_type
 from pysim.cosim.errors import BlockError, ComponentError, RunInterrupted
-from pysim.cosim.spec import Endpoint, SystemDescription
+from pysim.cosim.layout import Layout, plan
+from pysim.cosim.schedule import PythonSchedule
+from pysim.cosim.spec import SystemDescription
 from pysim.cosim.trace_buffer import TraceBuffer
 
 PARAMETER_CAUSALITIES = ("parameter", "calculatedParameter")
@@ -105,7 +106,11 @@ def _failure_info(exc: BaseException) -> dict[str, Any] | None:
 
 
 class Master:
-    """Runs a validated :class:`SystemDescription` (see module docstring)."""
+    """Runs a validated :class:`SystemDescription` (see module docstring), whole (:meth:`run`) or
+    in pieces: :meth:`start`, :meth:`advance` as often as wanted, :meth:`finish`.
+
+    The master owns the run's time: ``ticks`` (steps completed, ``t = ticks * h``) and ``rows``
+    (trace rows recorded) change only here, from what its schedule reports."""
 
     def __init__(self, system: SystemDescription, native: bool | None = None) -> None:
         """``native``: run the loop's FMU work in the C core (:mod:`pysim.cosim.native`); None
@@ -115,8 +120,29 @@ class Master:
         self.components: dict[str, Any] = {}  # stepped ones (FMUs, Python components), file order
         self.blocks: dict[str, BlockComponent] = {}  # in evaluation order
         self.model_parameters: dict[str, dict[str, float]] = {}
-        self._rows_done = 0
-        self._ticks_done = 0
+        self.columns = ["time"] + [ep.label for ep in system.recording]
+        self.layout: Layout | None = None
+        self.buffer: TraceBuffer | None = None
+        self.schedule: Any = None
+        self.ticks = 0
+        self.rows = 0
+        self.status = "running"  # until finish(): "completed" | "failed" | "interrupted"
+        self.error: str | None = None
+        self.exception: BaseException | None = None
+        self.failed_component: dict[str, Any] | None = None
+        self.events: list[dict] = []  # the master's own (e.g. the stepwise API's sets), beside the components'
+        self._points: Checkpoints | None = None
+        self._flush: Flush | None = None
+        self._wall = 0.0
+        self._closed = False
+
+    @property
+    def time(self) -> float:
+        return self.ticks * self.system.step
+
+    @property
+    def running(self) -> bool:
+        return self.status == "running"
 
     # ------------------------------------------------------------ set-up
     def _instantiate(self) -> None:
@@ -145,86 +171,16 @@ class Master:
             block.instantiate()
             block.setup(0.0, sysd.stop_time, {})
 
-    def _layout(self) -> None:
-        """Assign every signal a slot in ``s`` and bind every component to its slots."""
-        sysd = self.system
-        driven: dict[tuple[str, str], tuple[Endpoint, int]] = {
-            (c.dst.component, c.dst.var): (c.src, c.delay) for c in sysd.connections}
-        reads: dict[str, list[str]] = {name: [] for name in sysd.stepped}
-
-        def want_read(comp: str, var: str) -> None:
-            if var not in reads[comp]:
-                reads[comp].append(var)
-
-        for c in sysd.connections:
-            if c.src.component in reads:
-                want_read(c.src.component, c.src.var)
-        for ep in sysd.recording:
-            if ep.component in reads and (ep.component, ep.var) not in driven:
-                want_read(ep.component, ep.var)
-
-        slot: dict[tuple[str, str], int] = {}
-        n = 0
-        out_start: dict[str, int] = {}
-        for name, names in reads.items():
-            names[:] = order_by_type(sysd.components[name].variables, names)
-            out_start[name] = n
-            for var in names:
-                slot[(name, var)] = n
-                n += 1
-        for name in sysd.order:
-            out_start[name] = n
-            for port in sysd.blocks[name].outputs:
-                slot[(name, port)] = n
-                n += 1
-        delayed: dict[tuple[str, str], int] = {}
-        delay_src: list[int] = []
-        for c in sysd.connections:
-            key = (c.src.component, c.src.var)
-            if c.delay and key not in delayed:
-                delayed[key] = n
-                delay_src.append(slot[key])
-                n += 1
-        self._delay_start = n - len(delay_src)
-        constants: dict[tuple[str, str], int] = {}
-        const_values: list[float] = []
-        for name in sysd.order:
-            for port, value in sysd.blocks[name].constants.items():
-                constants[(name, port)] = n
-                const_values.append(value)
-                n += 1
-
-        self.s = np.zeros(n)
-        if const_values:
-            self.s[n - len(const_values):] = const_values
-        self._delay_src = np.array(delay_src, dtype=np.intp)
-        self._delay_tmp = np.zeros(len(delay_src))
-
-        def source_slot(comp: str, var: str) -> int:
-            if (comp, var) in constants:
-                return constants[(comp, var)]
-            src, delay = driven[(comp, var)]
-            key = (src.component, src.var)
-            return delayed[key] if delay else slot[key]
-
-        for name, comp in self.components.items():
-            inputs = [v for (c, v) in driven if c == name]
-            comp.bind(self.s, reads[name], out_start[name], inputs, [source_slot(name, v) for v in inputs])
-        for name, block in self.blocks.items():
-            spec = sysd.blocks[name]
-            block.bind(self.s, spec.outputs, out_start[name], spec.inputs, [source_slot(name, p) for p in spec.inputs])
-
-        rec: list[int] = []
-        for ep in sysd.recording:
-            key = (ep.component, ep.var)
-            rec.append(slot[key] if key in slot else source_slot(*key))
-        self._rec_idx = np.array(rec, dtype=np.intp)
-        self.columns = ["time"] + [ep.label for ep in sysd.recording]
+    def _bind(self) -> None:
+        """Lay out the signals and bind every component to its slots."""
+        layout = self.layout = plan(self.system)
+        for name, comp in list(self.components.items()) + list(self.blocks.items()):
+            comp.bind(layout.s, layout.reads[name], layout.out_start[name], layout.inputs[name], layout.in_slots[name])
 
     def _update_delays(self) -> None:
-        if len(self._delay_src):
-            self.s.take(self._delay_src, None, self._delay_tmp, "clip")
-            self.s[self._delay_start:self._delay_start + len(self._delay_tmp)] = self._delay_tmp
+        layout = self.layout
+        if len(layout.delay_src):
+            layout.s[layout.delay_start:layout.delay_start + len(layout.delay_src)] = layout.s[layout.delay_src]
 
     def _initialize(self) -> None:
         """See module docstring: propagation, blocks at t_0, propagation, end of initialization."""
@@ -254,110 +210,121 @@ class Master:
         for c in comps:
             c.write_inputs(t0)
 
+    def _new_schedule(self) -> Any:
+        stepped, blocks = list(self.components.values()), list(self.blocks.values())
+        sysd = self.system
+        if self.native and all(getattr(c, "native", False) for c in stepped):
+            return native_core.NativeSchedule(self.layout, stepped, blocks, sysd.step, sysd.n_ticks)
+        return PythonSchedule(self.layout, stepped, blocks, sysd.step, sysd.n_ticks)
+
     # ------------------------------------------------------------ run
     def run(self, flush: Flush | None = None, progress: Callable[[int, int], None] | None = None,
             progress_every: int = 500, flush_seconds: float = 1.0) -> RunTrace:
         """Simulate.  ``flush(buffer, rows, columns)`` is called every ~``flush_seconds`` of simulated
         time and at the end (also after a failure), so a caller can keep the trace on disk:
         ``buffer[a:b]`` are rows a..b-1 (:class:`TraceBuffer`)."""
+        self.start(flush, progress, progress_every, flush_seconds)
+        self.advance(self.system.n_ticks)
+        return self.finish()
+
+    def start(self, flush: Flush | None = None, progress: Callable[[int, int], None] | None = None,
+              progress_every: int = 500, flush_seconds: float = 1.0) -> None:
+        """Instantiate, lay out, initialize and record row 0 (t_0).  A failure here is the run's:
+        ``status`` says so and :meth:`advance` does nothing."""
         sysd = self.system
-        h, n_ticks = sysd.step, sysd.n_ticks
+        h = sysd.step
         wall_start = wallclock.perf_counter()
-        status, error, exc_kept, failed = "completed", None, None, None
-        buffer: TraceBuffer | None = None
-        interrupted: BaseException | None = None
-        self.columns = ["time"] + [ep.label for ep in sysd.recording]
+        self._flush = flush
         try:
             self._instantiate()
-            self._layout()
-            buffer = TraceBuffer(self.columns, n_ticks + 1, h)
+            self._bind()
+            self.buffer = TraceBuffer(self.columns, sysd.n_ticks + 1, h)
             self._initialize()
-            self.s.take(self._rec_idx, None, buffer.current[0, 1:], "clip")
-            self._rows_done = 1
-            self._loop(buffer, flush, progress, progress_every, max(1, round(flush_seconds / h)))
-        except (ComponentError, BlockError) as exc:
-            status, error, exc_kept, failed = "failed", str(exc), exc, _failure_info(exc)
-        except (KeyboardInterrupt, RunInterrupted) as exc:
-            name = exc.signal_name if isinstance(exc, RunInterrupted) else "SIGINT"
-            status, error, interrupted = "interrupted", f"interrupted by {name} (Ctrl-C or a stop request)", exc
-        except Exception as exc:  # set-up problems (e.g. a block changing its ports)
-            status, error, exc_kept = "failed", f"{type(exc).__name__}: {exc}", exc
+            self.layout.s.take(self.layout.rec_idx, None, self.buffer.current[0, 1:], "clip")
+            self.rows = 1
+            self._points = Checkpoints(sysd.n_ticks, self.buffer, flush, max(1, round(flush_seconds / h)),
+                                       progress, progress_every)
+            self.schedule = self._new_schedule()
+        except BaseException as exc:
+            self._stopped(exc)
         finally:
-            self._close()
-        rows = self._rows_done if buffer is not None else 0
-        wall = wallclock.perf_counter() - wall_start
-        if flush is not None and rows:
-            flush(buffer, rows, self.columns)
-        data = buffer.rows(0, rows) if buffer is not None else np.zeros((0, len(self.columns)))
-        trace = RunTrace(status, self._ticks_done, rows, self.columns, data, wall, self.model_parameters,
-                         self._events(), error, exc_kept, failed)
-        if interrupted is not None:
-            trace.exception = interrupted
-        return trace
+            self._wall += wallclock.perf_counter() - wall_start
 
-    def _close(self) -> None:
+    def advance(self, k_end: int) -> None:
+        """Run ticks up to ``k_end`` (at most ``n_ticks``), stopping at each flush, progress and
+        trace-chunk point.  A failure or an interrupt ends the run (``status``), and the
+        components are freed; the master then only reports."""
+        if not self.running:
+            return
+        k_end = min(k_end, self.system.n_ticks)
+        points, schedule, buffer = self._points, self.schedule, self.buffer
+        wall_start = wallclock.perf_counter()
+        try:
+            k = self.ticks + 1
+            while k <= k_end:
+                stop = min(k_end, points.next)
+                schedule.advance(k, stop, buffer)
+                self.ticks, self.rows = schedule.ticks, schedule.rows
+                if stop >= points.next:
+                    points.reach(stop)
+                k = stop + 1
+            if self.ticks >= self.system.n_ticks:
+                points.finish()
+        except BaseException as exc:
+            self.ticks, self.rows = schedule.ticks, schedule.rows
+            self._stopped(exc)
+        finally:
+            self._wall += wallclock.perf_counter() - wall_start
+
+    def _stopped(self, exc: BaseException) -> None:
+        """The run ends with ``exc``: a failure, an interrupt, or (re-raised) anything else."""
+        if isinstance(exc, (ComponentError, BlockError)):
+            self.status, self.error, self.exception, self.failed_component = "failed", str(exc), exc, _failure_info(exc)
+        elif isinstance(exc, (KeyboardInterrupt, RunInterrupted)):
+            name = exc.signal_name if isinstance(exc, RunInterrupted) else "SIGINT"
+            self.status, self.error, self.exception = "interrupted", f"interrupted by {name} (Ctrl-C or a stop request)", exc
+        elif isinstance(exc, Exception):  # set-up problems (e.g. a block changing its ports)
+            self.status, self.error, self.exception = "failed", f"{type(exc).__name__}: {exc}", exc
+        else:  # pragma: no cover - SystemExit and the like are not the run's to keep
+            self.close()
+            raise exc
+        self.close()
+
+    def finish(self) -> RunTrace:
+        """End the run where it is (completed if every tick ran), free the components, flush the
+        trace a last time and report."""
+        if self.running:
+            self.status = "completed" if self.ticks >= self.system.n_ticks else "stopped"
+        self.close()
+        rows = self.rows if self.buffer is not None else 0
+        if self._flush is not None and rows:
+            self._flush(self.buffer, rows, self.columns)
+        data = self.buffer.rows(0, rows) if self.buffer is not None else np.zeros((0, len(self.columns)))
+        return RunTrace(self.status, self.ticks, rows, self.columns, data, self._wall, self.model_parameters,
+                        self._events(), self.error, self.exception, self.failed_component)
+
+    def close(self) -> None:
+        """Free every component (once; safe after a failure)."""
+        if self._closed:
+            return
+        self._closed = True
         for comp in list(self.components.values()) + list(self.blocks.values()):
             try:
                 comp.close()
             except Exception:  # pragma: no cover - freeing must not hide the real error
                 pass
 
-    def _loop(self, buffer: TraceBuffer, flush: Flush | None, progress: Callable[[int, int], None] | None,
-              progress_every: int, flush_every: int) -> None:
-        """The hot loop; locals are bound up front because attribute lookups dominate at this scale."""
-        points = Checkpoints(self.system.n_ticks, buffer, flush, flush_every, progress, progress_every)
-        if self.native:
-            native_core.NativeLoop(self, buffer).run(points)
-            return
-        sysd = self.system
-        h, n_ticks = sysd.step, sysd.n_ticks
-        take = self.s.take  # bound method with mode "clip": ~5x cheaper than np.take(..., out=) (measured)
-        comps = list(self.components.values())
-        steppers = [c.do_step for c in comps]
-        readers = [c.read_outputs for c in comps]
-        writers = [c.write_inputs for c in comps]
-        blocks = [(b.write_inputs, b.read_outputs) for b in self.blocks.values()]
-        rec_idx = self._rec_idx
-        rec, row0 = buffer.current[:, 1:], buffer.row0
-        has_delays = len(self._delay_src) > 0
-        update_delays = self._update_delays
-        self._ticks_done = 0
-        next_point = points.next
-        t_prev = 0.0
-        for k in range(1, n_ticks + 1):
-            t = k * h
-            dt = t - t_prev
-            for do_step in steppers:
-                do_step(t_prev, dt)
-            self._ticks_done = k
-            if has_delays:
-                update_delays()
-            for read in readers:
-                read(t)
-            for gather, evaluate in blocks:
-                gather(t)
-                evaluate(t)
-            take(rec_idx, None, rec[k - row0], "clip")
-            self._rows_done = k + 1
-            if k < n_ticks:
-                for write in writers:
-                    write(t)
-            if k >= next_point:
-                next_point = points.reach(k)
-                rec, row0 = buffer.current[:, 1:], buffer.row0
-            t_prev = t
-        points.finish()
-
     # ------------------------------------------------------------ outputs
     def _events(self) -> list[dict]:
-        events: list[dict] = []
+        events: list[dict] = list(self.events)
         for name, comp in list(self.blocks.items()) + list(self.components.items()):
             fn = getattr(comp, "events", None)
-            if callable(fn):
-                try:
-                    for e in fn() or []:
-                        events.append({"block": name, **e})
-                except Exception:  # a broken event log must not lose the run
-                    events.append({"block": name, "error": traceback.format_exc(limit=1)})
+            if not callable(fn):
+                continue
+            try:
+                for e in fn() or []:
+                    events.append({"block": name, **e})
+            except Exception:  # a broken event log must not lose the run
+                events.append({"block": name, "error": traceback.format_exc(limit=1)})
         events.sort(key=lambda e: e.get("t", float("inf")))
         return events

@@ -8,11 +8,12 @@ BlockComponent's ``write_inputs``/``read_outputs`` would do, in the same order, 
 buffers, and everything else (initialization, flushing, progress, Python stepped components such
 as the HIL bench) stays in Python.  Two schedules:
 
-* FMUs and Python blocks (or FMUs only): ``pysim_run`` over stretches of ticks up to the next
-  flush, progress or trace-chunk point, one foreign call per stretch; the blocks are called from C
-  through the C API, and without blocks the stretch runs with the GIL released;
-* FMUs and Python stepped components: per tick the phases in file order, consecutive FMUs in
-  one C call per phase, the others through their Python methods.
+``pysim_run`` runs a stretch of ticks (up to the next flush, progress or trace-chunk point, or
+the stepwise API's next stop) in one foreign call; the blocks are called from C through the C
+API, and without blocks the stretch runs with the GIL released.  A system with a stepped
+component the core cannot call (a Python component such as the HIL bench, FMI 1.0, Model
+Exchange: ``native = False``) runs in the Python schedule; a device clocks those runs, and a
+Model Exchange FMU's tick is its CVode integration, so the per-tick calls cost little beside.
 
 The pure-Python loop stays the reference and the fallback: used when the library is not built,
 or when asked for (``PYSIM_NATIVE=0`` or ``pysim.simulate(..., native=False)``).  Build with
@@ -26,13 +27,11 @@ from __future__ import annotations
 import ctypes
 import os
 import subprocess
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pysim.cosim.checkpoints import Checkpoints
 from pysim.cosim.errors import BlockError
 from pysim.cosim.trace_buffer import TraceBuffer
 
@@ -157,22 +156,23 @@ def _addr(obj: Any) -> int:
     return ctypes.addressof(obj)
 
 
-class NativeLoop:
-    """The master's ``_loop`` with the FMU and block work in C (see module docstring).
+class NativeSchedule:
+    """The Python schedule's ticks (:class:`pysim.cosim.schedule.PythonSchedule`) with the FMU
+    and block work in C (see module docstring), for stepped components that all declare
+    ``native = True``.
 
-    Built after :meth:`Master._layout` and initialization (the components are bound, the blocks
-    have had their first evaluation, the buffers exist)."""
+    Built after the components are bound and initialized (the blocks have had their first
+    evaluation); ``advance(k0, k1, buffer)`` is one foreign call."""
 
-    def __init__(self, master: Any, buffer: TraceBuffer) -> None:
+    def __init__(self, layout: Any, fmus: list[Any], blocks: list[Any], h: float, n_ticks: int) -> None:
         self.lib = library()
-        self.master = master
-        self.buffer = buffer
-        comps = list(master.components.values())
-        self.fmus = [c for c in comps if callable(getattr(c, "native_unit", None))]
-        self.others = [c for c in comps if c not in self.fmus]
-        units = (_Unit * max(1, len(self.fmus)))()  # >= 1 entry: without FMUs the spare one stays unused
+        self.fmus = fmus
+        self.h = h
+        self.ticks = 0
+        self.rows = 1  # row 0 is recorded by the master's initialization
+        units = (_Unit * max(1, len(fmus)))()  # >= 1 entry: without FMUs the spare one stays unused
         self._keep: list[Any] = [units]
-        for unit, comp in zip(units, self.fmus, strict=False):
+        for unit, comp in zip(units, fmus, strict=False):
             info = comp.native_unit()
             if info.get("fmi") == 3:
                 self._fill_fmi3(unit, info)
@@ -188,15 +188,15 @@ class NativeLoop:
                 slots = np.ascontiguousarray(slots, dtype=np.int64)
                 self._keep.append(slots)
                 unit.n_in[j], unit.in_vr[j], unit.in_slot[j], unit.in_buf[j] = n, _addr(vr), _addr(slots), _addr(buf)
-        s = master.s
-        delay_src = np.ascontiguousarray(master._delay_src, dtype=np.int64)
-        rec_idx = np.ascontiguousarray(master._rec_idx, dtype=np.int64)
+        s = layout.s
+        delay_src = np.ascontiguousarray(layout.delay_src, dtype=np.int64)
+        rec_idx = np.ascontiguousarray(layout.rec_idx, dtype=np.int64)
         if not s.flags.c_contiguous:
             raise ValueError("the native core needs a C-contiguous float64 signal vector")
         self._keep += [delay_src, rec_idx, s]
-        self.block_names = list(master.blocks)
-        table = (_PyBlock * max(1, len(self.block_names)))()  # >= 1 entry, as units
-        for entry, block in zip(table, master.blocks.values(), strict=False):
+        self.block_names = [b.name for b in blocks]
+        table = (_PyBlock * max(1, len(blocks)))()  # >= 1 entry, as units
+        for entry, block in zip(table, blocks, strict=False):
             step, u, y, slots = block.native_block()
             if not (u.flags.c_contiguous and u.dtype == np.float64):
                 raise ValueError(f"block '{block.name}': the native core needs a C-contiguous float64 input buffer")
@@ -204,14 +204,13 @@ class NativeLoop:
             self._keep.append(slots)
             entry.step, entry.u, entry.y = step, u, y
             entry.u_data, entry.n_in, entry.in_slot = _addr(u), len(u), _addr(slots)
-        self.blocks = _PyBlocks(len(self.block_names), ctypes.addressof(table), -1, 0.0)
+        self.blocks = _PyBlocks(len(blocks), ctypes.addressof(table), -1, 0.0)
         self._keep.append(table)
-        sysd = master.system
-        self.core = _Core(len(self.fmus), ctypes.addressof(units), s.ctypes.data, len(delay_src),
-                          _addr(delay_src), master._delay_start, len(rec_idx), _addr(rec_idx), 0, 0,
-                          len(buffer.columns), sysd.step, sysd.n_ticks, 0, 0, -1, 0, 0, 0.0)
-        self._follow()
+        self.core = _Core(len(fmus), ctypes.addressof(units), s.ctypes.data, len(delay_src),
+                          _addr(delay_src), layout.delay_start, len(rec_idx), _addr(rec_idx), 0, 0,
+                          len(layout.columns), h, n_ticks, 0, 1, -1, 0, 0, 0.0)
         self.ref = ctypes.byref(self.core)
+        self.block_ref = ctypes.byref(self.blocks)
 
     def _fill_fmi3(self, unit: _Unit, info: dict[str, Any]) -> None:
         """An FMI 3.0 unit: its life-cycle functions and one Group3 per typed get/set (see core.h)."""
@@ -228,18 +227,21 @@ class NativeLoop:
         self._keep.append(groups)
         unit.n_groups, unit.groups = len(info["groups"]), ctypes.addressof(groups)
 
-    def _follow(self) -> None:
-        """Point the core at the buffer's current chunk (after a checkpoint may have started one)."""
-        chunk = self.buffer.current
+    def advance(self, k0: int, k1: int, buffer: TraceBuffer) -> None:
+        """Ticks k0..k1 in one call; their rows lie in ``buffer.current`` (the master stops a
+        stretch at a chunk's last row).  A failure is raised as the Python path raises it."""
+        chunk = buffer.current
         if not (chunk.flags.c_contiguous and chunk.dtype == np.float64):  # pragma: no cover - TraceBuffer makes them so
             raise ValueError("the native core needs C-contiguous float64 trace chunks")
-        self.core.data, self.core.row0 = chunk.ctypes.data, self.buffer.row0
-
-    # ------------------------------------------------------------ failures and bookkeeping
-    def _check(self, rc: int) -> None:
-        if rc:
-            core = self.core
+        core = self.core
+        core.data, core.row0 = chunk.ctypes.data, buffer.row0
+        try:
+            rc = self.lib.run(self.ref, k0, k1, self.block_ref)
+        except Exception as exc:  # what BlockComponent.read_outputs does with a block's exception
+            raise BlockError(self.block_names[self.blocks.fail_block], self.blocks.fail_time, exc) from exc
+        finally:  # a block's KeyboardInterrupt too
             self._sync()
+        if rc:
             comp, code = self.fmus[core.fail_unit], core.fail_function
             function = comp.native_group_names[code - F3_GROUP] if code >= F3_GROUP else FUNCTIONS[code]
             comp.native_failed(core.fail_status, function, core.fail_time)
@@ -247,95 +249,11 @@ class NativeLoop:
                                f"{core.fail_status} but the component raised nothing")  # pragma: no cover
 
     def _sync(self) -> None:
-        """The master's counters and each FMU's clock, as the Python path leaves them."""
-        m, core = self.master, self.core
-        m._ticks_done, m._rows_done = max(m._ticks_done, core.ticks_done), max(m._rows_done, core.rows_done)
+        """The counters the master reads, and each FMU told the start of its last step (its clock
+        for error messages, as its own do_step would have set it)."""
+        core = self.core
+        self.ticks, self.rows = core.ticks_done, core.rows_done
         if core.ticks_done and core.fail_unit < 0:  # else native_failed set the failing FMU's clock
-            t_last = (core.ticks_done - 1) * m.system.step
+            t_last = (core.ticks_done - 1) * self.h
             for comp in self.fmus:
-                comp._time = t_last
-
-    # ------------------------------------------------------------ the loops
-    def run(self, points: Checkpoints) -> None:
-        m = self.master
-        m._ticks_done = 0
-        try:
-            if self.others:
-                self._run_mixed(points)
-            else:
-                self._run_stretches(points)
-        finally:
-            self._sync()
-        points.finish()
-
-    def _run_stretches(self, points: Checkpoints) -> None:
-        """FMUs and Python blocks: C runs up to the next checkpoint, calling the blocks itself."""
-        n = self.master.system.n_ticks
-        run, ref, check, blocks = self.lib.run, self.ref, self._check, ctypes.byref(self.blocks)
-        k = 1
-        while k <= n:
-            stop = min(n, points.next)
-            try:
-                rc = run(ref, k, stop, blocks)
-            except Exception as exc:  # what BlockComponent.read_outputs does with a block's exception
-                raise BlockError(self.block_names[self.blocks.fail_block], self.blocks.fail_time, exc) from exc
-            check(rc)
-            k = stop + 1
-            if stop >= points.next:
-                points.reach(stop)
-                self._follow()
-
-    def _run_mixed(self, points: Checkpoints) -> None:
-        """Python stepped components among the FMUs: each phase in file order, consecutive FMUs
-        in one C call, the others through their own methods."""
-        m, lib, ref, check, core = self.master, self.lib, self.ref, self._check, self.core
-        h, n = m.system.step, m.system.n_ticks
-        unit_of = {id(c): i for i, c in enumerate(self.fmus)}
-        segments: list[tuple[int, int] | Any] = []
-        for comp in m.components.values():
-            i = unit_of.get(id(comp))
-            if i is not None and segments and isinstance(segments[-1], tuple):
-                segments[-1] = (segments[-1][0], i + 1)
-            else:
-                segments.append((i, i + 1) if i is not None else comp)
-
-        def phase(c_fn: Any, method: str) -> list[Callable[[int, float, float, float], None]]:
-            """Calls taking (k, t_prev, t, dt), as the Python loop makes them."""
-            calls: list[Callable[[int, float, float, float], None]] = []
-            for seg in segments:
-                if isinstance(seg, tuple):
-                    u0, u1 = seg
-                    calls.append(lambda k, tp, t, dt, u0=u0, u1=u1: check(c_fn(ref, u0, u1, k)))
-                elif method == "do_step":
-                    calls.append(lambda k, tp, t, dt, f=seg.do_step: f(tp, dt))
-                else:
-                    fn = getattr(seg, method)
-                    calls.append(lambda k, tp, t, dt, f=fn: f(t))
-            return calls
-
-        steps, reads, writes = phase(lib.pysim_step, "do_step"), phase(lib.pysim_read, "read_outputs"), \
-            phase(lib.pysim_write, "write_inputs")
-        blocks = [(b.write_inputs, b.read_outputs) for b in m.blocks.values()]
-        next_point = points.next
-        t_prev = 0.0
-        for k in range(1, n + 1):
-            t = k * h
-            dt = t - t_prev
-            for call in steps:
-                call(k, t_prev, t, dt)
-            m._ticks_done = core.ticks_done = k
-            lib.pysim_delays(ref)
-            for call in reads:
-                call(k, t_prev, t, dt)
-            for gather, evaluate in blocks:
-                gather(t)
-                evaluate(t)
-            lib.pysim_record(ref, k)
-            m._rows_done = k + 1
-            if k < n:
-                for call in writes:
-                    call(k, t_prev, t, dt)
-            if k >= next_point:
-                next_point = points.reach(k)
-                self._follow()
-            t_prev = t
+                comp.native_advanced(t_last)
