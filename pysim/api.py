@@ -34,15 +34,12 @@ from pysim.cosim.run_folder import (
     EVENTS_FILE,
     RUN_FILE,
     SUMMARY_FILE,
-    SYSTEM_FILE,
     RunFolder,
-    os_problem,
     write_json_atomic,
-    write_text_atomic,
 )
 from pysim.cosim.spec import ClassSpec, SystemDescription
 from pysim.cosim.system import build_system, load_system
-from pysim.cosim.trace import FILE_NAMES, FORMATS, TraceWriteError, open_writer
+from pysim.cosim.trace import FILE_NAMES, TraceWriteError, open_writer
 from pysim.cosim.trace_buffer import TraceBuffer
 
 System = SystemDescription
@@ -236,50 +233,10 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
     if not isinstance(system, SystemDescription):
         raise TypeError(f"simulate() takes a loaded system, not {type(system).__name__} {system!r:.80}; "
                         "load it first: pysim.simulate(pysim.load(\"path/to/system.toml\"))")
-    if trace not in FORMATS:
-        raise ValueError(f"trace={trace!r}: choose one of {', '.join(FORMATS)}")
-    trace_format = trace
-    folder = RunFolder.claim(out, overwrite) if out is not None else None
-    sink: _TraceSink | None = None
-    ran = False
-    try:
-        if folder is not None:
-            folder.add_files([SYSTEM_FILE])
-            folder.write_run_json({"status": "running", "system": system.source, "ticks_planned": system.n_ticks})
-            write_text_atomic(folder.path / SYSTEM_FILE, system.to_toml())
-            if trace_format != "none":
-                sink = _TraceSink(folder.path, ["time"] + [ep.label for ep in system.recording], trace_format)
-                folder.add_files([sink.path.name])
-                if sink.error is not None:
-                    raise RunFolderError(str(folder.path), str(sink.error.strerror))
-        master = Master(system, native)
-        with _Signals():
-            trace = master.run(sink, progress, progress_every or max(1, system.n_ticks // 200),
-                               flush_seconds=_flush_seconds(system))
-        ran = True
-        if sink is not None:
-            sink.close()  # the trace is complete on disk before run.json says so
-        result = _result(system, trace, folder)
-        result.warnings += _component_warnings(master)
-        if sink is not None:
-            _note_trace_on_disk(result, folder, sink, system.step)
-        result.summary = _summary(system, trace, result)
-        if folder is not None:
-            _write_outputs(system, trace, result, folder, plots, title or Path(system.source).stem, master)
-    except (OSError, RunFolderError) as exc:
-        error = exc if isinstance(exc, RunFolderError) else RunFolderError(str(out), os_problem(exc))
-        if folder is not None and not ran:  # after the run, run.json's own write is what failed
-            _record_folder_failure(system, folder, error)
-        raise error from None
-    finally:
-        if sink is not None:
-            sink.close()
-        if folder is not None:
-            folder.release()
-    if isinstance(trace.exception, (KeyboardInterrupt, RunInterrupted)):
-        trace.exception.result = result  # type: ignore[attr-defined]
-        raise trace.exception
-    return result
+    from pysim.simulation import run_whole  # the stepwise API is built on this module's helpers
+
+    return run_whole(system, out, overwrite=overwrite, plots=plots, title=title, progress=progress,
+                     progress_every=progress_every, trace=trace, native=native)
 
 
 def _record_folder_failure(system: SystemDescription, folder: RunFolder, error: RunFolderError) -> None:

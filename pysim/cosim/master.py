@@ -33,11 +33,14 @@ gathered with ``s.take(index, None, buffer, "clip")``; recording is one more gat
 current preallocated trace chunk.  So the per-tick cost is a fixed number of calls and numpy gathers,
 with no per-tick allocation.
 
-Two loops, one schedule: :meth:`Master._loop` below is the reference; when the native core is
-built, :class:`pysim.cosim.native.NativeLoop` makes the same calls in the same order with the
-FMUs' per-tick work in C (one foreign call per tick, the whole loop in C without Python blocks),
-and both give the same trace bit for bit (tests/test_native.py).  ``PYSIM_NATIVE=0`` or
-``Master(system, native=False)`` selects the reference.
+Two schedules, one order of work (:mod:`pysim.cosim.schedule`): the Python schedule is the
+reference; when the native core is built and every stepped component declares ``native = True``,
+:class:`pysim.cosim.native.NativeSchedule` makes the same calls in the same order with the per-tick
+work in C (one foreign call per stretch of ticks), and both give the same trace bit for bit
+(tests/test_native.py, tests/test_schedules.py).  ``PYSIM_NATIVE=0`` or ``Master(system,
+native=False)`` selects the reference.  Both read the run's :class:`~pysim.cosim.layout.Layout`;
+the master alone decides which ticks run (``advance``), which is what the stepwise API
+(:mod:`pysim.simulation`) drives.
 
 Failures do not raise out of :meth:`Master.run`: they give ``status="failed"`` with the error
 (component, time, log) and the rows so far; an interrupt (Ctrl-C, SIGTERM, SIGHUP) gives
@@ -71,7 +74,7 @@ PARAMETER_CAUSALITIES = ("parameter", "calculatedParameter")
 class RunTrace:
     """What the loop produced; ``data`` holds rows 0..rows-1 (time first)."""
 
-    status: str  # "completed" | "failed" | "interrupted"
+    status: str  # "completed" | "failed" | "interrupted" | "stopped" (a stepwise run closed early)
     ticks: int  # steps completed
     rows: int
     columns: list[str]
@@ -295,6 +298,9 @@ class Master:
         trace a last time and report."""
         if self.running:
             self.status = "completed" if self.ticks >= self.system.n_ticks else "stopped"
+            if self.status == "stopped":
+                self.error = (f"stopped by the caller at t={self.time:.6g} s, before the stop time "
+                              f"{self.system.stop_time:.6g} s")
         self.close()
         rows = self.rows if self.buffer is not None else 0
         if self._flush is not None and rows:
