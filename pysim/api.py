@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from pysim.cosim import plausibility, processors
+from pysim.cosim.component import optional
 from pysim.cosim.errors import RunFolderError, RunInterrupted
 from pysim.cosim.master import Master, RunTrace
 from pysim.cosim.run_folder import (
@@ -276,12 +277,10 @@ def _component_warnings(master: Master) -> list[str]:
     to say is itself a warning, never the run's failure."""
     out = []
     for name, comp in master.components.items():
-        say = getattr(comp, "run_warnings", None)
-        if callable(say):
-            try:
-                out += [f"component '{name}': {w}" for w in say()]
-            except Exception as exc:
-                out.append(f"component '{name}' could not give its warnings: {type(exc).__name__}: {exc}")
+        try:
+            out += [f"component '{name}': {w}" for w in optional(comp, "run_warnings")()]
+        except Exception as exc:
+            out.append(f"component '{name}' could not give its warnings: {type(exc).__name__}: {exc}")
     return out
 
 
@@ -289,8 +288,7 @@ def _flush_seconds(system: SystemDescription) -> float:
     """How often trace.csv is appended: every second, or as often as a component class asks
     (``flush_seconds``): a device-clocked bench needs each flush to fit the idle time between two
     ticks (500 rows of 23 columns took 15 ms, 10 rows 0.12 ms, measured), not one long pause a second."""
-    asked = [getattr(spec.cls, "flush_seconds", None) for spec in system.stepped.values()
-             if isinstance(spec, ClassSpec)]
+    asked = [optional(spec.cls, "flush_seconds") for spec in system.stepped.values() if isinstance(spec, ClassSpec)]
     return min([1.0] + [float(x) for x in asked if isinstance(x, (int, float)) and x > 0])
 
 
@@ -333,14 +331,12 @@ def _write_outputs(system: SystemDescription, trace: RunTrace, result: Result, f
             if plots and result.rows > 1:
                 written += [p.name for p in _figures(system, trace, folder.path, title, result)]
             for name, comp in master.components.items():
-                write = getattr(comp, "write_artifacts", None)
-                if callable(write):
-                    try:
-                        written += [Path(p).name for p in write(folder.path, plots) or []]
-                    except OSError:
-                        raise  # a disk problem is the run's, reported below, not the component's
-                    except Exception as exc:
-                        result.warnings.append(f"component '{name}' could not write its files: {type(exc).__name__}: {exc}")
+                try:
+                    written += [Path(p).name for p in optional(comp, "write_artifacts")(folder.path, plots) or []]
+                except OSError:
+                    raise  # a disk problem is the run's, reported below, not the component's
+                except Exception as exc:
+                    result.warnings.append(f"component '{name}' could not write its files: {type(exc).__name__}: {exc}")
     except OSError as exc:
         if not disk_full:
             result.status, result.error = "failed", f"cannot write the run's files in {folder.path}: {exc.strerror}"

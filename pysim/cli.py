@@ -21,6 +21,7 @@ from typing import Annotated, Any, Literal
 import typer
 
 from pysim.api import load, simulate
+from pysim.cosim.component import optional
 from pysim.cosim.errors import RunFolderError, RunInterrupted, SystemFileError
 from pysim.cosim.folder_kind import MIXED, STUDY, folder_kind, mixed_problem
 from pysim.cosim.run_folder import folder_status
@@ -127,7 +128,8 @@ def run(
     """Simulate a system; write trace.csv (or trace.parquet), system.toml, run.json, events.json, summary.json and plots
     into --out."""
     system = _load(scenario, set_, stop_time, step, fmu)
-    device_clocked = any(isinstance(spec, ClassSpec) for spec in system.stepped.values())
+    device_clocked = any(isinstance(spec, ClassSpec) and optional(spec.cls, "clock") == "device"
+                         for spec in system.stepped.values())
     bar = _Bar(system.n_ticks, eager=device_clocked) if system.n_ticks >= PROGRESS_MIN_TICKS else None
     try:
         result = simulate(system, out_dir, overwrite=overwrite, plots=not no_plots, title=scenario.stem,

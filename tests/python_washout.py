@@ -76,9 +76,6 @@ class PythonWashout:
     def do_step(self, t: float, h: float) -> None:
         self.x = self.u + (self.x - self.u) * math.exp(-h / self.T)
 
-    def reset(self) -> None:
-        self.instantiate()
-
     def close(self) -> None:
         pass
 
@@ -94,3 +91,9 @@ class HalfDone:
 
     def instantiate(self) -> None:
         INSTANTIATED.append(self.name)
+
+
+class SundialWashout(PythonWashout):
+    """Declares a clock the protocol does not know: the loader must name it."""
+
+    clock = "sundial"

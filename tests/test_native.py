@@ -19,6 +19,7 @@ import pytest
 
 import pysim
 from pysim.cosim import native
+from pysim.cosim.component import optional
 from pysim.cosim.fmu_component import FMUComponent
 from pysim.cosim.master import Master
 from pysim.cosim.spec import ClassSpec
@@ -53,7 +54,7 @@ def assert_same(a: pysim.Result, b: pysim.Result) -> None:
 @pytest.mark.parametrize("scenario", [scenario_case(p) for p in SCENARIOS])
 def test_every_scenario_gives_the_same_trace_bit_for_bit(fmu_dir, scenario):
     system = pysim.load(scenario)
-    if any(isinstance(spec, ClassSpec) for spec in system.stepped.values()):
+    if any(isinstance(spec, ClassSpec) and optional(spec.cls, "clock") == "device" for spec in system.stepped.values()):
         # a device's own clock (HIL): no run repeats itself, in either loop, as the device ticks on its
         # own time, not the host's; both loops' HIL runs are tested by the chunk test below
         # and tests/test_hil_*.py, a missing bench by tests/test_hil_bridge.py

@@ -70,6 +70,7 @@ class BenchComponent:
     """``[components.bench] component = "hil.bridge:BenchComponent"`` (see module docstring)."""
 
     direct_feedthrough = False
+    clock = "device"  # do_step waits for the bench's telemetry: the bench clocks the run
     flush_seconds = 0.02  # trace.csv appended every 10 ticks, each flush well inside the idle time between ticks
 
     def __init__(self, name: str, port: str, baud: int = 1_000_000, calibration: dict | None = None,
@@ -454,11 +455,6 @@ class BenchComponent:
         self._values["misses"] = 0
 
     # ------------------------------------------------------------------ the end
-    def reset(self) -> None:
-        self.close()
-        self._fresh()
-        self.instantiate()
-
     def close(self) -> None:
         """Legs straight, then torque off, whatever ended the run; safe to call twice. Ctrl-C and
         SIGTERM are held off meanwhile (at most ~1.3 s), so a second Ctrl-C cannot cut the shutdown."""

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pysim.cosim.component import Variable
+from pysim.cosim.component import ComponentBase, Variable
 from pysim.cosim.errors import BlockError
 
 
@@ -26,7 +26,7 @@ def block_interface(inputs: Sequence[str], outputs: Sequence[str], units: Mappin
     return out
 
 
-class BlockComponent:
+class BlockComponent(ComponentBase):
     """Wraps one block instance built by ``factory()`` (called at instantiate and at reset)."""
 
     direct_feedthrough = True
@@ -116,9 +116,6 @@ class BlockComponent:
     def events(self) -> list[dict]:
         fn = getattr(self.block, "events", None)
         return list(fn() or []) if callable(fn) else []
-
-    def reset(self) -> None:
-        self.instantiate()
 
     def close(self) -> None:
         pass

@@ -1,14 +1,15 @@
-"""The component protocol: the only thing the master talks to.
+"""The component protocol: the only thing the master talks to, all of it declared here.
 
 Why one protocol: an FMU, a Python block, a serial bench and its virtual twin all sit in the
 same place of a co-simulation.  If the master reached into an FMU wrapper's buffers, nothing but
 an FMU could stand there.  So every component declares its variables up front (no I/O, so
 ``pysim check`` can validate wiring without opening a port or loading a library) and then
-follows one life cycle::
+follows one life cycle (:class:`Component`, every method required)::
 
     instantiate()                        load the library / open the port / construct the object
     setup(t0, stop, values)              parameters and start values, enter initialization
-    get(names) / set(values)             set-up path, any type (allocates; never per tick)
+    get(names) / set(values)             set-up path, any type (allocates; never per tick); the
+                                         stepwise API's get/set between ticks too
     bind(signals, outputs, out_start, inputs, in_slots)
                                          from now on: outputs land in signals[out_start:...],
                                          inputs are read from signals[in_slots]
@@ -17,23 +18,40 @@ follows one life cycle::
                                          its next telemetry: the device is the clock)
                  read_outputs(t_k)       values at t_k into the signal vector
                  write_inputs(t_k)       the master's t_k values to the component
-    reset()                              back to the state after instantiate(), for another run
     close()                              free / close; safe to call twice and after a failure
-    events() -> list[dict]               optional decision log
-    flush_seconds: float                 optional class attribute: how often (simulated s) the trace
-                                         is appended, when the default 1 s would pause a real-time
-                                         loop too long (a bench asks for 0.02 s)
+
+and may declare the optional members of :data:`OPTIONAL` (:class:`ComponentBase` has them all,
+with their defaults; a class need not inherit it, the master reads them through
+:func:`optional`)::
+
+    clock = "host" | "device"            "device": the component's own device clocks the run (a
+                                         HIL bench: do_step waits for it), so no two runs repeat
+                                         and the CLI shows progress from the first tick
+    flush_seconds: float | None          how often (simulated s) the trace is appended, when the
+                                         default 1 s would pause a real-time loop too long
+    events() -> list[dict]               a decision log, into events.json
+    run_warnings() -> list[str]          what the component learned only once it closed, added
+                                         to the run's warnings (e.g. a stand-in device whose own
+                                         clock ran late: the machine stalled)
     write_artifacts(out_dir, plots) -> list[Path]
-                                         optional: the component's own files in the run folder
-                                         (e.g. a bench's timing.csv), called after the run ends
-    run_warnings() -> list[str]          optional: what the component learned only once it closed,
-                                         added to the run's warnings (e.g. a stand-in device on
-                                         this machine whose own clock ran late: the machine stalled)
+                                         the component's own files in the run folder (e.g. a
+                                         bench's timing.csv), called after the run ends
+    native = False                       True: the native core calls this component's C functions
+                                         itself, through the three native hooks below (FMI 2.0
+                                         and 3.0 Co-Simulation FMUs); False: its Python methods
+    native_unit() -> dict                (native only) the C functions and buffers, after bind
+    native_failed(status, function, t)   (native only) raise the error the Python path raises
+    native_advanced(t)                   (native only) the core stepped it from t (its clock for
+                                         error messages)
 
 ``direct_feedthrough`` says when the master evaluates a component within a tick.  ``False``
 (FMUs, devices): outputs at t_k depend on the state only; all such components are stepped
 together (Jacobi).  ``True`` (Python blocks): ``write_inputs(t)`` then ``read_outputs(t)``
 computes the outputs from the inputs at the same t, in the declared block order.
+
+There is no ``reset()``: a run creates fresh instances, since fmi2Reset would save 1.5 ms of a
+run's set-up and carry an FMU's state hygiene into every run (docs/performance.md,
+benchmarks/bench_api.py).
 
 Signals are float64 slots of one vector.  Integer and Boolean values travel as exact float64
 numbers (every int32 is exact in a double; FMI 3.0's Int64/UInt64 are exact up to 2**53);
@@ -45,6 +63,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -152,13 +171,44 @@ class Component(Protocol):
 
     def write_inputs(self, t: float) -> None: ...
 
-    def reset(self) -> None: ...
-
     def close(self) -> None: ...
 
 
 PROTOCOL_METHODS = ("instantiate", "setup", "get", "set", "bind", "exit_initialization", "do_step",
-                    "read_outputs", "write_inputs", "reset", "close")
+                    "read_outputs", "write_inputs", "close")
+CLOCKS = ("host", "device")
+
+
+class ComponentBase:
+    """The optional members of the protocol with their defaults (see module docstring): inherit
+    it to see them all in one place, or declare only those you need."""
+
+    clock = "host"
+    flush_seconds: float | None = None
+    native = False
+
+    def events(self) -> list[dict]:
+        return []
+
+    def run_warnings(self) -> list[str]:
+        return []
+
+    def write_artifacts(self, out_dir: Path, plots: bool) -> list[Path]:
+        return []
+
+
+#: every optional member and its default (a bound method of ComponentBase for the hooks)
+OPTIONAL = ("clock", "flush_seconds", "native", "events", "run_warnings", "write_artifacts")
+_DEFAULTS = ComponentBase()
+
+
+def optional(comp: Any, member: str) -> Any:
+    """``comp``'s optional protocol member (an instance or a class), or its default."""
+    if member not in OPTIONAL:
+        raise AttributeError(f"'{member}' is not an optional member of the component protocol; they are: "
+                             f"{', '.join(OPTIONAL)}")
+    value = getattr(comp, member, None)
+    return getattr(_DEFAULTS, member) if value is None else value
 
 
 def protocol_problems(obj: Any) -> list[str]:
@@ -169,6 +219,12 @@ def protocol_problems(obj: Any) -> list[str]:
         problems.append("'variables' must be a mapping name -> pysim.cosim.component.Variable")
     if not isinstance(getattr(obj, "direct_feedthrough", None), bool):
         problems.append("'direct_feedthrough' must be True or False")
+    clock = getattr(obj, "clock", "host")
+    if clock not in CLOCKS:
+        problems.append(f"'clock' must be one of {', '.join(repr(c) for c in CLOCKS)}, got {clock!r}")
+    native = getattr(obj, "native", False)
+    if native is not False:
+        problems.append("'native' must be False for a Python component: the native core calls FMUs only")
     return problems
 
 

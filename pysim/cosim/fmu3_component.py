@@ -57,7 +57,7 @@ from fmpy.fmi3 import (
 )
 from fmpy.model_description import ModelDescription, ModelVariable, read_model_description
 
-from pysim.cosim.component import Variable
+from pysim.cosim.component import ComponentBase, Variable
 from pysim.cosim.errors import STATUS_NAMES, ComponentError
 from pysim.cosim.fmu_component import LOG_LINES_KEPT, _untyped, close_instance, load_library, variable_unit
 
@@ -162,7 +162,7 @@ class _Group:
         self.buf = ctypes.c_void_p(self.view.ctypes.data)
 
 
-class FMU3Component:
+class FMU3Component(ComponentBase):
     """A named FMI 3.0 Co-Simulation instance (see module docstring)."""
 
     direct_feedthrough = False

@@ -49,7 +49,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.model_description import ModelDescription, ModelVariable, read_model_description
 
-from pysim.cosim.component import Variable, order_by_type
+from pysim.cosim.component import ComponentBase, Variable, order_by_type
 from pysim.cosim.errors import STATUS_NAMES, ComponentError
 
 FMI2_WARNING = 1
@@ -158,7 +158,7 @@ def _untyped(fn: Any) -> Any:
 _C_TYPES = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean}
 
 
-class FMUComponent:
+class FMUComponent(ComponentBase):
     """A named FMU instance with preallocated exchange buffers (see module docstring)."""
 
     direct_feedthrough = False

@@ -61,6 +61,7 @@ import numpy as np
 from pysim.cosim import native as native_core
 from pysim.cosim.block_component import BlockComponent
 from pysim.cosim.checkpoints import Checkpoints, Flush
+from pysim.cosim.component import optional
 from pysim.cosim.errors import BlockError, ComponentError, RunInterrupted
 from pysim.cosim.layout import Layout, plan
 from pysim.cosim.schedule import PythonSchedule
@@ -216,7 +217,7 @@ class Master:
     def _new_schedule(self) -> Any:
         stepped, blocks = list(self.components.values()), list(self.blocks.values())
         sysd = self.system
-        if self.native and all(getattr(c, "native", False) for c in stepped):
+        if self.native and all(optional(c, "native") for c in stepped):
             return native_core.NativeSchedule(self.layout, stepped, blocks, sysd.step, sysd.n_ticks)
         return PythonSchedule(self.layout, stepped, blocks, sysd.step, sysd.n_ticks)
 
@@ -324,11 +325,8 @@ class Master:
     def _events(self) -> list[dict]:
         events: list[dict] = list(self.events)
         for name, comp in list(self.blocks.items()) + list(self.components.items()):
-            fn = getattr(comp, "events", None)
-            if not callable(fn):
-                continue
             try:
-                for e in fn() or []:
+                for e in optional(comp, "events")() or []:
                     events.append({"block": name, **e})
             except Exception:  # a broken event log must not lose the run
                 events.append({"block": name, "error": traceback.format_exc(limit=1)})
