@@ -10,6 +10,9 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (b)  fmpy.simulate_fmu(Acrobot.fmu, step 2 ms, output every 2 ms)
   (c)  our master on the three-FMU bench chain (Acrobot + ServoPID + WashoutFilter + Python blocks)
   (a-py), (a0-py), (c-py): the same with the pure-Python loop (PYSIM_NATIVE=0)
+  (c-former), (c-former-py): (c) and (c-py) with the tick's order before feedthrough ordering
+         (every output read right after the step, the blocks, every input set at the end): the
+         cost of the ordering, in the same run (its numbers differ: it is the older coupling)
   (a-gen) (a) with the controller's torque law as CasADi-generated C (controller.generated = true)
   (a0-3), (b-3): (a0) and (b) with an FMI 3.0 Co-Simulation Acrobot (``--fmi3 PATH``), beside
          the FMI 2.0 rows
@@ -43,6 +46,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repo's pa
 import numpy as np
 import typer
 
+from pysim.cosim import feedthrough
 from pysim.cosim import native as native_core
 from pysim.cosim.master import Master
 from pysim.cosim.spec import SystemDescription
@@ -77,6 +81,25 @@ def master_run(system: SystemDescription, native: bool) -> Callable[[], None]:
         trace = Master(system, native=native).run(None)
         if trace.exception is not None:
             raise trace.exception
+
+    return once
+
+
+def former_order(system: SystemDescription) -> feedthrough.TickPlan:
+    """The tick's order before feedthrough ordering (the cost baseline of (c-former))."""
+    stepped = list(system.stepped)
+    return feedthrough.TickPlan(stepped, [("block", b) for b in system.order], stepped)
+
+
+def master_run_former(system: SystemDescription, native: bool) -> Callable[[], None]:
+    run = master_run(system, native)
+
+    def once() -> None:
+        ordered, feedthrough.plan = feedthrough.plan, former_order
+        try:
+            run()
+        finally:
+            feedthrough.plan = ordered
 
     return once
 
@@ -141,6 +164,8 @@ def main(
         ("(a-py)  Python loop, injection", label_a, master_run(sys_a, False)),
         ("(a0-py) Python loop, Acrobot alone", "no blocks", master_run(sys_a0, False)),
         ("(c-py)  Python loop, 3-FMU chain", label_c, master_run(sys_c, False)),
+        (f"(c-former) {loop}, chain, former order", label_c, master_run_former(sys_c, native)),
+        ("(c-former-py) Python, chain, former order", label_c, master_run_former(sys_c, False)),
     ]
     if fmi3 is not None:
         sys_3 = build_system(alone(str(fmi3.resolve())), REPO)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from datetime import UTC, datetime
 
+from .dependencies import dependencies
 from .explicit_ode import ExplicitModel
 from .layout import FmuVariable
 from .units import base_exponents
@@ -122,9 +123,14 @@ def model_description(
     structure = ET.SubElement(root, "ModelStructure")
     outputs = [v for v in exposed if v.causality == "output"]
     if outputs:
+        # The states and inputs each output depends on (FMI 2.0 section 3.3.3; without the
+        # attribute an importer must assume every one, so a master could not order the outputs
+        # that feed through from those that do not).
+        continuous, _ = dependencies(model, variables)
         out_el = ET.SubElement(structure, "Outputs")
         for v in outputs:
-            ET.SubElement(out_el, "Unknown", {"index": str(position[v.name])})
+            deps = sorted(position[n] for n in continuous[v.name])
+            ET.SubElement(out_el, "Unknown", {"index": str(position[v.name]), "dependencies": " ".join(map(str, deps))})
     derivatives = [v for v in exposed if v.derivative_of is not None]
     if derivatives:
         der_el = ET.SubElement(structure, "Derivatives")

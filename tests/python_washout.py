@@ -19,7 +19,8 @@ INSTANTIATED: list[str] = []  # names of instances whose instantiate() ran (the 
 
 
 class PythonWashout:
-    direct_feedthrough = False
+    direct_feedthrough = True  # dq = (q - x)/T, as the FMU twin's ModelStructure says
+    feedthrough = {"dq_u": ("q_u",), "dq_a": ("q_a",)}
 
     def __init__(self, name: str, T: float = 0.01) -> None:
         self.name = name

@@ -114,9 +114,10 @@ def test_integer_and_boolean_connections_between_fmus_and_into_blocks(c_fmu_dir)
     y1, y2 = result.signal("typed.y"), result.signal("second.y")
     above = result.signal("typed.above")
     assert np.array_equal(above, (y1 > 0.5).astype(float))
-    # second reads its outputs at t_k before the master writes it above(t_k): it still holds above(t_{k-1})
-    assert np.allclose(y2[1:], np.where(above[:-1] > 0, -1.0, 1.0) * GAIN * result.time[1:], atol=1e-12)
-    assert above[:-1].any() and not above[:-1].all()  # both signs are exercised
+    # second's y depends on its invert input directly (its ModelStructure), so the master sets it
+    # above(t_k) before reading y at t_k: the same instant, not the tick before
+    assert np.allclose(y2, np.where(above > 0, -1.0, 1.0) * GAIN * result.time, atol=1e-12)
+    assert above.any() and not above.all()  # both signs are exercised
 
 
 def test_string_and_boolean_mismatches_are_refused_clearly(c_fmu_dir):

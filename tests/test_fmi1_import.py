@@ -58,8 +58,11 @@ def test_cli_run_is_bit_identical_to_fmpy_for_every_fmi1_type(c_fmu_dir, tmp_pat
 @pytest.mark.parametrize("native", [True, False])
 def test_fmi1_and_fmi2_fmus_connected_in_one_system(c_fmu_dir, native):
     """TypedIO1.y -> TypedIO (FMI 2.0).u and TypedIO.above -> TypedIO1.invert (a Boolean input, FMI 1.0's
-    char): the FMI 2.0 FMU in the native core, the FMI 1.0 one beside it on the Python path."""
-    data = system({"t1": {"fmu": str(c_fmu_dir / "TypedIO1.fmu")}, "t2": {"fmu": str(c_fmu_dir / "TypedIO.fmu")}},
+    char): the FMI 2.0 FMU in the native core, the FMI 1.0 one beside it on the Python path.  FMI 1.0
+    has no ModelStructure, so every output of t1 would depend on every input (a loop with t2): the
+    system file says that y does not, and t1.above is then read after t2.above is set, at the same t_k."""
+    data = system({"t1": {"fmu": str(c_fmu_dir / "TypedIO1.fmu"), "feedthrough": {"y": []}},
+                   "t2": {"fmu": str(c_fmu_dir / "TypedIO.fmu")}},
                   connections=[{"from": "t1.y", "to": "t2.u"}, {"from": "t2.above", "to": "t1.invert"}])
     result = pysim.simulate(pysim.load(data), native=native)
     assert result.status == "completed", result.error
@@ -67,7 +70,7 @@ def test_fmi1_and_fmi2_fmus_connected_in_one_system(c_fmu_dir, native):
     y1 = result.signal("t1.y")
     assert np.array_equal(y1, GAIN * t)
     above2 = result.signal("t2.above")
-    assert np.array_equal(result.signal("t1.above")[1:], ((GAIN * t[1:] > 1.5) ^ (above2[:-1] == 1)).astype(float))
+    assert np.array_equal(result.signal("t1.above"), ((GAIN * t > 1.5) ^ (above2 == 1)).astype(float))
     assert above2.max() == 1.0 and result.signal("t1.above").min() == 0.0  # both branches of the xor were taken
 
 

@@ -177,7 +177,9 @@ def test_a_failing_or_terminating_step_is_reported_alike_by_both_loops(c_fmu_dir
 @pytest.mark.parametrize("native", [True, False])
 def test_array_elements_connect_to_each_other_and_to_an_fmi2_fmu(c_fmu_dir, native):
     """a.w[2] -> b.v[1], a.M[2,3] -> b.u, b.w[1] -> the FMI 2.0 TypedIO's u, its counter -> b.i_in:
-    each value crosses one communication step (Jacobi), so the closed forms say where each came from."""
+    TypedIO3 declares no dependencies, so each output depends on every input (FMI's rule) and b is
+    read after its inputs are set: a value reaches b's outputs at the same instant; the closed forms
+    say where each came from."""
     data = system({"a": {"fmu": str(c_fmu_dir / "TypedIO3.fmu")},
                    "b": {"fmu": str(c_fmu_dir / "TypedIO3.fmu"), "parameters": {"gain": 4.0}},
                    "f2": {"fmu": str(c_fmu_dir / "TypedIO.fmu")}},
@@ -189,11 +191,11 @@ def test_array_elements_connect_to_each_other_and_to_an_fmi2_fmu(c_fmu_dir, nati
     a_w2 = result.signal("a.w[2]")
     assert np.array_equal(a_w2, 2.0 * 0 + 2 + t)
     b_w1 = result.signal("b.w[1]")
-    assert np.array_equal(b_w1[1:], 4.0 * a_w2[:-1] + 1 + t[1:])  # b's v[1] was a's w[2] of the tick before
+    assert np.array_equal(b_w1, 4.0 * a_w2 + 1 + t)  # b's v[1] is a's w[2] at the same t_k
     assert np.array_equal(result.signal("b.w[2]"), 2 + t)  # v[2], v[3] keep their start values
-    assert np.array_equal(result.signal("b.y64")[1:], SCALE * 4.0 * (result.signal("a.M[2,3]")[:-1] + t[1:]))
-    assert np.array_equal(result.signal("b.o_i32")[1:], -2000000000 + result.signal("b.ticks")[1:]
-                          + result.signal("f2.counter")[:-1])
+    assert np.array_equal(result.signal("b.y64"), SCALE * 4.0 * (result.signal("a.M[2,3]") + t))
+    assert np.array_equal(result.signal("b.o_i32"), -2000000000 + result.signal("b.ticks")
+                          + result.signal("f2.counter"))  # f2's counter depends on no input: read at t_k first
     assert np.array_equal(result.signal("f2.u")[1:], b_w1[1:])  # the master's slot, read by f2 at t_k
 
 
@@ -324,7 +326,9 @@ def _reference_jacobi(fmu3: str, fmu2: str, n: int) -> tuple[np.ndarray, np.ndar
 @pytest.mark.parametrize("native", [True, False])
 def test_third_party_fmi3_and_fmi2_fmus_connected_match_a_jacobi_loop_over_fmpy(third_party, native):
     fmu3, fmu2 = str(third_party / "Oscillator3.fmu"), str(third_party / "Oscillator2.fmu")
-    data = system({"o3": {"fmu": fmu3}, "o2": {"fmu": fmu2}},
+    # pythonfmu's ModelStructure lists no dependencies: by FMI's rule x would depend on force, and the
+    # two would be an algebraic loop; x is a state, so the system file says so
+    data = system({"o3": {"fmu": fmu3, "feedthrough": {"x": []}}, "o2": {"fmu": fmu2, "feedthrough": {"x": []}}},
                   connections=[{"from": "o3.x", "to": "o2.force"}, {"from": "o2.x", "to": "o3.force"}])
     result = pysim.simulate(pysim.load(data), native=native)
     assert result.status == "completed", result.error

@@ -44,10 +44,13 @@ with their defaults; a class need not inherit it, the master reads them through
     native_advanced(t)                   (native only) the core stepped it from t (its clock for
                                          error messages)
 
-``direct_feedthrough`` says when the master evaluates a component within a tick.  ``False``
-(FMUs, devices): outputs at t_k depend on the state only; all such components are stepped
-together (Jacobi).  ``True`` (Python blocks): ``write_inputs(t)`` then ``read_outputs(t)``
-computes the outputs from the inputs at the same t, in the declared block order.
+``direct_feedthrough`` says whether an output depends on an input at the same instant.
+``False`` (a device: its outputs are telemetry): outputs at t_k depend on the state only.
+``True``: ``write_inputs(t)`` then ``read_outputs(t)`` gives outputs from the inputs at the same
+t, every output from every input unless an optional ``feedthrough = {"output": ("input", ...)}``
+says which; the master then orders the tick by it (:mod:`pysim.cosim.feedthrough`, where an FMU's
+ModelStructure and a block's ``feedthrough`` attribute say the same).  Every stepped component
+is stepped together over [t_{k-1}, t_k] (Jacobi) whatever it declares.
 
 There is no ``reset()``: a run creates fresh instances, since fmi2Reset would save 1.5 ms of a
 run's set-up and carry an FMU's state hygiene into every run (docs/performance.md,

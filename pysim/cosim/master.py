@@ -7,19 +7,21 @@ Semantics (the shared contract):
   ``do_step(t_{k-1}, t_k - t_{k-1})`` so their internal clock lands exactly on the tick grid
   (no accumulated ``t += h`` drift; 15000 steps of 2 ms end at exactly 30.0).  This is also
   what ``fmpy.simulate_fmu`` does, so a lone FMU gives bit-identical results in both.
-* Each tick k: (1) read every stepped component's outputs (values at t_k); (2) evaluate the
-  blocks (direct-feedthrough components) in the declared order at t_k; a block's inputs come
-  from stepped outputs at t_k, from blocks earlier in the order, from constants, or - for a
-  ``delay = 1`` connection - from the source's value at t_{k-1}; (3) write every stepped
-  component's inputs from these t_k values, then step them all over [t_k, t_{k+1}].  Coupling
-  between stepped components is therefore Jacobi: each sees the others' outputs at t_k,
-  whatever the order.
+* Each tick k (the plan: :mod:`pysim.cosim.feedthrough`): (1) step every stepped component
+  over [t_{k-1}, t_k] (Jacobi: each with the inputs set at t_{k-1}); (2) read their outputs
+  (values at t_k); (3) in topological order, evaluate each block and, for each stepped
+  component with an output that depends directly on an input (FMU ModelStructure), set its
+  inputs and read its outputs again, so that every output is y(x_k, u_k); a block's inputs come
+  from stepped outputs at t_k, from earlier nodes of the order, from constants, or - for a
+  ``delay = 1`` connection - from the source's value at t_{k-1}; (4) record row k; (5) set the
+  stepped components' inputs for the next step.  A cycle of such dependencies is an algebraic
+  loop, refused at load; ``delay = 1`` cuts it.
 * Initialization: all stepped components enter initialization with their parameters and start
   values set; outputs are propagated between them (one pass per component, so e.g. a washout
-  filter initialises its state from the plant's initial angle instead of 0); the blocks are
-  reset and evaluated at t_0 on these values; their outputs are written to the stepped inputs
-  and propagated again; then initialization ends.  The blocks' evaluation at t_0 *is* tick 0's
-  step (2): they are not evaluated twice at t_0.
+  filter initialises its state from the plant's initial angle instead of 0); tick 0's step (3)
+  runs on these values (the blocks reset and evaluated at t_0); the outputs are written to the
+  stepped inputs and propagated again; then initialization ends.  The blocks' evaluation at t_0
+  *is* tick 0's: they are not evaluated twice at t_0.
 * A delayed input reads, at tick 0, the source's initial value for a stepped output and 0.0
   for a block output (no block has run before t_0).
 * Recording row k holds every recorded signal at t_k (rows 0..N for N steps).  A recorded
@@ -58,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from pysim.cosim import feedthrough
 from pysim.cosim import native as native_core
 from pysim.cosim.block_component import BlockComponent
 from pysim.cosim.checkpoints import Checkpoints, Flush
@@ -126,6 +129,7 @@ class Master:
         self.model_parameters: dict[str, dict[str, float]] = {}
         self.columns = ["time"] + [ep.label for ep in system.recording]
         self.layout: Layout | None = None
+        self.plan: feedthrough.TickPlan | None = None
         self.buffer: TraceBuffer | None = None
         self.schedule: Any = None
         self.ticks = 0
@@ -178,6 +182,7 @@ class Master:
     def _bind(self) -> None:
         """Lay out the signals and bind every component to its slots."""
         layout = self.layout = plan(self.system)
+        self.plan = feedthrough.plan(self.system)
         for name, comp in list(self.components.items()) + list(self.blocks.items()):
             comp.bind(layout.s, layout.reads[name], layout.out_start[name], layout.inputs[name], layout.in_slots[name])
 
@@ -199,9 +204,10 @@ class Master:
                 c.write_inputs(t0)
             for c in comps:
                 c.read_outputs(t0)
-        for block in self.blocks.values():
-            block.write_inputs(t0)
-            block.read_outputs(t0)  # the first evaluation resets the block at t0
+        for kind, name in self.plan.late:  # a tick's topological part, at t0
+            comp = self.blocks[name] if kind == "block" else self.components[name]
+            comp.write_inputs(t0)
+            comp.read_outputs(t0)  # a block's first evaluation resets it at t0
         for _ in range(passes):
             for c in comps:
                 c.write_inputs(t0)
@@ -215,11 +221,10 @@ class Master:
             c.write_inputs(t0)
 
     def _new_schedule(self) -> Any:
-        stepped, blocks = list(self.components.values()), list(self.blocks.values())
         sysd = self.system
-        if self.native and all(optional(c, "native") for c in stepped):
-            return native_core.NativeSchedule(self.layout, stepped, blocks, sysd.step, sysd.n_ticks)
-        return PythonSchedule(self.layout, stepped, blocks, sysd.step, sysd.n_ticks)
+        native = self.native and all(optional(c, "native") for c in self.components.values())
+        kind = native_core.NativeSchedule if native else PythonSchedule
+        return kind(self.layout, self.plan, self.components, self.blocks, sysd.step, sysd.n_ticks)
 
     # ------------------------------------------------------------ run
     def run(self, flush: Flush | None = None, progress: Callable[[int, int], None] | None = None,

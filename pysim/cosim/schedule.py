@@ -17,32 +17,38 @@ goes, so that after a failure in the middle of a stretch the master knows how fa
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
+from pysim.cosim.feedthrough import TickPlan
 from pysim.cosim.layout import Layout
 from pysim.cosim.trace_buffer import TraceBuffer
 
 
 class PythonSchedule:
-    """The reference loop (the master's module docstring has the order of work in a tick)."""
+    """The reference loop (the order of work in a tick: :mod:`pysim.cosim.feedthrough`)."""
 
-    def __init__(self, layout: Layout, stepped: list[Any], blocks: list[Any], h: float, n_ticks: int) -> None:
+    def __init__(self, layout: Layout, plan: TickPlan, stepped: Mapping[str, Any], blocks: Mapping[str, Any],
+                 h: float, n_ticks: int) -> None:
         self.layout, self.h, self.n_ticks = layout, h, n_ticks
-        self.stepped, self.blocks = stepped, blocks
+        self.plan, self.stepped, self.blocks = plan, stepped, blocks
         self.ticks = 0
         self.rows = 1  # row 0 is recorded by the master's initialization
 
     def advance(self, k0: int, k1: int, buffer: TraceBuffer) -> None:
         """Ticks k0..k1; their rows must lie in ``buffer.current`` (the master stops a stretch at a
         chunk's last row).  Locals are bound up front: attribute lookups dominate at this scale."""
-        layout = self.layout
+        layout, plan = self.layout, self.plan
         h, n_ticks = self.h, self.n_ticks
         s = layout.s
         take = s.take  # bound method with mode "clip": ~5x cheaper than np.take(..., out=) (measured)
-        steppers = [c.do_step for c in self.stepped]
-        readers = [c.read_outputs for c in self.stepped]
-        writers = [c.write_inputs for c in self.stepped]
-        blocks = [(b.write_inputs, b.read_outputs) for b in self.blocks]
+        steppers = [c.do_step for c in self.stepped.values()]
+        readers = [self.stepped[name].read_outputs for name in plan.early_reads]
+        ordered = []  # the topological part: gather/evaluate a block, set/read a stepped component
+        for kind, name in plan.late:
+            comp = self.blocks[name] if kind == "block" else self.stepped[name]
+            ordered += [comp.write_inputs, comp.read_outputs]
+        writers = [self.stepped[name].write_inputs for name in plan.final_writes]
         rec_idx, delay_src = layout.rec_idx, layout.delay_src
         d0, d1 = layout.delay_start, layout.delay_start + len(delay_src)
         has_delays = d1 > d0
@@ -58,9 +64,8 @@ class PythonSchedule:
                 s[d0:d1] = s[delay_src]
             for read in readers:
                 read(t)
-            for gather, evaluate in blocks:
-                gather(t)
-                evaluate(t)
+            for call in ordered:
+                call(t)
             take(rec_idx, None, rec[k - row0], "clip")
             self.rows = k + 1
             if k < n_ticks:

@@ -53,6 +53,7 @@ class FMUSpec(_Common):
     parameters: dict[str, Any] = field(default_factory=dict)  # FMU variable names
     start: dict[str, Any] = field(default_factory=dict)  # FMU variable names
     kind: Any = field(default=None, repr=False)  # pysim.cosim.fmu_kinds.FMUKind: version, interface, class
+    feedthrough: dict[str, tuple[str, ...]] = field(default_factory=dict)  # the system file's, over ModelStructure
 
     def create(self) -> Any:
         """A new, not yet instantiated component of the class its FMI version and interface need."""
@@ -225,8 +226,12 @@ class SystemDescription:
                 lines.append(f"        {describe_starts(spec)}")
         if self.initial:
             lines.append(f"initial state of '{self.initial.component}' from {self.initial.target} {self.initial.settings}")
-        lines.append("evaluation order per tick: stepped components read, blocks " + " -> ".join(self.order)
-                     + ", stepped components advanced together (Jacobi)")
+        from pysim.cosim import feedthrough  # it reads these specs
+
+        plan = feedthrough.plan(self)
+        lines.append("per tick: stepped components advanced together (Jacobi); read "
+                     + (", ".join(plan.early_reads) or "(none)") + "; then " + plan.describe()
+                     + "; inputs set for the next step: " + (", ".join(plan.final_writes) or "(none)"))
         lines.append("connections:")
         lines += [f"  {c.label}" for c in self.connections]
         lines.append(f"recording {len(self.recording)} signals")

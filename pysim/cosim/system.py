@@ -37,6 +37,7 @@ from typing import Any
 
 from fmpy.model_description import ModelDescription, read_model_description
 
+from pysim.cosim import feedthrough
 from pysim.cosim.block_component import block_interface
 from pysim.cosim.blocks import check_block_instance
 from pysim.cosim.component import NUMERIC_TYPES, Variable, coerce, protocol_problems
@@ -56,7 +57,7 @@ FMU_DIR_ENV = "PYSIM_FMU_DIR"
 
 TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "analysis", "initial"}
 SIM_KEYS = {"step", "stop_time"}
-FMU_KEYS = {"fmu", "parameters", "start", "roles", "starts"} | FMU_TABLE_KEYS
+FMU_KEYS = {"fmu", "parameters", "start", "roles", "starts", "feedthrough"} | FMU_TABLE_KEYS
 BLOCK_KEYS = {"block", "parameters", "model_from", "inputs"}
 CLASS_KEYS = {"component", "parameters", "start", "roles", "interface"}
 CONN_KEYS = {"from", "to", "delay", "convert"}
@@ -228,10 +229,13 @@ class _Builder:
         self._step_warnings(h)
 
         resolved = self._resolved(h, t_end, order, recording, analysis, initial)
-        return SystemDescription(source=self.source, step=h, stop_time=t_end, n_ticks=n_ticks,
-                                 components=self.components, connections=connections, order=order,
-                                 recording=recording, analysis=analysis, initial=initial,
-                                 resolved=resolved, warnings=self.warnings)
+        system = SystemDescription(source=self.source, step=h, stop_time=t_end, n_ticks=n_ticks,
+                                   components=self.components, connections=connections, order=order,
+                                   recording=recording, analysis=analysis, initial=initial,
+                                   resolved=resolved, warnings=self.warnings)
+        self.problems += feedthrough.loop_problems(system)
+        self.fail_if_problems()
+        return system
 
     # -------------------------------------------------------------- [simulation]
     def _simulation(self, sim: Any, step: float | None, stop_time: float | None) -> tuple[float, float, int]:
@@ -457,6 +461,9 @@ class _Builder:
         self.problems += bad
         self._typed(name, spec, "parameters", table.get("parameters", {}))
         self._typed(name, spec, "start", table.get("start", {}), written_directly(spec, table))
+        if "feedthrough" in table:
+            spec.feedthrough, bad = feedthrough.from_table(spec, table["feedthrough"])
+            self.problems += bad
         self.components[name] = spec
 
     def _class_component(self, name: str, table: dict[str, Any]) -> None:
@@ -922,7 +929,7 @@ class _Builder:
             raw = self.data["components"][name]
             if isinstance(spec, FMUSpec):
                 entry: dict[str, Any] = {"fmu": str(spec.path)}
-                for key in ("parameters", "start", "roles", "starts"):
+                for key in ("parameters", "start", "roles", "starts", "feedthrough"):
                     if raw.get(key):
                         entry[key] = dict(raw[key])
                 entry.update({key: raw[key] for key in sorted(FMU_TABLE_KEYS) if key in raw})

@@ -68,7 +68,9 @@ class _Core(ctypes.Structure):
     _fields_ = [("n_units", _i64), ("units", _p), ("s", _p), ("n_delays", _i64), ("delay_src", _p),
                 ("delay_start", _i64), ("n_rec", _i64), ("rec_idx", _p), ("data", _p), ("row0", _i64),
                 ("n_cols", _i64), ("h", _f64), ("n_ticks", _i64), ("ticks_done", _i64), ("rows_done", _i64),
-                ("fail_unit", _i64), ("fail_function", _i32), ("fail_status", _i32), ("fail_time", _f64)]
+                ("fail_unit", _i64), ("fail_function", _i32), ("fail_status", _i32), ("fail_time", _f64),
+                ("n_ops", _i64), ("ops", _p), ("n_final", _i64), ("final_units", _p)]
+OP_READ, OP_WRITE, OP_BLOCK = 0, 1, 2  # core.h's OP_*
 
 
 class _PyBlock(ctypes.Structure):
@@ -164,8 +166,10 @@ class NativeSchedule:
     Built after the components are bound and initialized (the blocks have had their first
     evaluation); ``advance(k0, k1, buffer)`` is one foreign call."""
 
-    def __init__(self, layout: Any, fmus: list[Any], blocks: list[Any], h: float, n_ticks: int) -> None:
+    def __init__(self, layout: Any, plan: Any, stepped: dict[str, Any], blocks: dict[str, Any], h: float,
+                 n_ticks: int) -> None:
         self.lib = library()
+        fmus = list(stepped.values())
         self.fmus = fmus
         self.h = h
         self.ticks = 0
@@ -194,9 +198,9 @@ class NativeSchedule:
         if not s.flags.c_contiguous:
             raise ValueError("the native core needs a C-contiguous float64 signal vector")
         self._keep += [delay_src, rec_idx, s]
-        self.block_names = [b.name for b in blocks]
+        self.block_names = list(blocks)
         table = (_PyBlock * max(1, len(blocks)))()  # >= 1 entry, as units
-        for entry, block in zip(table, blocks, strict=False):
+        for entry, block in zip(table, blocks.values(), strict=False):
             step, u, y, slots = block.native_block()
             if not (u.flags.c_contiguous and u.dtype == np.float64):
                 raise ValueError(f"block '{block.name}': the native core needs a C-contiguous float64 input buffer")
@@ -209,6 +213,15 @@ class NativeSchedule:
         self.core = _Core(len(fmus), ctypes.addressof(units), s.ctypes.data, len(delay_src),
                           _addr(delay_src), layout.delay_start, len(rec_idx), _addr(rec_idx), 0, 0,
                           len(layout.columns), h, n_ticks, 0, 1, -1, 0, 0, 0.0)
+        unit, block_at = {name: i for i, name in enumerate(stepped)}, {name: b for b, name in enumerate(blocks)}
+        ops = [(OP_READ, unit[name]) for name in plan.early_reads]
+        for kind, name in plan.late:
+            ops += [(OP_BLOCK, block_at[name])] if kind == "block" else [(OP_WRITE, unit[name]), (OP_READ, unit[name])]
+        ops_array = np.ascontiguousarray(np.array(ops, dtype=np.int64).reshape(-1, 2))
+        final = np.ascontiguousarray([unit[name] for name in plan.final_writes], dtype=np.int64)
+        self._keep += [ops_array, final]
+        self.core.n_ops, self.core.ops = len(ops), _addr(ops_array)
+        self.core.n_final, self.core.final_units = len(final), _addr(final)
         self.ref = ctypes.byref(self.core)
         self.block_ref = ctypes.byref(self.blocks)
 

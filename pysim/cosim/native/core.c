@@ -9,10 +9,12 @@
  * here too, through the C API (python_blocks.c), so a Python block costs its own step and no
  * foreign call; a system without Python blocks runs its stretches with the GIL released.
  *
- * The order of work inside a tick is the Python loop's, call for call:
+ * The order of work inside a tick is the Python schedule's, call for call:
  *   fmi2DoStep of every unit (file order), delayed slots <- their sources (values at t_{k-1}),
- *   fmi2GetReal/Integer/Boolean of every unit into the signal vector, the Python blocks,
- *   trace row k, and when k < n: gather + fmi2SetReal/Integer/Boolean of every unit.
+ *   then the plan Python hands over (pysim/cosim/feedthrough.py): units' outputs read into the
+ *   signal vector, units' inputs gathered and set, Python blocks evaluated, in topological
+ *   order; trace row k; and when k < n: gather + fmi2SetReal/Integer/Boolean of the units the
+ *   plan names.
  * A failing call stops the tick and is reported as (unit, function, status, time); Python then
  * raises the same ComponentError as the Python path (the FMU log lives in the Python logger).
  *
@@ -190,19 +192,29 @@ void pysim_record(Core *core, int64_t k) {
     core->rows_done = k + 1;
 }
 
-/* Whole ticks k0..k1 (inclusive), the Python loop's order: step every unit to t_k, delays, read
- * every unit, evaluate (the Python blocks, when there are any), record row k, and when k < n set
- * every unit's inputs for [t_k, t_{k+1}].  Rows k0..k1 must lie in the current trace chunk (the
- * caller stops a stretch at each chunk's last row). */
+/* Whole ticks k0..k1 (inclusive), the Python schedule's order: step every unit to t_k, delays,
+ * the plan's ops (units read, units' inputs set, blocks evaluated, in the order feedthrough.py
+ * gives), record row k, and when k < n set the final units' inputs for [t_k, t_{k+1}].  Rows
+ * k0..k1 must lie in the current trace chunk (the caller stops a stretch at each chunk's last row). */
 int pysim_ticks(Core *core, int64_t k0, int64_t k1, evaluate_fn evaluate, void *context) {
     for (int64_t k = k0; k <= k1; k++) {
         if (pysim_step(core, 0, core->n_units, k)) return 1;
         core->ticks_done = k;
         pysim_delays(core);
-        if (pysim_read(core, 0, core->n_units, k)) return 1;
-        if (evaluate && evaluate(core, k, context)) return 2;
+        for (int64_t j = 0; j < core->n_ops; j++) {
+            const int64_t op = core->ops[2 * j], i = core->ops[2 * j + 1];
+            if (op == OP_READ) {
+                if (pysim_read(core, i, i + 1, k)) return 1;
+            } else if (op == OP_WRITE) {
+                if (pysim_write(core, i, i + 1, k)) return 1;
+            } else if (evaluate(core, k, i, context)) {
+                return 2;
+            }
+        }
         pysim_record(core, k);
-        if (k < core->n_ticks && pysim_write(core, 0, core->n_units, k)) return 1;
+        if (k < core->n_ticks)
+            for (int64_t j = 0; j < core->n_final; j++)
+                if (pysim_write(core, core->final_units[j], core->final_units[j] + 1, k)) return 1;
     }
     return 0;
 }

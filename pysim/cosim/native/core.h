@@ -90,11 +90,19 @@ typedef struct {
     int32_t fail_function;
     int32_t fail_status;
     double fail_time;
+    /* the order of work after the step and the delays (pysim/cosim/feedthrough.py): n_ops pairs
+     * (OP_*, index), then the row, then (k < n) n_final units' inputs set */
+    int64_t n_ops;
+    const int64_t *ops;
+    int64_t n_final;
+    const int64_t *final_units;
 } Core;
 
-/* What a tick does between the FMUs' outputs at t_k and the trace row k: the Python blocks
- * (python_blocks.c).  Returns 0, or nonzero to stop the run (the reason is kept by the callee). */
-typedef int (*evaluate_fn)(Core *core, int64_t k, void *context);
+enum { OP_READ = 0, OP_WRITE = 1, OP_BLOCK = 2 }; /* a unit's outputs read, its inputs set, a block evaluated */
+
+/* Evaluate block b of a tick at t_k: the Python blocks (python_blocks.c).  Returns 0, or
+ * nonzero to stop the run (the reason is kept by the callee). */
+typedef int (*evaluate_fn)(Core *core, int64_t k, int64_t b, void *context);
 
 int pysim_step(Core *core, int64_t u0, int64_t u1, int64_t k);
 void pysim_delays(Core *core);

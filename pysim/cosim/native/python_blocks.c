@@ -32,30 +32,25 @@ typedef struct {
     double fail_time;
 } PyBlocks;
 
-static int evaluate_blocks(Core *core, int64_t k, void *context) {
+static int evaluate_block(Core *core, int64_t k, int64_t b, void *context) {
     PyBlocks *table = (PyBlocks *)context;
     const double t = (double)k * core->h; /* what the Python loop computes as k * h */
     const double *s = core->s;
+    PyBlock *blk = &table->blocks[b];
     PyObject *time = PyFloat_FromDouble(t);
     if (!time) return 1;
+    for (int64_t j = 0; j < blk->n_in; j++) blk->u_data[j] = s[blk->in_slot[j]];
     /* argv[0] is scratch for the callee (PY_VECTORCALL_ARGUMENTS_OFFSET: a bound method puts
      * self there instead of building a new tuple) */
-    PyObject *argv[4] = {NULL, time, NULL, NULL};
-    for (int64_t b = 0; b < table->n_blocks; b++) {
-        PyBlock *blk = &table->blocks[b];
-        for (int64_t j = 0; j < blk->n_in; j++) blk->u_data[j] = s[blk->in_slot[j]];
-        argv[2] = blk->u;
-        argv[3] = blk->y;
-        PyObject *res = PyObject_Vectorcall(blk->step, argv + 1, 3 | PY_VECTORCALL_ARGUMENTS_OFFSET, NULL);
-        if (!res) {
-            table->fail_block = b;
-            table->fail_time = t;
-            Py_DECREF(time);
-            return 1;
-        }
-        Py_DECREF(res);
-    }
+    PyObject *argv[4] = {NULL, time, blk->u, blk->y};
+    PyObject *res = PyObject_Vectorcall(blk->step, argv + 1, 3 | PY_VECTORCALL_ARGUMENTS_OFFSET, NULL);
     Py_DECREF(time);
+    if (!res) {
+        table->fail_block = b;
+        table->fail_time = t;
+        return 1;
+    }
+    Py_DECREF(res);
     return 0;
 }
 
@@ -68,7 +63,7 @@ int pysim_run(Core *core, int64_t k0, int64_t k1, PyBlocks *table) {
         rc = pysim_ticks(core, k0, k1, NULL, NULL);
         Py_END_ALLOW_THREADS
     } else {
-        rc = pysim_ticks(core, k0, k1, evaluate_blocks, table);
+        rc = pysim_ticks(core, k0, k1, evaluate_block, table);
     }
     return rc;
 }
