@@ -28,21 +28,19 @@ from typing import Any
 import numpy as np
 
 from pysim.cosim import plausibility, processors
+from pysim.cosim.component import optional
 from pysim.cosim.errors import RunFolderError, RunInterrupted
 from pysim.cosim.master import Master, RunTrace
 from pysim.cosim.run_folder import (
     EVENTS_FILE,
     RUN_FILE,
     SUMMARY_FILE,
-    SYSTEM_FILE,
     RunFolder,
-    os_problem,
     write_json_atomic,
-    write_text_atomic,
 )
 from pysim.cosim.spec import ClassSpec, SystemDescription
 from pysim.cosim.system import build_system, load_system
-from pysim.cosim.trace import FILE_NAMES, FORMATS, TraceWriteError, open_writer
+from pysim.cosim.trace import FILE_NAMES, TraceWriteError, open_writer
 from pysim.cosim.trace_buffer import TraceBuffer
 
 System = SystemDescription
@@ -236,50 +234,10 @@ def simulate(system: SystemDescription, out: str | Path | None = None, *, overwr
     if not isinstance(system, SystemDescription):
         raise TypeError(f"simulate() takes a loaded system, not {type(system).__name__} {system!r:.80}; "
                         "load it first: pysim.simulate(pysim.load(\"path/to/system.toml\"))")
-    if trace not in FORMATS:
-        raise ValueError(f"trace={trace!r}: choose one of {', '.join(FORMATS)}")
-    trace_format = trace
-    folder = RunFolder.claim(out, overwrite) if out is not None else None
-    sink: _TraceSink | None = None
-    ran = False
-    try:
-        if folder is not None:
-            folder.add_files([SYSTEM_FILE])
-            folder.write_run_json({"status": "running", "system": system.source, "ticks_planned": system.n_ticks})
-            write_text_atomic(folder.path / SYSTEM_FILE, system.to_toml())
-            if trace_format != "none":
-                sink = _TraceSink(folder.path, ["time"] + [ep.label for ep in system.recording], trace_format)
-                folder.add_files([sink.path.name])
-                if sink.error is not None:
-                    raise RunFolderError(str(folder.path), str(sink.error.strerror))
-        master = Master(system, native)
-        with _Signals():
-            trace = master.run(sink, progress, progress_every or max(1, system.n_ticks // 200),
-                               flush_seconds=_flush_seconds(system))
-        ran = True
-        if sink is not None:
-            sink.close()  # the trace is complete on disk before run.json says so
-        result = _result(system, trace, folder)
-        result.warnings += _component_warnings(master)
-        if sink is not None:
-            _note_trace_on_disk(result, folder, sink, system.step)
-        result.summary = _summary(system, trace, result)
-        if folder is not None:
-            _write_outputs(system, trace, result, folder, plots, title or Path(system.source).stem, master)
-    except (OSError, RunFolderError) as exc:
-        error = exc if isinstance(exc, RunFolderError) else RunFolderError(str(out), os_problem(exc))
-        if folder is not None and not ran:  # after the run, run.json's own write is what failed
-            _record_folder_failure(system, folder, error)
-        raise error from None
-    finally:
-        if sink is not None:
-            sink.close()
-        if folder is not None:
-            folder.release()
-    if isinstance(trace.exception, (KeyboardInterrupt, RunInterrupted)):
-        trace.exception.result = result  # type: ignore[attr-defined]
-        raise trace.exception
-    return result
+    from pysim.simulation import run_whole  # the stepwise API is built on this module's helpers
+
+    return run_whole(system, out, overwrite=overwrite, plots=plots, title=title, progress=progress,
+                     progress_every=progress_every, trace=trace, native=native)
 
 
 def _record_folder_failure(system: SystemDescription, folder: RunFolder, error: RunFolderError) -> None:
@@ -319,12 +277,10 @@ def _component_warnings(master: Master) -> list[str]:
     to say is itself a warning, never the run's failure."""
     out = []
     for name, comp in master.components.items():
-        say = getattr(comp, "run_warnings", None)
-        if callable(say):
-            try:
-                out += [f"component '{name}': {w}" for w in say()]
-            except Exception as exc:
-                out.append(f"component '{name}' could not give its warnings: {type(exc).__name__}: {exc}")
+        try:
+            out += [f"component '{name}': {w}" for w in optional(comp, "run_warnings")()]
+        except Exception as exc:
+            out.append(f"component '{name}' could not give its warnings: {type(exc).__name__}: {exc}")
     return out
 
 
@@ -332,8 +288,7 @@ def _flush_seconds(system: SystemDescription) -> float:
     """How often trace.csv is appended: every second, or as often as a component class asks
     (``flush_seconds``): a device-clocked bench needs each flush to fit the idle time between two
     ticks (500 rows of 23 columns took 15 ms, 10 rows 0.12 ms, measured), not one long pause a second."""
-    asked = [getattr(spec.cls, "flush_seconds", None) for spec in system.stepped.values()
-             if isinstance(spec, ClassSpec)]
+    asked = [optional(spec.cls, "flush_seconds") for spec in system.stepped.values() if isinstance(spec, ClassSpec)]
     return min([1.0] + [float(x) for x in asked if isinstance(x, (int, float)) and x > 0])
 
 
@@ -376,14 +331,12 @@ def _write_outputs(system: SystemDescription, trace: RunTrace, result: Result, f
             if plots and result.rows > 1:
                 written += [p.name for p in _figures(system, trace, folder.path, title, result)]
             for name, comp in master.components.items():
-                write = getattr(comp, "write_artifacts", None)
-                if callable(write):
-                    try:
-                        written += [Path(p).name for p in write(folder.path, plots) or []]
-                    except OSError:
-                        raise  # a disk problem is the run's, reported below, not the component's
-                    except Exception as exc:
-                        result.warnings.append(f"component '{name}' could not write its files: {type(exc).__name__}: {exc}")
+                try:
+                    written += [Path(p).name for p in optional(comp, "write_artifacts")(folder.path, plots) or []]
+                except OSError:
+                    raise  # a disk problem is the run's, reported below, not the component's
+                except Exception as exc:
+                    result.warnings.append(f"component '{name}' could not write its files: {type(exc).__name__}: {exc}")
     except OSError as exc:
         if not disk_full:
             result.status, result.error = "failed", f"cannot write the run's files in {folder.path}: {exc.strerror}"

@@ -19,7 +19,8 @@ INSTANTIATED: list[str] = []  # names of instances whose instantiate() ran (the 
 
 
 class PythonWashout:
-    direct_feedthrough = False
+    direct_feedthrough = True  # dq = (q - x)/T, as the FMU twin's ModelStructure says
+    feedthrough = {"dq_u": ("q_u",), "dq_a": ("q_a",)}
 
     def __init__(self, name: str, T: float = 0.01) -> None:
         self.name = name
@@ -76,9 +77,6 @@ class PythonWashout:
     def do_step(self, t: float, h: float) -> None:
         self.x = self.u + (self.x - self.u) * math.exp(-h / self.T)
 
-    def reset(self) -> None:
-        self.instantiate()
-
     def close(self) -> None:
         pass
 
@@ -94,3 +92,9 @@ class HalfDone:
 
     def instantiate(self) -> None:
         INSTANTIATED.append(self.name)
+
+
+class SundialWashout(PythonWashout):
+    """Declares a clock the protocol does not know: the loader must name it."""
+
+    clock = "sundial"
