@@ -10,6 +10,9 @@ angles and the FMU's lengths.
 from __future__ import annotations
 
 import math
+import re
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
@@ -82,22 +85,30 @@ def test_acrobot_episode_is_the_stepwise_run_with_the_same_actions_bit_for_bit(f
     assert len({v["plant.q_u"] for v in by_hand}) > 70  # it moved
 
 
+SYSTEMS = {  # a bare plant driven by torque; Fig. 5's controlled acrobot driven by its energy gain I
+    "torque": (str(SCENARIO), "plant.tau", ["plant.q_u", "plant.dq_a"], [0.03 * math.sin(0.3 * k) for k in range(60)]),
+    "fig5": (str(ROOT / "scenarios" / "fig5_injection.toml"), "controller.I", ["plant.q_u", "plant.p_u", "controller.tau"],
+             [10.0 - 0.5 * (k % 7) for k in range(60)]),
+}
+
+
 @pytest.mark.parametrize("native", LOOPS)
-def test_system_env_with_continuous_actions_is_the_stepwise_run(fmu_dir, native):
-    labels = ["plant.q_u", "plant.dq_a"]
-    taus = [0.03 * math.sin(0.3 * k) for k in range(60)]
-    env = gymnasium.make("pysim/System-v0", system=str(SCENARIO), action="plant.tau", observation=labels,
-                         control_period=0.02, overrides={"plant.q_u": 0.3}, native=native)
+@pytest.mark.parametrize("name", SYSTEMS)
+def test_system_env_with_continuous_actions_is_the_stepwise_run(fmu_dir, name, native):
+    path, action, labels, values = SYSTEMS[name]
+    env = gymnasium.make("pysim/System-v0", system=path, action=action, observation=labels, control_period=0.02,
+                         overrides={"plant.b_u": 1e-4}, native=native)
     first, _ = env.reset(seed=0)
-    observed = [first] + [env.step(np.array([tau]))[0] for tau in taus]
+    observed = [first] + [env.step(np.array([v]))[0] for v in values]
     env.close()
-    with pysim.start(pysim.load(SCENARIO, overrides={"plant.q_u": 0.3}), native=native) as sim:
+    with pysim.start(pysim.load(path, overrides={"plant.b_u": 1e-4}), native=native) as sim:
         by_hand = [[sim.get(x) for x in labels]]
-        for tau in taus:
-            sim.set("plant.tau", tau)
+        for v in values:
+            sim.set(action, v)
             sim.step(10)
             by_hand.append([sim.get(x) for x in labels])
     assert np.array_equal(np.array(observed), np.array(by_hand)) and observed[0].dtype == np.float64
+    assert len({o[0] for o in observed}) > 50  # it moved
 
 
 def test_the_env_is_fmpys_own_stepping_of_the_fmu(fmu_dir):
@@ -271,3 +282,16 @@ def test_bad_arguments_name_the_problem(fmu_dir):
     with pytest.raises(ValueError, match=r"action 3: one of 0, 1, 2 \(hip torque -0.03.*, 0, 0.03.* N.m\)"):
         env.step(3)
     env.close()
+
+
+@pytest.mark.bench
+def test_bench_gym_prints_every_case(fmu_dir):
+    proc = subprocess.run([sys.executable, "benchmarks/bench_gym.py", "--steps", "200", "--repeat", "1"], capture_output=True,
+                          text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    rows = [line for line in proc.stdout.splitlines() if re.match(r"\((g|e|e-py|s|t)\)", line)]
+    assert len(rows) == 5, proc.stdout
+    for row in rows:
+        per_second, best, us_per_step = re.search(r"\s(\d+) \[(\d+)\]\s+(\d+\.\d+)", row).groups()
+        assert float(per_second) > 0 and float(best) > 0 and float(us_per_step) > 0, row
+    assert re.search(r"reset \(a new run.*: \d+\.\d+ ms", proc.stdout), proc.stdout

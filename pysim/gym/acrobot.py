@@ -48,13 +48,14 @@ class AcrobotEnv(SystemEnv):
     """Acrobot-v1's task on the Acrobot FMU (module docstring).  ``torque``: the hip torque of
     actions 0 and 2 in N.m (action 1 is none; default: Acrobot-v1's, scaled to this plant's
     hip gravity torque at each reset); ``control_period``: seconds per step;
-    ``target_height``: the tip's goal above the bar in m (default: the torso length ``l_u``)."""
+    ``target_height``: the tip's goal above the bar in m (default: the torso length ``l_u``);
+    ``stop_time``: where the system's run ends, truncating an episode (default: the file's, 100 s)."""
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}
 
     def __init__(self, system: str | Path = SCENARIO, *, torque: float | None = None, control_period: float = 0.05,
                  target_height: float | None = None, overrides: dict[str, Any] | None = None,
-                 native: bool | None = None, render_mode: str | None = None) -> None:
+                 stop_time: float | None = None, native: bool | None = None, render_mode: str | None = None) -> None:
         if torque is not None and (isinstance(torque, bool) or not isinstance(torque, (int, float))
                                    or not math.isfinite(torque) or torque <= 0):
             raise ValueError(f"torque must be a positive number of N.m (or None: Acrobot-v1's, scaled), got {torque!r}")
@@ -65,7 +66,7 @@ class AcrobotEnv(SystemEnv):
         high = np.array([1.0, 1.0, 1.0, 1.0, np.inf, np.inf], dtype=np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         super().__init__(system, "plant.tau", STATES, control_period=control_period, action_space=spaces.Discrete(3),
-                         action_map=self._torque_of, initial=self._start, overrides=overrides, native=native,
+                         action_map=self._torque_of, initial=self._start, overrides=overrides, stop_time=stop_time, native=native,
                          render_mode=render_mode)
 
     def _torque_of(self, action: Any) -> tuple[float]:
