@@ -145,7 +145,7 @@ def test_resume_after_the_parent_is_killed(fmu_dir, tmp_path, sig):
     # without --resume the folder is refused, nothing is overwritten
     refused = subprocess.run([sys.executable, "-m", "pysim", "batch", str(p), "--out", str(out)],
                              capture_output=True, text=True, timeout=120)
-    assert refused.returncode == 2 and "pass --resume" in refused.stderr
+    assert refused.returncode == 1 and "pass --resume" in refused.stderr
     resumed = subprocess.run([sys.executable, "-m", "pysim", "batch", str(p), "--out", str(out), "--resume",
                               "--workers", "2"], capture_output=True, text=True, timeout=300)
     assert resumed.returncode == EXIT_OK, resumed.stderr

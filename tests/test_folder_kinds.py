@@ -73,7 +73,7 @@ def run_folder(fmu_dir, tmp_path_factory) -> Path:
 def test_batch_refuses_a_run_folder(study_folder, run_folder, resume):
     before = snapshot(run_folder)
     res = cli("batch", str(study_folder[0]), "--out", str(run_folder), *(["--resume"] if resume else []))
-    assert res.returncode == 2, res.stderr
+    assert res.returncode == 1, res.stderr  # as `pysim run` into a study's folder
     assert "holds a single run (run.json, trace.csv), not a batch study" in res.stderr and "choose another --out" in res.stderr
     assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
     assert snapshot(run_folder) == before
@@ -130,7 +130,7 @@ def test_status_of_a_stopped_study_and_a_resume_after_a_comment_edit(study_folde
     info = json.loads(cli("status", str(out)).stdout)
     assert info["resumable"] is False and "has changed its meaning" in info["why"]
     res = cli("batch", str(study2), "--out", str(out), "--resume")
-    assert res.returncode == 2 and "belongs to a different study" in res.stderr
+    assert res.returncode == 1 and "belongs to a different study" in res.stderr
 
 
 def test_status_names_a_mixed_folder(run_folder, tmp_path):

@@ -19,7 +19,7 @@ WORKERS_PER_CPU = 4  # a worker is a process holding the loaded system; more per
 class BatchSetupError(ValueError):
     """The batch cannot start as asked; the message names the problem and the fix.  ``exit_code``:
     2 for invalid input (as an invalid study), 1 when the world is at fault (a scheduler not
-    reachable), as for the rest of the CLI."""
+    reachable) or the output folder cannot take the study, as for the rest of the CLI."""
 
     def __init__(self, message: str, exit_code: int = 2) -> None:
         super().__init__(message)
@@ -61,7 +61,8 @@ def check_dask_address(address: str | None) -> None:
 
 
 def check_out_folder(out_dir: Path) -> None:
-    """``--out`` is a folder (or can become one) that holds no single run."""
+    """``--out`` is a folder (or can become one) that holds no single run.  Exit code 1, as
+    ``pysim run``'s for a folder it refuses: the input is valid, the folder cannot take it."""
     problem = refusal_for_study(out_dir)
     if problem is not None:
-        raise BatchSetupError(f"output folder {out_dir}: {problem}")
+        raise BatchSetupError(f"output folder {out_dir}: {problem}", 1)

@@ -13,9 +13,11 @@ Order of events, and why:
 3. At the end ``results.parquet`` is written whole from the journal, then
    ``study.json`` and the report figures.
 
-Exit codes: 0 every run completed, 1 the batch finished but some runs failed,
-crashed or timed out (their rows say why), 2 invalid study, 128 + the signal when interrupted
-(130 Ctrl-C, 143 SIGTERM, 129 SIGHUP), as ``python -m pysim run``.
+Exit codes, as ``python -m pysim run``'s: 0 every run completed, 1 the batch finished but some
+runs failed, crashed or timed out (their rows say why), or the output folder cannot take the
+study (a file, a run's folder, a batch already there without --resume, a journal that is not
+this study's), 2 invalid study or command line, 128 + the signal when interrupted (130 Ctrl-C,
+143 SIGTERM, 129 SIGHUP).
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ from pysim.batch.worker import WorkerProcess, WorkerStartError
 from pysim.cosim.folder_kind import STUDY_JSON, lock_directory, unlock_directory
 
 EXIT_OK, EXIT_SOME_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_FOLDER = 1  # the output folder cannot take the study (pysim run's code for a refused folder)
 
 
 @dataclass
@@ -192,10 +195,10 @@ def _lock(out_dir: Path, resume: bool) -> int | None:
         out_dir.mkdir(parents=True, exist_ok=True)
         lock = lock_directory(out_dir)
     except OSError as exc:
-        raise BatchSetupError(f"output folder {out_dir}: {exc.strerror}; choose a folder you can write", 1) from None
+        raise BatchSetupError(f"output folder {out_dir}: {exc.strerror}; choose a folder you can write", EXIT_FOLDER) from None
     if lock is None:
         raise BatchSetupError(f"output folder {out_dir} is in use by a batch that is still running; wait for it to "
-                              f"end (see `pysim status {out_dir}`) or choose another --out", 1)
+                              f"end (see `pysim status {out_dir}`) or choose another --out", EXIT_FOLDER)
     return lock
 
 
@@ -378,7 +381,10 @@ def main(study_path: Path, out_dir: Path, workers: int = 1, dask: str | None = N
     except BatchSetupError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_code
-    except (StudyError, JournalError, WorkerStartError) as exc:
+    except JournalError as exc:  # the folder cannot take this study: as `pysim run` with a folder it refuses
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FOLDER
+    except (StudyError, WorkerStartError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
     except Exception:
