@@ -205,8 +205,9 @@ def test_a_target_set_by_name_and_as_a_start_is_refused(c_plant, fmu_dir, tmp_pa
     """--set plant.theta_torso_0=... while [initial] sets q_u: the run would silently ignore one."""
     with pytest.raises(SystemFileError) as err:
         pysim.load(c_plant_system(c_plant, tmp_path), overrides={"plant.theta_torso_0": 0.2})
-    assert "'theta_torso_0' is set by name and also as the start of 'q_u'" in str(err.value)
-    assert "set it one way" in str(err.value)
+    assert ("sets the start of 'q_u' of 'plant', which the override plant.theta_torso_0 (--set plant.theta_torso_0=...) "
+            "also sets") in str(err.value)
+    assert "Set it one way" in str(err.value)
 
 
 def test_swapped_targets_are_caught_by_the_state_the_fmu_starts_from(c_plant, fmu_dir, tmp_path):

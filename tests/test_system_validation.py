@@ -337,3 +337,20 @@ def test_problems_are_collected_not_just_the_first(fmu_dir: Path) -> None:
     with pytest.raises(SystemFileError) as info:
         build_system(data, Path("."))
     assert len(info.value.problems) == 2
+
+
+def test_a_start_set_by_hand_and_by_initial_is_refused_naming_both(fmu_dir: Path) -> None:
+    """--set plant.q_u=0.3 beside Fig. 5's [initial] was overwritten by the provider without a word:
+    the run started from q_u = pi/32. Now the load names both and the fix; initial.q_u moves the
+    start as the user meant (on the manifold: q_a, dq_u, dq_a follow)."""
+    data = base()
+    data["initial"] = {"provider": "pysim.acrobot.manifold:ManifoldStart", "q_u": 0.098, "p_u": 0.0, "I": 10.0}
+    msg = problems(data)  # base() gives plant start = { q_u = 0.1 } in the file
+    assert "ManifoldStart sets the start of 'q_u' of 'plant', which components.plant.start.q_u also sets" in msg
+    del data["components"]["plant"]["start"]
+    msg = problems(data, overrides={"plant.q_u": 0.3, "plant.dq_a": 1.0})
+    assert "'q_u', 'dq_a' of 'plant', which the override plant.q_u (--set plant.q_u=...) and the override plant.dq_a" in msg
+    assert "e.g. --set initial.q_u=0.3" in msg and "remove the [initial] table" in msg
+    moved = build_system(data, Path("."), overrides={"initial.q_u": 0.3}).fmus["plant"].start
+    assert moved["q_u"] == 0.3 and moved["dq_u"] != build_system(data, Path(".")).fmus["plant"].start["dq_u"]
+    assert build_system(data, Path("."), overrides={"plant.b_u": 1e-3}).fmus["plant"].parameters == {"b_u": 1e-3}

@@ -173,6 +173,7 @@ class _Builder:
         self.warnings: list[str] = []
         self.components: dict[str, FMUSpec | BlockSpec | ClassSpec] = {}
         self.broken: set[str] = set()  # declared but failed to load: no follow-on errors about them
+        self.overridden: set[tuple[str, str]] = set()  # (component, key) given as overrides (--set)
 
     def fail_if_new(self, mark: int) -> None:
         if len(self.problems) > mark:
@@ -270,6 +271,7 @@ class _Builder:
                 self.problems.append(f"override {key!r} must be named component.name (e.g. plant.b_u)")
                 continue
             parsed.append((key, comp, name, value))
+            self.overridden.add((comp, name))
         # "comp.fmu" swaps the FMU (plant swapping); it goes first so that the other
         # overrides of that component are checked against the new FMU.
         for key, comp, name, value in sorted(parsed, key=lambda o: o[2] != "fmu"):
@@ -668,19 +670,52 @@ class _Builder:
         except Exception as exc:  # a missing role or a component that fails to initialize
             self.problems.append(f"[initial]: {target} could not compute the start of '{name}': {type(exc).__name__}: {exc}")
             return None
-        direct = written_directly(spec, self.data["components"][name])
+        raw = self.data["components"][name]
+        clash = self._set_twice(name, spec, raw, state)
+        if clash:
+            keys = [k for k in (*required, *getattr(cls, "settings_optional", ())) if k in settings]
+            role, _, value = next(((r, w, v) for r, w, v in clash if r in keys), clash[0])
+            example = f"--set initial.{role}={value}" if role in keys else f"--set initial.{keys[0]}=..." if keys else ""
+            self.problems.append(
+                f"[initial]: {target} sets the start of {', '.join(repr(r) for r, _, _ in clash)} of '{name}', which "
+                f"{' and '.join(w for _, w, _ in clash)} also set{'s' if len(clash) == 1 else ''}: the run would start "
+                "from one of the two values without a word. Set it one way: move [initial]'s start with its settings "
+                f"({', '.join('initial.' + k for k in keys)}{'; e.g. ' + example if example else ''}), or remove the "
+                "[initial] table and give every start by hand")
+            return None
         for role, value in state.items():
             var = spec.variables.get(spec.resolve(role))
             if var is None or not (var.takes_start or var.name in spec.starts):
                 self.problems.append(f"[initial]: {target} sets '{role}', which '{name}' cannot take as a start value")
                 continue
-            var, problem = assign(spec, var, direct)
-            if problem:
-                self.problems.append(f"[initial]: {target} sets '{role}' of '{name}', but {problem}")
-                continue
+            var = spec.variables[spec.starts.get(var.name, var.name)]  # a target set by name too: _set_twice
             into = spec.parameters if (var.is_parameter and isinstance(spec, FMUSpec)) else spec.start
             into[var.name] = float(value)
         return initial
+
+    def _set_twice(self, name: str, spec: Any, raw: dict[str, Any], state: dict[str, Any]) -> list[tuple[str, str, Any]]:
+        """(role, where it is also set, the value given there) for each start of ``state`` the component's table or an
+        override gives by hand.  Why refused, not ordered: ``--set plant.q_u=0.3`` was overwritten
+        by [initial] without a word, and letting it win would start from a state [initial] did not
+        compute (q_a, dq_u, dq_a on the manifold of another q_u): either way one of the two values
+        the user gave is not the start, so the user says which (docs/system-format.md)."""
+        given: dict[str, tuple[str, str]] = {}  # variable name -> (section, key as written)
+        for section in ("start", "parameters"):
+            values = raw.get(section, {})
+            if isinstance(values, dict):
+                for key in values:
+                    given.setdefault(spec.resolve(key), (section, key))
+        out = []
+        for role in state:
+            var = spec.resolve(role)
+            hit = given.get(var) or given.get(spec.starts.get(var, var))
+            if hit is None:
+                continue
+            section, key = hit
+            where = (f"the override {name}.{key} (--set {name}.{key}=...)" if (name, key) in self.overridden
+                     else f"components.{name}.{section}.{key}")
+            out.append((role, where, raw[section][key]))
+        return out
 
     # -------------------------------------------------------------- order
     def _order(self, order: Any) -> list[str]:
