@@ -356,28 +356,47 @@ def _api_cases() -> list[Case]:
     ]
 
 
+FOLDER = (1,)  # a refused output folder: exit 1 for run and batch alike (docs/folders-and-failures.md)
+
+
+def _batch_into_study(tmp: Path) -> Seen:
+    study, out = a_study(tmp)
+    (tmp / "before.json").write_text(json.dumps({k: v.hex() for k, v in snapshot(out).items()}))
+    return cli("batch", study, "--out", out, "--workers", "1")
+
+
+def _run_into_run(tmp: Path) -> Seen:
+    out = a_run(tmp)
+    (tmp / "before.json").write_text(json.dumps({k: v.hex() for k, v in snapshot(out).items()}))
+    return cli("run", FIG5, "--out", out, "--stop-time", "0.2", "--no-plots")
+
+
 def cases() -> list[Case]:
     s = study_text
     return [
-        Case("batch --out a file", _batch_into_file, ("is a file, not a folder", "give --out a folder"),
+        Case("batch --out STUDYFOLDER without --resume", _batch_into_study, ("already holds a batch", "pass --resume"),
+             FOLDER, intact=_unchanged_since_act("study")),
+        Case("run --out RUNFOLDER without --overwrite", _run_into_run, ("already holds a run", "--overwrite"), FOLDER,
+             intact=_unchanged_since_act("run")),
+        Case("batch --out a file", _batch_into_file, ("is a file, not a folder", "give --out a folder"), FOLDER,
              intact=lambda t: None if (t / "results.txt").read_text() == "keep me" else "the file was changed"),
-        Case("batch --out RUNFOLDER", _batch_into_run(False), ("holds a single run", "choose another --out"),
+        Case("batch --out RUNFOLDER", _batch_into_run(False), ("holds a single run", "choose another --out"), FOLDER,
              intact=_unchanged_since_act("run")),
-        Case("batch --out RUNFOLDER --resume", _batch_into_run(True), ("holds a single run", "choose another --out"),
+        Case("batch --out RUNFOLDER --resume", _batch_into_run(True), ("holds a single run", "choose another --out"), FOLDER,
              intact=_unchanged_since_act("run")),
-        Case("run --out STUDYFOLDER", _run_into_study(False), ("holds a batch study", "choose another --out"),
+        Case("run --out STUDYFOLDER", _run_into_study(False), ("holds a batch study", "choose another --out"), FOLDER,
              intact=_unchanged_since_act("study")),
         Case("run --out STUDYFOLDER --overwrite", _run_into_study(True), ("holds a batch study",
-             "--overwrite replaces a run, never a study"), intact=_unchanged_since_act("study")),
+             "--overwrite replaces a run, never a study"), FOLDER, intact=_unchanged_since_act("study")),
         Case("batch on a full disk", _batch_full_disk(False), ("disk full:", "runs are recorded", "--resume"),
              intact=_lost_note),
         Case("batch --resume on a full disk", _batch_full_disk(True), ("disk full:", "runs are recorded", "--resume"),
              intact=_lost_note),
         Case("batch --resume, a journal of random bytes", _journal("random"), ("is not a pysim batch journal",
-             "remove journal.jsonl"), intact=_journal_untouched),
+             "remove journal.jsonl"), FOLDER, intact=_journal_untouched),
         Case("batch --resume, an empty journal", _journal("empty"), ("its journal was empty", "3 runs"), (0,)),
         Case("batch --resume, a run index outside the study", _journal("range"), ("records run 40",
-             "the study has runs 0..2"), intact=_journal_untouched),
+             "the study has runs 0..2"), FOLDER, intact=_journal_untouched),
         Case("batch --dask to a closed port", lambda t: cli("batch", write(t / "s.toml", s()), "--out", t / "o", "--dask",
              f"tcp://127.0.0.1:{closed_port()}"), ("no Dask scheduler answered", "--dask local")),
         Case("batch --dask malformed", lambda t: cli("batch", write(t / "s.toml", s()), "--out", t / "o", "--dask",
@@ -399,6 +418,9 @@ def cases() -> list[Case]:
              ("warning:", "5e+14 ticks", "of memory", "shorten stop_time"), (0,)),
         Case("check step = 1e-9", lambda t: cli("check", system_with(t, step="step = 1e-9")),
              ("warning:", "3e+10 ticks", "of memory"), (0,)),
+        Case("run --set plant.q_u=0.3 beside [initial]", lambda t: cli("run", FIG5, "--out", t / "o", "--set", "plant.q_u=0.3",
+             "--stop-time", "0.2"), ("also sets", "--set initial.q_u=0.3", "remove the [initial] table"), (2,),
+             intact=lambda t: f"{t / 'o'} was written" if (t / "o").exists() else None),
         Case("check [initial] q_u = nan", lambda t: cli("check", system_with(t, q_u="q_u = nan")),
              ("[initial] q_u = nan", "finite number")),
         Case("status on a truncated run.json", _damaged_run_json("{\"status\": \"compl", "status"),
