@@ -49,6 +49,7 @@ from pysim.cosim.errors import ComponentError
 from . import realtime
 from .child import VIRTUAL, ChildDevice, emulated_missing
 from .interface import MODEL_ROLES, variables
+from .port import why_it_would_not_open
 from .settings import BenchSettings, parse_settings
 from .timing import FLAG_GAP, FLAG_LATE, FLAG_STALE, ArrivalClock, TimingLog
 
@@ -145,8 +146,9 @@ class BenchComponent:
         try:
             self.link = HostLink(port, s.baud)
         except LinkClosed as exc:
-            raise self._error("instantiate", f"{exc} (is the bench plugged in? "
-                                             "list ports with: python -m serial.tools.list_ports)") from None
+            found = why_it_would_not_open(port)
+            raise self._error("instantiate", found or f"{exc} (is the bench plugged in? "
+                                                      "list ports with: python -m serial.tools.list_ports)") from None
         try:
             dropped = self.link.flush_stale()
         except LinkClosed as exc:

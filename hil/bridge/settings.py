@@ -16,6 +16,7 @@ from hil.protocol import ENCODER_CPR_DEFAULT, SERVO_CENTER, SERVO_DEG_PER_COUNT,
 from hil.protocol.units import encoder_counts_to_rad, rad_to_servo_counts, servo_counts_to_rad
 
 from .child import EMULATED, START_KEYS, VIRTUAL
+from .port import not_a_serial_device
 
 
 @dataclass(frozen=True)
@@ -99,20 +100,26 @@ def emulated_option_names() -> set[str]:
 
 def child_problems(kind: str, options: dict[str, Any]) -> list[str]:
     """Every problem of a ``virtual = {...}`` / ``emulated = {...}`` table (unknown names listed
-    with what the device takes; the start given once)."""
+    with what the device takes; the start given once). The virtual bench's values are checked by
+    its own rules (type, range: hil.virtual_bench.cli.option_problems), so a bad one is refused by
+    ``pysim check`` rather than by the bench's argument parser when the run starts."""
     allowed = virtual_option_names() if kind == VIRTUAL else emulated_option_names()
     what = "the virtual bench" if kind == VIRTUAL else "the emulator"
     out = []
     unknown = sorted(set(options) - allowed - {"manifold"})
     if unknown:
         out.append(f"{kind}: unknown option(s) {unknown}; {what} takes: {', '.join(sorted(allowed | {'manifold'}))}")
+    if kind == VIRTUAL:
+        from hil.virtual_bench.cli import option_problems
+
+        out += option_problems({k: v for k, v in options.items() if k in allowed}, lambda k: f"{kind}.{k}")
     for k, v in options.items():
         if k == "manifold":
             if not isinstance(v, dict) or set(v) != set(MANIFOLD_KEYS):
                 out.append(f"{kind}.manifold must be a table {{ q_u = ..., p_u = ..., I = ... }}, got {v!r}")
-            elif any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v.values()):
-                out.append(f"{kind}.manifold values must be numbers, got {v!r}")
-        elif isinstance(v, (dict, list)):
+            elif any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v.values()):
+                out.append(f"{kind}.manifold values must be finite numbers, got {v!r}")
+        elif kind != VIRTUAL and isinstance(v, (dict, list)):
             out.append(f"{kind}.{k} must be a number, a string or true/false, got {v!r}")
     if "manifold" in options and any(k in options for k in START_KEYS):
         out.append(f"{kind}: give the start either as manifold = {{q_u, p_u, I}} or as {', '.join(START_KEYS)}, not both")
@@ -177,6 +184,8 @@ def parse_settings(port: Any, baud: Any, calibration: Any, timing: Any, zero_enc
         problems.append(f"port must be a device path (e.g. \"/dev/ttyACM0\"), a pty path, \"virtual\" or \"emulated\", "
                         f"got {port!r}")
         port = VIRTUAL
+    elif port not in (VIRTUAL, EMULATED) and (found := not_a_serial_device(port)):
+        problems.append(found)
     if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
         problems.append(f"baud must be a positive integer (default 1000000), got {baud!r}")
         baud = 1_000_000

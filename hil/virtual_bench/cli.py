@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
+import re
 import sys
 from pathlib import Path
 
@@ -55,17 +57,69 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+# (low, high) bounds of the options that have them; None: unbounded on that side
+RANGES: dict[str, tuple[float | None, float | None]] = {
+    "period": (0.0, None), "inner_step": (0.0, None), "baud": (0, None), "encoder_cpr": (1, None),
+    "encoder_noise": (0, None), "servo_noise": (0, None), "servo_dead_time": (0, None), "pivot_viscous": (0, None),
+    "pivot_coulomb": (0, None), "watchdog_ticks": (1, 255), "torque_off_delay": (0, None), "duration": (0.0, None),
+    "realtime_priority": (0, 99), "drop": (0, 1), "corrupt": (0, 1), "latency": (0, None), "jitter": (0, None),
+    "stall_after": (0, None), "disconnect_after": (0, None), "reboot_after": (0, None), "bad_servo_after": (0, None),
+    "protocol_version": (0, 255),
+}
+OPEN_LOW = {"period", "inner_step", "duration"}  # > low, not >= low
+DEFAULT_IN_HELP = re.compile(r" [(](default[^)]*)[)]$")  # "... (default 0)" -> "..., default 0" inside a message's (...)
+
+
+def option_types() -> dict[str, tuple[type, str]]:
+    """Each option's type (float, int, or bool for a flag) and help text, read from the parser:
+    one list of options."""
+    out: dict[str, tuple[type, str]] = {}
+    for action in parser()._actions:
+        if action.dest in ("help", "link", "log_file"):
+            continue
+        out[action.dest] = (bool if action.nargs == 0 else (action.type or str), action.help or "")
+    return out
+
+
+def option_problems(values: dict, spell=lambda k: "--" + k.replace("_", "-")) -> list[str]:
+    """Every problem of these option values (dest name -> value), unknown names aside: the type
+    (a number, an integer, true/false; finite), the range, and the period a whole multiple of the
+    inner step.  Why here: the CLI and the bridge's ``virtual = {...}`` table check the same rules,
+    so a system file is refused at load for what the bench would refuse (or misread) at its start."""
+    types, problems = option_types(), []
+    good: dict = {}
+    for key, v in values.items():
+        if key not in types or v is None:
+            continue
+        kind, text = types[key]
+        what = " (" + DEFAULT_IN_HELP.sub(r", \1", text) + ")" if text else ""
+        if kind is bool:
+            wrong = None if isinstance(v, bool) else "true or false"
+        elif kind is int:
+            wrong = None if isinstance(v, int) and not isinstance(v, bool) else "an integer"
+        else:
+            wrong = None if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else "a finite number"
+        if wrong is None and kind is not bool:
+            low, high = RANGES.get(key, (None, None))
+            if low is not None and (v <= low if key in OPEN_LOW else v < low):
+                wrong = f"{'>' if key in OPEN_LOW else '>='} {low:g}"
+            elif high is not None and v > high:
+                wrong = f"<= {high:g}"
+        if wrong is not None:
+            problems.append(f"{spell(key)} must be {wrong}, got {v!r}{what}")
+            continue
+        good[key] = v
+    d = BenchConfig()
+    period, inner = good.get("period", d.period), good.get("inner_step", d.inner_step)
+    if ("period" in good or "inner_step" in good) and period > 0 and inner > 0:
+        ratio = period / inner
+        if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
+            problems.append(f"{spell('period')} {period:g} must be a whole multiple of {spell('inner_step')} {inner:g}")
+    return problems
+
+
 def config_from_args(a: argparse.Namespace) -> BenchConfig:
-    non_negative = (("drop", a.drop), ("corrupt", a.corrupt), ("latency", a.latency), ("jitter", a.jitter))
-    problems = [f"--{k} must be >= 0, got {v}" for k, v in non_negative if v < 0]
-    problems += [f"--{k} must be <= 1, got {v}" for k, v in (("drop", a.drop), ("corrupt", a.corrupt)) if v > 1]
-    ratio = a.period / a.inner_step
-    if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
-        problems.append(f"--period {a.period} must be a whole multiple of --inner-step {a.inner_step}")
-    if a.baud < 0:
-        problems.append(f"--baud must be >= 0 (0: no wire-time emulation), got {a.baud}")
-    if a.encoder_cpr <= 0:
-        problems.append(f"--encoder-cpr must be > 0, got {a.encoder_cpr}")
+    problems = option_problems({k: v for k, v in vars(a).items() if k not in ("link", "log_file")})
     if problems:
         raise SystemExit("virtual_bench: " + "; ".join(problems))
     return BenchConfig(

@@ -1,0 +1,117 @@
+"""The HIL bench component's bad settings, refused at load (or at open) with the problem and the fix.
+
+Why a file apart from tests/test_hil_bridge.py: nothing here keeps a device clock. A port that
+is no serial device and a ``virtual = {...}`` value the bench would refuse are caught before any
+port opens or any child starts, so these tests run in the quick tier on a busy machine. Each
+loads scenarios/hil_virtual.toml with one setting changed, through the real loader and CLI.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import pysim
+from hil.bridge.port import not_a_serial_device, why_it_would_not_open
+from pysim.cosim.errors import SystemFileError
+
+ROOT = Path(__file__).resolve().parent.parent
+HIL_VIRTUAL = ROOT / "scenarios" / "hil_virtual.toml"
+VIRTUAL = 'virtual = { manifold = { q_u = 0.39269908169872414, p_u = 0.0, I = 10.0 }, watchdog_ticks = 25 }'
+
+
+def bench_system(tmp_path: Path, port: str = "virtual", virtual: str = "watchdog_ticks = 25") -> Path:
+    """hil_virtual.toml with the bench's port and the virtual table's options (after the manifold) replaced."""
+    text = HIL_VIRTUAL.read_text()
+    assert VIRTUAL in text
+    table = f'virtual = {{ manifold = {{ q_u = 0.39, p_u = 0.0, I = 10.0 }}, {virtual} }}'
+    text = text.replace(f'port = "virtual", {VIRTUAL}', f'port = "{port}", {table}' if port == "virtual" else f'port = "{port}"')
+    text = text.replace('interface = "../hil', f'interface = "{ROOT}/hil')
+    path = tmp_path / "bench.toml"
+    path.write_text(text)
+    return path
+
+
+def load_error(path: Path) -> str:
+    with pytest.raises(SystemFileError) as err:
+        pysim.load(path)
+    return str(err.value)
+
+
+def check(path: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "pysim", "check", str(path)], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=120)
+
+
+@pytest.mark.parametrize("kind", ["regular file", "/dev/null", "folder"])
+def test_a_port_that_is_no_serial_device_is_refused_at_load(fmu_dir, tmp_path, kind):
+    port = {"regular file": tmp_path / "ttyACM0", "/dev/null": Path("/dev/null"), "folder": tmp_path}[kind]
+    if kind == "regular file":
+        port.write_text("")
+    res = check(bench_system(tmp_path, str(port)))
+    assert res.returncode == 2, res.stdout + res.stderr
+    want = {"regular file": "(a regular file)", "/dev/null": "(a character device of class 'mem', not a terminal)",
+            "folder": "(a folder)"}[kind]
+    assert f'port = "{port}" is not a serial device {want}' in res.stderr
+    assert "python -m serial.tools.list_ports" in res.stderr and '"virtual"' in res.stderr
+    assert "Traceback" not in res.stderr and "Inappropriate ioctl" not in res.stderr
+
+
+def test_a_port_that_may_be_one_passes_the_load(fmu_dir, tmp_path):
+    """A missing path (the bench not plugged in yet) and a pty pass: only the open can tell."""
+    assert not_a_serial_device(str(tmp_path / "ttyUSB9")) is None
+    primary, secondary = os.openpty()
+    try:
+        assert not_a_serial_device(os.ttyname(secondary)) is None
+        assert why_it_would_not_open(os.ttyname(secondary)) is None
+    finally:
+        os.close(primary)
+        os.close(secondary)
+    assert pysim.load(bench_system(tmp_path, str(tmp_path / "ttyUSB9"))).components["bench"] is not None
+
+
+def test_a_port_that_became_a_file_after_the_load_fails_the_run_by_name(fmu_dir, tmp_path):
+    port = tmp_path / "ttyACM0"
+    system = pysim.load(bench_system(tmp_path, str(port)), stop_time=0.1)
+    port.write_text("")
+    result = pysim.simulate(system)
+    assert result.status == "failed" and f'port = "{port}" is not a serial device (a regular file)' in result.error
+    assert why_it_would_not_open(str(port)) == not_a_serial_device(str(port))
+
+
+@pytest.mark.parametrize(("setting", "said"), [
+    ("encoder_noise = -1", "virtual.encoder_noise must be >= 0, got -1 (bar angle noise std [counts], default 0)"),
+    ('encoder_noise = "lots"', "virtual.encoder_noise must be a finite number, got 'lots'"),
+    ("encoder_noise = nan", "virtual.encoder_noise must be a finite number, got nan"),
+    ("drop = 1.5", "virtual.drop must be <= 1, got 1.5"),
+    ("period = 0", "virtual.period must be > 0, got 0"),
+    ("period = 0.0007", "virtual.period 0.0007 must be a whole multiple of virtual.inner_step 0.0005"),
+    ("watchdog_ticks = 25.0", "virtual.watchdog_ticks must be an integer, got 25.0"),
+    ("no_hold = 1", "virtual.no_hold must be true or false, got 1"),
+    ("stall_after = -0.5", "virtual.stall_after must be >= 0, got -0.5"),
+    ("encodr_noise = 1", "virtual: unknown option(s) ['encodr_noise']; the virtual bench takes: bad_servo_after, baud"),
+])
+def test_virtual_bench_settings_are_checked_at_load(fmu_dir, tmp_path, setting, said):
+    """Each was accepted at load before (or dumped the bench's argparse usage when the run started)."""
+    assert said in load_error(bench_system(tmp_path, virtual=setting))
+
+
+def test_every_bad_virtual_setting_is_listed_at_once_by_check(fmu_dir, tmp_path):
+    res = check(bench_system(tmp_path, virtual='encoder_noise = "lots", seed = 1.5, q_u = nan'))
+    assert res.returncode == 2
+    for said in ("virtual.encoder_noise must be a finite number", "virtual.seed must be an integer, got 1.5",
+                 "virtual.q_u must be a finite number, got nan"):
+        assert said in res.stderr
+    assert "usage:" not in res.stderr and "Traceback" not in res.stderr
+
+
+def test_the_virtual_bench_cli_applies_the_same_rules():
+    res = subprocess.run([sys.executable, "-m", "hil.virtual_bench", "--encoder-noise", "-1", "--q-u", "nan"],
+                         env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 1
+    assert "--encoder-noise must be >= 0, got -1.0" in res.stderr and "--q-u must be a finite number, got nan" in res.stderr
