@@ -66,6 +66,16 @@ def terminate_with_parent() -> None:
         _prctl(1, int(signal.SIGTERM))
 
 
+class StandInStartError(RuntimeError):
+    """The stand-in exited (or printed no pty path) before it was ready; ``exit_code`` and ``log``
+    (its whole log text) let a caller whose log file is temporary keep the log and say why."""
+
+    def __init__(self, message: str, exit_code: int | None, log: str) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
+        self.log = log
+
+
 class StandInProcess:
     """A running stand-in. ``path``: its pty; ``log_path``: its log; ``stop()`` ends it with SIGTERM."""
 
@@ -87,8 +97,9 @@ class StandInProcess:
                 break
         if not line.startswith("/"):
             self.stop()
-            raise RuntimeError(f"{self.what} did not start (exit {self.proc.returncode}); its log "
-                               f"{self.log_path}:\n{self.log_text()}")
+            log = self.log_text()
+            raise StandInStartError(f"{self.what} did not start (exit {self.proc.returncode}); its log "
+                                    f"{self.log_path}:\n{log}", self.proc.returncode, log)
         self.path = line.strip()
 
     def log_text(self) -> str:

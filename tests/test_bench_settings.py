@@ -8,6 +8,7 @@ loads scenarios/hil_virtual.toml with one setting changed, through the real load
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -115,3 +116,22 @@ def test_the_virtual_bench_cli_applies_the_same_rules():
                          env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True, timeout=60)
     assert res.returncode == 1
     assert "--encoder-noise must be >= 0, got -1.0" in res.stderr and "--q-u must be a finite number, got nan" in res.stderr
+
+
+def test_a_virtual_bench_that_does_not_start_leaves_its_log_in_the_run_folder(fmu_dir, tmp_path):
+    """The bench cannot find Acrobot.fmu (only the washout filter is in PYSIM_FMU_DIR): the error
+    quotes its last log line and names virtual_bench.log in the run folder, which is there (the
+    message pointed at a temporary folder that was gone after the run)."""
+    partial = tmp_path / "fmus"
+    partial.mkdir()
+    (partial / "WashoutFilter.fmu").write_bytes((Path(fmu_dir) / "WashoutFilter.fmu").read_bytes())
+    out = tmp_path / "run"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYSIM_FMU_DIR": str(partial)}
+    res = subprocess.run([sys.executable, "-m", "pysim", "run", str(HIL_VIRTUAL), "--out", str(out), "--stop-time", "0.1",
+                          "--no-plots"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 1, res.stderr
+    assert f"the virtual bench did not start (exit 2): virtual_bench: no FMU {partial / 'Acrobot.fmu'}" in res.stderr
+    assert "its whole log is virtual_bench.log in the run folder" in res.stderr and "/tmp/hil_bridge_" not in res.stderr
+    assert "no FMU" in (out / "virtual_bench.log").read_text()
+    run = json.loads((out / "run.json").read_text())
+    assert run["status"] == "failed" and "virtual_bench.log" in run["files"]

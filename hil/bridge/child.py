@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from hil.stand_in import StandInStartError
+
 VIRTUAL = "virtual"
 EMULATED = "emulated"
 START_KEYS = ("q_u", "q_a", "dq_u", "dq_a")  # what manifold = {...} becomes (both devices take them)
@@ -83,6 +85,20 @@ def _spawner(kind: str) -> Callable[..., Any]:
     return spawn
 
 
+class ChildStartError(RuntimeError):
+    """The child did not start. ``log``: its whole log, which the component writes into the run
+    folder (the child's own log file was in a temporary folder, gone with the child)."""
+
+    def __init__(self, kind: Kind, exit_code: int | None, log: str) -> None:
+        lines = [ln for ln in log.splitlines() if ln.strip()]
+        last = lines[-1].strip() if lines else "it logged nothing"
+        more = f" (the last of its {len(lines)} log lines)" if len(lines) > 1 else ""
+        super().__init__(f"the {kind.what} did not start (exit {exit_code}): {last}{more}; its whole log is "
+                         f"{kind.log_name} in the run folder")
+        self.kind = kind
+        self.log = log
+
+
 class ChildDevice:
     """The child, its pty path and its log (copied into the run folder at the end)."""
 
@@ -93,6 +109,9 @@ class ChildDevice:
         self.log_path = self._dir / self.kind.log_name
         try:
             self.process = _spawner(kind)(log_path=self.log_path, **self.options)
+        except StandInStartError as exc:
+            self.remove()
+            raise ChildStartError(self.kind, exc.exit_code, exc.log) from None
         except BaseException:
             self.remove()
             raise

@@ -47,7 +47,7 @@ from hil.stand_in import clock_lateness, last_stats
 from pysim.cosim.errors import ComponentError
 
 from . import realtime
-from .child import VIRTUAL, ChildDevice, emulated_missing
+from .child import VIRTUAL, ChildDevice, ChildStartError, Kind, emulated_missing
 from .interface import MODEL_ROLES, variables
 from .port import why_it_would_not_open
 from .settings import BenchSettings, parse_settings
@@ -115,6 +115,7 @@ class BenchComponent:
         self.shutdown: dict[str, Any] = {}
         self.link_lost: dict[str, Any] | None = None
         self._child_log = ""
+        self._child_kind: Kind | None = None  # the stand-in's kind, once one was started (its log's name)
         self._out_idx: list[tuple[int, str]] = []
         self._in_slot: int | None = None
         self._signals: np.ndarray | None = None
@@ -139,8 +140,12 @@ class BenchComponent:
             try:
                 # the stand-in plant is Acrobot.fmu at its defaults (Table I), whatever the model parameters say
                 self.child = ChildDevice(s.child, s.child_options, {r: float(self.variables[r].start) for r in MODEL_ROLES})
+            except ChildStartError as exc:
+                self._child_kind, self._child_log = exc.kind, exc.log  # written into the run folder by write_artifacts
+                raise self._error("instantiate", str(exc)) from None
             except Exception as exc:
                 raise self._error("instantiate", f"the {what} did not start: {exc}") from None
+            self._child_kind = self.child.kind
             port = self.child.path
             self.log.append(f"{what} started (pid {self.child.process.proc.pid}) on {port}, options {self.child.options}")
         try:
@@ -533,8 +538,8 @@ class BenchComponent:
             extra["device"] = {"firmware": f"{self.info.fw_major}.{self.info.fw_minor}.{self.info.fw_patch}",
                                "boot_id": f"{self.info.boot_id:08x}", "tick_us": self.info.tick_us}
         stats = last_stats(self._child_log)
-        if stats is not None and self.child is not None:
-            extra[self.child.kind.stats_key] = stats
+        if stats is not None and self._child_kind is not None:
+            extra[self._child_kind.stats_key] = stats
         return self.timing_log.summary(extra)
 
     def run_warnings(self) -> list[str]:
@@ -564,8 +569,8 @@ class BenchComponent:
                  self.timing_log.write_json(out / "timing.json", self.timing_summary())]
         if self.timing_log.n > 1:
             paths.append(self.timing_log.write_histogram(out / "timing_histogram.png", f"{self.name}: HIL timing"))
-        if self._child_log and self.child is not None:
-            p = out / self.child.kind.log_name
+        if self._child_log and self._child_kind is not None:
+            p = out / self._child_kind.log_name
             p.write_text(self._child_log)
             paths.append(p)
         return paths
