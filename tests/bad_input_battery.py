@@ -22,9 +22,12 @@ The rules, per case:
 * **unclear** - neither: a traceback, a wrong exit code, a message that does not name the problem.
 * **skipped** - a case that needs root (a tmpfs mount) when not root; the reason is printed.
 
-Cases of other areas are left out (they are their owners' now): the HIL bridge's (a serial
-port that is a regular file, virtual bench settings, a host stall, virtual_bench.log) and an
-FMU whose fmiVersion is edited to 3.0.
+The HIL bridge's cases run scenarios/hil_virtual.toml with one setting changed; all but the host
+stall are refused before any device clock runs (at load, or as the virtual bench starts). The
+host stall is a real 3 s virtual-bench run whose host process is stopped (SIGSTOP) for 100 ms:
+its error must say that the host stalled and what the device's watchdog did, however loaded the
+machine (a stop of 100 ms is twice the device's 50 ms watchdog). An FMU whose fmiVersion is
+edited to 3.0 is tests/test_fmi3_import.py's.
 """
 
 from __future__ import annotations
@@ -371,6 +374,87 @@ def _run_into_run(tmp: Path) -> Seen:
     return cli("run", FIG5, "--out", out, "--stop-time", "0.2", "--no-plots")
 
 
+# ----------------------------------------------------------------------------- HIL bridge
+HIL_VIRTUAL = ROOT / "scenarios" / "hil_virtual.toml"
+VIRTUAL_TABLE = 'virtual = { manifold = { q_u = 0.39269908169872414, p_u = 0.0, I = 10.0 }, watchdog_ticks = 25 }'
+
+
+def hil_system(tmp: Path, port: str = "virtual", virtual: str = "") -> Path:
+    """hil_virtual.toml with another port, or more virtual bench options."""
+    text = HIL_VIRTUAL.read_text().replace('interface = "../hil', f'interface = "{ROOT}/hil')
+    assert VIRTUAL_TABLE in text
+    table = VIRTUAL_TABLE[:-2] + f", {virtual} }}" if virtual else VIRTUAL_TABLE  # the options go inside its last }
+    new = f'port = "{port}"' if port != "virtual" else f'port = "virtual", {table}'
+    return write(tmp / "bench.toml", text.replace(f'port = "virtual", {VIRTUAL_TABLE}', new))
+
+
+def _hil_port_file(command: str) -> Callable[[Path], Seen]:
+    def act(tmp: Path) -> Seen:
+        write(tmp / "ttyACM0", "")
+        return cli(command, hil_system(tmp, str(tmp / "ttyACM0")), *(["--out", tmp / "o", "--stop-time", "0.1"]
+                                                                   if command == "run" else []))
+    return act
+
+
+def _hil_host_stall(tmp: Path) -> Seen:
+    out = tmp / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "pysim", "run", str(HIL_VIRTUAL), "--out", str(out), "--stop-time", "3",
+                             "--no-plots"], cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    end = time.monotonic() + 60
+    while time.monotonic() < end and proc.poll() is None:  # 50 rows: the run is going, 0.1 s after ARM
+        if (out / "trace.csv").exists() and len((out / "trace.csv").read_bytes().splitlines()) > 50:
+            break
+        time.sleep(0.005)
+    os.kill(proc.pid, signal.SIGSTOP)
+    time.sleep(0.1)
+    os.kill(proc.pid, signal.SIGCONT)
+    out_text, err = proc.communicate(timeout=120)
+    return Seen(proc.returncode, out_text + err)
+
+
+def _hil_bench_without_fmu(tmp: Path) -> Seen:
+    """Only the washout filter where the virtual bench looks for Acrobot.fmu: it exits at its start."""
+    fmus = tmp / "fmus"
+    fmus.mkdir()
+    shutil.copy(Path(ENV["PYSIM_FMU_DIR"]) / "WashoutFilter.fmu", fmus)
+    res = subprocess.run([sys.executable, "-m", "pysim", "run", str(HIL_VIRTUAL), "--out", str(tmp / "run"), "--stop-time",
+                          "0.1", "--no-plots"], cwd=ROOT, env={**ENV, "PYSIM_FMU_DIR": str(fmus)}, capture_output=True,
+                         text=True, timeout=120)
+    return Seen(res.returncode, res.stdout + res.stderr)
+
+
+def _bench_log_kept(tmp: Path) -> str | None:
+    log = tmp / "run" / "virtual_bench.log"
+    if not log.exists() or "no FMU" not in log.read_text():
+        return "virtual_bench.log is not in the run folder"
+    return run_agrees(tmp / "run")
+
+
+def _hil_cases() -> list[Case]:
+    serial = ("is not a serial device", "python -m serial.tools.list_ports", '"virtual"')
+    ioctl = ("Inappropriate ioctl",)
+    return [
+        Case("HIL: check, port a regular file", _hil_port_file("check"), (*serial, "(a regular file)"), (2,), never=ioctl),
+        Case("HIL: run, port a regular file", _hil_port_file("run"), (*serial, "(a regular file)"), (2,), never=ioctl),
+        Case("HIL: run, port /dev/null", lambda t: cli("run", hil_system(t, "/dev/null"), "--out", t / "o", "--stop-time",
+             "0.1"), (*serial, "class 'mem', not a terminal"), (2,), never=ioctl),
+        Case("HIL: virtual encoder_noise = -1", lambda t: cli("check", hil_system(t, virtual="encoder_noise = -1")),
+             ("virtual.encoder_noise must be >= 0, got -1", "default 0"), (2,)),
+        Case("HIL: virtual encoder_noise = \"lots\"", lambda t: cli("run", hil_system(t, virtual='encoder_noise = "lots"'),
+             "--out", t / "o", "--stop-time", "0.1"), ("virtual.encoder_noise must be a finite number, got 'lots'",), (2,),
+             never=("usage:",)),
+        Case("HIL: virtual encoder_noise = nan", lambda t: cli("check", hil_system(t, virtual="encoder_noise = nan")),
+             ("virtual.encoder_noise must be a finite number, got nan",), (2,)),
+        Case("HIL: virtual encodr_noise (misspelt)", lambda t: cli("check", hil_system(t, virtual="encodr_noise = 1")),
+             ("unknown option(s) ['encodr_noise']", "encoder_noise"), (2,)),
+        Case("HIL: a virtual bench that does not start", _hil_bench_without_fmu, ("the virtual bench did not start (exit 2)",
+             "no FMU", "its whole log is virtual_bench.log in the run folder"), (1,), intact=_bench_log_kept,
+             never=("/tmp/hil_bridge_",)),
+        Case("HIL: a 100 ms stop of the host", _hil_host_stall, ("this host process stalled", "ms to be read",
+             "the device's watchdog tripped at its tick", "s after ARM"), (1,), intact=lambda t: run_agrees(t / "run")),
+    ]
+
+
 def cases() -> list[Case]:
     s = study_text
     return [
@@ -414,6 +498,7 @@ def cases() -> list[Case]:
              "--out", t / "o", "--workers", "1"), ("3 runs (3 completed)",), (0,), never=("Warning",)),
         Case("batch --resume after editing only a comment", _comment_edit, ("resuming: 3 of 3 runs already done",), (0,)),
         *_api_cases(),
+        *_hil_cases(),
         Case("check stop_time = 1e12", lambda t: cli("check", system_with(t, stop_time="stop_time = 1e12")),
              ("warning:", "5e+14 ticks", "of memory", "shorten stop_time"), (0,)),
         Case("check step = 1e-9", lambda t: cli("check", system_with(t, step="step = 1e-9")),

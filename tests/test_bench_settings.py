@@ -18,6 +18,9 @@ import pytest
 
 import pysim
 from hil.bridge.port import not_a_serial_device, why_it_would_not_open
+from hil.bridge.stall import host_stall
+from hil.bridge.timing import ArrivalClock, TimingLog
+from hil.protocol import Status, Telemetry
 from pysim.cosim.errors import SystemFileError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -135,3 +138,44 @@ def test_a_virtual_bench_that_does_not_start_leaves_its_log_in_the_run_folder(fm
     assert "no FMU" in (out / "virtual_bench.log").read_text()
     run = json.loads((out / "run.json").read_text())
     assert run["status"] == "failed" and "virtual_bench.log" in run["files"]
+
+
+def stalled_log(stall_s: float, watchdog_ticks: int = 25, period: float = 0.002) -> tuple[TimingLog, list[Telemetry]]:
+    """The figures the bridge keeps for a host stopped ``stall_s`` after tick 19 of a 2 ms device (as
+    tests/bad_input_battery.py's stop of a real run gives): ticks 0..19 read 0.2 ms after their
+    stamp, then every frame stamped during the stall read at once when the host resumes; the run
+    ends on the 20th late command (tick 39), and the frames after it (``later``) show the device's
+    watchdog trip ``watchdog_ticks`` periods after the last command, or not."""
+    log, clock = TimingLog(period, capacity=64), ArrivalClock()
+    resume = 20 * period + stall_s
+    later = []
+    for k in range(20 + int(stall_s / period)):
+        stamp = 1_000_000 + int(k * period * 1e6)  # the device's clock: ARM at 1 s
+        read = k * period + 2e-4 if k < 20 else resume
+        age = min(0xFFFF, int((k - 19) * period * 1e6)) if k >= 20 else 200
+        tripped = age >= watchdog_ticks * period * 1e6
+        status = int(Status.WATCHDOG | Status.SAFE) if tripped else int(Status.ARMED)
+        if k < 40:
+            row = log.new_tick(k)
+            log.set(row, device_tick=100 + k, device_time_us=stamp, arrival_s=read,
+                    earliest_arrival_s=clock.arrival(read, stamp), status=status)
+        else:
+            later.append(Telemetry(tick=100 + k, timestamp_us=stamp, last_cmd_age_us=age, status=status))
+    return log, later
+
+
+def test_a_host_stall_is_named_with_the_devices_watchdog():
+    """The bridge's figures tell a host stall from a bad link: frames that waited 100 ms to be read.
+    The note says so, when (on the device's clock) and what the device's watchdog did."""
+    log, later = stalled_log(0.1)
+    note = host_stall(log, recent=22, period=0.002, armed_us=1_000_000, watchdog_ticks=25, later=later)
+    assert note is not None and note.startswith("this host process stalled: the telemetry of device tick 120 (0.040 s "
+                                                "after ARM on the device's clock) waited 100 ms to be read, with the frames")
+    assert ("meanwhile the device's watchdog tripped at its tick 144 (0.088 s after ARM, the last command it applied "
+            "50.0 ms old; its limit is 25 periods, 50 ms) and it went to SAFE") in note
+    log, later = stalled_log(0.1, watchdog_ticks=100)
+    note = host_stall(log, recent=22, period=0.002, armed_us=1_000_000, watchdog_ticks=100, later=later)
+    assert ("the device's watchdog had not tripped by its tick 169 (the last command it applied over 65 ms old; its "
+            "limit is 100 periods, 200 ms)") in note  # the device's age saturates at 65535 us
+    on_time, _ = stalled_log(0.0)
+    assert host_stall(on_time, recent=22, period=0.002, armed_us=1_000_000, watchdog_ticks=25, later=[]) is None

@@ -51,6 +51,7 @@ from .child import VIRTUAL, ChildDevice, ChildStartError, Kind, emulated_missing
 from .interface import MODEL_ROLES, variables
 from .port import why_it_would_not_open
 from .settings import BenchSettings, parse_settings
+from .stall import host_stall
 from .timing import FLAG_GAP, FLAG_LATE, FLAG_STALE, ArrivalClock, TimingLog
 
 HP_MAX_WIRE = 45  # the longest frame on the wire (INFO, COBS and both delimiters; hil/firmware/protocol.h)
@@ -98,6 +99,7 @@ class BenchComponent:
         self._t = 0.0
         self._k = 0
         self._k0 = 0
+        self._armed_us = 0  # the device's stamp of the first armed telemetry (t = 0 on its clock)
         self._tel: Telemetry | None = None
         self._arrival = 0.0
         self._stash: list[tuple[float, Telemetry]] = []
@@ -258,6 +260,7 @@ class BenchComponent:
         arrival, tel = got
         self._running = True
         self._k0 = tel.tick
+        self._armed_us = tel.timestamp_us
         self._k = 0
         self._record(arrival, tel)
         self.log.append(f"armed at device tick {tel.tick}: the run's t = 0")
@@ -320,7 +323,7 @@ class BenchComponent:
                     self.link_lost = {"cause": "silent", "ms_since_last_byte": (now - link.last_byte) * 1e3}
                     raise self._error("telemetry", f"link lost: no bytes for {(now - link.last_byte) * 1e3:.1f} ms "
                                                    f"({tm.link_timeout / self._period:g} periods); the device is stalled, "
-                                                   "unplugged or powered off")
+                                                   "unplugged or powered off" + self._stall_note())
                 if now >= link.last_frame + tm.link_timeout:
                     # bytes that make no frame: less than a frame's worth is a device that stopped mid-way
                     # (a stall cuts a frame after its delimiter); more is noise on the line
@@ -333,7 +336,7 @@ class BenchComponent:
                            "rate, the cable and that the device runs the bench firmware") if noise else \
                         f"only {n} byte(s) since, no frame; the device is stalled, unplugged or powered off"
                     raise self._error("telemetry", f"link lost: no frame for {(now - link.last_frame) * 1e3:.1f} ms "
-                                                   f"({tm.link_timeout / self._period:g} periods): {why}")
+                                                   f"({tm.link_timeout / self._period:g} periods): {why}" + self._stall_note())
                 continue
             for a, m in msgs:
                 if isinstance(m, Telemetry):
@@ -376,7 +379,7 @@ class BenchComponent:
         if not st & Status.ARMED:
             why = f"its watchdog tripped (no valid command for {self.info.watchdog_ticks} periods)" if st & Status.WATCHDOG else \
                 "it is in SAFE (legs straight)" if st & Status.SAFE else "its torque is off"
-            raise self._error("telemetry", f"the device left ARMED at tick {tel.tick}: {why}")
+            raise self._error("telemetry", f"the device left ARMED at tick {tel.tick}: {why}" + self._stall_note([tel]))
         if st & Status.SERVO_RANGE:
             raise self._error("telemetry", f"the servo reported position {tel.servo_position}, outside 0..1023: check the "
                                            "servo bus wiring and the servo ID")
@@ -422,7 +425,28 @@ class BenchComponent:
         n = self.settings.timing.max_consecutive_misses
         if self._misses >= n:
             raise self._error("telemetry" if what == "telemetry lost" else "write_inputs",
-                              f"{self._misses} consecutive missed ticks (limit {n}; the last: {what} at device tick {tick})")
+                              f"{self._misses} consecutive missed ticks (limit {n}; the last: {what} at device tick {tick})"
+                              + self._stall_note())
+
+    def _stall_note(self, later: list[Telemetry] | None = None) -> str:
+        """"; the host stalled ..." when the recent rows show frames that waited for this process
+        (hil.bridge.stall), with the device's view from the telemetry read after them: ``later``,
+        else what is stashed and what the port holds now (read without waiting; the run is ending)."""
+        if self.info is None:
+            return ""
+        if later is None:
+            later = [m for _, m in self._stash]
+            for _ in range(64):  # the port's backlog, a read at a time (a 100 ms stall: ~50 frames)
+                try:
+                    got = self.link.read(0.0)
+                except LinkClosed:
+                    break
+                if not got:
+                    break
+                later += [m for _, m in got if isinstance(m, Telemetry)]
+        note = host_stall(self.timing_log, self.settings.timing.max_consecutive_misses + 2, self._period,
+                          self._armed_us, self.info.watchdog_ticks, later)
+        return f"; {note}" if note else ""
 
     def read_outputs(self, t: float) -> None:
         s = self._signals
