@@ -694,11 +694,12 @@ class _Builder:
         return initial
 
     def _set_twice(self, name: str, spec: Any, raw: dict[str, Any], state: dict[str, Any]) -> list[tuple[str, str, Any]]:
-        """(role, where it is also set, the value given there) for each start of ``state`` the component's table or an
-        override gives by hand.  Why refused, not ordered: ``--set plant.q_u=0.3`` was overwritten
-        by [initial] without a word, and letting it win would start from a state [initial] did not
-        compute (q_a, dq_u, dq_a on the manifold of another q_u): either way one of the two values
-        the user gave is not the start, so the user says which (docs/system-format.md)."""
+        """(role, where it is also set, the value given there) for each start of ``state`` the component's
+        table or an override gives by hand.  Why refused, not ordered: an override of a start was
+        overwritten by [initial] without a word, and letting it win would start from a state the
+        provider did not compute (its other states are computed for its own value): either way one
+        of the two values the user gave is not the start, so the user says which
+        (docs/system-format.md)."""
         given: dict[str, tuple[str, str]] = {}  # variable name -> (section, key as written)
         for section in ("start", "parameters"):
             values = raw.get(section, {})
