@@ -25,7 +25,9 @@ what must end a run is a pattern (``max_consecutive_misses`` in a row, which is 
 device watchdog would trip), a silent link (no byte for ``link_timeout`` = 3 periods), a device
 that left ARMED, rebooted or reports a broken servo (error bits at once; no answer for
 ``max_consecutive_misses`` ticks in a row, as the position is then stale). Each ends the run with a ComponentError
-whose detail says which, so run.json says why and the partial trace is on disk.
+whose detail says which, so run.json says why and the partial trace is on disk; when frames had waited for
+this process to read them, the detail also says that the host stalled, and what the device did meanwhile
+(hil.bridge.stall).
 """
 
 from __future__ import annotations
