@@ -27,7 +27,7 @@ stall are refused before any device clock runs (at load, or as the virtual bench
 host stall is a real 3 s virtual-bench run whose host process is stopped (SIGSTOP) for 100 ms:
 its error must say that the host stalled and what the device's watchdog did, however loaded the
 machine (a stop of 100 ms is twice the device's 50 ms watchdog). An FMU whose fmiVersion is
-edited to 3.0 is tests/test_fmi3_import.py's.
+edited to 3.0 is rewritten with tests/c_fmus.rewrite_fmu, as tests/test_bad_input.py does.
 """
 
 from __future__ import annotations
@@ -297,7 +297,11 @@ def _run_full_disk(trace: str, overwrite: bool = False) -> Callable[[Path], Seen
     return act
 
 
-def _trace_none_interrupted(tmp: Path) -> Seen:
+def _trace_none_interrupted(sig: signal.Signals) -> Callable[[Path], Seen]:
+    return lambda tmp: _interrupt_trace_none(tmp, sig)
+
+
+def _interrupt_trace_none(tmp: Path, sig: signal.Signals) -> Seen:
     out = tmp / "run"
     proc = subprocess.Popen([sys.executable, "-m", "pysim", "run", str(FIG5), "--out", str(out), "--no-plots",
                              "--trace", "none", "--stop-time", "3000"], cwd=ROOT, env=ENV,
@@ -306,7 +310,7 @@ def _trace_none_interrupted(tmp: Path) -> Seen:
     while not (out / "system.toml").exists() and time.monotonic() < end:
         time.sleep(0.05)
     time.sleep(0.5)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(sig)
     out_text, err = proc.communicate(timeout=120)
     return Seen(proc.returncode, out_text + err)
 
@@ -520,9 +524,37 @@ def cases() -> list[Case]:
              intact=_lost_note, never=("trace.csv",)),
         Case("run --overwrite on a full disk", _run_full_disk("csv", overwrite=True), ("disk full:", "Free some space"),
              intact=_lost_note),
-        Case("run --trace none, then SIGTERM", _trace_none_interrupted, ("interrupted by SIGTERM", "partial results in"),
-             (143,), intact=_listed_files_exist, never=("trace.csv",)),
+        *[Case(f"run --trace none, then {sig.name}", _trace_none_interrupted(sig), (f"interrupted by {sig.name}",
+               "partial results in"), (128 + sig,), intact=_listed_files_exist, never=("trace.csv",))
+          for sig in (signal.SIGTERM, signal.SIGINT)],
+        Case("status on a folder holding a run and a study", _mixed_status, ("holds both a run (run.json, trace.csv) and a "
+             "batch study (journal.jsonl)", "into a folder of their own"), FOLDER, intact=_unchanged_since_act("mixed")),
+        Case("check an FMU whose fmiVersion is edited to 3.0", _fmi_version_edited, ("does not follow the FMI 3.0 schema "
+             "it declares", "export it again"), (2,)),
     ]
+
+
+def _mixed_status(tmp: Path) -> Seen:
+    """A run's files and a journal in one folder, as a pysim before the folder kinds could leave."""
+    run = a_run(tmp)
+    mixed = tmp / "mixed"
+    mixed.mkdir()
+    for name in ("run.json", "trace.csv"):
+        shutil.copy(run / name, mixed)
+    write(mixed / "journal.jsonl", '{"journal": 1, "study": "x"}\n')
+    (tmp / "before.json").write_text(json.dumps({k: v.hex() for k, v in snapshot(mixed).items()}))
+    return cli("status", mixed)
+
+
+def _fmi_version_edited(tmp: Path) -> Seen:
+    from tests.c_fmus import rewrite_fmu
+
+    def edit(member: str, data: bytes) -> bytes:
+        return data.replace(b'fmiVersion="2.0"', b'fmiVersion="3.0"') if member == "modelDescription.xml" else data
+
+    fake = rewrite_fmu(Path(ENV["PYSIM_FMU_DIR"]) / "Acrobot.fmu", tmp / "Fake3.fmu", edit)
+    text = FIG5.read_text().replace("${FMU_DIR}/Acrobot.fmu", str(fake)).replace("${FMU_DIR}", ENV["PYSIM_FMU_DIR"])
+    return cli("check", write(tmp / "system.toml", text))
 
 
 def _comment_edit(tmp: Path) -> Seen:

@@ -12,7 +12,7 @@ import pytest
 
 from tests.bad_input_battery import cases, main
 
-pytestmark = pytest.mark.slow  # 45 real commands, API calls and short virtual-bench runs: ~1.5 min on the shared 2-core VM
+pytestmark = pytest.mark.slow  # 48 real commands, API calls and short virtual-bench runs: ~1.5 min on the shared 2-core VM
 
 
 def test_every_bad_input_is_clear_and_nothing_is_lost(fmu_dir, capsys):
