@@ -22,9 +22,12 @@ The rules, per case:
 * **unclear** - neither: a traceback, a wrong exit code, a message that does not name the problem.
 * **skipped** - a case that needs root (a tmpfs mount) when not root; the reason is printed.
 
-Cases of other areas are left out (they are their owners' now): the HIL bridge's (a serial
-port that is a regular file, virtual bench settings, a host stall, virtual_bench.log) and an
-FMU whose fmiVersion is edited to 3.0.
+The HIL bridge's cases run scenarios/hil_virtual.toml with one setting changed; all but the host
+stall are refused before any device clock runs (at load, or as the virtual bench starts). The
+host stall is a real 3 s virtual-bench run whose host process is stopped (SIGSTOP) for 100 ms:
+its error must say that the host stalled and what the device's watchdog did, however loaded the
+machine (a stop of 100 ms is twice the device's 50 ms watchdog). An FMU whose fmiVersion is
+edited to 3.0 is rewritten with tests/c_fmus.rewrite_fmu, as tests/test_bad_input.py does.
 """
 
 from __future__ import annotations
@@ -294,7 +297,11 @@ def _run_full_disk(trace: str, overwrite: bool = False) -> Callable[[Path], Seen
     return act
 
 
-def _trace_none_interrupted(tmp: Path) -> Seen:
+def _trace_none_interrupted(sig: signal.Signals) -> Callable[[Path], Seen]:
+    return lambda tmp: _interrupt_trace_none(tmp, sig)
+
+
+def _interrupt_trace_none(tmp: Path, sig: signal.Signals) -> Seen:
     out = tmp / "run"
     proc = subprocess.Popen([sys.executable, "-m", "pysim", "run", str(FIG5), "--out", str(out), "--no-plots",
                              "--trace", "none", "--stop-time", "3000"], cwd=ROOT, env=ENV,
@@ -303,7 +310,7 @@ def _trace_none_interrupted(tmp: Path) -> Seen:
     while not (out / "system.toml").exists() and time.monotonic() < end:
         time.sleep(0.05)
     time.sleep(0.5)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(sig)
     out_text, err = proc.communicate(timeout=120)
     return Seen(proc.returncode, out_text + err)
 
@@ -356,28 +363,128 @@ def _api_cases() -> list[Case]:
     ]
 
 
+FOLDER = (1,)  # a refused output folder: exit 1 for run and batch alike (docs/folders-and-failures.md)
+
+
+def _batch_into_study(tmp: Path) -> Seen:
+    study, out = a_study(tmp)
+    (tmp / "before.json").write_text(json.dumps({k: v.hex() for k, v in snapshot(out).items()}))
+    return cli("batch", study, "--out", out, "--workers", "1")
+
+
+def _run_into_run(tmp: Path) -> Seen:
+    out = a_run(tmp)
+    (tmp / "before.json").write_text(json.dumps({k: v.hex() for k, v in snapshot(out).items()}))
+    return cli("run", FIG5, "--out", out, "--stop-time", "0.2", "--no-plots")
+
+
+# ----------------------------------------------------------------------------- HIL bridge
+HIL_VIRTUAL = ROOT / "scenarios" / "hil_virtual.toml"
+VIRTUAL_TABLE = 'virtual = { manifold = { q_u = 0.39269908169872414, p_u = 0.0, I = 10.0 }, watchdog_ticks = 25 }'
+
+
+def hil_system(tmp: Path, port: str = "virtual", virtual: str = "") -> Path:
+    """hil_virtual.toml with another port, or more virtual bench options."""
+    text = HIL_VIRTUAL.read_text().replace('interface = "../hil', f'interface = "{ROOT}/hil')
+    assert VIRTUAL_TABLE in text
+    table = VIRTUAL_TABLE[:-2] + f", {virtual} }}" if virtual else VIRTUAL_TABLE  # the options go inside its last }
+    new = f'port = "{port}"' if port != "virtual" else f'port = "virtual", {table}'
+    return write(tmp / "bench.toml", text.replace(f'port = "virtual", {VIRTUAL_TABLE}', new))
+
+
+def _hil_port_file(command: str) -> Callable[[Path], Seen]:
+    def act(tmp: Path) -> Seen:
+        write(tmp / "ttyACM0", "")
+        return cli(command, hil_system(tmp, str(tmp / "ttyACM0")), *(["--out", tmp / "o", "--stop-time", "0.1"]
+                                                                   if command == "run" else []))
+    return act
+
+
+def _hil_host_stall(tmp: Path) -> Seen:
+    out = tmp / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "pysim", "run", str(HIL_VIRTUAL), "--out", str(out), "--stop-time", "3",
+                             "--no-plots"], cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    end = time.monotonic() + 60
+    while time.monotonic() < end and proc.poll() is None:  # 50 rows: the run is going, 0.1 s after ARM
+        if (out / "trace.csv").exists() and len((out / "trace.csv").read_bytes().splitlines()) > 50:
+            break
+        time.sleep(0.005)
+    os.kill(proc.pid, signal.SIGSTOP)
+    time.sleep(0.1)
+    os.kill(proc.pid, signal.SIGCONT)
+    out_text, err = proc.communicate(timeout=120)
+    return Seen(proc.returncode, out_text + err)
+
+
+def _hil_bench_without_fmu(tmp: Path) -> Seen:
+    """Only the washout filter where the virtual bench looks for Acrobot.fmu: it exits at its start."""
+    fmus = tmp / "fmus"
+    fmus.mkdir()
+    shutil.copy(Path(ENV["PYSIM_FMU_DIR"]) / "WashoutFilter.fmu", fmus)
+    res = subprocess.run([sys.executable, "-m", "pysim", "run", str(HIL_VIRTUAL), "--out", str(tmp / "run"), "--stop-time",
+                          "0.1", "--no-plots"], cwd=ROOT, env={**ENV, "PYSIM_FMU_DIR": str(fmus)}, capture_output=True,
+                         text=True, timeout=120)
+    return Seen(res.returncode, res.stdout + res.stderr)
+
+
+def _bench_log_kept(tmp: Path) -> str | None:
+    log = tmp / "run" / "virtual_bench.log"
+    if not log.exists() or "no FMU" not in log.read_text():
+        return "virtual_bench.log is not in the run folder"
+    return run_agrees(tmp / "run")
+
+
+def _hil_cases() -> list[Case]:
+    serial = ("is not a serial device", "python -m serial.tools.list_ports", '"virtual"')
+    ioctl = ("Inappropriate ioctl",)
+    return [
+        Case("HIL: check, port a regular file", _hil_port_file("check"), (*serial, "(a regular file)"), (2,), never=ioctl),
+        Case("HIL: run, port a regular file", _hil_port_file("run"), (*serial, "(a regular file)"), (2,), never=ioctl),
+        Case("HIL: run, port /dev/null", lambda t: cli("run", hil_system(t, "/dev/null"), "--out", t / "o", "--stop-time",
+             "0.1"), (*serial, "class 'mem', not a terminal"), (2,), never=ioctl),
+        Case("HIL: virtual encoder_noise = -1", lambda t: cli("check", hil_system(t, virtual="encoder_noise = -1")),
+             ("virtual.encoder_noise must be >= 0, got -1", "default 0"), (2,)),
+        Case("HIL: virtual encoder_noise = \"lots\"", lambda t: cli("run", hil_system(t, virtual='encoder_noise = "lots"'),
+             "--out", t / "o", "--stop-time", "0.1"), ("virtual.encoder_noise must be a finite number, got 'lots'",), (2,),
+             never=("usage:",)),
+        Case("HIL: virtual encoder_noise = nan", lambda t: cli("check", hil_system(t, virtual="encoder_noise = nan")),
+             ("virtual.encoder_noise must be a finite number, got nan",), (2,)),
+        Case("HIL: virtual encodr_noise (misspelt)", lambda t: cli("check", hil_system(t, virtual="encodr_noise = 1")),
+             ("unknown option(s) ['encodr_noise']", "encoder_noise"), (2,)),
+        Case("HIL: a virtual bench that does not start", _hil_bench_without_fmu, ("the virtual bench did not start (exit 2)",
+             "no FMU", "its whole log is virtual_bench.log in the run folder"), (1,), intact=_bench_log_kept,
+             never=("/tmp/hil_bridge_",)),
+        Case("HIL: a 100 ms stop of the host", _hil_host_stall, ("this host process stalled", "ms to be read",
+             "the device's watchdog tripped at its tick", "s after ARM"), (1,), intact=lambda t: run_agrees(t / "run")),
+    ]
+
+
 def cases() -> list[Case]:
     s = study_text
     return [
-        Case("batch --out a file", _batch_into_file, ("is a file, not a folder", "give --out a folder"),
+        Case("batch --out STUDYFOLDER without --resume", _batch_into_study, ("already holds a batch", "pass --resume"),
+             FOLDER, intact=_unchanged_since_act("study")),
+        Case("run --out RUNFOLDER without --overwrite", _run_into_run, ("already holds a run", "--overwrite"), FOLDER,
+             intact=_unchanged_since_act("run")),
+        Case("batch --out a file", _batch_into_file, ("is a file, not a folder", "give --out a folder"), FOLDER,
              intact=lambda t: None if (t / "results.txt").read_text() == "keep me" else "the file was changed"),
-        Case("batch --out RUNFOLDER", _batch_into_run(False), ("holds a single run", "choose another --out"),
+        Case("batch --out RUNFOLDER", _batch_into_run(False), ("holds a single run", "choose another --out"), FOLDER,
              intact=_unchanged_since_act("run")),
-        Case("batch --out RUNFOLDER --resume", _batch_into_run(True), ("holds a single run", "choose another --out"),
+        Case("batch --out RUNFOLDER --resume", _batch_into_run(True), ("holds a single run", "choose another --out"), FOLDER,
              intact=_unchanged_since_act("run")),
-        Case("run --out STUDYFOLDER", _run_into_study(False), ("holds a batch study", "choose another --out"),
+        Case("run --out STUDYFOLDER", _run_into_study(False), ("holds a batch study", "choose another --out"), FOLDER,
              intact=_unchanged_since_act("study")),
         Case("run --out STUDYFOLDER --overwrite", _run_into_study(True), ("holds a batch study",
-             "--overwrite replaces a run, never a study"), intact=_unchanged_since_act("study")),
+             "--overwrite replaces a run, never a study"), FOLDER, intact=_unchanged_since_act("study")),
         Case("batch on a full disk", _batch_full_disk(False), ("disk full:", "runs are recorded", "--resume"),
              intact=_lost_note),
         Case("batch --resume on a full disk", _batch_full_disk(True), ("disk full:", "runs are recorded", "--resume"),
              intact=_lost_note),
         Case("batch --resume, a journal of random bytes", _journal("random"), ("is not a pysim batch journal",
-             "remove journal.jsonl"), intact=_journal_untouched),
+             "remove journal.jsonl"), FOLDER, intact=_journal_untouched),
         Case("batch --resume, an empty journal", _journal("empty"), ("its journal was empty", "3 runs"), (0,)),
         Case("batch --resume, a run index outside the study", _journal("range"), ("records run 40",
-             "the study has runs 0..2"), intact=_journal_untouched),
+             "the study has runs 0..2"), FOLDER, intact=_journal_untouched),
         Case("batch --dask to a closed port", lambda t: cli("batch", write(t / "s.toml", s()), "--out", t / "o", "--dask",
              f"tcp://127.0.0.1:{closed_port()}"), ("no Dask scheduler answered", "--dask local")),
         Case("batch --dask malformed", lambda t: cli("batch", write(t / "s.toml", s()), "--out", t / "o", "--dask",
@@ -395,10 +502,14 @@ def cases() -> list[Case]:
              "--out", t / "o", "--workers", "1"), ("3 runs (3 completed)",), (0,), never=("Warning",)),
         Case("batch --resume after editing only a comment", _comment_edit, ("resuming: 3 of 3 runs already done",), (0,)),
         *_api_cases(),
+        *_hil_cases(),
         Case("check stop_time = 1e12", lambda t: cli("check", system_with(t, stop_time="stop_time = 1e12")),
              ("warning:", "5e+14 ticks", "of memory", "shorten stop_time"), (0,)),
         Case("check step = 1e-9", lambda t: cli("check", system_with(t, step="step = 1e-9")),
              ("warning:", "3e+10 ticks", "of memory"), (0,)),
+        Case("run --set plant.q_u=0.3 beside [initial]", lambda t: cli("run", FIG5, "--out", t / "o", "--set", "plant.q_u=0.3",
+             "--stop-time", "0.2"), ("also sets", "--set initial.q_u=0.3", "remove the [initial] table"), (2,),
+             intact=lambda t: f"{t / 'o'} was written" if (t / "o").exists() else None),
         Case("check [initial] q_u = nan", lambda t: cli("check", system_with(t, q_u="q_u = nan")),
              ("[initial] q_u = nan", "finite number")),
         Case("status on a truncated run.json", _damaged_run_json("{\"status\": \"compl", "status"),
@@ -413,9 +524,37 @@ def cases() -> list[Case]:
              intact=_lost_note, never=("trace.csv",)),
         Case("run --overwrite on a full disk", _run_full_disk("csv", overwrite=True), ("disk full:", "Free some space"),
              intact=_lost_note),
-        Case("run --trace none, then SIGTERM", _trace_none_interrupted, ("interrupted by SIGTERM", "partial results in"),
-             (143,), intact=_listed_files_exist, never=("trace.csv",)),
+        *[Case(f"run --trace none, then {sig.name}", _trace_none_interrupted(sig), (f"interrupted by {sig.name}",
+               "partial results in"), (128 + sig,), intact=_listed_files_exist, never=("trace.csv",))
+          for sig in (signal.SIGTERM, signal.SIGINT)],
+        Case("status on a folder holding a run and a study", _mixed_status, ("holds both a run (run.json, trace.csv) and a "
+             "batch study (journal.jsonl)", "into a folder of their own"), FOLDER, intact=_unchanged_since_act("mixed")),
+        Case("check an FMU whose fmiVersion is edited to 3.0", _fmi_version_edited, ("does not follow the FMI 3.0 schema "
+             "it declares", "export it again"), (2,)),
     ]
+
+
+def _mixed_status(tmp: Path) -> Seen:
+    """A run's files and a journal in one folder, as a pysim before the folder kinds could leave."""
+    run = a_run(tmp)
+    mixed = tmp / "mixed"
+    mixed.mkdir()
+    for name in ("run.json", "trace.csv"):
+        shutil.copy(run / name, mixed)
+    write(mixed / "journal.jsonl", '{"journal": 1, "study": "x"}\n')
+    (tmp / "before.json").write_text(json.dumps({k: v.hex() for k, v in snapshot(mixed).items()}))
+    return cli("status", mixed)
+
+
+def _fmi_version_edited(tmp: Path) -> Seen:
+    from tests.c_fmus import rewrite_fmu
+
+    def edit(member: str, data: bytes) -> bytes:
+        return data.replace(b'fmiVersion="2.0"', b'fmiVersion="3.0"') if member == "modelDescription.xml" else data
+
+    fake = rewrite_fmu(Path(ENV["PYSIM_FMU_DIR"]) / "Acrobot.fmu", tmp / "Fake3.fmu", edit)
+    text = FIG5.read_text().replace("${FMU_DIR}/Acrobot.fmu", str(fake)).replace("${FMU_DIR}", ENV["PYSIM_FMU_DIR"])
+    return cli("check", write(tmp / "system.toml", text))
 
 
 def _comment_edit(tmp: Path) -> Seen:

@@ -25,7 +25,9 @@ what must end a run is a pattern (``max_consecutive_misses`` in a row, which is 
 device watchdog would trip), a silent link (no byte for ``link_timeout`` = 3 periods), a device
 that left ARMED, rebooted or reports a broken servo (error bits at once; no answer for
 ``max_consecutive_misses`` ticks in a row, as the position is then stale). Each ends the run with a ComponentError
-whose detail says which, so run.json says why and the partial trace is on disk.
+whose detail says which, so run.json says why and the partial trace is on disk; when frames had waited for
+this process to read them, the detail also says that the host stalled, and what the device did meanwhile
+(hil.bridge.stall).
 """
 
 from __future__ import annotations
@@ -47,9 +49,11 @@ from hil.stand_in import clock_lateness, last_stats
 from pysim.cosim.errors import ComponentError
 
 from . import realtime
-from .child import VIRTUAL, ChildDevice, emulated_missing
+from .child import VIRTUAL, ChildDevice, ChildStartError, Kind, emulated_missing
 from .interface import MODEL_ROLES, variables
+from .port import why_it_would_not_open
 from .settings import BenchSettings, parse_settings
+from .stall import host_stall
 from .timing import FLAG_GAP, FLAG_LATE, FLAG_STALE, ArrivalClock, TimingLog
 
 HP_MAX_WIRE = 45  # the longest frame on the wire (INFO, COBS and both delimiters; hil/firmware/protocol.h)
@@ -98,6 +102,7 @@ class BenchComponent:
         self._t = 0.0
         self._k = 0
         self._k0 = 0
+        self._armed_us = 0  # the device's stamp of the first armed telemetry (t = 0 on its clock)
         self._tel: Telemetry | None = None
         self._arrival = 0.0
         self._stash: list[tuple[float, Telemetry]] = []
@@ -115,6 +120,7 @@ class BenchComponent:
         self.shutdown: dict[str, Any] = {}
         self.link_lost: dict[str, Any] | None = None
         self._child_log = ""
+        self._child_kind: Kind | None = None  # the stand-in's kind, once one was started (its log's name)
         self._out_idx: list[tuple[int, str]] = []
         self._in_slot: int | None = None
         self._signals: np.ndarray | None = None
@@ -139,15 +145,20 @@ class BenchComponent:
             try:
                 # the stand-in plant is Acrobot.fmu at its defaults (Table I), whatever the model parameters say
                 self.child = ChildDevice(s.child, s.child_options, {r: float(self.variables[r].start) for r in MODEL_ROLES})
+            except ChildStartError as exc:
+                self._child_kind, self._child_log = exc.kind, exc.log  # written into the run folder by write_artifacts
+                raise self._error("instantiate", str(exc)) from None
             except Exception as exc:
                 raise self._error("instantiate", f"the {what} did not start: {exc}") from None
+            self._child_kind = self.child.kind
             port = self.child.path
             self.log.append(f"{what} started (pid {self.child.process.proc.pid}) on {port}, options {self.child.options}")
         try:
             self.link = HostLink(port, s.baud)
         except LinkClosed as exc:
-            raise self._error("instantiate", f"{exc} (is the bench plugged in? "
-                                             "list ports with: python -m serial.tools.list_ports)") from None
+            found = why_it_would_not_open(port)
+            raise self._error("instantiate", found or f"{exc} (is the bench plugged in? "
+                                                      "list ports with: python -m serial.tools.list_ports)") from None
         try:
             dropped = self.link.flush_stale()
         except LinkClosed as exc:
@@ -252,6 +263,7 @@ class BenchComponent:
         arrival, tel = got
         self._running = True
         self._k0 = tel.tick
+        self._armed_us = tel.timestamp_us
         self._k = 0
         self._record(arrival, tel)
         self.log.append(f"armed at device tick {tel.tick}: the run's t = 0")
@@ -314,7 +326,7 @@ class BenchComponent:
                     self.link_lost = {"cause": "silent", "ms_since_last_byte": (now - link.last_byte) * 1e3}
                     raise self._error("telemetry", f"link lost: no bytes for {(now - link.last_byte) * 1e3:.1f} ms "
                                                    f"({tm.link_timeout / self._period:g} periods); the device is stalled, "
-                                                   "unplugged or powered off")
+                                                   "unplugged or powered off" + self._stall_note())
                 if now >= link.last_frame + tm.link_timeout:
                     # bytes that make no frame: less than a frame's worth is a device that stopped mid-way
                     # (a stall cuts a frame after its delimiter); more is noise on the line
@@ -327,7 +339,7 @@ class BenchComponent:
                            "rate, the cable and that the device runs the bench firmware") if noise else \
                         f"only {n} byte(s) since, no frame; the device is stalled, unplugged or powered off"
                     raise self._error("telemetry", f"link lost: no frame for {(now - link.last_frame) * 1e3:.1f} ms "
-                                                   f"({tm.link_timeout / self._period:g} periods): {why}")
+                                                   f"({tm.link_timeout / self._period:g} periods): {why}" + self._stall_note())
                 continue
             for a, m in msgs:
                 if isinstance(m, Telemetry):
@@ -370,7 +382,7 @@ class BenchComponent:
         if not st & Status.ARMED:
             why = f"its watchdog tripped (no valid command for {self.info.watchdog_ticks} periods)" if st & Status.WATCHDOG else \
                 "it is in SAFE (legs straight)" if st & Status.SAFE else "its torque is off"
-            raise self._error("telemetry", f"the device left ARMED at tick {tel.tick}: {why}")
+            raise self._error("telemetry", f"the device left ARMED at tick {tel.tick}: {why}" + self._stall_note([tel]))
         if st & Status.SERVO_RANGE:
             raise self._error("telemetry", f"the servo reported position {tel.servo_position}, outside 0..1023: check the "
                                            "servo bus wiring and the servo ID")
@@ -416,7 +428,28 @@ class BenchComponent:
         n = self.settings.timing.max_consecutive_misses
         if self._misses >= n:
             raise self._error("telemetry" if what == "telemetry lost" else "write_inputs",
-                              f"{self._misses} consecutive missed ticks (limit {n}; the last: {what} at device tick {tick})")
+                              f"{self._misses} consecutive missed ticks (limit {n}; the last: {what} at device tick {tick})"
+                              + self._stall_note())
+
+    def _stall_note(self, later: list[Telemetry] | None = None) -> str:
+        """"; the host stalled ..." when the recent rows show frames that waited for this process
+        (hil.bridge.stall), with the device's view from the telemetry read after them: ``later``,
+        else what is stashed and what the port holds now (read without waiting; the run is ending)."""
+        if self.info is None:
+            return ""
+        if later is None:
+            later = [m for _, m in self._stash]
+            for _ in range(64):  # the port's backlog, a read at a time (a 100 ms stall: ~50 frames)
+                try:
+                    got = self.link.read(0.0)
+                except LinkClosed:
+                    break
+                if not got:
+                    break
+                later += [m for _, m in got if isinstance(m, Telemetry)]
+        note = host_stall(self.timing_log, self.settings.timing.max_consecutive_misses + 2, self._period,
+                          self._armed_us, self.info.watchdog_ticks, later)
+        return f"; {note}" if note else ""
 
     def read_outputs(self, t: float) -> None:
         s = self._signals
@@ -527,8 +560,8 @@ class BenchComponent:
             extra["device"] = {"firmware": f"{self.info.fw_major}.{self.info.fw_minor}.{self.info.fw_patch}",
                                "boot_id": f"{self.info.boot_id:08x}", "tick_us": self.info.tick_us}
         stats = last_stats(self._child_log)
-        if stats is not None and self.child is not None:
-            extra[self.child.kind.stats_key] = stats
+        if stats is not None and self._child_kind is not None:
+            extra[self._child_kind.stats_key] = stats
         return self.timing_log.summary(extra)
 
     def run_warnings(self) -> list[str]:
@@ -558,8 +591,8 @@ class BenchComponent:
                  self.timing_log.write_json(out / "timing.json", self.timing_summary())]
         if self.timing_log.n > 1:
             paths.append(self.timing_log.write_histogram(out / "timing_histogram.png", f"{self.name}: HIL timing"))
-        if self._child_log and self.child is not None:
-            p = out / self.child.kind.log_name
+        if self._child_log and self._child_kind is not None:
+            p = out / self._child_kind.log_name
             p.write_text(self._child_log)
             paths.append(p)
         return paths
