@@ -47,5 +47,3 @@ def test_generated_controller_keeps_the_checks():
     gen = VNHCController(model=MODEL, generated=True)
     with pytest.raises(ValueError, match=r"input I=nan is not finite"):
         gen.step(0.0, np.array([0.1, 0.2, 0.0, 0.0, np.nan]), np.zeros(3))
-    with pytest.raises(ValueError, match=r"generated=true exists for mode='torque' only"):
-        VNHCController(mode="setpoint", model=MODEL, generated=True)

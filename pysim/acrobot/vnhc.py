@@ -9,9 +9,9 @@ Two modes, because the paper uses two very different actuators:
   momentum estimate of the *previous* sample as the MCU does, saturated at the
   servo's mechanical range.
 
-``generated = true`` (torque mode) runs the same law as CasADi-generated C
-(:mod:`pysim.acrobot.vnhc_c`, built from the functions below): the same numbers bit
-for bit, a third of the step's cost (measured in benchmarks/bench_loops.py).
+``generated = true`` (either mode) runs the same law as CasADi-generated C, a native block
+(:mod:`pysim.acrobot.vnhc_c`, built from the functions below): the same numbers bit for bit,
+called by the native core with no Python per tick (measured in benchmarks/bench_loops.py).
 
 Where I comes from (one way only): the input port ``I``.  Wire the
 supervisor's output ``I`` to it, or, for a run without supervisor, give it a
@@ -111,6 +111,20 @@ def _constraint_terms(k0: float, k1: float, k2: float, gu: float, ga: float, qba
     return e, de, E, i22, p_u
 
 
+def _setpoint_terms(k0: float, k1: float, k2: float, qbar: float, I: float, q_a: float, dq_u: float, dq_a: float,
+                    p_u_prev: float, cos: Any = cos, atan: Any = atan) -> tuple[float, float, float]:
+    """Setpoint mode's law: (q_a_ref before the servo's range, p_u, h) from the previous
+    sample's p_u (the MCU's one-sample delay); the functions as in :func:`_constraint_terms`,
+    so the same lines build the generated C."""
+    p_u, _ = momenta(k0, k1, k2, q_a, dq_u, dq_a, cos=cos)
+    return qbar * atan(I * p_u_prev), p_u, q_a - qbar * atan(I * p_u)
+
+
+def _I_not_finite(I: float) -> ValueError:
+    return ValueError(f"VNHCController input I={I!r} is not finite; wire the supervisor's I "
+                      "or a constant input (e.g. inputs = { I = 10.0 }) to it")
+
+
 def momenta(k0: float, k1: float, k2: float, q_a: float, dq_u: float, dq_a: float,
             cos: Any = cos) -> tuple[float, float]:
     """p = M(q_a) dq (the functions as in :func:`_constraint_terms`)."""
@@ -142,8 +156,6 @@ class VNHCController:
             raise ValueError(f"kp={kp!r}, kd={kd!r} must both be > 0 for a stable error (eq. 14)")
         if tau_max is not None and not tau_max > 0.0:
             raise ValueError(f"tau_max={tau_max!r} must be > 0 or None (no saturation)")
-        if generated and mode != "torque":
-            raise ValueError("generated=true exists for mode='torque' only (the setpoint law is one atan)")
         if not q_a_limit > 0.0:
             raise ValueError(f"q_a_limit={q_a_limit!r} must be > 0")
         if model is None:
@@ -175,10 +187,11 @@ class VNHCController:
         # the loaded shared machine, measured): binding saves no measurable time.
         P = self.params
         self._plant = (P.k0, P.k1, P.k2, P.gu, P.ga)
-        # generated=True: the same torque law as CasADi-generated C (pysim.acrobot.vnhc_c), compiled
-        # on the first step (not at load: a loaded system stays free of libraries and picklable).
+        # generated=True: the same law as CasADi-generated C, a native block (pysim.acrobot.vnhc_c),
+        # compiled at reset or the first step (not at load: a loaded system stays free of
+        # libraries and picklable).
         self.generated = bool(generated)
-        self._law: Any = None
+        self._native: Any = None
         if self.generated:
             self.step = self._step_generated  # type: ignore[method-assign]
         elif mode == "torque":  # no mode test, no nested call, no tuple unpacking per sample
@@ -191,6 +204,28 @@ class VNHCController:
         self._p_u_prev = p_u
         self._p_u_last = p_u
         self._t_last = -math.inf
+        if self.generated:
+            state = self._native_step().state
+            state.p_u_prev = state.p_u_last = p_u
+            state.t_last = -math.inf
+
+    def native_step(self) -> Any:
+        """The C step (:mod:`pysim.cosim.native_block`) when ``generated``, else None."""
+        return self._native_step() if self.generated else None
+
+    def native_error(self, code: int, u: np.ndarray) -> BaseException:
+        """The exception of the C step's error ``code`` (vnhc_block.c), the Python step's own."""
+        if code == 1:
+            return _I_not_finite(float(u[4]))
+        return RuntimeError(f"the generated VNHC controller returned error code {code}")
+
+    def _native_step(self) -> Any:
+        if self._native is None:
+            from pysim.acrobot.vnhc_c import native_step
+
+            self._native = native_step(self.mode, self._plant, self.qbar_a, self.kp, self.kd, self.tau_max,
+                                       self.q_a_limit, self.native_error)
+        return self._native
 
     def _momenta(self, u: np.ndarray) -> tuple[float, float]:
         _, q_a, dq_u, dq_a, _ = u.tolist()
@@ -205,32 +240,30 @@ class VNHCController:
         replaces this in ``__init__`` by :meth:`_step_torque` (or :meth:`_step_generated`)."""
         q_u, q_a, dq_u, dq_a, I = u.tolist()  # the inputs read once, as Python floats
         if not isfinite(I):
-            raise ValueError(f"VNHCController input I={I!r} is not finite; wire the supervisor's I "
-                             "or a constant input (e.g. inputs = { I = 10.0 }) to it")
-        p_u, _ = self._momenta_of(q_a, dq_u, dq_a)
+            raise _I_not_finite(I)
         # setpoint: use p_u of the previous sample; repeated calls at the same t
         # (e.g. master initialisation passes) must not shift the memory.
         if t > self._t_last:
             if self._t_last != -math.inf:
                 self._p_u_prev = self._p_u_last
             self._t_last = t
+        k0, k1, k2, _, _ = self._plant
+        ref, p_u, h = _setpoint_terms(k0, k1, k2, self.qbar_a, I, q_a, dq_u, dq_a, self._p_u_prev)
         self._p_u_last = p_u
-        ref = self.qbar_a * atan(I * self._p_u_prev)
         if ref > self.q_a_limit:
             ref = self.q_a_limit
         elif ref < -self.q_a_limit:
             ref = -self.q_a_limit
         y[0] = ref
         y[1] = p_u
-        y[2] = q_a - self.qbar_a * atan(I * p_u)
+        y[2] = h
 
     def _step_torque(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         """The block's step in torque mode (eq. 14), the plant constants as locals (0.2 us
         cheaper per sample than attribute lookups, measured)."""
         q_u, q_a, dq_u, dq_a, I = u.tolist()
         if not isfinite(I):
-            raise ValueError(f"VNHCController input I={I!r} is not finite; wire the supervisor's I "
-                             "or a constant input (e.g. inputs = { I = 10.0 }) to it")
+            raise _I_not_finite(I)
         k0, k1, k2, gu, ga = self._plant
         e, de, E, H, p_u = _constraint_terms(k0, k1, k2, gu, ga, self.qbar_a, I, q_u, q_a, dq_u, dq_a)
         tau = -(E + self.kp * e + self.kd * de) / H
@@ -244,16 +277,6 @@ class VNHCController:
         y[2] = e
 
     def _step_generated(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """:meth:`step` in torque mode, its arithmetic in generated C (one foreign call)."""
-        law = self._law
-        if law is None or law.u is not u or law.y is not y:
-            if law is None:
-                from pysim.acrobot.vnhc_c import GeneratedTorqueLaw
-
-                law = self._law = GeneratedTorqueLaw(self._plant, self.qbar_a, self.kp, self.kd, self.tau_max)
-            law.bind(u, y)
-        I = u[4]
-        if not isfinite(I):
-            raise ValueError(f"VNHCController input I={float(I)!r} is not finite; wire the supervisor's I "
-                             "or a constant input (e.g. inputs = { I = 10.0 }) to it")
-        law()
+        """:meth:`step` in either mode as generated C (one foreign call; the native core calls the
+        same function directly)."""
+        self._native_step()(t, u, y)

@@ -1,29 +1,39 @@
-"""The VNHC torque law (eq. 14) as generated C, through the CasADi path the FMU exporter uses.
+"""The VNHC controller as generated C, a native block, through the CasADi path the FMU exporter uses.
 
 Why: the Python controller's step is ~85 float operations of interpreted arithmetic, the largest
-cost left in the Fig. 5 loop once the FMU calls are in C (see pysim.cosim.native).  The same
-lines of :func:`pysim.acrobot.vnhc._constraint_terms`,
-given CasADi's cos/sin/atan instead of math's, build a symbolic expression; CasADi writes it as
-plain C, compiled once per set of constants and cached under ``build/vnhc/``.  The Python
-controller stays the reference (tests compare the two); this one is used only when asked for
-(``parameters = { mode = "torque", generated = true }``).
+cost left in the Fig. 5 loop once the FMU calls are in C.  The same lines of
+:func:`pysim.acrobot.vnhc._constraint_terms` (torque mode) and
+:func:`pysim.acrobot.vnhc._setpoint_terms` (setpoint mode), given CasADi's cos/sin/atan instead
+of math's, build a symbolic expression; CasADi writes it as plain C, compiled with the block's
+bookkeeping (``vnhc_block.c``) once per set of constants and cached under ``build/vnhc/``.  The
+result is a :class:`pysim.cosim.native_block.NativeStep`: the native core calls it with no
+Python, the Python loop through ctypes.  The Python controller stays the reference (tests
+compare the two); this one is used when asked for (``parameters = { generated = true }``).
 """
 
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import math
 import os
 import subprocess
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from pysim.acrobot.vnhc import _constraint_terms
+import numpy as np
 
-CACHE_DIR = Path(__file__).resolve().parents[2] / "build" / "vnhc"
-NAME = "vnhc_torque"
+from pysim.acrobot.vnhc import _constraint_terms, _setpoint_terms
+from pysim.cosim.native_block import NativeStep
+
+HERE = Path(__file__).resolve().parent
+BLOCK_SOURCE = HERE / "vnhc_block.c"
+CACHE_DIR = HERE.parents[1] / "build" / "vnhc"
+NAME = "vnhc_law"  # the generated function's name, which vnhc_block.c calls
+SYMBOLS = {"torque": "vnhc_torque_step", "setpoint": "vnhc_setpoint_step"}
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off"]
 
 
@@ -42,8 +52,20 @@ def torque_law(plant: tuple[float, ...], qbar: float, kp: float, kd: float, tau_
     return ca.Function(NAME, [u], [ca.vertcat(tau, p_u, e)])
 
 
+def setpoint_law(plant: tuple[float, ...], qbar: float) -> Any:
+    """CasADi function (u, p_u_prev) -> (q_a_ref before the servo's range, p_u, h), setpoint mode."""
+    import casadi as ca
+
+    u = ca.SX.sym("u", 5)
+    p_u_prev = ca.SX.sym("p_u_prev")
+    _, q_a, dq_u, dq_a, I = (u[i] for i in range(5))
+    k0, k1, k2, _, _ = plant
+    ref, p_u, h = _setpoint_terms(k0, k1, k2, qbar, I, q_a, dq_u, dq_a, p_u_prev, cos=ca.cos, atan=ca.atan)
+    return ca.Function(NAME, [u, p_u_prev], [ca.vertcat(ref, p_u, h)])
+
+
 def compiled(fn: Any) -> Path:
-    """The shared library of ``fn``'s generated C (built once, cached by the source's hash)."""
+    """The shared library of ``fn``'s generated C and vnhc_block.c (built once, cached by hash)."""
     import casadi as ca
 
     from fmus.build import BuildError, c_compiler
@@ -54,43 +76,42 @@ def compiled(fn: Any) -> Path:
         gen.add(fn)
         gen.generate(tmp + "/")
         source = Path(tmp) / f"{NAME}.c"
-        digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+        digest = hashlib.sha256(source.read_bytes() + BLOCK_SOURCE.read_bytes()).hexdigest()[:16]
         lib = CACHE_DIR / f"{NAME}-{digest}.so"
         if lib.is_file():
             return lib
         CACHE_DIR.mkdir(parents=True, exist_ok=True)
         partial = lib.with_name(f".{lib.name}.{os.getpid()}.partial")
-        proc = subprocess.run([c_compiler(), *CFLAGS, str(source), "-o", str(partial)], capture_output=True, text=True)
+        cmd = [c_compiler(), *CFLAGS, str(source), str(BLOCK_SOURCE), "-o", str(partial)]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             partial.unlink(missing_ok=True)
-            raise BuildError(f"compiling the generated VNHC controller failed:\n{proc.stderr}")
+            raise BuildError(f"compiling the generated VNHC controller failed:\n{' '.join(cmd)}\n{proc.stderr}")
         os.replace(partial, lib)  # atomic: parallel runs never load half a library
     return lib
 
 
-class GeneratedTorqueLaw:
-    """The compiled law bound to one pair of numpy buffers: each call is one foreign call."""
+@functools.lru_cache(maxsize=64)
+def _library(mode: str, plant: tuple[float, ...], qbar: float, kp: float, kd: float,
+             tau_max: float) -> tuple[Path, int, int]:
+    """(library, work doubles, work ints) of one law, once per process: building the CasADi
+    expression and hashing its C costs ~20 ms, which a batch worker would otherwise pay per run."""
+    fn = torque_law(plant, qbar, kp, kd, tau_max) if mode == "torque" else setpoint_law(plant, qbar)
+    return compiled(fn), int(fn.sz_w()), int(fn.sz_iw())
 
-    def __init__(self, plant: tuple[float, ...], qbar: float, kp: float, kd: float, tau_max: float) -> None:
-        fn = torque_law(plant, qbar, kp, kd, tau_max)
-        self._lib = ctypes.CDLL(str(compiled(fn)))
-        self._fn = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(getattr(self._lib, NAME), ctypes.c_void_p).value)
-        self._arg = (ctypes.c_void_p * max(1, fn.sz_arg()))()
-        self._res = (ctypes.c_void_p * max(1, fn.sz_res()))()
-        self._iw = (ctypes.c_longlong * max(1, fn.sz_iw()))()
-        self._w = (ctypes.c_double * max(1, fn.sz_w()))()
-        self._args = (ctypes.c_void_p(ctypes.addressof(self._arg)), ctypes.c_void_p(ctypes.addressof(self._res)),
-                      ctypes.c_void_p(ctypes.addressof(self._iw)), ctypes.c_void_p(ctypes.addressof(self._w)),
-                      ctypes.c_int(0))
-        self.u: Any = None
-        self.y: Any = None
 
-    def bind(self, u: Any, y: Any) -> None:
-        """Read from ``u`` and write to ``y`` (float64 numpy buffers, kept alive by the caller)."""
-        self.u, self.y = u, y
-        self._arg[0] = u.ctypes.data
-        self._res[0] = y.ctypes.data
+class VnhcState(ctypes.Structure):
+    """vnhc_block.c's VnhcState, field for field."""
 
-    def __call__(self) -> None:
-        if self._fn(*self._args):
-            raise RuntimeError("the generated VNHC controller returned an error")
+    _fields_ = [("w", ctypes.c_void_p), ("iw", ctypes.c_void_p), ("p_u_prev", ctypes.c_double),
+                ("t_last", ctypes.c_double), ("p_u_last", ctypes.c_double), ("limit", ctypes.c_double)]
+
+
+def native_step(mode: str, plant: tuple[float, ...], qbar: float, kp: float, kd: float, tau_max: float,
+                q_a_limit: float, error: Callable[[int, np.ndarray], BaseException]) -> NativeStep:
+    """The controller's C step, with its own state (work arrays, setpoint memory) for one block."""
+    lib, n_w, n_iw = _library(mode, plant, qbar, kp, kd, tau_max)
+    w, iw = (ctypes.c_double * max(1, n_w))(), (ctypes.c_longlong * max(1, n_iw))()
+    state = VnhcState(ctypes.addressof(w), ctypes.addressof(iw), 0.0, -math.inf, 0.0, q_a_limit)
+    state.arrays = (w, iw)  # alive as long as the state that points at them
+    return NativeStep(lib, SYMBOLS[mode], state, error)

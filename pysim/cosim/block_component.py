@@ -93,6 +93,12 @@ class BlockComponent:
         its caller, as :meth:`read_outputs` would."""
         return self._step, self._u, self._y, self._idx
 
+    def native_step(self) -> Any:
+        """The block's C step (a :class:`pysim.cosim.native_block.NativeStep`) if it offers one
+        after its reset, else None: the native core then calls it instead of :meth:`step`."""
+        offer = getattr(self.block, "native_step", None)
+        return offer() if callable(offer) else None
+
     def _first_evaluation(self, t: float) -> None:
         try:
             self.block.reset(t, self._u)

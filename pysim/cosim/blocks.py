@@ -17,6 +17,7 @@ A block is a discrete-time function evaluated once per master tick::
         def reset(self, t0: float, u: np.ndarray) -> None
         def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None   # fill y IN PLACE
         def events(self) -> list[dict]     # optional decision log
+        def native_step(self) -> NativeStep | None  # optional: a C step (pysim.cosim.native_block)
 
 ``u`` and ``y`` are float64 arrays ordered like ``inputs`` / ``outputs``.
 ``y`` is a view into the master's signal vector: a block must write into it

@@ -74,11 +74,12 @@ class _Core(ctypes.Structure):
 
 class _PyBlock(ctypes.Structure):
     _fields_ = [("step", ctypes.py_object), ("u", ctypes.py_object), ("y", ctypes.py_object), ("u_data", _p),
-                ("n_in", _i64), ("in_slot", _p)]
+                ("n_in", _i64), ("in_slot", _p), ("native", _p), ("state", _p), ("y_data", _p)]
 
 
 class _PyBlocks(ctypes.Structure):
-    _fields_ = [("n_blocks", _i64), ("blocks", _p), ("fail_block", _i64), ("fail_time", _f64)]
+    _fields_ = [("n_blocks", _i64), ("blocks", _p), ("fail_block", _i64), ("fail_time", _f64), ("fail_code", _i32),
+                ("all_native", _i32)]
 
 
 def build(out: Path = LIB_PATH) -> Path:
@@ -196,6 +197,7 @@ class NativeLoop:
         self._keep += [delay_src, rec_idx, s]
         self.block_names = list(master.blocks)
         table = (_PyBlock * max(1, len(self.block_names)))()  # >= 1 entry, as units
+        self.native_steps: list[Any] = []  # per block: its NativeStep (pysim.cosim.native_block) or None
         for entry, block in zip(table, master.blocks.values(), strict=False):
             step, u, y, slots = block.native_block()
             if not (u.flags.c_contiguous and u.dtype == np.float64):
@@ -204,7 +206,13 @@ class NativeLoop:
             self._keep.append(slots)
             entry.step, entry.u, entry.y = step, u, y
             entry.u_data, entry.n_in, entry.in_slot = _addr(u), len(u), _addr(slots)
-        self.blocks = _PyBlocks(len(self.block_names), ctypes.addressof(table), -1, 0.0)
+            native = block.native_step()
+            self.native_steps.append(native)
+            if native is not None:
+                self._keep.append(native)
+                entry.native, entry.state, entry.y_data = native.function, native.state_address, y.ctypes.data
+        all_native = int(bool(self.native_steps) and None not in self.native_steps)
+        self.blocks = _PyBlocks(len(self.block_names), ctypes.addressof(table), -1, 0.0, 0, all_native)
         self._keep.append(table)
         sysd = master.system
         self.core = _Core(len(self.fmus), ctypes.addressof(units), s.ctypes.data, len(delay_src),
@@ -246,6 +254,13 @@ class NativeLoop:
             raise RuntimeError(f"native core: {function} failed with status "
                                f"{core.fail_status} but the component raised nothing")  # pragma: no cover
 
+    def _native_failed(self) -> None:
+        """A native block returned an error code: the block's own exception for it, as a BlockError."""
+        table, m = self.blocks, self.master
+        b = table.fail_block
+        exc = self.native_steps[b].error(int(table.fail_code), m.blocks[self.block_names[b]].native_block()[1])
+        raise BlockError(self.block_names[b], table.fail_time, exc) from exc
+
     def _sync(self) -> None:
         """The master's counters and each FMU's clock, as the Python path leaves them."""
         m, core = self.master, self.core
@@ -279,6 +294,8 @@ class NativeLoop:
                 rc = run(ref, k, stop, blocks)
             except Exception as exc:  # what BlockComponent.read_outputs does with a block's exception
                 raise BlockError(self.block_names[self.blocks.fail_block], self.blocks.fail_time, exc) from exc
+            if rc == 2:
+                self._native_failed()
             check(rc)
             k = stop + 1
             if stop >= points.next:
