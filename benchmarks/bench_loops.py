@@ -8,9 +8,13 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (a)  our master on the injection scenario (Acrobot FMU + Python VNHC block)
   (a0) our master on the Acrobot FMU alone (same work as (b))
   (b)  fmpy.simulate_fmu(Acrobot.fmu, step 2 ms, output every 2 ms)
+  (f)  the floor: a plain C loop of fmi2SetReal(tau) / fmi2DoStep / fmi2GetReal(outputs) on the Acrobot
+       FMU (benchmarks/floor_loop.c, timed inside the loop, nothing recorded)
   (c)  our master on the three-FMU bench chain (Acrobot + ServoPID + WashoutFilter + Python blocks)
   (a-py), (a0-py), (c-py): the same with the pure-Python loop (PYSIM_NATIVE=0)
-  (a-gen) (a) with the controller's torque law as CasADi-generated C (controller.generated = true)
+  (a-nb)  (a) with native blocks: the controller as generated C called by the native core, no
+          Python per tick (controller.generated = true; pysim.cosim.native_block)
+  (c-nb)  (c) with native blocks (the controller in setpoint mode)
   (a0-3), (b-3): (a0) and (b) with an FMI 3.0 Co-Simulation Acrobot (``--fmi3 PATH``), beside
          the FMI 2.0 rows
   (me-b)  fmpy.simulate_fmu(Acrobot.fmu, fmi_type="ModelExchange", solver="CVode", rtol 1e-8)
@@ -79,6 +83,25 @@ def master_run(system: SystemDescription, native: bool) -> Callable[[], None]:
             raise trace.exception
 
     return once
+
+
+def floor_loop(fmu: Path, folder: Path, n: int) -> Callable[[], float]:
+    """benchmarks/floor_loop.c built against fmpy's headers, on ``fmu`` extracted into ``folder``:
+    a call runs n ticks and returns the loop's own wall time (its process start-up is not counted)."""
+    from fmpy import extract, read_model_description
+
+    from fmus.build import c_compiler, fmi2_headers
+
+    md = read_model_description(str(fmu))
+    unzip = Path(extract(str(fmu), str(folder / "fmu")))
+    exe = folder / "floor_loop"
+    subprocess.run([c_compiler(), "-O2", "-std=c99", "-I", str(fmi2_headers()), str(REPO / "benchmarks" / "floor_loop.c"),
+                    "-o", str(exe), "-ldl"], check=True)
+    lib = unzip / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    tau = next(v.valueReference for v in md.modelVariables if v.causality == "input")
+    outs = [str(v.valueReference) for v in md.modelVariables if v.causality == "output"]
+    cmd = [str(exe), str(lib), md.guid, (unzip / "resources").as_uri(), str(n), str(STEP), str(tau), *outs]
+    return lambda: float(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
 
 
 def repr_flush(data: np.ndarray, path: Path) -> None:
@@ -159,24 +182,32 @@ def main(
         (f"(me-a)  {loop}, injection, plant as ME", label_a,
          master_run(load_system(fig5, {"plant.interface": "ModelExchange"}, STEP, STOP), native)),
     ]
-    if "controller" in sys_a.blocks:
-        sys_gen = load_system(fig5, {"controller.generated": True}, STEP, STOP)
-        cases.insert(4, ("(a-gen) native, generated controller", label_a, master_run(sys_gen, native)))
+    if "controller" in sys_a.blocks and "controller" in sys_c.blocks:
+        sys_a_nb = load_system(fig5, {"controller.generated": True}, STEP, STOP)
+        sys_c_nb = load_system(bench, {"controller.generated": True}, STEP, STOP)
+        cases[4:4] = [(f"(a-nb) {loop}, injection, native blocks", label_a, master_run(sys_a_nb, native)),
+                      (f"(c-nb) {loop}, 3-FMU chain, native blocks", label_c, master_run(sys_c_nb, native))]
+    tmp_floor = tempfile.TemporaryDirectory()
+    floor_fn, floor_walls = floor_loop(fmu, Path(tmp_floor.name), n), []
+    floor_name = "(f)  the floor: plain C set/doStep/get"
+    cases.insert(3, (floor_name, "Acrobot FMU, floor_loop.c", lambda: floor_walls.append(floor_fn())))
     # Round-robin, so that the load of the shared machine drifts over all cases alike.
     walls: dict[str, list[float]] = {name: [] for name, _, _ in cases}
     for _ in range(repeat):
         for name, _, fn in cases:
             walls[name] += timings(1, fn)
+    walls[floor_name] = floor_walls  # the loop's own time, not its process's
+    tmp_floor.cleanup()
     rows = [(name, label, walls[name]) for name, label, _ in cases if not name.startswith("(me-")]
     me_rows = [(name, label, walls[name]) for name, label, _ in cases if name.startswith("(me-")]
     fmpy_t = walls[cases[2][0]]
     base = statistics.median(fmpy_t)
     print(f"{n} steps of {STEP * 1e3:g} ms ({STOP:g} s simulated), median of {repeat} [best]; "
           f"ratio = wall / fmpy.simulate_fmu's wall in this run")
-    print(f"{'case':38s} {'µs/step':>9s} {'[best]':>8s} {'x fmpy':>7s} {'RT factor':>10s} {'wall s':>8s}  system")
+    print(f"{'case':42s} {'µs/step':>9s} {'[best]':>8s} {'x fmpy':>7s} {'RT factor':>10s} {'wall s':>8s}  system")
     for name, label, walls in rows:
         wall = statistics.median(walls)
-        print(f"{name:38s} {wall / n * 1e6:9.2f} {min(walls) / n * 1e6:8.2f} {wall / base:7.2f} {STOP / wall:10.1f} "
+        print(f"{name:42s} {wall / n * 1e6:9.2f} {min(walls) / n * 1e6:8.2f} {wall / base:7.2f} {STOP / wall:10.1f} "
               f"{wall:8.3f}  {label}")
     if fmi3 is None:
         print("(no FMI 3.0 rows: build them with python -m fmus build --fmi 2,3, or give --fmi3 PATH)")
@@ -184,10 +215,10 @@ def main(
     cs_alone = statistics.median(rows[1][2])
     print(f"\nModel Exchange: ratio = wall / fmpy's ME loop's (me-b) in this run; (a0) as Co-Simulation: "
           f"{cs_alone / n * 1e6:.2f} µs/step")
-    print(f"{'case':38s} {'µs/step':>9s} {'[best]':>8s} {'x fmpy ME':>9s} {'RT factor':>10s} {'wall s':>8s}  system")
+    print(f"{'case':42s} {'µs/step':>9s} {'[best]':>8s} {'x fmpy ME':>9s} {'RT factor':>10s} {'wall s':>8s}  system")
     for name, label, walls_me in me_rows:
         wall = statistics.median(walls_me)
-        print(f"{name:38s} {wall / n * 1e6:9.2f} {min(walls_me) / n * 1e6:8.2f} {wall / me_base:9.2f} {STOP / wall:10.1f} "
+        print(f"{name:42s} {wall / n * 1e6:9.2f} {min(walls_me) / n * 1e6:8.2f} {wall / me_base:9.2f} {STOP / wall:10.1f} "
               f"{wall:8.3f}  {label}")
 
     trace = Master(sys_a).run(None)
@@ -216,8 +247,8 @@ def main(
         ctl.reset(0.0, u)
         ctl.step(0.1, u, y)  # the generated one compiles (or loads its cached library) here
         per = [t / 100_000 for t in timeit.repeat(lambda ctl=ctl: ctl.step(0.1, u, y), number=100_000, repeat=repeat)]
-        what = "generated C" if generated else "Python"
-        print(f"VNHC controller step (torque mode, {what:11s}): {statistics.median(per) * 1e6:.2f} µs/call "
+        what = "generated C through ctypes" if generated else "Python"
+        print(f"VNHC controller step (torque mode, {what:26s}): {statistics.median(per) * 1e6:.2f} µs/call "
               f"[{min(per) * 1e6:.2f}]")
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -1,0 +1,63 @@
+/* The floor of a co-simulation tick on one FMU: a plain C loop of fmi2SetReal / fmi2DoStep /
+ * fmi2GetReal, nothing recorded, no controller.  bench_loops.py compiles it against fmpy's FMI 2.0
+ * headers and prints its us/step beside the master's rows.
+ *
+ * Usage: floor_loop LIBRARY GUID RESOURCE_URI N_STEPS STEP VR_IN VR_OUT...
+ * Prints the wall time of the N_STEPS ticks in seconds. */
+
+#define _POSIX_C_SOURCE 199309L
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+
+#include "fmi2Functions.h"
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                   fmi2String message, ...) {
+    (void)env, (void)name, (void)status, (void)category, (void)message;
+}
+
+#define LOAD(T, name) T *name = (T *)dlsym(lib, #name); if (!name) { fprintf(stderr, "no %s\n", #name); return 2; }
+
+int main(int argc, char **argv) {
+    if (argc < 8) {
+        fprintf(stderr, "usage: %s LIBRARY GUID RESOURCE_URI N_STEPS STEP VR_IN VR_OUT...\n", argv[0]);
+        return 2;
+    }
+    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 2; }
+    LOAD(fmi2InstantiateTYPE, fmi2Instantiate)
+    LOAD(fmi2SetupExperimentTYPE, fmi2SetupExperiment)
+    LOAD(fmi2EnterInitializationModeTYPE, fmi2EnterInitializationMode)
+    LOAD(fmi2ExitInitializationModeTYPE, fmi2ExitInitializationMode)
+    LOAD(fmi2SetRealTYPE, fmi2SetReal)
+    LOAD(fmi2GetRealTYPE, fmi2GetReal)
+    LOAD(fmi2DoStepTYPE, fmi2DoStep)
+    LOAD(fmi2FreeInstanceTYPE, fmi2FreeInstance)
+    const long n = atol(argv[4]);
+    const double h = atof(argv[5]);
+    const fmi2ValueReference vr_in = (fmi2ValueReference)atol(argv[6]);
+    const int n_out = argc - 7;
+    fmi2ValueReference vr_out[16];
+    double out[16], u = 0.0;
+    if (n_out > 16) return 2;
+    for (int j = 0; j < n_out; j++) vr_out[j] = (fmi2ValueReference)atol(argv[7 + j]);
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2Component c = fmi2Instantiate("floor", fmi2CoSimulation, argv[2], argv[3], &cb, fmi2False, fmi2False);
+    if (!c) return 3;
+    if (fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) > fmi2Warning) return 3;
+    if (fmi2EnterInitializationMode(c) > fmi2Warning || fmi2ExitInitializationMode(c) > fmi2Warning) return 3;
+    struct timespec t0, t1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    for (long k = 1; k <= n; k++) {
+        if (fmi2SetReal(c, &vr_in, 1, &u) > fmi2Warning) return 4;
+        if (fmi2DoStep(c, (double)(k - 1) * h, h, fmi2True) > fmi2Warning) return 4;
+        if (fmi2GetReal(c, vr_out, (size_t)n_out, out) > fmi2Warning) return 4;
+        u = 0.0 * out[0]; /* a value that depends on the outputs, so no call is dead */
+    }
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    printf("%.9f\n", (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec));
+    fmi2FreeInstance(c);
+    return 0;
+}
