@@ -14,6 +14,14 @@ no traces), the initial states drawn as in the Fig. 6 study:
       instance is reused (``fmu_instance`` + ``reset()``).
   (e) with --full: 1000 runs on 2 workers, the target (<= 60 s), and the workers' memory
       (RSS after start-up and after their last run).
+  (f) with --fig6 N: the Fig. 6 study as it is (50 s per run, 2 workers, the controller as a native
+      block: controller.generated = true) beside the same study with the Python controller, N runs
+      each, in the same run of this script; the two results tables compared bit for bit; and the
+      per-run cost outside the loop, measured in this process on 30 of the runs: loading the case,
+      the rest of pysim.simulate (instantiation, initialization, summary), and the parent's share
+      (journal, result transfer: the batch's wall beyond its workers' run time).
+
+The Fig. 5 study (a)-(e) is derived from studies/fig6_monte_carlo.toml, so it uses native blocks too.
 
 Run: ``python benchmarks/bench_batch.py [--runs 200] [--full] [--cli-runs 50] [--fmpy-runs 50]``.
 Timings on a shared 2-core machine are noisy; the numbers of one run are printed as measured.
@@ -125,6 +133,72 @@ def fmpy_runs(rows: list[dict]) -> tuple[float, list[float | None]]:
     return wall, onsets
 
 
+def fig6_variant(folder: Path, generated: bool) -> Path:
+    """The Fig. 6 study as it is (generated = True) or with the Python controller."""
+    key = '"controller.generated" = true'
+    text = STUDY.read_text().replace('system = "../scenarios/', f'system = "{REPO}/scenarios/')
+    assert key in text, "the Fig. 6 study no longer sets controller.generated; update the benchmark"
+    path = folder / f"fig6-{'native' if generated else 'python'}.toml"
+    path.write_text(text.replace(key, f'"controller.generated" = {str(generated).lower()}'))
+    return path
+
+
+def outside_the_loop(study: Path, n: int) -> dict[str, float]:
+    """Median ms per run of: the whole run, its loop, loading the case (see (f) in the module docstring)."""
+    from pysim.batch.case import CaseRunner
+    from pysim.batch.command import prepare
+    from pysim.cosim import native
+
+    prep = prepare(study, runs=n + 3)
+    runner = CaseRunner(prep.study)
+    runner.probe()
+    loops: list[float] = []
+    run = native.NativeLoop.run
+
+    def timed(loop: object, points: object) -> None:
+        t0 = time.perf_counter()
+        try:
+            run(loop, points)
+        finally:
+            loops.append(time.perf_counter() - t0)
+
+    native.NativeLoop.run = timed  # type: ignore[method-assign]
+    walls, loads = [], []
+    try:
+        for case in prep.cases:
+            t0 = time.perf_counter()
+            runner._load(case.overrides)
+            loads.append(time.perf_counter() - t0)
+            walls.append(runner.run(case)[0]["wall_s"])
+    finally:
+        native.NativeLoop.run = run  # type: ignore[method-assign]
+    skip = 3  # the first runs warm the caches
+    return {"run": 1e3 * float(np.median(walls[skip:])), "loop": 1e3 * float(np.median(loops[skip + 1:])),
+            "load": 1e3 * float(np.median(loads[skip:]))}
+
+
+def fig6(folder: Path, runs: int) -> None:
+    """(f) in the module docstring."""
+    print(f"(f) the Fig. 6 study, {runs} runs of 50 s, 2 workers: native blocks (as the study is) and Python blocks")
+    out, tables = {}, {}
+    batch(fig6_variant(folder, True), folder / "fig6-warm-up", 2, 2)  # the parent's first batch imports and reads more
+    for generated in (True, False):
+        wall, info, rows = batch(fig6_variant(folder, generated), folder / f"fig6-{generated}", runs, 2)
+        tables[generated] = [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+        in_runs = sum(r["wall_s"] for r in rows)
+        out[generated] = (wall, info, in_runs)
+        name = "native blocks" if generated else "Python blocks"
+        print(f"    {name:13s}: {wall:6.2f} s = {runs / wall:6.2f} runs/s; statuses {info['totals']}; "
+              f"outside the workers' runs (start-up, journal, transfer) {wall - in_runs / 2:.2f} s")
+    print(f"    native / Python: {out[True][0] / out[False][0]:.2f}x the wall; results tables equal bit for bit: "
+          f"{tables[True] == tables[False]}")
+    for generated in (True, False):
+        ms = outside_the_loop(fig6_variant(folder, generated), 30)
+        name = "native blocks" if generated else "Python blocks"
+        print(f"    per run, {name:13s} (1 process, ms, median): whole {ms['run']:.1f}, loop {ms['loop']:.1f}, "
+              f"outside the loop {ms['run'] - ms['loop']:.1f} (of which loading the case {ms['load']:.1f})")
+
+
 def max_diff(a: list[float | None], b: list[float | None]) -> str:
     pairs = list(zip(a, b, strict=True))
     if any((x is None) != (y is None) for x, y in pairs):
@@ -136,9 +210,14 @@ def max_diff(a: list[float | None], b: list[float | None]) -> str:
 def main(runs: Annotated[int, typer.Option(help="Runs for the 1- and 2-worker cases.")] = 200,
          full: Annotated[bool, typer.Option(help="Also 1000 runs on 2 workers (the <= 60 s target).")] = False,
          cli_runs_n: Annotated[int, typer.Option("--cli-runs", help="CLI calls for the baseline (0: skip).")] = 50,
-         fmpy_runs_n: Annotated[int, typer.Option("--fmpy-runs", help="fmpy.simulate_fmu runs (0: skip).")] = 50) -> None:
+         fmpy_runs_n: Annotated[int, typer.Option("--fmpy-runs", help="fmpy.simulate_fmu runs (0: skip).")] = 50,
+         fig6_runs: Annotated[int, typer.Option("--fig6", help="Runs of case (f), the Fig. 6 study (0: skip; "
+                                                               "the study has 1000).")] = 0) -> None:
     with tempfile.TemporaryDirectory(prefix="bench-batch-") as tmp:
         folder = Path(tmp)
+        if fig6_runs:  # on its own: it is the long one
+            fig6(folder, fig6_runs)
+            return
         study = fig5_study(folder)
         print(f"Fig. 5 closed loop, {STOP:g} s simulated per run at 2 ms, no traces; machine: {os.cpu_count()} cores "
               "(shared: numbers are noisy)")

@@ -24,3 +24,11 @@ def test_bench_batch_prints_every_case(fmu_dir):
     assert "tables equal: True" in lines["b"]
     assert "onsets bit-identical" in lines["c"] or "max |d onset|" in lines["c"]
     assert re.search(r"\d+\.\d+ runs/s", lines["d"])
+
+
+def test_bench_batch_fig6_compares_native_and_python_blocks(fmu_dir):
+    proc = subprocess.run([sys.executable, "benchmarks/bench_batch.py", "--fig6", "4"], capture_output=True, text=True,
+                          cwd=ROOT, env=dict(os.environ), timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "results tables equal bit for bit: True" in proc.stdout, proc.stdout
+    assert re.search(r"native blocks \(1 process, ms, median\): whole \d+\.\d, loop \d+\.\d", proc.stdout), proc.stdout

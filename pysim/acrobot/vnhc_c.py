@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from pysim.acrobot.vnhc import _constraint_terms, _setpoint_terms
-from pysim.cosim.native_block import NativeStep
+from pysim.cosim.native_block import NativeStep, library
 
 HERE = Path(__file__).resolve().parent
 BLOCK_SOURCE = HERE / "vnhc_block.c"
@@ -64,8 +64,8 @@ def setpoint_law(plant: tuple[float, ...], qbar: float) -> Any:
     return ca.Function(NAME, [u, p_u_prev], [ca.vertcat(ref, p_u, h)])
 
 
-def compiled(fn: Any) -> Path:
-    """The shared library of ``fn``'s generated C and vnhc_block.c (built once, cached by hash)."""
+def compiled(fn: Any, lib: Path) -> Path:
+    """``lib``: the shared library of ``fn``'s generated C and vnhc_block.c (built once)."""
     import casadi as ca
 
     from fmus.build import BuildError, c_compiler
@@ -76,10 +76,6 @@ def compiled(fn: Any) -> Path:
         gen.add(fn)
         gen.generate(tmp + "/")
         source = Path(tmp) / f"{NAME}.c"
-        digest = hashlib.sha256(source.read_bytes() + BLOCK_SOURCE.read_bytes()).hexdigest()[:16]
-        lib = CACHE_DIR / f"{NAME}-{digest}.so"
-        if lib.is_file():
-            return lib
         CACHE_DIR.mkdir(parents=True, exist_ok=True)
         partial = lib.with_name(f".{lib.name}.{os.getpid()}.partial")
         cmd = [c_compiler(), *CFLAGS, str(source), str(BLOCK_SOURCE), "-o", str(partial)]
@@ -91,13 +87,31 @@ def compiled(fn: Any) -> Path:
     return lib
 
 
+def library_path(mode: str, constants: tuple[float, ...]) -> Path:
+    """Where the law of ``mode`` with these constants is cached: named by a hash of everything the
+    C is made from (the constants, this module, vnhc.py, vnhc_block.c, CasADi's version), so a
+    process that finds it imports no CasADi (~0.4 s) and generates no C (~0.4 s)."""
+    from importlib.metadata import version
+
+    from pysim.acrobot import vnhc
+
+    digest = hashlib.sha256(repr((mode, constants, version("casadi"))).encode())
+    for path in (Path(__file__), Path(vnhc.__file__), BLOCK_SOURCE):
+        digest.update(path.read_bytes())
+    return CACHE_DIR / f"{NAME}-{mode}-{digest.hexdigest()[:16]}.so"
+
+
 @functools.lru_cache(maxsize=64)
 def _library(mode: str, plant: tuple[float, ...], qbar: float, kp: float, kd: float,
              tau_max: float) -> tuple[Path, int, int]:
-    """(library, work doubles, work ints) of one law, once per process: building the CasADi
-    expression and hashing its C costs ~20 ms, which a batch worker would otherwise pay per run."""
-    fn = torque_law(plant, qbar, kp, kd, tau_max) if mode == "torque" else setpoint_law(plant, qbar)
-    return compiled(fn), int(fn.sz_w()), int(fn.sz_iw())
+    """(library, work doubles, work ints) of one law, once per process (then once per machine:
+    :func:`library_path`); the sizes from the generated C's own ``vnhc_law_work``."""
+    lib = library_path(mode, (*plant, qbar, kp, kd, tau_max))
+    if not lib.is_file():
+        compiled(torque_law(plant, qbar, kp, kd, tau_max) if mode == "torque" else setpoint_law(plant, qbar), lib)
+    sizes = [ctypes.c_longlong() for _ in range(4)]  # sz_arg, sz_res, sz_iw, sz_w
+    getattr(library(lib), f"{NAME}_work")(*map(ctypes.byref, sizes))
+    return lib, sizes[3].value, sizes[2].value
 
 
 class VnhcState(ctypes.Structure):

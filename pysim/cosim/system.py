@@ -997,11 +997,27 @@ def read_model_values(plant: FMUSpec | ClassSpec, roles: Sequence[str]) -> dict[
     missing = [r for r in roles if plant.resolve(r) not in plant.variables]
     if missing:
         raise KeyError(f"'{plant.name}' ({plant.path.name}) has no variable(s) {missing}; map them with roles")
-    comp = plant.create()
-    try:
-        comp.instantiate()
-        comp.setup(0.0, 1.0, plant.initial_values)
-        values = comp.get([plant.resolve(r) for r in roles])
-        return {r: float(v) for r, v in zip(roles, values, strict=True)}
-    finally:
-        comp.close()
+    names = [plant.resolve(r) for r in roles]
+    stat = plant.path.stat()
+    key = (plant.path, stat.st_size, stat.st_mtime_ns, plant.kind.fmi_version, plant.kind.interface,
+           repr(sorted(plant.initial_values.items())),
+           tuple(names))
+    values = _model_values_cache.get(key)
+    if values is None:
+        comp = plant.create()
+        try:
+            comp.instantiate()
+            comp.setup(0.0, 1.0, plant.initial_values)
+            values = [float(v) for v in comp.get(names)]
+        finally:
+            comp.close()
+        if len(_model_values_cache) >= 256:
+            _model_values_cache.clear()
+        _model_values_cache[key] = values
+    return dict(zip(roles, values, strict=True))
+
+
+#: What an FMU reported for the same file, interface and values set before initialization: a
+#: batch loads the same plant with only its start state changed, and instantiating it to ask
+#: cost ~3.5 ms of each Fig. 6 run (measured), more than the run's summary.
+_model_values_cache: dict[tuple[Any, ...], list[float]] = {}
