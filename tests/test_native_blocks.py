@@ -19,6 +19,7 @@ import pytest
 
 import pysim
 from pysim.acrobot.dynamics import AcrobotParams
+from pysim.acrobot.supervisor import OscillationSupervisor, RotationSupervisor
 from pysim.acrobot.vnhc import VNHCController
 from pysim.cosim import native
 from pysim.cosim.master import Master
@@ -28,6 +29,8 @@ ROOT = Path(__file__).resolve().parent.parent
 MODEL = AcrobotParams.table_one().as_dict()
 GEN = {"controller.generated": True}
 SCENARIOS = ["fig5_injection", "fig7_dissipation", "bench_servo"]  # whose controller is the VNHC block alone
+SUPERVISED = ["fig8_oscillation_a", "fig8_oscillation_b", "fig9_rotation_a", "fig9_rotation_b"]
+BOTH = {"controller.generated": True, "supervisor.generated": True}
 
 
 def assert_same(a: pysim.Result, b: pysim.Result) -> None:
@@ -78,6 +81,42 @@ def test_native_blocks_give_the_python_blocks_trace(fmu_dir, name):
     python = pysim.simulate(pysim.load(path))
     assert python.status == "completed", python.error
     generated = pysim.load(path, GEN)
+    assert_same(python, pysim.simulate(generated, native=True))
+    assert_same(python, pysim.simulate(generated, native=False))
+
+
+@pytest.mark.parametrize("make", [lambda **kw: OscillationSupervisor(q_des=1.2, delta=0.05, model=MODEL, **kw),
+                                  lambda **kw: RotationSupervisor(p_des=0.19, delta=0.05, model=MODEL, **kw)],
+                         ids=["oscillation", "rotation"])
+def test_supervisor_steps_equal_the_python_steps(make):
+    """A random walk of (q_u, p_u) that rotates both ways and turns often: the same I every sample
+    and the same decision log, entry for entry."""
+    ref, gen = make(), make(generated=True)
+    rng = np.random.default_rng(9)
+    u, y_ref, y_gen = np.array([0.3, 0.0]), np.zeros(1), np.zeros(1)
+    ref.reset(0.0, u)
+    gen.reset(0.0, u)
+    q, p, t = 0.3, 0.0, 0.0
+    for i in range(20_000):
+        p += rng.normal(0.0, 0.02)
+        q += 0.002 * 40.0 * p + rng.normal(0.0, 0.01)
+        t += 0.0 if i % 11 == 0 else 0.002  # a repeated time decides nothing
+        u[:] = (math.remainder(q, 2 * math.pi) if i % 3 else q, p)  # wrapped and unwrapped inputs
+        ref.step(t, u, y_ref)
+        gen.step(t, u, y_gen)
+        assert y_gen.tobytes() == y_ref.tobytes(), i
+    events = ref.events()
+    assert len(events) > 200 and {e["trigger"] for e in events} > {"initial"}
+    assert gen.events() == events
+
+
+@pytest.mark.parametrize("name", SUPERVISED)
+def test_native_supervisor_and_controller_give_the_python_trace(fmu_dir, name):
+    path = ROOT / "scenarios" / f"{name}.toml"
+    python = pysim.simulate(pysim.load(path))
+    assert python.status == "completed", python.error
+    assert len(python.events) > 2
+    generated = pysim.load(path, BOTH)
     assert_same(python, pysim.simulate(generated, native=True))
     assert_same(python, pysim.simulate(generated, native=False))
 

@@ -23,12 +23,16 @@ dissipates).  Oscillation: predicted peak |q_u| = arccos(1 - E/b), or pi when
 E >= E_pi.  Rotation: predicted |p_u| at q_u = 0 is sqrt(E/a).  When no model
 is given the rule is applied to the raw initial |q_u| (resp. |p_u|), which is
 exact when the start is itself a decision point (p_u = 0, resp. q_u = 0).
+
+``generated = true`` runs the step as compiled C, a native block (:mod:`pysim.acrobot.supervisor_c`):
+the same decisions and outputs bit for bit, called by the native core with no Python per tick.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -71,8 +75,10 @@ class _Supervisor:
     units: dict[str, str] = {"q_u": "rad", "p_u": "kg.m2/s", "I": "1"}
     model_parameters: tuple[str, ...] = DYNAMIC_ROLES
 
+    kind: str  # "oscillation" or "rotation": which crossings the C step looks for
+
     def __init__(self, delta: float, I_inject: float, I_dissipate: float, I_straight: float,
-                 model: Mapping[str, float] | None) -> None:
+                 model: Mapping[str, float] | None, generated: bool = False) -> None:
         if not (isinstance(delta, (int, float)) and 0.0 <= delta <= 1.0):
             raise ValueError(f"hysteresis delta={delta!r} must lie in [0, 1] (paper Sec. IV-A); "
                              "e.g. delta=0.05 for a 5 % band")
@@ -90,6 +96,12 @@ class _Supervisor:
         self._q_raw = 0.0
         self._q = 0.0  # unwrapped q_u
         self._p = 0.0
+        # generated=True: the step as C (pysim.acrobot.supervisor_c), loaded at reset or the first step
+        # (not at load: a loaded system stays free of libraries and picklable).
+        self.generated = bool(generated)
+        self._native: Any = None
+        if self.generated:
+            self.step = self._step_generated  # type: ignore[method-assign]
 
     target: float  # q_des or p_des: the value the rule compares against
 
@@ -130,6 +142,28 @@ class _Supervisor:
         self._q = q_u
         self._p = p_u
         self._decide(t0, q_u, p_u, self._initial_value(q_u, p_u), "initial")
+        if self.generated:
+            self._native_supervisor().restart(self._t, self._q_raw, self._q, self._p, self.mode, self.I)
+
+    def native_step(self) -> Any:
+        """The C step (:mod:`pysim.cosim.native_block`) when ``generated``, else None."""
+        return self._native_supervisor().step if self.generated else None
+
+    def _native_supervisor(self) -> Any:
+        if self._native is None:
+            from pysim.acrobot.supervisor_c import NativeSupervisor
+
+            self._native = NativeSupervisor(self.kind, self.delta, self.target, self.I_by_mode, self._native_error)
+        return self._native
+
+    @staticmethod
+    def _native_error(code: int, u: np.ndarray) -> BaseException:
+        return MemoryError("the supervisor's decision log could not grow") if code == 1 else \
+            RuntimeError(f"the native supervisor returned error code {code}")
+
+    def _step_generated(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        """:meth:`step` as compiled C (one foreign call; the native core calls the same function)."""
+        self._native_supervisor().step(t, u, y)
 
     def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         """Detect crossings since the previous sample, decide, output I."""
@@ -146,6 +180,8 @@ class _Supervisor:
 
     def events(self) -> list[dict]:
         """Decision log: {t, q_u (wrapped), p_u, mode, I, trigger, value}, in time order."""
+        if self.generated and self._native is not None:
+            return list(self._log) + self._native.decisions()
         return list(self._log)
 
 
@@ -156,11 +192,13 @@ class OscillationSupervisor(_Supervisor):
     time |q_u| reaches pi (then |q_u| = pi > (1+delta) q_des: dissipate).
     """
 
+    kind = "oscillation"
+
     def __init__(self, q_des: float, delta: float, I_inject: float = 10.0, I_dissipate: float = -10.0,
-                 I_straight: float = 0.0, model: Mapping[str, float] | None = None) -> None:
+                 I_straight: float = 0.0, model: Mapping[str, float] | None = None, generated: bool = False) -> None:
         if not (isinstance(q_des, (int, float)) and 0.0 < q_des < math.pi):
             raise ValueError(f"q_des={q_des!r} rad must lie in ]0, pi[ (a peak angle of an oscillation)")
-        super().__init__(delta, I_inject, I_dissipate, I_straight, model)
+        super().__init__(delta, I_inject, I_dissipate, I_straight, model, generated)
         if (1.0 + self.delta) * q_des >= math.pi:
             raise ValueError(
                 f"(1+delta)*q_des = {(1.0 + self.delta) * q_des:.4f} must be < pi, otherwise a rotating "
@@ -196,12 +234,14 @@ class RotationSupervisor(_Supervisor):
     oscillation by its bottom momentum, as the paper notes.
     """
 
+    kind = "rotation"
+
     def __init__(self, p_des: float, delta: float, I_inject: float = 10.0, I_dissipate: float = -10.0,
-                 I_straight: float = 0.0, model: Mapping[str, float] | None = None) -> None:
+                 I_straight: float = 0.0, model: Mapping[str, float] | None = None, generated: bool = False) -> None:
         if not (isinstance(p_des, (int, float)) and p_des > 0.0 and math.isfinite(p_des)):
             raise ValueError(f"p_des={p_des!r} kg.m2/s must be > 0 (the rule compares |p_u|); "
                              "use e.g. p_des=0.19 as in the paper's Fig. 9")
-        super().__init__(delta, I_inject, I_dissipate, I_straight, model)
+        super().__init__(delta, I_inject, I_dissipate, I_straight, model, generated)
         self.p_des = self.target = float(p_des)
 
     def _initial_value(self, q_u: float, p_u: float) -> float:
