@@ -2,8 +2,7 @@
 
 Why: in the native core (:mod:`pysim.cosim.native`) a tick of FMUs costs about 2 us; a Python
 block's step, however cheap its arithmetic, adds its interpreter's call and its ``u.tolist()``,
-and a CasADi-generated law called through ctypes adds a foreign call (~1.5 us for the VNHC
-torque law).  A native block gives the core a C function and the address of its state; the core
+and generated C called through ctypes adds a foreign call (~1.5 us for a controller's law).  A native block gives the core a C function and the address of its state; the core
 gathers ``u`` and calls it in its stretch of ticks, and a stretch without Python blocks runs with
 the GIL released.
 
