@@ -111,7 +111,11 @@ def release_extracted(fmu_path: Path) -> None:
     """Drop one FMU's extraction (e.g. after a failed load, so nothing is left in /tmp)."""
     fmu_path = Path(fmu_path).resolve()
     for key in [k for k in _extract_cache if k[0] == str(fmu_path)]:
-        shutil.rmtree(_extract_cache.pop(key), ignore_errors=True)
+        folder = _extract_cache.pop(key)
+        for lib in [k for k in _released if k[1] == str(folder)]:
+            for slave in _released.pop(lib):
+                _free_library(slave)
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def variable_unit(variable: ModelVariable) -> str | None:
@@ -437,14 +441,31 @@ class FMUComponent:
         close_instance(self, self._fns, "fmi2Terminate", "fmi2FreeInstance", FMI2_ERROR, FMI2_FATAL)
 
 
+#: fmpy's objects of loaded libraries whose instance was freed, by (class, folder, GUID, model
+#: identifier), for the next instance of the same FMU in this process: a batch worker runs one FMU
+#: hundreds of times, and fmpy's loading (dlopen, ~35 functions bound through inspect.signature)
+#: cost ~3 ms of each Fig. 6 run (measured).  Not for an FMU that can be instantiated only once per
+#: process, nor after an instance that ended fatal.
+_released: dict[tuple[Any, ...], list[Any]] = {}
+
+
 def load_library(comp: Any, fatal: int) -> None:
     """Load ``comp``'s shared library through fmpy's class for its version and interface
-    (``comp.fmpy_class``, ``comp.md_element``); a library that will not load is the component's
-    error at status ``fatal``, with what the FMU logged."""
+    (``comp.fmpy_class``, ``comp.md_element``), or take one this process loaded before and whose
+    instance is freed; a library that will not load is the component's error at status ``fatal``,
+    with what the FMU logged."""
     unzipdir = extracted_dir(comp.path)
+    identifier = getattr(comp.md, comp.md_element).modelIdentifier
+    key = (comp.fmpy_class, str(unzipdir), comp.md.guid, identifier)
+    comp._library_key = key
+    pool = _released.get(key)
+    if pool:
+        comp._slave = pool.pop()
+        comp._slave.instanceName = comp.name
+        return
     try:
         comp._slave = comp.fmpy_class(guid=comp.md.guid, unzipDirectory=str(unzipdir), instanceName=comp.name,
-                                      modelIdentifier=getattr(comp.md, comp.md_element).modelIdentifier)
+                                      modelIdentifier=identifier)
     except Exception as exc:
         raise ComponentError(comp.name, None, "loading the shared library", fatal, comp.log,
                              f"{type(exc).__name__}: {exc}") from None
@@ -457,17 +478,27 @@ def close_instance(comp: Any, fns: Mapping[str, Any], terminate: str, free: str,
     if comp._slave is None or comp._c is None:
         return
     slave, comp._slave = comp._slave, None
+    reusable = False
     try:
         if comp._failed_status < error and comp._initialized:
             fns[terminate](comp._c)
         if comp._failed_status < fatal:
             fns[free](comp._c)
+            reusable = not getattr(getattr(comp.md, comp.md_element), "canBeInstantiatedOnlyOncePerProcess", True)
     finally:
         comp._c = None
-        try:
-            slave.freeLibrary()
-        except Exception:  # pragma: no cover
-            pass
+        key = getattr(comp, "_library_key", None)
+        if reusable and key is not None and Path(key[1]).is_dir():
+            _released.setdefault(key, []).append(slave)
+        else:
+            _free_library(slave)
+
+
+def _free_library(slave: Any) -> None:
+    try:
+        slave.freeLibrary()
+    except Exception:  # pragma: no cover
+        pass
 
 
 def _nothing(t: float) -> None:

@@ -239,9 +239,12 @@ class NativeLoop:
     def _follow(self) -> None:
         """Point the core at the buffer's current chunk (after a checkpoint may have started one)."""
         chunk = self.buffer.current
+        if chunk is getattr(self, "_chunk", None):  # most checkpoints are flushes: ndarray.ctypes costs ~25 us
+            return
         if not (chunk.flags.c_contiguous and chunk.dtype == np.float64):  # pragma: no cover - TraceBuffer makes them so
             raise ValueError("the native core needs C-contiguous float64 trace chunks")
         self.core.data, self.core.row0 = chunk.ctypes.data, self.buffer.row0
+        self._chunk = chunk
 
     # ------------------------------------------------------------ failures and bookkeeping
     def _check(self, rc: int) -> None:
