@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 import python_washout
+from test_python_component import system
 
 import pysim
 from pysim.cosim import component
@@ -21,7 +22,6 @@ from pysim.cosim.fmu1_component import FMU1Component
 from pysim.cosim.fmu3_component import FMU3Component
 from pysim.cosim.fmu_component import FMUComponent
 from pysim.cosim.fmu_me import ModelExchangeFMU
-from test_python_component import system
 
 ROOT = Path(__file__).resolve().parent.parent
 ENGINE = [ROOT / "pysim" / "api.py", ROOT / "pysim" / "cli.py", ROOT / "pysim" / "simulation.py",

@@ -75,11 +75,12 @@ OP_READ, OP_WRITE, OP_BLOCK = 0, 1, 2  # core.h's OP_*
 
 class _PyBlock(ctypes.Structure):
     _fields_ = [("step", ctypes.py_object), ("u", ctypes.py_object), ("y", ctypes.py_object), ("u_data", _p),
-                ("n_in", _i64), ("in_slot", _p)]
+                ("n_in", _i64), ("in_slot", _p), ("native", _p), ("state", _p), ("y_data", _p)]
 
 
 class _PyBlocks(ctypes.Structure):
-    _fields_ = [("n_blocks", _i64), ("blocks", _p), ("fail_block", _i64), ("fail_time", _f64)]
+    _fields_ = [("n_blocks", _i64), ("blocks", _p), ("fail_block", _i64), ("fail_time", _f64), ("fail_code", _i32),
+                ("all_native", _i32)]
 
 
 def build(out: Path = LIB_PATH) -> Path:
@@ -200,6 +201,8 @@ class NativeSchedule:
         self._keep += [delay_src, rec_idx, s]
         self.block_names = list(blocks)
         table = (_PyBlock * max(1, len(blocks)))()  # >= 1 entry, as units
+        self.native_steps: list[Any] = []  # per block: its NativeStep (pysim.cosim.native_block) or None
+        self._block_list = list(blocks.values())
         for entry, block in zip(table, blocks.values(), strict=False):
             step, u, y, slots = block.native_block()
             if not (u.flags.c_contiguous and u.dtype == np.float64):
@@ -208,7 +211,13 @@ class NativeSchedule:
             self._keep.append(slots)
             entry.step, entry.u, entry.y = step, u, y
             entry.u_data, entry.n_in, entry.in_slot = _addr(u), len(u), _addr(slots)
-        self.blocks = _PyBlocks(len(blocks), ctypes.addressof(table), -1, 0.0)
+            native = block.native_step()
+            self.native_steps.append(native)
+            if native is not None:
+                self._keep.append(native)
+                entry.native, entry.state, entry.y_data = native.function, native.state_address, y.ctypes.data
+        all_native = int(bool(self.native_steps) and None not in self.native_steps)
+        self.blocks = _PyBlocks(len(blocks), ctypes.addressof(table), -1, 0.0, 0, all_native)
         self._keep.append(table)
         self.core = _Core(len(fmus), ctypes.addressof(units), s.ctypes.data, len(delay_src),
                           _addr(delay_src), layout.delay_start, len(rec_idx), _addr(rec_idx), 0, 0,
@@ -254,12 +263,21 @@ class NativeSchedule:
             raise BlockError(self.block_names[self.blocks.fail_block], self.blocks.fail_time, exc) from exc
         finally:  # a block's KeyboardInterrupt too
             self._sync()
+        if rc == 2:
+            self._native_failed()
         if rc:
             comp, code = self.fmus[core.fail_unit], core.fail_function
             function = comp.native_group_names[code - F3_GROUP] if code >= F3_GROUP else FUNCTIONS[code]
             comp.native_failed(core.fail_status, function, core.fail_time)
             raise RuntimeError(f"native core: {function} failed with status "
                                f"{core.fail_status} but the component raised nothing")  # pragma: no cover
+
+    def _native_failed(self) -> None:
+        """A native block returned an error code: the block's own exception for it, as a BlockError."""
+        table = self.blocks
+        b = table.fail_block
+        exc = self.native_steps[b].error(int(table.fail_code), self._block_list[b].native_block()[1])
+        raise BlockError(self.block_names[b], table.fail_time, exc) from exc
 
     def _sync(self) -> None:
         """The counters the master reads, and each FMU told the start of its last step (its clock
