@@ -121,6 +121,30 @@ def test_watchdog_trips_within_five_periods_then_torque_off_after_one_second(dev
     assert t.status & Status.ARMED and t.status & Status.TORQUE_ENABLED and not t.status & Status.WATCHDOG
 
 
+def test_a_tick_served_late_reports_the_sample_of_its_timer_match(dev):
+    """The firmware latches the encoder and the instant at Timer1's match (in the interrupt) and
+    serves the tick when its loop gets to it. A setpoint decoded in between belongs to the next
+    tick: telemetry k carries the match's instant and count and the setpoint before, and the
+    watchdog does not read the later setpoint as a negative (wrapped, huge) age."""
+    dev.send(ModeCommand(mode=Mode.ARM), 0)
+    dev.send(Setpoint(goal_position=600), 1000)  # seq 1
+    t = dev.tick(2000, raw=4)
+    assert (t.timestamp_us, t.encoder, t.last_cmd_seq, t.last_cmd_age_us) == (2000, 4, 1, 1000)
+    for k in range(2, 6):  # every setpoint decoded 700 us after its tick's match, before that tick is served
+        dev.send(Setpoint(goal_position=600 + k), k * TICK + 700)  # seq k
+        t = dev.tick(k * TICK, raw=4 + k)  # the sample of the match at k * TICK
+        assert (t.timestamp_us, t.encoder, t.last_cmd_seq) == (k * TICK, 4 + k, k - 1)
+        assert t.last_cmd_age_us == (TICK - 700 if k > 2 else 3000)
+        assert t.status & Status.ARMED and not t.status & Status.WATCHDOG
+    t = dev.tick(6 * TICK)
+    assert (t.last_cmd_seq, t.last_cmd_age_us) == (5, TICK - 700)
+    # the same late decode, of the only command since ARM: no command yet at the sample instant
+    dev.send(ModeCommand(mode=Mode.SAFE), 7 * TICK)
+    dev.send(ModeCommand(mode=Mode.ARM), 8 * TICK + 500)
+    t = dev.tick(8 * TICK)
+    assert not t.status & Status.WATCHDOG
+
+
 def test_host_frames_in_safe_keep_the_torque_on(dev):
     dev.send(ModeCommand(mode=Mode.SAFE), 0)
     for k in range(1, 1000):

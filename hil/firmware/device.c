@@ -11,8 +11,23 @@ static void stamp(dev_t *d, hp_msg_t *m, uint8_t type, uint32_t now_us)
     m->timestamp_us = now_us;
 }
 
-/* a - b in microseconds, wrap-safe for spans below 35 minutes. */
-static uint32_t since(uint32_t now_us, uint32_t then_us) { return now_us - then_us; }
+/* now - then in microseconds, wrap-safe for spans below 35 minutes; 0 when `then` is later: a
+ * tick's instant is its timer match, and a frame decoded while the tick waited to be served
+ * is later than it. */
+static uint32_t since(uint32_t now_us, uint32_t then_us)
+{
+    int32_t d = (int32_t)(now_us - then_us);
+    return d > 0 ? (uint32_t)d : 0u;
+}
+
+static void note_command(dev_t *d, uint32_t now_us)
+{
+    d->prev_cmd_seq = d->last_cmd_seq;
+    d->prev_cmd_us = d->last_cmd_us;
+    d->prev_have_cmd = d->have_cmd;
+    d->have_cmd = 1;
+    d->last_cmd_us = now_us;
+}
 
 void dev_init(dev_t *d, const dev_config_t *cfg, uint32_t boot_id, uint32_t now_us)
 {
@@ -106,8 +121,7 @@ static int mode(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encod
         d->armed = 1;
         d->safe = 0;
         d->watchdog = 0;
-        d->have_cmd = 1; /* arming is a command: the watchdog runs from here */
-        d->last_cmd_us = now_us;
+        note_command(d, now_us); /* arming is a command: the watchdog runs from here */
         break;
     case HP_MODE_SAFE:
         enter_safe(d, now_us);
@@ -147,9 +161,8 @@ int dev_handle(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encode
         if (goal > DEV_SERVO_MAX) goal = DEV_SERVO_MAX;
         d->goal_clamped = goal != want;
         set_goal(d, goal);
+        note_command(d, now_us);
         d->last_cmd_seq = in->seq;
-        d->last_cmd_us = now_us;
-        d->have_cmd = 1;
         return 0;
     }
     case HP_MODE:
@@ -170,24 +183,29 @@ void dev_version_mismatch(dev_t *d, uint32_t now_us, hp_msg_t *out)
     error(d, out, now_us, HP_ERR_VERSION_MISMATCH, 0, d->cfg.version);
 }
 
-void dev_check_watchdog(dev_t *d, uint32_t now_us)
+void dev_check_watchdog(dev_t *d, uint32_t at_us)
 {
     uint32_t quiet_from;
-    if (d->armed && d->have_cmd && since(now_us, d->last_cmd_us) > (uint32_t)d->cfg.watchdog_ticks * d->cfg.tick_us) {
+    if (d->armed && d->have_cmd && since(at_us, d->last_cmd_us) > (uint32_t)d->cfg.watchdog_ticks * d->cfg.tick_us) {
         d->watchdog = 1;
-        enter_safe(d, now_us);
+        enter_safe(d, at_us);
     }
     /* the later of entering SAFE and the last host frame */
     quiet_from = (int32_t)(d->last_host_frame_us - d->safe_since_us) > 0 ? d->last_host_frame_us : d->safe_since_us;
-    if (d->safe && since(now_us, quiet_from) >= (uint32_t)d->cfg.torque_off_ms * 1000u) torque_off(d);
+    if (d->safe && since(at_us, quiet_from) >= (uint32_t)d->cfg.torque_off_ms * 1000u) torque_off(d);
 }
 
-void dev_telemetry(dev_t *d, uint32_t now_us, int32_t raw_encoder, const dev_servo_t *servo, hp_msg_t *out)
+void dev_telemetry(dev_t *d, uint32_t at_us, int32_t raw_encoder, const dev_servo_t *servo, hp_msg_t *out)
 {
     hp_telemetry_t *t = &out->u.telemetry;
     uint16_t status = dev_status(d);
-    uint32_t age = since(now_us, d->last_cmd_us);
-    stamp(d, out, HP_TELEMETRY, now_us);
+    /* the last command decoded at or before the sample instant: one decoded after it, while the
+     * tick waited to be served, is the next tick's */
+    int later = d->have_cmd && (int32_t)(d->last_cmd_us - at_us) > 0;
+    uint8_t have = later ? d->prev_have_cmd : d->have_cmd;
+    uint16_t seq = later ? d->prev_cmd_seq : d->last_cmd_seq;
+    uint32_t age = since(at_us, later ? d->prev_cmd_us : d->last_cmd_us);
+    stamp(d, out, HP_TELEMETRY, at_us);
     if (servo->answered) status |= HP_ST_SPEED_VALID | HP_ST_LOAD_VALID;
     else status |= HP_ST_SERVO_TIMEOUT;
     if (servo->position > 1023u) status |= HP_ST_SERVO_RANGE;
@@ -199,8 +217,8 @@ void dev_telemetry(dev_t *d, uint32_t now_us, int32_t raw_encoder, const dev_ser
     t->goal_position = d->goal;
     t->status = status;
     t->servo_error = servo->error;
-    t->last_cmd_seq = d->last_cmd_seq;
-    t->last_cmd_age_us = (uint16_t)((!d->have_cmd || age > 0xFFFFu) ? 0xFFFFu : age);
+    t->last_cmd_seq = seq;
+    t->last_cmd_age_us = (uint16_t)((!have || age > 0xFFFFu) ? 0xFFFFu : age);
 }
 
 void dev_servo_fault(dev_t *d, uint32_t now_us, int32_t detail, hp_msg_t *out)

@@ -45,12 +45,12 @@ typedef struct {
     uint32_t boot_id;
     uint16_t seq;
     uint32_t tick;
-    uint8_t torque_on, armed, safe, watchdog, goal_clamped, encoder_zeroed, have_cmd;
+    uint8_t torque_on, armed, safe, watchdog, goal_clamped, encoder_zeroed, have_cmd, prev_have_cmd;
     uint8_t servo_dirty; /* DEV_DIRTY_* bits: what the servo must be told; the glue clears them */
     uint16_t goal;
     int32_t encoder_zero;
-    uint16_t last_cmd_seq;
-    uint32_t last_cmd_us, last_host_frame_us, safe_since_us;
+    uint16_t last_cmd_seq, prev_cmd_seq; /* prev_*: the command before the last (dev_telemetry) */
+    uint32_t last_cmd_us, prev_cmd_us, last_host_frame_us, safe_since_us;
 } dev_t;
 
 void dev_init(dev_t *d, const dev_config_t *cfg, uint32_t boot_id, uint32_t now_us);
@@ -66,11 +66,16 @@ int dev_handle(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encode
 /* The ERROR answering a frame of another protocol version (the decoder's rej_version). */
 void dev_version_mismatch(dev_t *d, uint32_t now_us, hp_msg_t *out);
 
-/* At every tick, before the telemetry: the watchdog and the SAFE -> TORQUE_OFF timeout. */
-void dev_check_watchdog(dev_t *d, uint32_t now_us);
+/* The tick's two calls take its sample instant at_us, the Timer1 match at which the glue latched
+ * raw_encoder (in the timer's interrupt), not the time the loop got to serve it: the telemetry
+ * carries the sample instant, and a frame decoded between the match and the service counts for
+ * the next tick (its age is 0 here, and its seq is reported from the next telemetry on).
+ *
+ * At every tick, before the telemetry: the watchdog and the SAFE -> TORQUE_OFF timeout. */
+void dev_check_watchdog(dev_t *d, uint32_t at_us);
 
-/* Telemetry of this tick (then the tick count advances). */
-void dev_telemetry(dev_t *d, uint32_t now_us, int32_t raw_encoder, const dev_servo_t *servo, hp_msg_t *out);
+/* Telemetry of this tick, stamped at_us (then the tick count advances). */
+void dev_telemetry(dev_t *d, uint32_t at_us, int32_t raw_encoder, const dev_servo_t *servo, hp_msg_t *out);
 
 /* ERROR SERVO_FAULT: sent once when the servo starts reporting error bits or stops answering
  * (detail: the error bits, or 0x100 for no answer). */
