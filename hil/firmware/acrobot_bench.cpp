@@ -8,10 +8,11 @@
  *   Timer1 CTC, 2 ms       the tick: watchdog, servo exchange, telemetry
  *   D13 LED                on while armed
  *
- * Per tick: the watchdog is checked and telemetry is sent at once (the encoder count now, the servo
- * as read half a tick before: one READ of Present Position/Speed/Load, 6 bytes); what the
- * watchdog changed is then written to the servo. Between ticks the loop decodes host frames as
- * they arrive; a setpoint's goal is written to the servo at once. */
+ * Per tick: the encoder count and its instant are latched in Timer1's interrupt; the watchdog is
+ * checked and telemetry is sent as soon as the loop gets to it, even in the middle of a servo
+ * transaction (the servo as read half a tick before: one READ of Present Position/Speed/Load,
+ * 6 bytes). Host frames are decoded as their bytes arrive, also while the servo bus is busy; a
+ * setpoint's goal is written to the servo as soon as the bus is free. */
 #include <Arduino.h>
 #include <avr/eeprom.h>
 #include <avr/sleep.h>
@@ -60,13 +61,28 @@ static int32_t enc_read(void)
 /* ------------------------------------------------------------------ the 2 ms tick (Timer1) */
 /* Timer1 runs at 1 ms: the odd matches start the servo read, the even ones are the ticks. The
  * reading is then ready at the tick and telemetry leaves at once (sampling the servo at the tick
- * instead held telemetry back by the 0.45 ms read, one fifth of the host's reply window). */
+ * instead held telemetry back by the 0.45 ms read, one fifth of the host's reply window).
+ * The tick's sample is taken here, in the interrupt: the encoder count and the instant it was
+ * latched (Timer1's count beside it), so its timestamp is within the interrupt latency of the
+ * match (a few us) whatever the loop was doing; sampled when the loop got to the tick, it moved
+ * with the servo exchange or a host frame being decoded (up to 0.56 ms, seen in the emulator). */
+typedef struct {
+    uint32_t at_us;
+    int32_t encoder;
+} tick_sample_t;
 static volatile uint8_t ticks_pending, read_due;
 static volatile uint32_t timer_periods; /* Timer1 compare matches (half ticks) since setup */
+static volatile tick_sample_t tick_sample;
 ISR(TIMER1_COMPA_vect)
 {
-    if (++timer_periods & 1u) read_due = 1;
-    else ++ticks_pending;
+    uint32_t periods = ++timer_periods;
+    if (periods & 1u) {
+        read_due = 1;
+        return;
+    }
+    tick_sample.encoder = enc_count; /* interrupts are off here: no edge splits the read */
+    tick_sample.at_us = periods * 1000u + TCNT1 / 2u;
+    ++ticks_pending;
 }
 
 /* The device clock [us]: Timer1 periods and the count within the period (0.5 us resolution), the
@@ -123,45 +139,140 @@ static void alarm_cancel(void) { TIMSK1 &= (uint8_t)~_BV(OCIE1B); }
         sei();                                                                                     \
     } while (0)
 
+/* ------------------------------------------------------------------ UART0: the host link, 1 Mbaud 8N1 */
+/* A driver of its own instead of the core's Serial: Serial's write() and transmit interrupt cost
+ * about 280 cycles a byte, 17.5 us against the 10 us a byte takes on the wire, so a 38-byte
+ * telemetry frame took 0.9 ms to leave and the loop had little CPU left (seen in the emulator).
+ * Here the interrupts only move a byte (about 50 cycles with entry and exit) and a frame is
+ * queued with one copy. Ring indices are uint8_t: 256 bytes of transmit buffer wrap by
+ * themselves, the receive buffer is 128 bytes (a setpoint is 21). */
+static volatile uint8_t host_tx[256], host_rx[128];
+static volatile uint8_t host_tx_head, host_tx_tail, host_rx_head, host_rx_tail;
+static volatile uint16_t host_rx_lost; /* receive buffer full, or a framing error or overrun in UART0 */
+
+ISR(USART0_RX_vect)
+{
+    uint8_t status = UCSR0A, b = UDR0, next = (uint8_t)((host_rx_head + 1u) & 127u);
+    if (status & (_BV(FE0) | _BV(DOR0) | _BV(UPE0))) ++host_rx_lost; /* the byte before this one was lost (DOR0), or this one is bad */
+    if (status & (_BV(FE0) | _BV(UPE0))) return;
+    if (next == host_rx_tail) {
+        ++host_rx_lost;
+        return;
+    }
+    host_rx[host_rx_head] = b;
+    host_rx_head = next;
+}
+
+ISR(USART0_UDRE_vect)
+{
+    UDR0 = host_tx[host_tx_tail++];
+    if (host_tx_tail == host_tx_head) UCSR0B &= (uint8_t)~_BV(UDRIE0);
+}
+
+static void host_begin(void)
+{
+    UBRR0 = 1; /* 16 MHz / (8 * (1 + 1)) = 1 Mbaud, exact */
+    UCSR0A = _BV(U2X0);
+    UCSR0C = _BV(UCSZ01) | _BV(UCSZ00); /* 8N1 */
+    UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
+}
+
+static uint8_t host_available(void) { return host_rx_head != host_rx_tail; }
+
+static uint8_t host_read(void)
+{
+    uint8_t b = host_rx[host_rx_tail];
+    host_rx_tail = (uint8_t)((host_rx_tail + 1u) & 127u);
+    return b;
+}
+
+/* Queues n bytes; waits (interrupts on) only while the 256-byte buffer is full. */
+static void host_write(const uint8_t *b, size_t n)
+{
+    while (n--) {
+        uint8_t head = host_tx_head;
+        while ((uint8_t)(head + 1u) == host_tx_tail) {
+        }
+        host_tx[head] = *b++;
+        host_tx_head = (uint8_t)(head + 1u);
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { UCSR0B |= _BV(UDRIE0); }
+    }
+}
+
 /* ------------------------------------------------------------------ host link */
 static hp_decoder_t decoder;
 static dev_t dev;
+static uint8_t serving; /* setup done: serve() runs */
 
 static void send(const hp_msg_t *m)
 {
     uint8_t wire[HP_MAX_WIRE];
     size_t n = hp_encode(m, wire, sizeof wire);
-    Serial.write(wire, n);
+    host_write(wire, n);
 }
 
 /* ------------------------------------------------------------------ Dynamixel, half-duplex */
 static dxl_parser_t dxl;
 static dev_servo_t servo = {0, DEV_SERVO_CENTER, 0, 0, 0};
 
-/* Sends an instruction and waits for its status (n_params data bytes).
- * The bus turns to "receive" right after the last stop bit, with interrupts held off for that last
- * byte time only (<= 20 us; encoder edges and host bytes are latched by the hardware meanwhile):
- * the servo answers after its Return Delay Time (50 us here), and a switch after Serial1.flush()
- * with interrupts on lost that race when a telemetry frame and encoder edges were being served
- * (bus contention, seen in the emulator: 2 replies in 1 s). */
+static void serve(void);
+
+/* The bus turns to "receive" in the TX complete interrupt, right after the last stop bit of the
+ * instruction (the Arduino core does not use USART1_TX_vect). Done by the loop, with interrupts on,
+ * the switch was late for the servo's reply when a telemetry frame's and encoder edges' interrupts
+ * came in between (bus contention, 2 replies in 1 s); done with interrupts held off for the last
+ * byte time (<= 20 us), it delayed the tick's interrupt, and so its sample, by as much. The
+ * interrupt waits behind at most one other handler (< 10 us), well inside the servo's Return
+ * Delay Time (50 us). UDRIE1 set means bytes are still queued: TXC1 between two bytes of a
+ * packet (a late UDRE interrupt) does not end it. */
+static volatile uint8_t bus_receiving = 1;
+ISR(USART1_TX_vect)
+{
+    if (UCSR1B & _BV(UDRIE1)) return;
+    PORTA &= (uint8_t)~_BV(PA0); /* D22 low: receive */
+    UCSR1B &= (uint8_t)~_BV(TXCIE1);
+    bus_receiving = 1;
+}
+
+/* Sends an instruction and waits for its status (n_params data bytes), serving the tick's
+ * telemetry and host frames meanwhile (serve()): neither waits for the bus. timeout_us runs from
+ * the end of the instruction. */
 static dxl_result_t dxl_transaction(const uint8_t *pkt, size_t n, uint8_t n_params, uint16_t timeout_us)
 {
     while (Serial1.available()) Serial1.read();
-    digitalWrite(PIN_DXL_DIR, HIGH);
-    Serial1.write(pkt, n);
-    while (UCSR1B & _BV(UDRIE1)) IDLE_UNLESS(!(UCSR1B & _BV(UDRIE1))); /* the last byte is in UDR1 */
+    bus_receiving = 0;
+    PORTA |= _BV(PA0); /* D22 high: transmit */
+    Serial1.write(pkt, n); /* n <= 64: all of it into the core's transmit buffer */
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
     {
-        /* Bounded: TXC1 is due one byte time (20 us) after the last byte entered UDR1. Unbounded, a
-         * TXC1 that never came hung the device with interrupts off (seen once in 3 runs of
-         * hil_emulated under simavr: the servo answered into a bus still driven, then nothing);
-         * after 50 us the bus turns to receive anyway (the emulator logs it if a byte was cut). */
-        uint16_t start = TCNT1;
-        while (!(UCSR1A & _BV(TXC1))) {
-            uint16_t now = TCNT1;
-            if ((uint16_t)(now >= start ? now - start : now + 2000u - start) > 100u) break; /* 0.5 us counts */
+        /* atomic: the UDRE interrupt clears UDRIE1 in this register; a read-modify-write it came
+         * into would set UDRIE1 again over an empty buffer (the core then sends stale bytes) */
+        UCSR1B |= _BV(TXCIE1);
+        /* The packet may be out already: with host bytes and telemetry being served, the loop
+         * wrote the bytes slower than the bus sent them (seen in the emulator; simavr raises no
+         * interrupt for a flag that was set before its enable). The core clears TXC1 with every
+         * byte it puts in UDR1, so TXC1 with UDRIE1 clear means the last stop bit has left. */
+        if ((UCSR1A & _BV(TXC1)) && !(UCSR1B & _BV(UDRIE1))) {
+            PORTA &= (uint8_t)~_BV(PA0);
+            UCSR1B &= (uint8_t)~_BV(TXCIE1);
+            UCSR1A = (uint8_t)((UCSR1A & (_BV(U2X1) | _BV(MPCM1))) | _BV(TXC1));
+            bus_receiving = 1;
         }
-        PORTA &= (uint8_t)~_BV(PA0); /* D22 low: receive */
+    }
+    /* Bounded: a TXC1 that never came would hang the device (seen once in 3 runs of hil_emulated
+     * under simavr, when the loop waited for it); then the bus turns to receive anyway. */
+    alarm_in((uint16_t)(n * 20u + 100u));
+    while (!bus_receiving && !alarm_fired) {
+        serve();
+        IDLE_UNLESS(bus_receiving || alarm_fired || ticks_pending || host_available());
+    }
+    if (!bus_receiving) {
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+        {
+            UCSR1B &= (uint8_t)~_BV(TXCIE1);
+            PORTA &= (uint8_t)~_BV(PA0);
+            bus_receiving = 1;
+        }
     }
     dxl_parser_reset(&dxl);
     alarm_in(timeout_us);
@@ -174,7 +285,8 @@ static dxl_result_t dxl_transaction(const uint8_t *pkt, size_t n, uint8_t n_para
             return r == DXL_STATUS ? dxl_check_status(&dxl, SERVO_ID, n_params) : DXL_CORRUPT;
         }
         if (alarm_fired) return DXL_TIMEOUT;
-        IDLE_UNLESS(Serial1.available() || alarm_fired);
+        serve();
+        IDLE_UNLESS(Serial1.available() || alarm_fired || ticks_pending || host_available());
     }
 }
 
@@ -263,16 +375,15 @@ void setup()
     TCNT1 = 0;
     TIMSK1 = _BV(OCIE1A);
     set_sleep_mode(SLEEP_MODE_IDLE);
-    Serial.begin(1000000);
+    host_begin();
     Serial1.begin(500000);
     hp_decoder_init(&decoder, HP_PROTOCOL_VERSION);
     dev_init(&dev, &cfg, next_boot_id(), clock_us());
     servo_setup();
     servo_apply(); /* torque off, goal centred */
-
-
     dev_info(&dev, clock_us(), &m); /* unsolicited at boot: a new boot_id tells the host we rebooted */
     send(&m);
+    serving = 1;
 }
 
 static void on_host_byte(uint8_t b)
@@ -281,24 +392,48 @@ static void on_host_byte(uint8_t b)
     uint32_t version_rejects = decoder.stats.rej_version;
     if (hp_decoder_feed(&decoder, b, &in)) {
         if (dev_handle(&dev, &in, clock_us(), enc_read(), &reply)) send(&reply);
-        servo_apply();
     } else if (decoder.stats.rej_version != version_rejects) {
         dev_version_mismatch(&dev, clock_us(), &reply);
         send(&reply);
     }
 }
 
-/* The tick: watchdog, telemetry (encoder now, servo as read 1 ms ago), then what the watchdog
- * changed goes to the servo (legs straight, torque off). */
+/* The tick: watchdog and telemetry at the sample instant (the encoder as latched at the match,
+ * the servo as read half a tick before). What the watchdog changed goes to the servo from the
+ * loop (legs straight, torque off). */
 static void on_tick(void)
 {
     hp_msg_t m;
-    uint32_t now = clock_us();
-    int32_t raw = enc_read();
-    dev_check_watchdog(&dev, now);
-    dev_telemetry(&dev, now, raw, &servo, &m);
+    tick_sample_t s;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        s.at_us = tick_sample.at_us;
+        s.encoder = tick_sample.encoder;
+    }
+    dev_check_watchdog(&dev, s.at_us);
+    dev_telemetry(&dev, s.at_us, s.encoder, &servo, &m);
     send(&m);
-    servo_apply();
+}
+
+/* Everything that does not need the servo bus: the tick's telemetry first, then host frames as
+ * their bytes arrive (what they change is marked in dev.servo_dirty for the loop). Called from the
+ * loop and from the waits of a servo transaction, so a setpoint is decoded, and the tick's
+ * telemetry sent, while the bus is busy: decoded only after the half tick's read, setpoints
+ * reached the servo 1.8 ms after the telemetry (seen in the emulator). */
+static void serve(void)
+{
+    uint8_t tick;
+    if (!serving) return; /* setup: the boot INFO goes first */
+    for (;;) {
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+        {
+            tick = ticks_pending;
+            ticks_pending = 0;
+        }
+        if (tick) on_tick(); /* a late tick is one tick: telemetry counts ticks served, not timer periods */
+        if (!host_available()) return;
+        on_host_byte(host_read());
+    }
 }
 
 /* Half a tick before the tick: Present Position, Speed, Load; a new servo fault is reported once. */
@@ -314,23 +449,26 @@ static void on_servo_read(void)
     fault_reported = servo.error || !servo.answered;
 }
 
+/* The servo bus, one transaction at a time: a new goal (or torque) as soon as the bus is free,
+ * then the half tick's read. */
 void loop()
 {
-    uint8_t tick, read;
-    /* the tick first: host bytes wait in the 64-byte receive buffer while it is served (a setpoint
-     * is 21 bytes); draining them all first delayed ticks by up to 0.6 ms (seen in the emulator) */
-    while (Serial.available() > 0 && !ticks_pending && !read_due) on_host_byte((uint8_t)Serial.read());
+    uint8_t read;
+    serve();
+    if (dev.servo_dirty) {
+        servo_apply();
+        return;
+    }
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
     {
-        tick = ticks_pending;
         read = read_due;
-        ticks_pending = 0;
         read_due = 0;
     }
-    if (tick) on_tick(); /* a late tick is one tick: telemetry counts ticks served, not timer periods */
-    if (read) on_servo_read();
-    if (tick || read) return;
+    if (read) {
+        on_servo_read();
+        return;
+    }
     /* Idle until the next interrupt (host byte, tick, encoder edge, timer0): nothing is lost, as
      * every event is an interrupt */
-    IDLE_UNLESS(ticks_pending || read_due || Serial.available() > 0);
+    IDLE_UNLESS(ticks_pending || read_due || host_available());
 }
