@@ -48,8 +48,6 @@
 #define SERVO_DEG_PER_COUNT (300.0 / 1023.0)
 #define SERVO_TAU_MAX 2.6 /* ServoPID's default tau_max: Present Load 1023 */
 #define DXL_SPEED_UNIT (0.111 * 2.0 * M_PI / 60.0) /* rad/s per Present Speed unit */
-#define BUS_BYTE_US 22.0  /* simavr's UART takes 11 bit times per byte: 22 us at 500 kbps */
-#define HOST_BYTE_US 11.0 /* the same at UART0's 1 Mbaud: 11 us */
 #define EDGE_MIN_GAP_US 10.0 /* the fastest edge rate the emulated encoder produces */
 #define EDGE_RING 4096
 /* Lifting the bar to its start angle by hand: one count per 100 us (15 rad/s at 4096 counts per
@@ -76,7 +74,9 @@ static struct {
     unsigned seed;
     double rx_drop, rx_corrupt, tx_drop, tx_corrupt;
     double stall_after, disconnect_after, reboot_after, servo_silent_after, servo_error_after;
-    int servo_error_bits, realtime_priority, log_frames, profile;
+    int servo_error_bits, realtime_priority, log_frames, log_uart, profile;
+    struct { double at; uint8_t bytes[256]; size_t n; } inject[8]; /* --inject AT:HEX */
+    int n_inject;
 } cfg = {.realtime_priority = 10, .inner_step = 0.0005, .lift_at = 0.02, .encoder_cpr = 4096, .throttle = 1, .hold = 1, .seed = 1,
          .stall_after = -1, .disconnect_after = -1, .reboot_after = -1,
          .servo_silent_after = -1, .servo_error_after = -1, .servo_error_bits = 0x20};
@@ -97,14 +97,14 @@ static size_t h2d_n;
 static uint8_t h2d_q[QUEUE];
 static size_t h2d_head, h2d_tail;
 static struct { size_t end, n; int corrupted; } h2d_rec[QUEUE / 2]; /* the queued frames: where each ends */
-static size_t h2d_rec_head, h2d_rec_tail;
+static size_t h2d_rec_head, h2d_rec_tail, h2d_rec_last; /* h2d_rec_last: where the byte on the line was queued */
 /* device -> host */
 static uint8_t d2h_frame[512];
 static size_t d2h_n;
 static int stalled;
 
 static struct {
-    uint64_t h2d_frames, h2d_dropped, h2d_corrupted, h2d_overflow, h2d_bytes, d2h_frames, d2h_dropped, d2h_corrupted, d2h_bytes, d2h_overflow;
+    uint64_t h2d_frames, h2d_dropped, h2d_corrupted, h2d_overflow, h2d_overrun, h2d_bytes, d2h_frames, d2h_dropped, d2h_corrupted, d2h_bytes, d2h_overflow;
     uint64_t bus_contention, tx_into_receive, servo_replies, servo_silenced, edges, edges_late;
     double lag_max_us, lag_sum_us;
     uint64_t lag_n, lag_hist[1001]; /* 100 us bins, last bin = 100 ms or more */
@@ -186,48 +186,133 @@ static int open_pty(void)
 }
 
 /* ------------------------------------------------------------------ UART0: host link */
-/* Host bytes enter UART0 one at a time, each when simavr's receive FIFO is empty (the ATmega's own
- * holds 2 bytes; simavr's 64 would hold a burst's frames 1.3 ms ahead of the firmware), and at most
- * one per byte time of the 1 Mbaud line (11 us as simavr counts it). A frame is logged when its last
- * byte enters: the earliest the firmware can decode it. So the FIFO holds one byte at most and
- * never raises XOFF: the harness needs no flow control of its own. */
-static avr_uart_t *uart0;
+/* Host bytes reach UART0 at their wire time, in emulated time: a byte the pty gives at t starts
+ * on the line at t (or when the line is free) and is received one byte time later (10 bit times
+ * at 8N1: 10 us at 1 Mbaud, from the baud the firmware configured), back to back within a burst.
+ * The ATmega's receiver holds 2 bytes (UDR's FIFO) and one more in its shift register; a byte
+ * that finds all three taken is an overrun, as on the hardware: the waiting byte is lost, DOR is
+ * set, and the STATS count it. RXC is raised when the byte's stop bit ends (simavr alone raises
+ * it one byte time after a byte enters an empty FIFO, and no faster than one byte time apart:
+ * host bytes entered at about half the wire rate). A frame is logged when its last byte is
+ * received: the earliest the firmware can decode it. */
+static avr_uart_t *uart0, *uart1;
 
-static avr_uart_t *find_uart0(void)
+static avr_uart_t *find_uart(char name)
 {
     avr_io_t *io;
     for (io = avr->io_port; io; io = io->next)
-        if (strcmp(io->kind, "uart") == 0 && ((avr_uart_t *)io)->name == '0') return (avr_uart_t *)io;
+        if (strcmp(io->kind, "uart") == 0 && ((avr_uart_t *)io)->name == name) return (avr_uart_t *)io;
     return NULL;
 }
 
-static int uart0_timer_armed;
+/* One byte's time on the line from the UART's registers: start + data + parity + stop bits
+ * (simavr counts a parity bit always: 11 bit times at 8N1). Set on simavr's UART too, so that
+ * device bytes leave at their wire time. */
+static avr_cycle_count_t wire_cycles(avr_uart_t *u)
+{
+    static const int databits[] = {5, 6, 7, 8, 8, 8, 8, 9};
+    uint32_t ubrr = avr->data[u->ubrrl.reg] | ((uint32_t)(avr->data[u->ubrrh.reg] & 0x0F) << 8);
+    uint32_t per_bit = (ubrr + 1) * (avr_regbit_get(avr, u->u2x) ? 8u : 16u);
+    int db = databits[avr_regbit_get(avr, u->ucsz) | (avr_regbit_get(avr, u->ucsz2) << 2)];
+    int parity = (avr->data[u->r_ucsrc] >> 4) & 3 ? 1 : 0; /* UPMn1:0 */
+    avr_cycle_count_t c = per_bit * (avr_cycle_count_t)(1 + db + parity + 1 + avr_regbit_get(avr, u->usbs));
+    u->cycles_per_byte = c;
+    return c;
+}
+
+static int h2d_line_busy;      /* a byte is on the line: uart0_byte_timer fires at its stop bit */
+static int h2d_shift = -1;     /* a received byte waiting in the shift register (UDR's FIFO full) */
+static uint8_t h2d_on_line;
+
+/* Bytes in UDR's FIFO (avr_uart.h declares the FIFO but defines none of its accessors). */
+static size_t uart_fifo_used(avr_uart_t *u) { return (size_t)((u->input.write + uart_fifo_fifo_size - u->input.read) & (uart_fifo_fifo_size - 1)); }
+
+/* A received byte into UDR's FIFO, RXC raised now (see above). */
+static void uart_receive(avr_uart_t *u, uint8_t b)
+{
+    avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ(u->name), UART_IRQ_INPUT), b);
+    u->rxc_raise_time = 0; /* simavr's own pacing off: the line paces */
+    avr_raise_interrupt(avr, &u->rxc);
+    if (cfg.log_uart && u == uart0) logf_("UART0 byte 0x%02x received", b);
+}
 
 static avr_cycle_count_t uart0_byte_timer(avr_t *a, avr_cycle_count_t when, void *param)
 {
-    size_t at = h2d_head;
-    avr_cycle_count_t next = when + avr_usec_to_cycles(a, (uint32_t)HOST_BYTE_US);
     (void)param;
-    if (h2d_head == h2d_tail) {
-        uart0_timer_armed = 0;
-        return 0;
+    if (h2d_shift >= 0) { /* the byte before still waits for room (no read since): lost (overrun) */
+        ++st.h2d_overrun;
+        avr_regbit_setto(a, uart0->dor, 1);
+        if (cfg.log_uart || st.h2d_overrun <= 20) logf_("UART0 overrun: host byte 0x%02x lost (UDR0's 2-byte FIFO full)", h2d_shift);
+        h2d_shift = -1;
     }
-    if (uart0->input.read != uart0->input.write) return next; /* not empty yet (avr_uart.h declares no accessor) */
-    h2d_head = (h2d_head + 1) % QUEUE;
-    avr_raise_irq(avr_io_getirq(a, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT), h2d_q[at]);
-    if (h2d_rec_head != h2d_rec_tail && h2d_rec[h2d_rec_head].end == at) {
+    if (uart_fifo_used(uart0) < 2) uart_receive(uart0, h2d_on_line);
+    else h2d_shift = h2d_on_line;
+    if (h2d_rec_head != h2d_rec_tail && h2d_rec[h2d_rec_head].end == h2d_rec_last) {
         if (cfg.log_frames)
             logf_("HOST frame of %zu bytes wall %.6f%s", h2d_rec[h2d_rec_head].n, mono() - wall0, h2d_rec[h2d_rec_head].corrupted ? " corrupted" : "");
         h2d_rec_head = (h2d_rec_head + 1) % (QUEUE / 2);
     }
-    return next;
+    if (h2d_head == h2d_tail) {
+        h2d_line_busy = 0;
+        return 0;
+    }
+    h2d_rec_last = h2d_head; /* the next byte follows back to back */
+    h2d_on_line = h2d_q[h2d_head];
+    h2d_head = (h2d_head + 1) % QUEUE;
+    return when + wire_cycles(uart0);
 }
 
-static void uart0_push(void)
+/* The next queued byte onto an idle line: its start bit now. */
+static void h2d_start_byte(avr_t *a)
 {
-    if (uart0_timer_armed || h2d_head == h2d_tail) return;
-    uart0_timer_armed = 1;
-    avr_cycle_timer_register_usec(avr, (uint32_t)HOST_BYTE_US, uart0_byte_timer, 0);
+    if (h2d_line_busy || h2d_head == h2d_tail) return;
+    h2d_rec_last = h2d_head;
+    h2d_on_line = h2d_q[h2d_head];
+    h2d_head = (h2d_head + 1) % QUEUE;
+    h2d_line_busy = 1;
+    avr_cycle_timer_register(a, wire_cycles(uart0), uart0_byte_timer, 0);
+}
+
+/* simavr's read of UDR0, then what the hardware does at that read: the byte waiting in the shift
+ * register moves into the FIFO. */
+static avr_io_read_t udr0_read_simavr;
+
+static uint8_t udr0_read(avr_t *a, avr_io_addr_t addr, void *param)
+{
+    uint8_t v = udr0_read_simavr(a, addr, param);
+    if (h2d_shift >= 0 && uart_fifo_used(uart0) < 2) {
+        uart_receive(uart0, (uint8_t)h2d_shift);
+        h2d_shift = -1;
+    }
+    return v;
+}
+
+static void hook_udr0_read(void)
+{
+    avr_io_addr_t io = AVR_DATA_TO_IO(uart0->r_udr);
+    udr0_read_simavr = avr->io[io].r.c;
+    avr->io[io].r.c = udr0_read;
+}
+
+static void uart0_push(void) { h2d_start_byte(avr); }
+
+/* Logged with --log-uart: the firmware's receive interrupt starting, to compare with the byte's
+ * "received" line (tests/test_emulator.py). */
+static void uart0_rx_isr_cb(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq; (void)param;
+    if (value) logf_("UART0 receive interrupt");
+}
+
+static void h2d_bytes_in(const uint8_t *buf, size_t n);
+
+static avr_cycle_count_t inject_timer(avr_t *a, avr_cycle_count_t when, void *param)
+{
+    int i = (int)(intptr_t)param;
+    (void)a; (void)when;
+    logf_("INJECT %zu bytes onto UART0's line", cfg.inject[i].n);
+    h2d_bytes_in(cfg.inject[i].bytes, cfg.inject[i].n);
+    return 0;
 }
 
 /* A whole frame or nothing: a frame cut short would run into the next one at the decoder. */
@@ -289,24 +374,45 @@ static void close_pty(void)
     pty_master = pty_slave = -1;
 }
 
+static void h2d_bytes_in(const uint8_t *buf, size_t n)
+{
+    size_t i;
+    st.h2d_bytes += (uint64_t)n;
+    for (i = 0; i < n; ++i) {
+        if (h2d_n < sizeof h2d_frame) h2d_frame[h2d_n++] = buf[i];
+        if (buf[i] == 0 || h2d_n == sizeof h2d_frame) h2d_frame_done();
+    }
+    uart0_push();
+}
+
 static void pty_read(void)
 {
     uint8_t buf[1024];
-    ssize_t n, i;
-    while ((n = read(pty_master, buf, sizeof buf)) > 0) {
-        st.h2d_bytes += (uint64_t)n;
-        for (i = 0; i < n; ++i) {
-            if (h2d_n < sizeof h2d_frame) h2d_frame[h2d_n++] = buf[i];
-            if (buf[i] == 0 || h2d_n == sizeof h2d_frame) h2d_frame_done();
-        }
-    }
-    uart0_push();
+    ssize_t n;
+    while ((n = read(pty_master, buf, sizeof buf)) > 0) h2d_bytes_in(buf, (size_t)n);
 }
 
 static void d2h_write(const uint8_t *b, size_t n)
 {
     ssize_t w = write(pty_master, b, n);
     if (w < (ssize_t)n) ++st.d2h_overflow; /* nobody reading and the pty buffer full: bytes lost, as on a USB port with no host */
+}
+
+/* A device frame goes to the pty when its last byte's stop bit has left: simavr reports a byte
+ * when the firmware writes UDR0, one byte time before (its transmitter holds one byte, whose
+ * time runs from there). */
+static uint8_t d2h_out[sizeof d2h_frame];
+static size_t d2h_out_n;
+static const char *d2h_out_fate = "";
+
+static avr_cycle_count_t d2h_frame_left(avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)a; (void)when; (void)param;
+    if (cfg.log_frames && d2h_out_n > 1) logf_("DEVICE frame of %zu bytes wall %.6f%s", d2h_out_n, mono() - wall0, d2h_out_fate);
+    /* stalled: nothing at all (a lone leading delimiter leaked, one 0x00 per frame, and kept a host's silence timer from running out) */
+    if (!stalled && (!*d2h_out_fate || strcmp(d2h_out_fate, " corrupted") == 0)) d2h_write(d2h_out, d2h_out_n);
+    d2h_out_n = 0;
+    return 0;
 }
 
 static void uart0_out_cb(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -328,10 +434,15 @@ static void uart0_out_cb(struct avr_irq_t *irq, uint32_t value, void *param)
             ++st.d2h_corrupted;
             fate = " corrupted";
         }
-        if (cfg.log_frames) logf_("DEVICE frame of %zu bytes wall %.6f%s", d2h_n, mono() - wall0, fate);
     }
-    /* stalled: nothing at all (a lone leading delimiter leaked, one 0x00 per frame, and kept a host's silence timer from running out) */
-    if (!stalled && (!*fate || strcmp(fate, " corrupted") == 0)) d2h_write(d2h_frame, d2h_n);
+    if (d2h_out_n) { /* not expected: a frame's last byte leaves before the next frame's ends */
+        avr_cycle_timer_cancel(avr, d2h_frame_left, 0);
+        d2h_frame_left(avr, 0, 0);
+    }
+    memcpy(d2h_out, d2h_frame, d2h_n);
+    d2h_out_n = d2h_n;
+    d2h_out_fate = fate;
+    avr_cycle_timer_register(avr, wire_cycles(uart0), d2h_frame_left, 0);
     d2h_n = 0;
 }
 
@@ -353,10 +464,10 @@ static avr_cycle_count_t servo_byte_timer(avr_t *a, avr_cycle_count_t when, void
         /* the firmware still drives the bus while the servo answers: both outputs fight, the byte is lost */
         if (st.bus_contention++ < 20) logf_("BUS contention: the servo answers (byte %d of %d) while the direction pin (D22) says transmit", reply_i + 1, reply_len);
     } else {
-        avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('1'), UART_IRQ_INPUT), reply[reply_i]);
+        uart_receive(uart1, reply[reply_i]);
     }
     ++reply_i;
-    return when + avr_usec_to_cycles(avr, (uint32_t)BUS_BYTE_US);
+    return when + wire_cycles(uart1);
 }
 
 static void log_servo_write(void)
@@ -397,13 +508,14 @@ static void uart1_out_cb(struct avr_irq_t *irq, uint32_t value, void *param)
     r = emu_servo_rx(&servo, (uint8_t)value);
     if (servo.writes != writes) log_servo_write();
     if (r == 1 && !reply_pending) {
-        /* the packet's last byte ends one byte time after simavr reports it; then the Return Delay Time */
+        /* the packet's last byte ends one byte time after simavr reports it; then the Return Delay
+         * Time, and the reply's first byte is received one byte time after it starts */
         memcpy(reply, servo.reply, servo.reply_len);
         reply_len = servo.reply_len;
         reply_i = 0;
         reply_pending = 1;
         ++st.servo_replies;
-        avr_cycle_timer_register_usec(avr, (uint32_t)(BUS_BYTE_US + emu_servo_return_delay_us(&servo)), servo_byte_timer, 0);
+        avr_cycle_timer_register(avr, 2 * wire_cycles(uart1) + avr_usec_to_cycles(avr, (uint32_t)emu_servo_return_delay_us(&servo)), servo_byte_timer, 0);
     } else if (r == 2 && servo.silent) {
         ++st.servo_silenced;
     }
@@ -679,6 +791,8 @@ static avr_cycle_count_t poll_timer(avr_t *a, avr_cycle_count_t when, void *para
 {
     static double next_report = 1.0;
     (void)param;
+    wire_cycles(uart0); /* after the firmware set (or reset) the baud: the transmitters at wire time too */
+    wire_cycles(uart1);
     pty_read();
     throttle();
     faults();
@@ -698,7 +812,9 @@ static void reboot(void)
     cycle_base = before - avr->cycle;
     reapply_uart_flags();
     d2h_n = 0;
-    uart0_timer_armed = 0; /* avr_reset dropped every cycle timer */
+    h2d_line_busy = 0; /* avr_reset dropped every cycle timer */
+    h2d_shift = -1;
+    if (d2h_out_n) d2h_frame_left(avr, 0, 0);
     reply_pending = 0;
     uart0_push();
     enc_pins();
@@ -714,7 +830,8 @@ static void usage(void)
             "       [--set VR=VALUE]... (plant reals) [--servo-set VR=VALUE]... (servo reals) [--inner-step S] [--encoder-cpr N] [--duration S] [--no-throttle] [--no-hold] [--seed N]\n"
             "       [--link PATH] [--rx-drop F] [--rx-corrupt F] [--tx-drop F] [--tx-corrupt F] [--stall-after S]\n"
             "       [--disconnect-after S] [--reboot-after S] [--servo-silent-after S] [--servo-error-after S] [--servo-error-bits B]\n"
-            "       [--lift-at S] [--realtime-priority N (0 = off, default 10)] [--log-frames] [--profile]\n"
+            "       [--lift-at S] [--realtime-priority N (0 = off, default 10)] [--log-frames] [--log-uart] [--profile]\n"
+            "       [--inject S:HEX]... (host bytes put on UART0's line at emulated time S, as if the pty gave them)\n"
             "(python -m hil.emulator builds these from the project's FMUs)\n");
 }
 
@@ -730,11 +847,25 @@ static int parse_vrs(const char *s, unsigned *out, int n)
     return 0;
 }
 
+/* S:HEX, e.g. 0.05:0a0b00 */
+static int parse_inject(const char *s, uint8_t *out, size_t *n, double *at)
+{
+    char *end;
+    *at = strtod(s, &end);
+    if (end == s || *end != ':' || *at < 0) return -1;
+    for (s = end + 1, *n = 0; s[0] && s[1] && *n < 256; s += 2) {
+        unsigned v;
+        if (sscanf(s, "%2x", &v) != 1) return -1;
+        out[(*n)++] = (uint8_t)v;
+    }
+    return *s || *n == 0 ? -1 : 0;
+}
+
 static int parse_args(int argc, char **argv)
 {
     enum { FIRMWARE = 1000, PLANT, PLANT_ID, PLANT_GUID, PLANT_VR, SERVO, SERVO_IDO, SERVO_GUID, SERVO_VR, SET, SERVO_SET,
            INNER, CPR, DURATION, NOTHROTTLE, NOHOLD, SEED, LINK, RXDROP, RXCORRUPT, TXDROP, TXCORRUPT, STALL, DISCONNECT, REBOOT,
-           SILENT, ERRAFTER, ERRBITS, LIFT, RTPRIO, LOGFRAMES, PROFILE };
+           SILENT, ERRAFTER, ERRBITS, LIFT, RTPRIO, LOGFRAMES, LOGUART, INJECT, PROFILE };
     static const struct option opts[] = {
         {"firmware", 1, 0, FIRMWARE}, {"plant", 1, 0, PLANT}, {"plant-id", 1, 0, PLANT_ID}, {"plant-guid", 1, 0, PLANT_GUID},
         {"plant-vr", 1, 0, PLANT_VR}, {"servo", 1, 0, SERVO}, {"servo-id", 1, 0, SERVO_IDO},
@@ -743,7 +874,7 @@ static int parse_args(int argc, char **argv)
         {"no-hold", 0, 0, NOHOLD}, {"seed", 1, 0, SEED}, {"link", 1, 0, LINK}, {"rx-drop", 1, 0, RXDROP},
         {"rx-corrupt", 1, 0, RXCORRUPT}, {"tx-drop", 1, 0, TXDROP}, {"tx-corrupt", 1, 0, TXCORRUPT}, {"stall-after", 1, 0, STALL},
         {"disconnect-after", 1, 0, DISCONNECT}, {"reboot-after", 1, 0, REBOOT}, {"servo-silent-after", 1, 0, SILENT},
-        {"servo-error-after", 1, 0, ERRAFTER}, {"servo-error-bits", 1, 0, ERRBITS}, {"lift-at", 1, 0, LIFT}, {"realtime-priority", 1, 0, RTPRIO}, {"log-frames", 0, 0, LOGFRAMES}, {"profile", 0, 0, PROFILE}, {0, 0, 0, 0}};
+        {"servo-error-after", 1, 0, ERRAFTER}, {"servo-error-bits", 1, 0, ERRBITS}, {"lift-at", 1, 0, LIFT}, {"realtime-priority", 1, 0, RTPRIO}, {"log-frames", 0, 0, LOGFRAMES}, {"log-uart", 0, 0, LOGUART}, {"inject", 1, 0, INJECT}, {"profile", 0, 0, PROFILE}, {0, 0, 0, 0}};
     int c;
     while ((c = getopt_long(argc, argv, "", opts, 0)) != -1) {
         switch (c) {
@@ -784,6 +915,11 @@ static int parse_args(int argc, char **argv)
         case LIFT: cfg.lift_at = atof(optarg); break;
         case RTPRIO: cfg.realtime_priority = atoi(optarg); break;
         case LOGFRAMES: cfg.log_frames = 1; break;
+        case LOGUART: cfg.log_uart = 1; break;
+        case INJECT:
+            if (cfg.n_inject >= 8 || parse_inject(optarg, cfg.inject[cfg.n_inject].bytes, &cfg.inject[cfg.n_inject].n, &cfg.inject[cfg.n_inject].at)) return -1;
+            ++cfg.n_inject;
+            break;
         case PROFILE: cfg.profile = 1; break;
         default: return -1;
         }
@@ -808,7 +944,7 @@ int main(int argc, char **argv)
 {
     elf_firmware_t fw;
     double t_end;
-    int state = cpu_Running, saved_stdout;
+    int state = cpu_Running, saved_stdout, i;
     memset(&fw, 0, sizeof fw);
     if (parse_args(argc, argv)) {
         usage();
@@ -836,8 +972,9 @@ int main(int argc, char **argv)
     avr->sleep = no_sleep;
     avr->log = LOG_WARNING;
     reapply_uart_flags();
-    uart0 = find_uart0();
-    if (!uart0) {
+    uart0 = find_uart('0');
+    uart1 = find_uart('1');
+    if (!uart0 || !uart1) {
         fprintf(stderr, "emulator: this libsimavr's atmega2560 has no UART0 among its I/O modules\n");
         return 2;
     }
@@ -849,6 +986,10 @@ int main(int argc, char **argv)
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('A'), 0), dir_cb, 0);
     enc_pins();
     arm_timers();
+    hook_udr0_read();
+    if (cfg.log_uart) avr_irq_register_notify(uart0->rxc.irq + AVR_INT_IRQ_RUNNING, uart0_rx_isr_cb, 0);
+    for (i = 0; i < cfg.n_inject; ++i)
+        avr_cycle_timer_register(avr, avr_usec_to_cycles(avr, (uint32_t)lround(cfg.inject[i].at * 1e6)), inject_timer, (void *)(intptr_t)i);
 
     if (open_pty()) {
         fprintf(stderr, "emulator: cannot open a pseudo-terminal: %s\n", strerror(errno));
@@ -889,13 +1030,13 @@ int main(int argc, char **argv)
     if (cfg.profile) log_profile();
     fprintf(stderr,
             "t=%.6f STATS {\"exit\": \"%s\", \"emulated_s\": %.6f, \"wall_s\": %.6f, \"speed\": %.4f, \"lag_max_ms\": %.3f, \"lag_p99_ms\": %.3f, "
-            "\"lag_mean_ms\": %.4f, \"slips\": %llu, \"slipped_ms\": %.3f, \"host_to_device\": {\"frames\": %llu, \"bytes\": %llu, \"dropped\": %llu, \"corrupted\": %llu, \"overflow\": %llu}, "
+            "\"lag_mean_ms\": %.4f, \"slips\": %llu, \"slipped_ms\": %.3f, \"host_to_device\": {\"frames\": %llu, \"bytes\": %llu, \"dropped\": %llu, \"corrupted\": %llu, \"overflow\": %llu, \"overrun\": %llu}, "
             "\"device_to_host\": {\"frames\": %llu, \"bytes\": %llu, \"dropped\": %llu, \"corrupted\": %llu, \"overflow\": %llu}, "
             "\"servo\": {\"packets\": %u, \"replies\": %llu, \"checksum_errors\": %u, \"silenced\": %llu, \"bus_contention\": %llu, \"tx_into_receive\": %llu}, "
             "\"encoder\": {\"edges\": %llu, \"late\": %llu}}\n",
             st.emu_s, exit_reason, st.emu_s, st.wall_s, st.emu_s / (st.wall_s > 0 ? st.wall_s : 1), st.lag_max_us * 1e-3, lag_p99() * 1e-3,
             st.lag_n ? st.lag_sum_us / st.lag_n * 1e-3 : 0.0, (unsigned long long)st.slips, st.slipped_us * 1e-3,
-            (unsigned long long)st.h2d_frames, (unsigned long long)st.h2d_bytes, (unsigned long long)st.h2d_dropped, (unsigned long long)st.h2d_corrupted, (unsigned long long)st.h2d_overflow,
+            (unsigned long long)st.h2d_frames, (unsigned long long)st.h2d_bytes, (unsigned long long)st.h2d_dropped, (unsigned long long)st.h2d_corrupted, (unsigned long long)st.h2d_overflow, (unsigned long long)st.h2d_overrun,
             (unsigned long long)st.d2h_frames, (unsigned long long)st.d2h_bytes, (unsigned long long)st.d2h_dropped, (unsigned long long)st.d2h_corrupted,
             (unsigned long long)st.d2h_overflow, servo.packets, (unsigned long long)st.servo_replies, servo.checksum_errors,
             (unsigned long long)st.servo_silenced, (unsigned long long)st.bus_contention, (unsigned long long)st.tx_into_receive,

@@ -27,8 +27,8 @@ from .build import EmulatorBuildError, build_emulator, missing
 # options of the harness that take a value, with their Python keyword (underscores for dashes)
 VALUE_OPTIONS = ("inner_step", "encoder_cpr", "duration", "seed", "link", "rx_drop", "rx_corrupt", "tx_drop", "tx_corrupt",
                  "stall_after", "disconnect_after", "reboot_after", "servo_silent_after", "servo_error_after", "servo_error_bits",
-                 "lift_at", "realtime_priority")
-FLAG_OPTIONS = ("no_throttle", "no_hold", "log_frames", "profile")
+                 "lift_at", "realtime_priority", "inject")
+FLAG_OPTIONS = ("no_throttle", "no_hold", "log_frames", "log_uart", "profile")
 WATCHDOG_TICKS = 5  # the release firmware's (HP_WATCHDOG_TICKS in hil/firmware/acrobot_bench.cpp)
 FIRMWARE_OPTIONS = ("protocol_version", "watchdog_ticks")  # choose the firmware variant, not a harness option
 PLANT_SETTINGS = ("q_u", "q_a", "dq_u", "dq_a", "b_u", "c_u")  # Acrobot start values and pivot friction
@@ -54,6 +54,10 @@ HELP = {
     "no_throttle": "run as fast as possible (speed measurement)",
     "no_hold": "do not hold the bar until the first torque on",
     "log_frames": "log every frame both ways with emulated and wall time (a host frame when its last byte enters UART0)",
+    "log_uart": "log every host byte as UART0 receives it (its stop bit), each start of the firmware's receive interrupt, "
+                "and each overrun",
+    "inject": "S:HEX: put these host bytes on UART0's line at emulated time S (a list: several); for tests that need "
+              "a frame at a known instant",
     "profile": "sample the CPU's pc every 97 cycles; a PROFILE line before STATS "
                "(read it with python -m hil.emulator.profile LOG)",
     "protocol_version": f"run a firmware built to speak this protocol version (default {PROTOCOL_VERSION}; a mismatch test)",
@@ -132,6 +136,9 @@ def harness_args(tmp: Path, fmus: Path | None = None, **options) -> list[str]:
             args += ["--set", f"{pvr[key]}={float(value)!r}"]
         elif key in FLAG_OPTIONS:
             args.append("--" + key.replace("_", "-"))
+        elif isinstance(value, (list, tuple)):
+            for v in value:
+                args += ["--" + key.replace("_", "-"), str(v)]
         else:
             args += ["--" + key.replace("_", "-"), str(value)]
     return args
