@@ -217,21 +217,62 @@ static dev_servo_t servo = {0, DEV_SERVO_CENTER, 0, 0, 0};
 
 static void serve(void);
 
-/* The bus turns to "receive" in the TX complete interrupt, right after the last stop bit of the
- * instruction (the Arduino core does not use USART1_TX_vect). Done by the loop, with interrupts on,
- * the switch was late for the servo's reply when a telemetry frame's and encoder edges' interrupts
- * came in between (bus contention, 2 replies in 1 s); done with interrupts held off for the last
- * byte time (<= 20 us), it delayed the tick's interrupt, and so its sample, by as much. The
- * interrupt waits behind at most one other handler (< 10 us), well inside the servo's Return
- * Delay Time (50 us). UDRIE1 set means bytes are still queued: TXC1 between two bytes of a
- * packet (a late UDRE interrupt) does not end it. */
+/* UART1, 500 kbps 8N1, a driver of its own as UART0's: the packet is handed over whole and the
+ * interrupts send it, so the end of the packet never depends on how fast the loop runs. The bus
+ * turns to "receive" in the TX complete interrupt, right after the last stop bit: the UDRE
+ * interrupt that puts the last byte in UDR1 clears TXC1 and enables it (TXC1 is set only when the
+ * shift register has emptied with UDR1 empty, so it is the packet's end). Done by the loop after
+ * Serial1.flush(), the switch was late for the servo's reply when a telemetry frame's and encoder
+ * edges' interrupts came in between (bus contention, 2 replies in 1 s); done with interrupts held
+ * off for the last byte time (<= 20 us), it delayed the tick's interrupt, and so its sample, by as
+ * much; with the core's Serial1 and TXCIE1 enabled after write() returned, a loop starved by
+ * interrupts wrote the packet slower than the bus sent it and the last TXC1 came before its
+ * enable (bus contention again, seen in the emulator). The TX complete interrupt waits behind at
+ * most the other handlers (about 10 us each), inside the servo's Return Delay Time (50 us). */
+static volatile uint8_t bus_tx[DXL_MAX_PACKET], bus_rx[64];
+static volatile uint8_t bus_tx_n, bus_tx_i, bus_rx_head, bus_rx_tail;
 static volatile uint8_t bus_receiving = 1;
+
+ISR(USART1_UDRE_vect)
+{
+    UDR1 = bus_tx[bus_tx_i++];
+    if (bus_tx_i == bus_tx_n) {
+        UCSR1A = (uint8_t)((UCSR1A & _BV(U2X1)) | _BV(TXC1)); /* TXC1 cleared: the next one is the packet's end */
+        UCSR1B = (uint8_t)((UCSR1B & ~_BV(UDRIE1)) | _BV(TXCIE1));
+    }
+}
+
 ISR(USART1_TX_vect)
 {
-    if (UCSR1B & _BV(UDRIE1)) return;
     PORTA &= (uint8_t)~_BV(PA0); /* D22 low: receive */
     UCSR1B &= (uint8_t)~_BV(TXCIE1);
     bus_receiving = 1;
+}
+
+ISR(USART1_RX_vect)
+{
+    uint8_t status = UCSR1A, b = UDR1, next = (uint8_t)((bus_rx_head + 1u) & 63u);
+    if (status & (_BV(FE1) | _BV(UPE1))) return; /* a bad byte: the status parser resyncs */
+    if (next == bus_rx_tail) return;
+    bus_rx[bus_rx_head] = b;
+    bus_rx_head = next;
+}
+
+static void bus_begin(void)
+{
+    UBRR1 = 3; /* 16 MHz / (8 * (3 + 1)) = 500 kbps, exact */
+    UCSR1A = _BV(U2X1);
+    UCSR1C = _BV(UCSZ11) | _BV(UCSZ10); /* 8N1 */
+    UCSR1B = _BV(RXEN1) | _BV(TXEN1) | _BV(RXCIE1);
+}
+
+static int bus_read(void)
+{
+    uint8_t b;
+    if (bus_rx_head == bus_rx_tail) return -1;
+    b = bus_rx[bus_rx_tail];
+    bus_rx_tail = (uint8_t)((bus_rx_tail + 1u) & 63u);
+    return b;
 }
 
 /* Sends an instruction and waits for its status (n_params data bytes), serving the tick's
@@ -239,26 +280,14 @@ ISR(USART1_TX_vect)
  * the end of the instruction. */
 static dxl_result_t dxl_transaction(const uint8_t *pkt, size_t n, uint8_t n_params, uint16_t timeout_us)
 {
-    while (Serial1.available()) Serial1.read();
+    uint8_t i;
+    bus_rx_tail = bus_rx_head; /* stale bytes out */
+    for (i = 0; i < n; ++i) bus_tx[i] = pkt[i];
+    bus_tx_n = (uint8_t)n;
+    bus_tx_i = 0;
     bus_receiving = 0;
     PORTA |= _BV(PA0); /* D22 high: transmit */
-    Serial1.write(pkt, n); /* n <= 64: all of it into the core's transmit buffer */
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
-    {
-        /* atomic: the UDRE interrupt clears UDRIE1 in this register; a read-modify-write it came
-         * into would set UDRIE1 again over an empty buffer (the core then sends stale bytes) */
-        UCSR1B |= _BV(TXCIE1);
-        /* The packet may be out already: with host bytes and telemetry being served, the loop
-         * wrote the bytes slower than the bus sent them (seen in the emulator; simavr raises no
-         * interrupt for a flag that was set before its enable). The core clears TXC1 with every
-         * byte it puts in UDR1, so TXC1 with UDRIE1 clear means the last stop bit has left. */
-        if ((UCSR1A & _BV(TXC1)) && !(UCSR1B & _BV(UDRIE1))) {
-            PORTA &= (uint8_t)~_BV(PA0);
-            UCSR1B &= (uint8_t)~_BV(TXCIE1);
-            UCSR1A = (uint8_t)((UCSR1A & (_BV(U2X1) | _BV(MPCM1))) | _BV(TXC1));
-            bus_receiving = 1;
-        }
-    }
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { UCSR1B |= _BV(UDRIE1); }
     /* Bounded: a TXC1 that never came would hang the device (seen once in 3 runs of hil_emulated
      * under simavr, when the loop waited for it); then the bus turns to receive anyway. */
     alarm_in((uint16_t)(n * 20u + 100u));
@@ -269,7 +298,7 @@ static dxl_result_t dxl_transaction(const uint8_t *pkt, size_t n, uint8_t n_para
     if (!bus_receiving) {
         ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
         {
-            UCSR1B &= (uint8_t)~_BV(TXCIE1);
+            UCSR1B &= (uint8_t)~(_BV(TXCIE1) | _BV(UDRIE1));
             PORTA &= (uint8_t)~_BV(PA0);
             bus_receiving = 1;
         }
@@ -277,7 +306,7 @@ static dxl_result_t dxl_transaction(const uint8_t *pkt, size_t n, uint8_t n_para
     dxl_parser_reset(&dxl);
     alarm_in(timeout_us);
     for (;;) {
-        int c = Serial1.read();
+        int c = bus_read();
         if (c >= 0) {
             int r = dxl_parser_feed(&dxl, (uint8_t)c);
             if (r == DXL_MORE) continue;
@@ -286,7 +315,7 @@ static dxl_result_t dxl_transaction(const uint8_t *pkt, size_t n, uint8_t n_para
         }
         if (alarm_fired) return DXL_TIMEOUT;
         serve();
-        IDLE_UNLESS(Serial1.available() || alarm_fired || ticks_pending || host_available());
+        IDLE_UNLESS(bus_rx_head != bus_rx_tail || alarm_fired || ticks_pending || host_available());
     }
 }
 
@@ -376,7 +405,7 @@ void setup()
     TIMSK1 = _BV(OCIE1A);
     set_sleep_mode(SLEEP_MODE_IDLE);
     host_begin();
-    Serial1.begin(500000);
+    bus_begin();
     hp_decoder_init(&decoder, HP_PROTOCOL_VERSION);
     dev_init(&dev, &cfg, next_boot_id(), clock_us());
     servo_setup();
