@@ -38,10 +38,13 @@ def test_firmware_fits_the_atmega2560(image):
 def test_firmware_has_its_interrupts_and_uarts(image):
     symbols = subprocess.run(["avr-nm", "-C", str(image.elf)], capture_output=True, text=True, check=True).stdout
     for name in ("__vector_5", "__vector_6",  # INT4, INT5: encoder A and B (D2, D3)
-                 "__vector_17",  # TIMER1_COMPA: the 2 ms tick
-                 "__vector_25", "__vector_36",  # USART0_RX, USART1_RX
-                 "Serial", "Serial1", "hp_decoder_feed", "dev_check_watchdog", "dxl_parser_feed"):
+                 "__vector_17", "__vector_18",  # TIMER1_COMPA: the tick and its sample; COMPB: the bus timeout
+                 "__vector_25", "__vector_26",  # USART0_RX, USART0_UDRE: the host link's own driver
+                 "__vector_36", "__vector_37", "__vector_38",  # USART1_RX, _UDRE, _TX (bus turnaround)
+                 "hp_decoder_feed", "dev_check_watchdog", "dxl_parser_feed"):
         assert f" {name}" in symbols, f"{name} missing from the firmware ELF"
+    # the core's HardwareSerial is not linked: its per-byte cost was more than the wire's byte time
+    assert " Serial" not in symbols and " Serial1" not in symbols
 
 
 def test_rebuild_is_incremental(image, tmp_path):
