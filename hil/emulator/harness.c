@@ -227,6 +227,35 @@ static uint8_t h2d_on_line;
 /* Bytes in UDR's FIFO (avr_uart.h declares the FIFO but defines none of its accessors). */
 static size_t uart_fifo_used(avr_uart_t *u) { return (size_t)((u->input.write + uart_fifo_fifo_size - u->input.read) & (uart_fifo_fifo_size - 1)); }
 
+/* A byte written into an idle transmitter leaves one byte time later. simavr's transmitter holds
+ * one byte, and its transmit pump ticks every byte time with a phase of its own while UDRIE is on
+ * (it raises UDRE at each tick): a stream the UDRE interrupt refills goes out at one byte time a
+ * byte, as the ATmega's double buffer sends it, but a byte written into an idle transmitter
+ * completed at the pump's next tick, 0 to 1 byte time after the write. A byte the firmware's UDRE
+ * interrupt wrote a byte time late could then complete before that interrupt's next instruction,
+ * whose clearing of TXC1 erased the packet's end (the bus stayed at transmit, about once in 2000
+ * servo transactions). So a write more than 1.5 byte times after the one before re-phases the
+ * pump to complete one byte time after it. The pump is static in libsimavr: its address is learnt
+ * as this UART's cycle timer while nothing is being received. */
+static avr_cycle_timer_t tx_pump[2];
+static uint64_t tx_last_write[2];
+
+static void tx_at_wire_time(avr_uart_t *u)
+{
+    int i = u->name - '0';
+    uint64_t now = now_cycles(), byte = wire_cycles(u), last = tx_last_write[i];
+    avr_cycle_timer_slot_p t;
+    tx_last_write[i] = now;
+    if (u->tx_cnt != 0 || now - last <= byte + byte / 2) return; /* following a byte in flight: simavr's timing holds */
+    for (t = avr->cycle_timers.timer; t; t = t->next)
+        if (t->param == u && (tx_pump[i] ? t->timer == tx_pump[i] : uart_fifo_used(u) == 0)) {
+            tx_pump[i] = t->timer;
+            avr_cycle_timer_cancel(avr, tx_pump[i], u);
+            avr_cycle_timer_register(avr, (avr_cycle_count_t)byte, tx_pump[i], u); /* udr_write then sees it running */
+            return;
+        }
+}
+
 /* A received byte into UDR's FIFO, RXC raised now (see above). */
 static void uart_receive(avr_uart_t *u, uint8_t b)
 {
@@ -419,6 +448,7 @@ static void uart0_out_cb(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     const char *fate = "";
     (void)irq; (void)param;
+    tx_at_wire_time(uart0);
     ++st.d2h_bytes;
     if (d2h_n < sizeof d2h_frame) d2h_frame[d2h_n++] = (uint8_t)value;
     if ((uint8_t)value != 0 && d2h_n < sizeof d2h_frame) return;
@@ -499,6 +529,7 @@ static void uart1_out_cb(struct avr_irq_t *irq, uint32_t value, void *param)
     uint32_t writes = servo.writes;
     int r;
     (void)irq; (void)param;
+    tx_at_wire_time(uart1);
     if (!dir_tx) {
         /* the 74LS241's transmit side is disabled: the byte never reaches the servo */
         if (st.tx_into_receive++ < 20) logf_("BUS fault: the firmware transmits with the direction pin (D22) at receive");
