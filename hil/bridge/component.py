@@ -50,7 +50,7 @@ from . import realtime
 from .child import VIRTUAL, ChildDevice, emulated_missing
 from .interface import MODEL_ROLES, variables
 from .settings import BenchSettings, parse_settings
-from .timing import FLAG_GAP, FLAG_LATE, FLAG_STALE, ArrivalClock, TimingLog
+from .timing import FLAG_GAP, FLAG_LATE, FLAG_NOT_APPLIED, FLAG_STALE, ArrivalClock, TimingLog
 
 HP_MAX_WIRE = 45  # the longest frame on the wire (INFO, COBS and both delimiters; hil/firmware/protocol.h)
 MAX_EVENTS = 200  # misses beyond this are counted in timing.json, not listed in events.json
@@ -363,6 +363,7 @@ class BenchComponent:
         if self._await_seq is not None:  # the device's own word: was our last command applied before this tick?
             if tel.last_cmd_seq != self._await_seq:
                 self.timing_log.counts["commands_not_applied_by_next_tick"] += 1
+                self.timing_log.flag(self._row, FLAG_NOT_APPLIED)
             self._await_seq = None
         self._take(tel)
         st = tel.status

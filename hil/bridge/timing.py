@@ -32,6 +32,7 @@ import numpy as np
 FLAG_GAP = 1  # telemetry of this tick lost: outputs held
 FLAG_LATE = 2  # this tick's command missed the deadline: not sent, the device held its goal
 FLAG_STALE = 4  # a telemetry frame of an earlier tick arrived late and was discarded
+FLAG_NOT_APPLIED = 8  # this telemetry's last_cmd_seq is not our previous command: it came too late for the device (or was lost)
 
 COLUMNS = ("tick", "device_tick", "device_time_us", "arrival_s", "earliest_arrival_s", "command_sent_s", "latency_us",
            "device_command_age_us", "status", "flags")
