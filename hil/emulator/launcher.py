@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -19,7 +20,7 @@ import fmpy
 from hil.firmware.build import DEFAULT_OUT as FIRMWARE_OUT
 from hil.firmware.build import FirmwareBuildError, build_firmware, missing_tools
 from hil.protocol import PROTOCOL_VERSION
-from hil.stand_in import StandInProcess
+from hil.stand_in import StandInProcess, terminate_with_parent
 from pysim.cosim.system import FMU_DIR_ENV, default_fmu_dir  # ${FMU_DIR}: one rule for engine, bench and emulator
 
 from .build import EmulatorBuildError, build_emulator, missing
@@ -198,9 +199,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"emulator: {e}", file=sys.stderr)
         shutil.rmtree(tmp, ignore_errors=True)
         return 2
+    # SIGTERM and SIGINT go on to the emulator, which then writes its STATS and exits, before the
+    # extracted FMUs are removed; and it ends if this wrapper is killed (it ran on without a parent,
+    # at SCHED_FIFO 10, and its /tmp/emulator_* folder stayed behind)
+    proc = subprocess.Popen(cmd, preexec_fn=terminate_with_parent)
+    forward = lambda sig, frame: proc.send_signal(sig)  # noqa: E731
+    previous = {sig: signal.signal(sig, forward) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
-        return subprocess.call(cmd)
-    except KeyboardInterrupt:
-        return 130
+        return proc.wait()
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         shutil.rmtree(tmp, ignore_errors=True)
