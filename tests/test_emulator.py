@@ -9,6 +9,7 @@ emulator's emulated time, never from the test machine's speed."""
 
 from __future__ import annotations
 
+import math
 import re
 import subprocess
 import sys
@@ -80,7 +81,7 @@ def torque_off_delay_ok(log: str, straight: float, limp: float) -> None:
     between, a fraction of a millisecond before the torque-off packet ends. No earlier frame can be in
     that tick: it would have put the torque-off 1 s later."""
     last = max([t for t in host_frames(log) if t < limp - 0.002] + [straight])
-    # (the log stamps a write when its packet ends: legs straight is 9 bytes, torque off 8, 22 us each)
+    # (the log stamps a write when its packet ends: legs straight is 9 bytes, torque off 8, 20 us each)
     assert 1.0 - 1e-4 <= limp - max(straight, last) <= 1.0 + 0.003, (straight, last, limp)
 
 
@@ -122,6 +123,36 @@ def test_handshake_version_and_telemetry_every_tick(emulator):
     s = stats(e.log_text())
     assert s["servo"]["bus_contention"] == 0 and s["servo"]["tx_into_receive"] == 0 and s["servo"]["checksum_errors"] == 0
     assert s["encoder"]["edges"] == rad_to_encoder_counts(q_u0, 4096)
+
+
+def test_host_bytes_reach_the_receive_interrupt_at_their_wire_time(emulator):
+    """A HELLO put on UART0's line at a known emulated instant t0 (``inject``): byte i is received
+    when its stop bit ends, t0 + (i + 1) x 10 us (10 bit times at 1 Mbaud, 8N1), back to back; the
+    firmware's receive interrupt starts for each before the next arrives (none waits in UDR0's
+    FIFO, none is overrun), and the firmware answers with INFO. Unthrottled: emulated time only,
+    whatever the test machine's speed (simavr alone gave 11 us a byte, and the harness fed a
+    byte only when its FIFO was empty: about 22 us a byte)."""
+    wire = encode(Hello(seq=7))
+    t0 = 0.0503
+    e = emulator(no_throttle=True, duration=0.06, inject=[f"{t0}:{wire.hex()}"], log_uart=True, log_frames=True,
+                 realtime_priority=0)
+    assert e.proc.wait(timeout=120) == 0
+    log = e.log_text()
+    pattern = r"^t=([0-9.]+) (UART0 byte|UART0 receive interrupt|INJECT)"
+    events = [(float(m.group(1)), m.group(2)) for m in re.finditer(pattern, log, re.M)]
+    start = events.index((t0, "INJECT"))
+    received = [t for t, what in events[start:] if what == "UART0 byte"]
+    isr = [t for t, what in events[start:] if what == "UART0 receive interrupt"]
+    assert len(received) == len(wire) == len(isr), (len(received), len(isr))
+    for i, t in enumerate(received):
+        assert t == pytest.approx(t0 + (i + 1) * 10e-6, abs=1.5e-6), (i, t)  # the log prints whole microseconds
+    for i, t in enumerate(isr):
+        later = received[i + 1] if i + 1 < len(received) else math.inf
+        assert received[i] <= t < later, (i, received[i], t)
+    reply = [float(m.group(1)) for m in re.finditer(r"^t=([0-9.]+) DEVICE frame of 44 bytes", log, re.M)]  # INFO
+    assert any(received[-1] < t < received[-1] + 0.002 for t in reply), reply
+    s = stats(log)
+    assert s["host_to_device"]["bytes"] == len(wire) and s["host_to_device"]["overrun"] == 0
 
 
 def test_watchdog_legs_straight_then_torque_off_then_arm_recovers(emulator):
