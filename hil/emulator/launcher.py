@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -19,7 +20,7 @@ import fmpy
 from hil.firmware.build import DEFAULT_OUT as FIRMWARE_OUT
 from hil.firmware.build import FirmwareBuildError, build_firmware, missing_tools
 from hil.protocol import PROTOCOL_VERSION
-from hil.stand_in import StandInProcess
+from hil.stand_in import StandInProcess, terminate_with_parent
 from pysim.cosim.system import FMU_DIR_ENV, default_fmu_dir  # ${FMU_DIR}: one rule for engine, bench and emulator
 
 from .build import EmulatorBuildError, build_emulator, missing
@@ -27,8 +28,8 @@ from .build import EmulatorBuildError, build_emulator, missing
 # options of the harness that take a value, with their Python keyword (underscores for dashes)
 VALUE_OPTIONS = ("inner_step", "encoder_cpr", "duration", "seed", "link", "rx_drop", "rx_corrupt", "tx_drop", "tx_corrupt",
                  "stall_after", "disconnect_after", "reboot_after", "servo_silent_after", "servo_error_after", "servo_error_bits",
-                 "lift_at", "realtime_priority")
-FLAG_OPTIONS = ("no_throttle", "no_hold", "log_frames", "profile")
+                 "lift_at", "realtime_priority", "inject")
+FLAG_OPTIONS = ("no_throttle", "no_hold", "log_frames", "log_uart", "profile")
 WATCHDOG_TICKS = 5  # the release firmware's (HP_WATCHDOG_TICKS in hil/firmware/acrobot_bench.cpp)
 FIRMWARE_OPTIONS = ("protocol_version", "watchdog_ticks")  # choose the firmware variant, not a harness option
 PLANT_SETTINGS = ("q_u", "q_a", "dq_u", "dq_a", "b_u", "c_u")  # Acrobot start values and pivot friction
@@ -54,6 +55,10 @@ HELP = {
     "no_throttle": "run as fast as possible (speed measurement)",
     "no_hold": "do not hold the bar until the first torque on",
     "log_frames": "log every frame both ways with emulated and wall time (a host frame when its last byte enters UART0)",
+    "log_uart": "log every host byte as UART0 receives it (its stop bit), each start of the firmware's receive interrupt, "
+                "and each overrun",
+    "inject": "S:HEX: put these host bytes on UART0's line at emulated time S (a list: several); for tests that need "
+              "a frame at a known instant",
     "profile": "sample the CPU's pc every 97 cycles; a PROFILE line before STATS "
                "(read it with python -m hil.emulator.profile LOG)",
     "protocol_version": f"run a firmware built to speak this protocol version (default {PROTOCOL_VERSION}; a mismatch test)",
@@ -132,6 +137,9 @@ def harness_args(tmp: Path, fmus: Path | None = None, **options) -> list[str]:
             args += ["--set", f"{pvr[key]}={float(value)!r}"]
         elif key in FLAG_OPTIONS:
             args.append("--" + key.replace("_", "-"))
+        elif isinstance(value, (list, tuple)):
+            for v in value:
+                args += ["--" + key.replace("_", "-"), str(v)]
         else:
             args += ["--" + key.replace("_", "-"), str(value)]
     return args
@@ -191,9 +199,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"emulator: {e}", file=sys.stderr)
         shutil.rmtree(tmp, ignore_errors=True)
         return 2
+    # SIGTERM and SIGINT go on to the emulator, which then writes its STATS and exits, before the
+    # extracted FMUs are removed; and it ends if this wrapper is killed (it ran on without a parent,
+    # at SCHED_FIFO 10, and its /tmp/emulator_* folder stayed behind)
+    proc = subprocess.Popen(cmd, preexec_fn=terminate_with_parent)
+    forward = lambda sig, frame: proc.send_signal(sig)  # noqa: E731
+    previous = {sig: signal.signal(sig, forward) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
-        return subprocess.call(cmd)
-    except KeyboardInterrupt:
-        return 130
+        return proc.wait()
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         shutil.rmtree(tmp, ignore_errors=True)
