@@ -1,11 +1,15 @@
 """Ecos (``ecospy``, a C++ co-simulation engine) reads the SSP this project exports and steps it
-to the same states as this master, at every step, from the TOML file and from its SSP.
+as this master does, at every step.
 
 The FMU-only chain of benchmarks/bench_ecos.py: Acrobot, ServoPID holding the hip at a fixed
-setpoint, WashoutFilter on both angles.  States (the plant's angles and rates: outputs with no
-direct feedthrough) agree; the outputs that depend directly on an input (the washout's
-``(q - x)/T``, the servo's proportional term) agree only once the master orders feedthrough
-within a tick (issue 17, item 4): that comparison is the strict xfail below, to flip then."""
+setpoint, WashoutFilter on both angles.  Ecos steps every FMU, then passes each connection's
+value as its source reads right after its step: a direct-feedthrough output (the servo's
+proportional term) reaches its target computed from the previous tick's input.  This master reads
+such an output again after its inputs are set (pysim.cosim.feedthrough), so the servo's torque
+reaches the plant one tick fresher, and the closed loop's states differ from Ecos's by design
+(test below: by more than 1e-4).  Declared as Ecos couples it (``feedthrough = { tau = [] }`` on
+the servo: its torque passed as read after the step), the two agree to 1e-12 at every step, on the
+states and on the washout's feedthrough outputs, which both engines read after their inputs."""
 
 from __future__ import annotations
 
@@ -32,6 +36,14 @@ CHAIN = {
 }
 
 
+ECOS_COUPLING = {"feedthrough": {"tau": []}}  # the servo's torque passed as read right after its step
+
+
+def coupled_as_ecos(ssp: Path) -> pysim.System:
+    """The SSP with the servo's torque declared as Ecos passes it (a TOML around the SSP)."""
+    return pysim.load({"include": {"ssp": str(ssp)}, "components": {"servo": dict(ECOS_COUPLING)}})
+
+
 def ecos_trace(ssp: Path, names: tuple[str, ...]) -> np.ndarray:
     """Ecos's values of ``names`` at t_0 .. t_N, read after every step."""
     from ecospy import EcosSimulation
@@ -53,11 +65,15 @@ def runs(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict:
     ssp = tmp_path_factory.mktemp("ecos") / "chain.ssp"
     assert export_ssp(system, ssp) == []
     from_toml, from_ssp = pysim.simulate(system), pysim.simulate(pysim.load(ssp))
-    assert from_toml.status == from_ssp.status == "completed"
-    return {"ssp": ssp, "toml": from_toml, "from_ssp": from_ssp, "ecos": ecos_trace(ssp, STATES + FEEDTHROUGH)}
+    as_ecos = pysim.simulate(pysim.load({**CHAIN, "components": {**CHAIN["components"],
+                                                               "servo": {**CHAIN["components"]["servo"], **ECOS_COUPLING}}}))
+    ssp_as_ecos = pysim.simulate(coupled_as_ecos(ssp))
+    assert from_toml.status == from_ssp.status == as_ecos.status == ssp_as_ecos.status == "completed"
+    return {"ssp": ssp, "toml": from_toml, "from_ssp": from_ssp, "toml_as_ecos": as_ecos, "ssp_as_ecos": ssp_as_ecos,
+            "ecos": ecos_trace(ssp, STATES + FEEDTHROUGH)}
 
 
-@pytest.mark.parametrize("ours", ["toml", "from_ssp"])
+@pytest.mark.parametrize("ours", ["toml_as_ecos", "ssp_as_ecos"])
 def test_ecos_reads_the_exported_ssp_and_steps_to_the_same_states(runs: dict, ours: str) -> None:
     result, ecos = runs[ours], runs["ecos"]
     assert ecos.shape == (result.rows, len(STATES) + len(FEEDTHROUGH))
@@ -67,12 +83,24 @@ def test_ecos_reads_the_exported_ssp_and_steps_to_the_same_states(runs: dict, ou
         assert np.max(np.abs(mine - ecos[:, j])) < 1e-12, (name, np.max(np.abs(mine - ecos[:, j])))
 
 
-@pytest.mark.xfail(strict=True, reason="feedthrough ordering (issue 17 item 4, the core developer's): the master records "
-                                       "a direct-feedthrough output with the previous tick's input; Ecos with this tick's")
-def test_ecos_and_this_master_agree_on_the_feedthrough_outputs(runs: dict) -> None:
-    result, ecos = runs["from_ssp"], runs["ecos"]
-    for j, name in enumerate(FEEDTHROUGH, start=len(STATES)):
-        assert np.max(np.abs(result.signal(name) - ecos[:, j])) < 1e-12, name
+@pytest.mark.parametrize("ours", ["toml_as_ecos", "ssp_as_ecos"])
+def test_ecos_and_this_master_agree_on_the_feedthrough_outputs(runs: dict, ours: str) -> None:
+    """The washout's outputs depend on its inputs of the same tick, in both engines."""
+    result, ecos = runs[ours], runs["ecos"]
+    for j, name in enumerate(FEEDTHROUGH[:2], start=len(STATES)):
+        mine = result.signal(name)
+        assert np.ptp(mine) > 0.05, name
+        assert np.max(np.abs(mine - ecos[:, j])) < 1e-12, (name, np.max(np.abs(mine - ecos[:, j])))
+
+
+def test_the_servo_torque_reaches_the_plant_a_tick_fresher_than_in_ecos(runs: dict) -> None:
+    """By default the servo's torque is read after its q_meas is set: the states leave Ecos's."""
+    result, ecos = runs["toml"], runs["ecos"]
+    assert np.array_equal(result.signal("plant.q_u"), runs["from_ssp"].signal("plant.q_u"))
+    gap = max(np.max(np.abs(result.signal(n) - ecos[:, j])) for j, n in enumerate(STATES))
+    assert gap > 1e-4, gap
+    tau = result.signal("servo.tau")  # what the plant received: the servo's own law at this tick's hip angle
+    assert np.max(np.abs(tau - runs["toml_as_ecos"].signal("servo.tau"))) > 1e-6
 
 
 HANDMADE_BODY = """  <ssd:System name="servo loop">
@@ -120,7 +148,7 @@ def test_ecos_and_this_master_read_a_handwritten_ssp_with_a_linear_transformatio
                           {"resources/Acrobot.fmu": fmu_dir / "Acrobot.fmu", "resources/ServoPID.fmu": fmu_dir / "ServoPID.fmu"},
                           {"resources/servo.ssv": ssv({"q_ref": 0.3, "k_p": 4.0}, name=PARAMETER_SET)})
     archive = zip_folder(folder, tmp_path / "loop.ssp")
-    ours = pysim.simulate(pysim.load(archive))
+    ours = pysim.simulate(coupled_as_ecos(archive))
     assert ours.status == "completed", ours.error
     ecos = ecos_trace(archive, STATES)
     assert ecos.shape == (ours.rows, len(STATES))
