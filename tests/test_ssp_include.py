@@ -4,6 +4,8 @@ results bit for bit (same master, same FMUs, same values: any difference is the 
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -122,3 +124,21 @@ def test_the_worked_example_of_the_docs_runs_as_it_says(tmp_path: Path, fmu_dir:
     assert sorted(a.columns) == sorted(b.columns)
     assert all(np.array_equal(a.data[:, a.columns.index(c)], b.data[:, b.columns.index(c)]) for c in b.columns)
     assert a.summary == b.summary
+
+
+def test_a_provider_replaces_the_ssps_starts_but_not_a_start_set_by_hand(tmp_path: Path, fmu_dir: Path) -> None:
+    """The SSP's start values are the plant's defaults, as an FMU's own: [initial] replaces them.
+    The same start given in the TOML's table, or by --set, is refused naming both."""
+    proc = subprocess.run([sys.executable, "-m", "pysim", "export-ssp", "scenarios/bench_servo.toml",
+                           str(tmp_path / "bench_plant.ssp")], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    data = tomllib.loads(around("bench_servo.toml", "bench_plant.ssp", ("plant", "servo", "washout")))
+    (tmp_path / "ok.toml").write_text(toml_writer.dumps(data))
+    system = pysim.load(tmp_path / "ok.toml")
+    assert system.components["plant"].start["q_u"] == data["initial"]["q_u"]
+    data["components"]["plant"] = {"start": {"q_u": 0.2}}
+    (tmp_path / "twice.toml").write_text(toml_writer.dumps(data))
+    with pytest.raises(pysim.SystemFileError, match=r"components\.plant\.start\.q_u also sets"):
+        pysim.load(tmp_path / "twice.toml")
+    with pytest.raises(pysim.SystemFileError, match=r"the override plant\.q_u"):
+        pysim.load(tmp_path / "ok.toml", {"plant.q_u": 0.2})

@@ -155,12 +155,14 @@ def build_system(data: Mapping[str, Any], base_dir: Path, source: str = "<dict>"
                  stop_time: float | None = None, fmu_dir: Path | None = None) -> SystemDescription:
     """Validate an already-parsed description (``base_dir`` anchors relative FMU paths)."""
     data = copy.deepcopy(dict(data))
+    brought: set[tuple[str, str, str]] = set()
     if "include" in data:
         from pysim.cosim import ssp
 
-        data = ssp.include(data, Path(base_dir), source)
-    return _Builder(data, Path(base_dir), source, fmu_dir or default_fmu_dir()).build(
-        dict(overrides or {}), step, stop_time)
+        data, brought = ssp.include(data, Path(base_dir), source)
+    builder = _Builder(data, Path(base_dir), source, fmu_dir or default_fmu_dir())
+    builder.from_ssp = brought
+    return builder.build(dict(overrides or {}), step, stop_time)
 
 
 def split_ref(text: str, names: Sequence[str]) -> tuple[str, str] | None:
@@ -203,6 +205,7 @@ class _Builder:
         self.components: dict[str, FMUSpec | BlockSpec | ClassSpec] = {}
         self.broken: set[str] = set()  # declared but failed to load: no follow-on errors about them
         self.overridden: set[tuple[str, str]] = set()  # (component, key) given as overrides (--set)
+        self.from_ssp: set[tuple[str, str, str]] = set()  # (component, table, key) only an included SSP gives
 
     def fail_if_new(self, mark: int) -> None:
         if len(self.problems) > mark:
@@ -732,13 +735,15 @@ class _Builder:
         overwritten by [initial] without a word, and letting it win would start from a state the
         provider did not compute (its other states are computed for its own value): either way one
         of the two values the user gave is not the start, so the user says which
-        (docs/system-format.md)."""
+        (docs/system-format.md).  A value only an included SSP gives is the plant's default, as an
+        FMU's own start value is: the provider replaces it."""
         given: dict[str, tuple[str, str]] = {}  # variable name -> (section, key as written)
         for section in ("start", "parameters"):
             values = raw.get(section, {})
             if isinstance(values, dict):
                 for key in values:
-                    given.setdefault(spec.resolve(key), (section, key))
+                    if (name, section, key) not in self.from_ssp or (name, key) in self.overridden:
+                        given.setdefault(spec.resolve(key), (section, key))
         out = []
         for role in state:
             var = spec.resolve(role)

@@ -19,8 +19,10 @@ INCLUDE_KEYS = {"ssp"}
 MERGED_TABLES = ("parameters", "start", "roles", "starts")
 
 
-def include(data: dict[str, Any], base_dir: Path, source: str) -> dict[str, Any]:
-    """``data`` with its [include] replaced by what the SSP brings (see module docstring)."""
+def include(data: dict[str, Any], base_dir: Path, source: str) -> tuple[dict[str, Any], set[tuple[str, str, str]]]:
+    """``data`` with its [include] replaced by what the SSP brings (see module docstring), and the
+    (component, table, key) of each value that only the SSP gives: like an FMU's own start values,
+    a start provider ([initial]) may replace them without the refusal a value set by hand gets."""
     table = data.pop("include")
     if not isinstance(table, dict) or set(table) != INCLUDE_KEYS or not isinstance(table.get("ssp"), str):
         raise SystemFileError(source, [f"[include] takes one key, ssp = \"path/to/system.ssp\" (relative to this file); "
@@ -35,7 +37,11 @@ def include(data: dict[str, Any], base_dir: Path, source: str) -> dict[str, Any]
     if not isinstance(own, dict):
         own = {}
     comps: dict[str, Any] = {}
+    brought: set[tuple[str, str, str]] = set()
     for name, entry in ssp["components"].items():
+        for table_name in ("start", "parameters"):
+            if isinstance(entry.get(table_name), dict):
+                brought |= {(name, table_name, key) for key in entry[table_name]}
         extra = own.get(name)
         if isinstance(extra, dict):
             if "fmu" in extra or "block" in extra or "component" in extra:
@@ -45,6 +51,8 @@ def include(data: dict[str, Any], base_dir: Path, source: str) -> dict[str, Any]
                 continue
             entry = dict(entry)
             for key, value in extra.items():
+                if isinstance(value, dict):
+                    brought -= {(name, key, k) for k in value}
                 if key in MERGED_TABLES and isinstance(value, dict) and isinstance(entry.get(key, {}), dict):
                     entry[key] = {**entry.get(key, {}), **value}
                 else:
@@ -63,4 +71,4 @@ def include(data: dict[str, Any], base_dir: Path, source: str) -> dict[str, Any]
     if isinstance(sim, dict):
         for key, value in ssp.get("simulation", {}).items():
             sim.setdefault(key, value)
-    return data
+    return data, brought
