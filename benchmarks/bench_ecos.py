@@ -14,9 +14,11 @@ beside it.  Cases, run round-robin, medians of --repeat runs:
        WashoutFilter on both angles
   (c3) this master on the same chain
 
-The chain's end state is printed for both engines: they integrate the same FMUs the same
-way, so the plant's states agree (the washout's outputs differ by one tick of feedthrough
-delay in this master; see issue 17).  Nothing fails on time.  Needs Debian's libtbb12 (setup.sh installs it).
+The chain's end state is printed for both engines.  Ecos passes the servo's torque as read right
+after its step (from the previous tick's hip angle); this master by default reads it again once
+its input is set (docs/ssp.md), so (c3) declares the servo as Ecos couples it
+(``feedthrough = { tau = [] }``): the same work, and the same states and washout outputs to
+1e-12.  Nothing fails on time.  Needs Debian's libtbb12 (setup.sh installs it).
 
 Run: ``python benchmarks/bench_ecos.py [--repeat N]``.
 """
@@ -74,7 +76,8 @@ def master_system(chain: bool) -> dict:
     components: dict[str, dict] = {"plant": {"fmu": "${FMU_DIR}/Acrobot.fmu", "start": {"q_u": Q_U0}}}
     connections: list[dict[str, str]] = []
     if chain:
-        components["servo"] = {"fmu": "${FMU_DIR}/ServoPID.fmu", "start": {"q_ref": Q_REF}}
+        components["servo"] = {"fmu": "${FMU_DIR}/ServoPID.fmu", "start": {"q_ref": Q_REF},
+                               "feedthrough": {"tau": []}}  # Ecos's coupling (module docstring)
         components["washout"] = {"fmu": "${FMU_DIR}/WashoutFilter.fmu"}
         connections = [{"from": s, "to": d} for s, d in CHAIN]
     return {"simulation": {"step": STEP, "stop_time": STOP}, "components": components, "connections": connections}

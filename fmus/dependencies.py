@@ -46,7 +46,9 @@ def dependencies(model: ExplicitModel, variables: list[FmuVariable]) -> tuple[di
     der_names = [f"der({n})" for n in state_names]
 
     def unknowns(xv: ca.SX) -> tuple[list[str], ca.SX]:
-        return alg_names + der_names, ca.vertcat(model.alg_fn(xv, u, p), model.ode_fn(xv, u, p))
+        # a model without algebraics has a 1x0 alg_fn output, which vertcat would count as a row
+        parts = [model.alg_fn(xv, u, p)] if alg_names else []
+        return alg_names + der_names, ca.vertcat(*parts, model.ode_fn(xv, u, p))
 
     # Continuous-time: the states and inputs are known; a state depends on itself.
     names, expr = unknowns(x)

@@ -28,5 +28,5 @@ def test_bench_ecos_prints_every_case_and_both_engines_agree(fmu_dir):
     ends = {m.group(1): dict(re.findall(r"(\S+) = (\S+?)(?:,|$)", m.group(2)))
             for m in re.finditer(r"^end state \((\w+)\)[^:]*: (.*)$", proc.stdout, re.M)}
     for ecos, ours in (("e0", "a0"), ("e3", "c3")):
-        for name in ("plant.q_u", "plant.q_a"):
+        for name in ("plant.q_u", "plant.q_a") + (("washout.dq_u",) if ecos == "e3" else ()):
             assert abs(float(ends[ecos][name]) - float(ends[ours][name])) < 1e-12, (name, ends)
