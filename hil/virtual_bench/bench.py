@@ -1,10 +1,11 @@
 """The virtual bench's main loop: device clock, physics, sensors, link and faults tied together.
 
-Per tick k (deadline t_k): the physics advances over [t_(k-1), t_k] in inner steps, each with the
-goal that was in force at its start (a command takes effect at the inner step after it arrived);
-the sensors are quantized; the watchdog is checked; telemetry k is sent. Between ticks the loop
-waits on the pty, handling host frames as they arrive (replies go out at once, as the firmware's
-receive loop does).
+Per tick k (deadline t_k): the watchdog is checked; the physics advances over [t_(k-1), t_k] in
+inner steps, each with the goal that was in force at its start (a command takes effect at the inner
+step after it arrived), and is told the goal and torque switch in force at t_k (the engine sets the
+next tick's first inner step from them, see plant.py); the sensors are quantized; telemetry k is
+sent. Between ticks the loop waits on the pty, handling host frames as they arrive (replies go out
+at once, as the firmware's receive loop does).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from .config import BenchConfig
 from .device import Device
 from .link import PtyLink
 from .pacing import Pacer, summary_us
-from .plant import BenchPhysics
+from .plant import BenchPhysics, PhysicsEnded
 
 log = logging.getLogger("virtual_bench")
 
@@ -45,9 +46,13 @@ class VirtualBench:
     def __init__(self, cfg: BenchConfig, link: Path | None = None) -> None:
         self.cfg = cfg
         self.rng = random.Random(cfg.seed)
+        # the first inner step's registers: the device's goal at power-up and, when the plant is
+        # held until ARM, the torque that ARM turns on (the plant does not move before that)
+        horizon = {} if cfg.duration is None else {"stop_time": cfg.duration + 1.0}
         self.physics = BenchPhysics(
             inner_step=cfg.inner_step, start=cfg.start, dead_time=cfg.servo_dead_time,
             plant_parameters={"b_u": cfg.pivot_viscous, "c_u": cfg.pivot_coulomb},
+            goal=servo_counts_to_rad(SERVO_CENTER), torque_on=cfg.hold_until_arm, **horizon,
         )
         self.link = PtyLink(cfg.faults, self.rng, link, baud=cfg.baud)
         self._rx_pending: list[tuple[float, object]] = []  # (due, message) under wire-time emulation
@@ -111,6 +116,16 @@ class VirtualBench:
             out.append(servo_counts_to_rad(self._goal_now))
         return out
 
+    def _goal_at(self, t: float) -> float:
+        """The goal [rad] in force at t as far as the device knows now, without consuming the
+        changes (the next tick's first goal, which _goals will give then)."""
+        goal = self._goal_now
+        for at, g in self.device.goal_changes:
+            if at > t:
+                break
+            goal = g
+        return servo_counts_to_rad(goal)
+
     def _sensors(self, bad_servo: bool) -> tuple[int, int, int, int]:
         s = self.physics.state
         c = self.cfg
@@ -169,10 +184,16 @@ class VirtualBench:
                 if not self._faults(now):
                     break
                 goals = self._goals(t_prev)
-                self.physics.step(goals, self.device.torque_on, hold=cfg.hold_until_arm and self.armed_once is None)
+                torque_on = self.device.torque_on  # this tick's, before the watchdog's decision at t_k
+                self.device.check_watchdog(now)
+                then = (self._goal_at(now), self.device.torque_on)
+                try:
+                    self.physics.step(goals, torque_on, hold=cfg.hold_until_arm and self.armed_once is None, then=then)
+                except PhysicsEnded as e:
+                    self.exit_reason = str(e)
+                    break
                 physics.append(time.monotonic() - now)
                 t_prev = now
-                self.device.check_watchdog(now)
                 bad_after = self.cfg.faults.bad_servo_after
                 bad = bad_after is not None and self.armed_once is not None and now - self.armed_once >= bad_after
                 raw, pos, speed, load = self._sensors(bad)

@@ -1,53 +1,121 @@
-"""The bench's physics: Acrobot.fmu and ServoPID.fmu stepped together at a fine inner step.
+"""The bench's physics: Acrobot.fmu and ServoPID.fmu as a system, run through ``pysim.start``.
 
-Why a fine inner step (0.5 ms) inside each 2 ms tick: the real servo closes its PID loop far faster
-than the host loop, so the servo here reads the hip angle every inner step (a 0.5 ms Jacobi
-coupling), not with the co-simulated chain's 2 ms delay. Why fmpy's own FMU2Slave: it is what the
-engine loads FMUs with too, and 2 FMUs x 4 inner steps cost 77 us per 2 ms tick (measured here).
+Why a fine step (0.5 ms) inside each 2 ms tick: the real servo closes its PID loop far faster
+than the host loop, so the servo here reads the hip angle every 0.5 ms (the system's step), not
+with the co-simulated chain's 2 ms delay. Why a system run by the engine rather than a loop of its
+own: the engine's master owns time as integer ticks (no ``t += h`` drift) and orders the servo's
+direct feedthrough (its torque is read after its setpoint and hip angle are set), the same master
+every scenario runs on.
+
+The system (:func:`bench_system`): the plant, the servo and two blocks for the device's registers,
+``drive`` (the servo's goal while the torque is on; the hip angle while limp, so the integrator
+does not wind up) and ``enable`` (the servo's torque, or 0 while limp)::
+
+    plant.q_a -> servo.q_meas, drive.q_a      drive.q_ref -> servo.q_ref
+    servo.tau -> enable.tau_pid               enable.tau  -> plant.tau
+
+The goal and the torque switch are the blocks' constant inputs, changed by ``Simulation.set`` only
+when they change. A block input set at tick k is seen at tick k's successor, and an inner step's
+inputs are those set at its first tick: so the inputs of an inner step are set before the step
+that ends at its start, and those of the next call's first inner step at the end of a call (its
+``then``; see :meth:`BenchPhysics.step`).
 """
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-import fmpy
-from fmpy.fmi2 import FMU2Slave
+import numpy as np
 
+import pysim
+from pysim.cosim.errors import RunInterrupted
 from pysim.cosim.system import FMU_DIR_ENV, default_fmu_dir  # ${FMU_DIR}: one rule for engine and bench
 
+#: the physics' planned length when the bench runs until stopped: the engine's trace keeps one
+#: time value per step (16 kB per second of bench, 58 MB an hour), so a run must have an end
+HORIZON = 24 * 3600.0
 
-class _Slave:
-    """One FMU instance with its Real variables by name."""
 
-    def __init__(self, path: Path, tmp: Path, name: str) -> None:
-        if not path.is_file():
-            raise FileNotFoundError(f"no FMU {path} (build the project's FMUs with: python -m fmus build, or set {FMU_DIR_ENV})")
-        md = fmpy.read_model_description(path)
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.types = {v.name: v.type for v in md.modelVariables}
-        unzip = fmpy.extract(path, unzipdir=tmp / name)
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
-                             instanceName=name)
-        self.fmu.instantiate()
+class ServoDrive:
+    """The servo's setpoint: the goal while the torque is on, the measured hip angle while limp."""
 
-    def set(self, values: dict[str, float]) -> None:
-        unknown = sorted(set(values) - set(self.vr))
-        if unknown:
-            raise KeyError(f"no variable {', '.join(unknown)} in {self.fmu.instanceName}; "
-                           f"variables: {', '.join(sorted(self.vr))}")
-        reals = {k: v for k, v in values.items() if self.types[k] == "Real"}
-        ints = {k: int(v) for k, v in values.items() if self.types[k] == "Integer"}
-        if reals:
-            self.fmu.setReal([self.vr[k] for k in reals], list(reals.values()))
-        if ints:
-            self.fmu.setInteger([self.vr[k] for k in ints], list(ints.values()))
+    inputs: tuple[str, ...] = ("goal", "torque_on", "q_a")
+    outputs: tuple[str, ...] = ("q_ref",)
+    units = {"goal": "rad", "torque_on": "1", "q_a": "rad", "q_ref": "rad"}
 
-    def vrs(self, *names: str) -> list[int]:
-        return [self.vr[n] for n in names]
+    def reset(self, t0: float, u: np.ndarray) -> None:
+        pass
+
+    def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        y[0] = u[0] if u[1] else u[2]
+
+
+class TorqueEnable:
+    """The torque applied to the hip: the servo's while the torque is on, 0 while limp."""
+
+    inputs: tuple[str, ...] = ("tau_pid", "torque_on")
+    outputs: tuple[str, ...] = ("tau",)
+    units = {"tau_pid": "N.m", "torque_on": "1", "tau": "N.m"}
+
+    def reset(self, t0: float, u: np.ndarray) -> None:
+        pass
+
+    def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        y[0] = u[0] if u[1] else 0.0
+
+
+class Sensors:
+    """What the device reads of the plant each tick, as inputs: so the run holds these values and
+    ``Simulation.get`` reads them from its signal vector (a variable the run does not hold is asked
+    of the FMU, ~20 us a value). It computes nothing."""
+
+    inputs: tuple[str, ...] = ("q_u", "q_a", "dq_u", "dq_a", "tau")
+    outputs: tuple[str, ...] = ()
+    units = {"q_u": "rad", "q_a": "rad", "dq_u": "rad/s", "dq_a": "rad/s", "tau": "N.m"}
+
+    def reset(self, t0: float, u: np.ndarray) -> None:
+        pass
+
+    def step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        pass
+
+
+def bench_system(inner_step: float = 0.0005, stop_time: float = HORIZON, directory: Path | None = None,
+                 goal: float = 0.0, torque_on: bool = False) -> dict[str, Any]:
+    """The physics as a system dict (for ``pysim.load``): step ``inner_step``, nothing recorded
+    (the bench reads the state through ``Simulation.get``). ``goal`` and ``torque_on``: the
+    device's registers for the first inner step. Both FMUs take ``max_internal_step =
+    inner_step``: one RK4 step per inner step."""
+    d = directory or default_fmu_dir()
+    for name in ("Acrobot", "ServoPID"):
+        if not (d / f"{name}.fmu").is_file():
+            raise FileNotFoundError(f"no FMU {d / name}.fmu (build the project's FMUs with: python -m fmus build, "
+                                    f"or set {FMU_DIR_ENV})")
+    here = f"{__name__}:"
+    return {
+        "simulation": {"step": inner_step, "stop_time": stop_time},
+        "order": ["drive", "enable", "sensors"],
+        "components": {
+            "plant": {"fmu": str(d / "Acrobot.fmu"), "parameters": {"max_internal_step": inner_step}},
+            "servo": {"fmu": str(d / "ServoPID.fmu"), "parameters": {"max_internal_step": inner_step}},
+            "drive": {"block": here + "ServoDrive", "inputs": {"goal": goal, "torque_on": float(torque_on)}},
+            "enable": {"block": here + "TorqueEnable", "inputs": {"torque_on": float(torque_on)}},
+            "sensors": {"block": here + "Sensors"},
+        },
+        "connections": [
+            {"from": "plant.q_a", "to": "servo.q_meas"},
+            {"from": "plant.q_a", "to": "drive.q_a"},
+            {"from": "drive.q_ref", "to": "servo.q_ref"},
+            {"from": "servo.tau", "to": "enable.tau_pid"},
+            {"from": "enable.tau", "to": "plant.tau"},
+        ] + [{"from": f"plant.{v}", "to": f"sensors.{v}"} for v in ("q_u", "q_a", "dq_u", "dq_a")] + [
+            {"from": "enable.tau", "to": "sensors.tau"},
+        ],
+        "recording": {"signals": []},
+    }
 
 
 @dataclass
@@ -57,6 +125,13 @@ class PlantState:
     dq_u: float
     dq_a: float
     tau: float
+
+
+class PhysicsEnded(RuntimeError):
+    """The physics' run is over (its horizon, a failing FMU, or SIGTERM/SIGHUP during a step)."""
+
+
+STATE = ("plant.q_u", "plant.q_a", "plant.dq_u", "plant.dq_a")
 
 
 class BenchPhysics:
@@ -73,59 +148,86 @@ class BenchPhysics:
         servo_parameters: dict[str, float] | None = None,
         dead_time: float = 0.0,
         directory: Path | None = None,
+        goal: float = 0.0,
+        torque_on: bool = False,
+        stop_time: float = HORIZON,
+        native: bool | None = None,
     ) -> None:
+        """``goal``, ``torque_on``: the registers of the first inner step (before the first
+        :meth:`step`, the engine has set that step's inputs already)."""
         self.h = inner_step
-        self._tmp = Path(tempfile.mkdtemp(prefix="virtual_bench_"))
-        d = directory or default_fmu_dir()
-        try:
-            self.plant = _Slave(d / "Acrobot.fmu", self._tmp, "plant")
-            self.servo = _Slave(d / "ServoPID.fmu", self._tmp, "servo")
-            # one RK4 step per inner step (the FMUs' max_internal_step defaults to 0.5 ms too)
-            self.plant.set({"max_internal_step": inner_step, **(plant_parameters or {}), **(start or {})})
-            self.servo.set({"max_internal_step": inner_step, **(servo_parameters or {})})
-            for s in (self.plant, self.servo):
-                s.fmu.setupExperiment(startTime=0.0)
-                s.fmu.enterInitializationMode()
-                s.fmu.exitInitializationMode()
-        except Exception:
-            self.close()  # free what was instantiated, remove the unzipped FMUs
-            raise
-        self.t = 0.0
-        self._out = self.plant.vrs("q_u", "q_a", "dq_u", "dq_a")
-        self._tau_vr = self.plant.vrs("tau")
-        self._servo_in = self.servo.vrs("q_ref", "q_meas")
-        self._servo_tau = self.servo.vrs("tau")
-        self.state = PlantState(*self.plant.fmu.getReal(self._out), tau=0.0)
+        overrides = {f"plant.{k}": v for k, v in {**(plant_parameters or {}), **(start or {})}.items()}
+        overrides |= {f"servo.{k}": v for k, v in (servo_parameters or {}).items()}
+        system = pysim.load(bench_system(inner_step, stop_time, directory, goal, torque_on), overrides)
+        self.sim = pysim.start(system, native=native)
+        self._inputs = (goal, bool(torque_on))  # what the blocks hold now
+        self.state = PlantState(*(self.sim.get(v) for v in STATE), tau=0.0)
         # the servo's dead time: its goal reaches the PID this many inner steps late
         self._delay: deque[float] = deque([0.0] * max(0, round(dead_time / inner_step)))
 
-    def step(self, goals: list[float], torque_on: bool, hold: bool = False) -> PlantState:
+    @property
+    def t(self) -> float:
+        """The plant's own time since release [s]: the engine's ``ticks * inner_step``."""
+        return self.sim.time
+
+    def _set(self, goal: float, torque_on: bool) -> None:
+        g, on = self._inputs
+        if goal != g:
+            self.sim.set("drive.goal", goal)
+        if torque_on != on:
+            self.sim.set("drive.torque_on", float(torque_on))
+            self.sim.set("enable.torque_on", float(torque_on))
+        self._inputs = (goal, torque_on)
+
+    def step(self, goals: list[float], torque_on: bool, hold: bool = False,
+             then: tuple[float, bool] | None = None) -> PlantState:
         """Advance len(goals) inner steps. ``hold`` freezes the plant (held by hand before the first
-        ARM): its time does not advance either (``t`` is the plant's own time since release)."""
+        ARM): its time does not advance either (``t`` is the plant's own time since release).
+
+        ``then``: the (goal, torque_on) of the next call's first inner step, as far as the device
+        knows them now; the engine sets that step's inputs at the end of this call. Default: this
+        call's last goal and ``torque_on``. A dead time makes the goal part exact."""
         if hold:
             return self.state
-        q_u, q_a, dq_u, dq_a = self.state.q_u, self.state.q_a, self.state.dq_u, self.state.dq_a
-        tau = 0.0
+        pid_goals = []
         for goal in goals:
             if self._delay:
                 self._delay.append(goal)
                 goal = self._delay.popleft()
-            self.servo.fmu.setReal(self._servo_in, [goal if torque_on else q_a, q_a])
-            tau = self.servo.fmu.getReal(self._servo_tau)[0] if torque_on else 0.0
-            self.plant.fmu.setReal(self._tau_vr, [tau])
-            self.servo.fmu.doStep(self.t, self.h)
-            self.plant.fmu.doStep(self.t, self.h)
-            self.t += self.h
-            q_u, q_a, dq_u, dq_a = self.plant.fmu.getReal(self._out)
-        self.state = PlantState(q_u, q_a, dq_u, dq_a, tau)
+            pid_goals.append(goal)
+        next_goal, next_on = then if then is not None else (goals[-1], torque_on)
+        if self._delay:
+            next_goal = self._delay[0]
+        # the inputs for inner steps 1..n-1, then the next call's first: each set before the step
+        # that ends where it starts (inner step 0's were set at the end of the previous call)
+        wanted = [(g, torque_on) for g in pid_goals[1:]]
+        tau = self.sim.get("plant.tau") if len(goals) == 1 else None
+        try:
+            i = 0
+            while i < len(wanted):
+                j = i + 1
+                while j < len(wanted) and wanted[j] == wanted[i]:
+                    j += 1
+                self._set(*wanted[i])
+                self.sim.step(j - i)
+                i = j
+            if tau is None:
+                tau = self.sim.get("plant.tau")  # the torque over the last inner step
+            self._set(next_goal, bool(next_on))
+            self.sim.step(1)
+        except RunInterrupted as exc:
+            raise PhysicsEnded(f"the physics was stopped by {exc.signal_name} at t = {self.sim.time:.6g} s") from exc
+        if not self.sim.status == "running":
+            raise PhysicsEnded(f"the physics' run ended at t = {self.sim.time:.6g} s ({self.sim.status}): its "
+                               f"horizon is stop_time = {self.sim.system.stop_time:g} s (BenchConfig.duration sets it)")
+        self.state = PlantState(*(self.sim.get(v) for v in STATE), tau=tau)
         return self.state
 
     def close(self) -> None:
-        for s in (getattr(self, "servo", None), getattr(self, "plant", None)):
-            if s is not None:
-                try:
-                    s.fmu.terminate()
-                    s.fmu.freeInstance()
-                except Exception:  # closing must not mask the error that led here
-                    pass
-        shutil.rmtree(self._tmp, ignore_errors=True)
+        """End the run and free the FMUs (safe to call twice, and after a failure)."""
+        sim = getattr(self, "sim", None)
+        if sim is not None:
+            try:
+                sim.close()
+            except Exception:  # closing must not mask the error that led here
+                pass
