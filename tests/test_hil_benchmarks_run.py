@@ -27,6 +27,12 @@ def test_fuzz_script_prints_counts():
     assert len(re.findall(r"^  (flip1|flip2|flip3|truncate|insert|delete|garbage)\s+200\s+0$", out, re.M)) == 14  # both CRCs
 
 
+def test_virtual_physics_benchmark_prints_before_and_after(fmu_dir):
+    out = _run("benchmarks/bench_virtual_physics.py", "-n", "50", "--rounds", "1")
+    for name in ("fmpy loop (before)", "engine, native core", "engine, Python loop"):
+        assert re.search(rf"^{re.escape(name)}\s+[0-9.]+\s+[0-9.]+\s+[0-9.]+\s+[0-9.]+%$", out, re.M), out
+
+
 @pytest.mark.realtime
 def test_virtual_bench_benchmark_prints_timing(fmu_dir):
     out = _run("benchmarks/bench_virtual_bench.py", "-n", "0.5")
