@@ -9,13 +9,18 @@ quantization (the encoder's 2 pi / 4096, the servo's 0.29 degree count)."""
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from hil.virtual_bench.plant import BenchPhysics, bench_system
+from hil.virtual_bench.plant import BenchPhysics, PhysicsEnded, bench_system
 from tests.virtual_physics_reference import ReferencePhysics
 
+ROOT = Path(__file__).resolve().parent.parent
 H = 0.0005
 PER_TICK = 4
 ENCODER_QUANTUM = 2 * math.pi / 4096
@@ -93,8 +98,6 @@ def test_the_system_is_two_fmus_and_three_blocks(fmu_dir):
 
 
 def test_the_physics_ends_at_its_horizon(fmu_dir):
-    from hil.virtual_bench.plant import PhysicsEnded
-
     p = BenchPhysics(H, directory=fmu_dir, stop_time=10 * H)
     try:
         p.step([0.0] * PER_TICK, False)
@@ -104,3 +107,23 @@ def test_the_physics_ends_at_its_horizon(fmu_dir):
                 p.step([0.0] * PER_TICK, False)
     finally:
         p.close()
+
+
+def test_sigterm_during_a_step_is_a_stop(fmu_dir):
+    """The engine turns SIGTERM inside a step into the end of its run; the bench must see that as
+    the stop its own handler would make (exit "stopped", code 0), not as a crash. A child process
+    steps the physics back to back, so the signal lands inside a step."""
+    code = ("import os, signal, threading\n"
+            "from hil.virtual_bench.plant import BenchPhysics, PhysicsStopped\n"
+            "p = BenchPhysics()\n"
+            "threading.Timer(0.2, lambda: os.kill(os.getpid(), signal.SIGTERM)).start()\n"
+            "try:\n"
+            "    while True:\n"
+            "        p.step([0.1] * 4, True)\n"
+            "except PhysicsStopped as e:\n"
+            "    print('stopped:', e)\n"
+            "p.close()\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         env={**os.environ, "PYTHONPATH": str(ROOT), "PYSIM_FMU_DIR": str(fmu_dir)})
+    assert res.returncode == 0, res.stderr
+    assert "stopped: the physics was stopped by SIGTERM at t = " in res.stdout

@@ -34,7 +34,7 @@ from .config import BenchConfig
 from .device import Device
 from .link import PtyLink
 from .pacing import Pacer, summary_us
-from .plant import BenchPhysics, PhysicsEnded
+from .plant import BenchPhysics, PhysicsEnded, PhysicsStopped
 
 log = logging.getLogger("virtual_bench")
 
@@ -189,6 +189,9 @@ class VirtualBench:
                 then = (self._goal_at(now), self.device.torque_on)
                 try:
                     self.physics.step(goals, torque_on, hold=cfg.hold_until_arm and self.armed_once is None, then=then)
+                except PhysicsStopped as e:
+                    log.info("%s", e)  # the exit reason stays "stopped", as by the bench's own handler
+                    break
                 except PhysicsEnded as e:
                     self.exit_reason = str(e)
                     break

@@ -128,7 +128,12 @@ class PlantState:
 
 
 class PhysicsEnded(RuntimeError):
-    """The physics' run is over (its horizon, a failing FMU, or SIGTERM/SIGHUP during a step)."""
+    """The physics' run is over: it reached its horizon, or was stopped (PhysicsStopped)."""
+
+
+class PhysicsStopped(PhysicsEnded):
+    """SIGTERM or SIGHUP arrived during a step: the engine handles them while it steps (as for a
+    run of ``pysim run``) and ends the run, so the bench stops as its own SIGTERM handler would."""
 
 
 STATE = ("plant.q_u", "plant.q_a", "plant.dq_u", "plant.dq_a")
@@ -170,7 +175,24 @@ class BenchPhysics:
         """The plant's own time since release [s]: the engine's ``ticks * inner_step``."""
         return self.sim.time
 
+    def _running(self) -> None:
+        """PhysicsEnded once the run is over: nothing can be set or stepped then."""
+        sim = self.sim
+        if sim.status != "running":
+            raise PhysicsEnded(f"the physics' run ended at t = {sim.time:.6g} s ({sim.status}): its horizon is "
+                               f"stop_time = {sim.system.stop_time:g} s (BenchConfig.duration sets it)")
+
+    def _advance(self, n: int) -> None:
+        """``n`` inner steps (SIGTERM/SIGHUP inside one ends the run: PhysicsEnded)."""
+        sim = self.sim
+        self._running()
+        try:
+            sim.step(n)
+        except RunInterrupted as exc:
+            raise PhysicsStopped(f"the physics was stopped by {exc.signal_name} at t = {sim.time:.6g} s") from exc
+
     def _set(self, goal: float, torque_on: bool) -> None:
+        self._running()
         g, on = self._inputs
         if goal != g:
             self.sim.set("drive.goal", goal)
@@ -189,6 +211,7 @@ class BenchPhysics:
         call's last goal and ``torque_on``. A dead time makes the goal part exact."""
         if hold:
             return self.state
+        self._running()
         pid_goals = []
         for goal in goals:
             if self._delay:
@@ -202,24 +225,18 @@ class BenchPhysics:
         # that ends where it starts (inner step 0's were set at the end of the previous call)
         wanted = [(g, torque_on) for g in pid_goals[1:]]
         tau = self.sim.get("plant.tau") if len(goals) == 1 else None
-        try:
-            i = 0
-            while i < len(wanted):
-                j = i + 1
-                while j < len(wanted) and wanted[j] == wanted[i]:
-                    j += 1
-                self._set(*wanted[i])
-                self.sim.step(j - i)
-                i = j
-            if tau is None:
-                tau = self.sim.get("plant.tau")  # the torque over the last inner step
-            self._set(next_goal, bool(next_on))
-            self.sim.step(1)
-        except RunInterrupted as exc:
-            raise PhysicsEnded(f"the physics was stopped by {exc.signal_name} at t = {self.sim.time:.6g} s") from exc
-        if not self.sim.status == "running":
-            raise PhysicsEnded(f"the physics' run ended at t = {self.sim.time:.6g} s ({self.sim.status}): its "
-                               f"horizon is stop_time = {self.sim.system.stop_time:g} s (BenchConfig.duration sets it)")
+        i = 0
+        while i < len(wanted):
+            j = i + 1
+            while j < len(wanted) and wanted[j] == wanted[i]:
+                j += 1
+            self._set(*wanted[i])
+            self._advance(j - i)
+            i = j
+        if tau is None:
+            tau = self.sim.get("plant.tau")  # the torque over the last inner step
+        self._set(next_goal, bool(next_on))
+        self._advance(1)
         self.state = PlantState(*(self.sim.get(v) for v in STATE), tau=tau)
         return self.state
 
