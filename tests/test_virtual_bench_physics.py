@@ -111,14 +111,21 @@ def test_the_physics_ends_at_its_horizon(fmu_dir):
 
 def test_sigterm_during_a_step_is_a_stop(fmu_dir):
     """The engine turns SIGTERM inside a step into the end of its run; the bench must see that as
-    the stop its own handler would make (exit "stopped", code 0), not as a crash. A child process
-    steps the physics back to back, so the signal lands inside a step."""
-    code = ("import os, signal, threading\n"
+    the stop its own handler would make (exit "stopped", code 0), not as a crash. A child steps the
+    physics back to back with a handler of its own outside the steps (as the bench has) and is
+    signalled every 10 ms until a signal lands inside a step."""
+    code = ("import os, signal, threading, time\n"
             "from hil.virtual_bench.plant import BenchPhysics, PhysicsStopped\n"
+            "outside = []\n"
+            "signal.signal(signal.SIGTERM, lambda *a: outside.append(1))\n"
             "p = BenchPhysics()\n"
-            "threading.Timer(0.2, lambda: os.kill(os.getpid(), signal.SIGTERM)).start()\n"
+            "def kick():\n"
+            "    for _ in range(500):\n"
+            "        time.sleep(0.01)\n"
+            "        os.kill(os.getpid(), signal.SIGTERM)\n"
+            "threading.Thread(target=kick, daemon=True).start()\n"
             "try:\n"
-            "    while True:\n"
+            "    for _ in range(200_000):\n"
             "        p.step([0.1] * 4, True)\n"
             "except PhysicsStopped as e:\n"
             "    print('stopped:', e)\n"
