@@ -29,7 +29,8 @@ def test_fuzz_script_prints_counts():
 
 def test_virtual_physics_benchmark_prints_before_and_after(fmu_dir):
     out = _run("benchmarks/bench_virtual_physics.py", "-n", "50", "--rounds", "1")
-    for name in ("fmpy loop (before)", "engine, native core", "engine, Python loop"):
+    for name in (f"{case}: {loop}" for case in ("goal held", "goal changing")
+                 for loop in ("fmpy loop (before)", "engine, native core", "engine, Python loop")):
         assert re.search(rf"^{re.escape(name)}\s+[0-9.]+\s+[0-9.]+\s+[0-9.]+\s+[0-9.]+%$", out, re.M), out
 
 

@@ -134,3 +134,16 @@ def test_sigterm_during_a_step_is_a_stop(fmu_dir):
                          env={**os.environ, "PYTHONPATH": str(ROOT), "PYSIM_FMU_DIR": str(fmu_dir)})
     assert res.returncode == 0, res.stderr
     assert "stopped: the physics was stopped by SIGTERM at t = " in res.stdout
+
+
+def test_goal_changes_do_not_pile_up_as_run_events(fmu_dir):
+    """Each goal change is a ``Simulation.set``, an event of the run; a bench runs for hours with a
+    new goal every tick, so the physics drops them (it writes no run folder)."""
+    p = BenchPhysics(H, directory=fmu_dir, stop_time=1.0)
+    try:
+        for k in range(200):
+            p.step([0.001 * k] * PER_TICK, True, then=(0.001 * (k + 1), True))
+        assert p.sim.master.events == []
+        assert p.state.tau != 0.0 and p.t == pytest.approx(200 * PER_TICK * H)
+    finally:
+        p.close()

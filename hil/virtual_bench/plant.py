@@ -237,6 +237,9 @@ class BenchPhysics:
             tau = self.sim.get("plant.tau")  # the torque over the last inner step
         self._set(next_goal, bool(next_on))
         self._advance(1)
+        # every set is an event of the run (for its events.json); this run writes no folder, and
+        # a host changing the goal every tick would add 500 a second for as long as the bench runs
+        self.sim.master.events.clear()
         self.state = PlantState(*(self.sim.get(v) for v in STATE), tau=tau)
         return self.state
 
