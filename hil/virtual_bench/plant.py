@@ -9,7 +9,8 @@ every scenario runs on.
 
 The system (:func:`bench_system`): the plant, the servo and two blocks for the device's registers,
 ``drive`` (the servo's goal while the torque is on; the hip angle while limp, so the integrator
-does not wind up) and ``enable`` (the servo's torque, or 0 while limp)::
+does not wind up) and ``enable`` (the servo's torque, or 0 while limp); a third, ``sensors``, only
+takes the state in, so that the run holds it::
 
     plant.q_a -> servo.q_meas, drive.q_a      drive.q_ref -> servo.q_ref
     servo.tau -> enable.tau_pid               enable.tau  -> plant.tau
@@ -18,7 +19,11 @@ The goal and the torque switch are the blocks' constant inputs, changed by ``Sim
 when they change. A block input set at tick k is seen at tick k's successor, and an inner step's
 inputs are those set at its first tick: so the inputs of an inner step are set before the step
 that ends at its start, and those of the next call's first inner step at the end of a call (its
-``then``; see :meth:`BenchPhysics.step`).
+``then``; see :meth:`BenchPhysics.step`). What the device only learns after that (a command
+handled after the tick's physics) takes effect one inner step later than in the fmpy loop this
+replaced, which applied a tick's torque switch from the tick's first inner step. With the same
+registers both agree bit for bit while the engine's step ``t_k - t_(k-1)`` is exactly ``h``
+(tests/test_virtual_bench_physics.py).
 """
 
 from __future__ import annotations
