@@ -111,3 +111,31 @@ def test_silence_limits_quoted_in_the_docs_exist():
     assert quoted, "no doc quotes a silence limit any more: this test checks nothing (update SILENCE)"
     wrong = [(doc, phrase) for doc, phrase, value in quoted if not any(value == pytest.approx(x) for x in limits)]
     assert not wrong, f"silence limits in the scenarios and the bridge's default: {sorted(limits)} s; the docs quote {wrong}"
+
+
+# Phrases that give a frame's size in bytes: "a 37-byte telemetry", "telemetry is 38 bytes",
+# "a TELEMETRY (38 bytes on the wire)", "SETPOINT (21 bytes)", "37 telemetry bytes".
+FRAME_BYTES = [
+    re.compile(r"\b(\d+)-byte\s+(telemetry|setpoint|info)\b", re.I),
+    re.compile(r"\b(\d+)\s+(telemetry|setpoint|info)\s+bytes\b", re.I),
+    re.compile(r"\b(telemetry|setpoint|info)(?:\s+frame)?\s+(?:is\s+|\()(\d+)\s+bytes\b", re.I),
+]
+
+
+def test_frame_sizes_quoted_in_the_docs_are_the_wire_sizes():
+    """Found false once: hil/README.md gave telemetry as 37 bytes and a setpoint as 20, while both go
+    out as 38 and 21 with their two 0x00 delimiters (body + 1 COBS byte + 2 delimiters)."""
+    from hil.protocol import FRAME_SIZES, MsgType
+
+    wire = {name: FRAME_SIZES[MsgType[name.upper()]] + 3 for name in ("telemetry", "setpoint", "info")}
+    quoted = []
+    for doc in DOCS:
+        text = doc.read_text()
+        for pattern in FRAME_BYTES:
+            for m in pattern.finditer(text):
+                a, b = m.groups()
+                name, size = (b, a) if a.isdigit() else (a, b)
+                quoted.append((doc.relative_to(ROOT), m.group(0), name.lower(), int(size)))
+    assert quoted, "no doc quotes a frame size any more: this test checks nothing (update FRAME_BYTES)"
+    wrong = [(doc, phrase) for doc, phrase, name, size in quoted if size != wire[name]]
+    assert not wrong, f"frames on the wire, delimiters included: {wire} bytes; the docs quote {wrong}"
