@@ -1,0 +1,141 @@
+"""The rules of docs/hil-protocol.md that an independent host found unwritten or unchecked (issue 19),
+checked against both devices the same way: the firmware's state machine (hil/firmware/device.c,
+compiled for the host) and the virtual bench's (hil/virtual_bench/device.py). Each test runs once
+per device with the same script, so the two stand-ins cannot drift apart on these rules.
+
+Frames go in as wire bytes through each device's own decoder (the C one, hil.protocol.Decoder)
+and replies are read back with the Python decoder, as a host reads them."""
+
+from __future__ import annotations
+
+import logging
+import random
+
+import pytest
+from firmware_c import call_bytes, compile_shim
+
+from hil.protocol import Decoder, Error, ErrorCode, Hello, Mode, ModeCommand, Setpoint, Status, Telemetry, encode
+from hil.virtual_bench.device import Device
+
+TICK = 2000  # us
+SERVO_BITS = Status.SPEED_VALID | Status.LOAD_VALID | Status.SERVO_TIMEOUT | Status.SERVO_RANGE
+
+
+@pytest.fixture(scope="module")
+def so(tmp_path_factory):
+    return compile_shim(tmp_path_factory.mktemp("rules"))
+
+
+class CDev:
+    """device.c behind tests/c/firmware_shim.c: the firmware's decoder and state machine."""
+
+    def __init__(self, so) -> None:
+        self.so = so
+        self.h = so.shim_new(0xC0FFEE, 0, 5, 1000)
+        self.dec = Decoder()
+
+    def feed(self, wire: bytes, now_us: int) -> list:
+        return self.dec.feed(call_bytes(self.so.shim_feed, self.h, wire, len(wire), now_us, 0))
+
+    def tick(self, now_us: int, servo_bad: bool = False) -> Telemetry:
+        # servo_bad: a tick whose servo reading sets a per-tick bit (no answer: SERVO_TIMEOUT)
+        (t,) = self.dec.feed(call_bytes(self.so.shim_tick, self.h, now_us, 0, 0 if servo_bad else 1, 512, 0, 0, 0))
+        return t
+
+    def close(self) -> None:
+        self.so.shim_free(self.h)
+
+
+class PyDev:
+    """The virtual bench's Device, fed as its main loop feeds it (hil/virtual_bench/bench.py)."""
+
+    def __init__(self) -> None:
+        logging.getLogger("virtual_bench").setLevel(logging.WARNING)
+        # 1 s less half a microsecond: Python's float tick times land 1e-16 either side of 1 s
+        self.dev = Device(0.0, 0.002, 4096, 5, 1.0 - 0.5e-6, 1, random.Random(0))
+        self.rx = Decoder()
+        self.dec = Decoder()
+
+    def feed(self, wire: bytes, now_us: int) -> list:
+        now = now_us * 1e-6
+        version_rejects = self.rx.rejected["version"]
+        out = []
+        for msg in self.rx.feed(wire):
+            out += self.dev.handle(msg, now)
+        if self.rx.rejected["version"] > version_rejects:
+            out.append(self.dev.version_mismatch(self.rx.last_foreign_version or 0, now))
+        return self.dec.feed(b"".join(encode(m) for m in out))
+
+    def tick(self, now_us: int, servo_bad: bool = False) -> Telemetry:
+        # servo_bad: a tick whose servo reading sets a per-tick bit (out of range: SERVO_RANGE)
+        now = now_us * 1e-6
+        self.dev.check_watchdog(now)
+        (t,) = self.dec.feed(encode(self.dev.telemetry(now, 0, 0x0FFF if servo_bad else 512, 0, 0, servo_bad)))
+        return t
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.fixture(params=["firmware", "virtual_bench"])
+def dev(request, so):
+    d = CDev(so) if request.param == "firmware" else PyDev()
+    d.seq = 0
+    yield d
+    d.close()
+
+
+def send(d, msg, now_us: int) -> list:
+    msg.seq, d.seq = d.seq, d.seq + 1
+    return d.feed(encode(msg), now_us)
+
+
+def safe_at(d, now_us: int) -> None:
+    send(d, ModeCommand(mode=Mode.SAFE), now_us)
+
+
+def torque_off_tick(d, first_k: int, last_k: int) -> int | None:
+    """The first tick in first_k..last_k whose telemetry shows the torque off."""
+    for k in range(first_k, last_k + 1):
+        if not d.tick(k * TICK).status & Status.TORQUE_ENABLED:
+            return k
+    return None
+
+
+# ---------------------------------------------------------------- the SAFE -> TORQUE_OFF timer
+@pytest.mark.parametrize("frame", ["refused setpoint", "hello", "host error", "refused mode"])
+def test_every_valid_host_frame_restarts_the_torque_off_timer(dev, frame):
+    """A valid host frame is one the decoder accepts, whatever the device then does with it."""
+    safe_at(dev, 0)
+    msg = {"refused setpoint": Setpoint(goal_position=600), "hello": Hello(),
+           "host error": Error(code=ErrorCode.BAD_ARGUMENT), "refused mode": ModeCommand(mode=9)}[frame]
+    for k in range(1, 250):  # 0.5 s in SAFE
+        dev.tick(k * TICK)
+    send(dev, msg, 250 * TICK + 300)
+    assert torque_off_tick(dev, 250, 750) is None  # 1 s after SAFE (tick 500): still on
+    assert torque_off_tick(dev, 751, 1200) == 751  # the first tick at or after 1 s from the frame's arrival
+
+
+@pytest.mark.parametrize("damage", ["crc", "version", "type", "length"])
+def test_frames_the_decoder_rejects_do_not_restart_the_torque_off_timer(dev, damage):
+    safe_at(dev, 0)
+    for k in range(1, 250):
+        dev.tick(k * TICK)
+    msg = Setpoint(goal_position=600, seq=dev.seq, version=2 if damage == "version" else 1)
+    wire = bytearray(encode(msg))
+    if damage == "crc":
+        wire[5] ^= 0x04
+    elif damage in ("type", "length"):
+        from cobs import cobs
+
+        from hil.protocol import crc32
+
+        body = bytearray(cobs.decode(bytes(wire[1:-1])))
+        if damage == "type":
+            body[1] = 0x7F  # no such type
+        else:
+            body = body[:-5] + body[-4:]  # a byte short of a SETPOINT
+        body[-4:] = crc32(bytes(body[:-4])).to_bytes(4, "little")
+        wire = bytearray(b"\x00" + cobs.encode(bytes(body)) + b"\x00")
+    dev.feed(bytes(wire), 250 * TICK + 300)
+    assert torque_off_tick(dev, 250, 1200) == 500  # 1 s after SAFE, as if nothing came
