@@ -139,3 +139,15 @@ def test_frames_the_decoder_rejects_do_not_restart_the_torque_off_timer(dev, dam
         wire = bytearray(b"\x00" + cobs.encode(bytes(body)) + b"\x00")
     dev.feed(bytes(wire), 250 * TICK + 300)
     assert torque_off_tick(dev, 250, 1200) == 500  # 1 s after SAFE, as if nothing came
+
+
+# ---------------------------------------------------------------- NOT_ARMED's detail
+def test_not_armed_detail_is_the_state_bits_without_the_servo_reading_bits(dev):
+    send(dev, ModeCommand(mode=Mode.SET_ENCODER_ZERO), 10)
+    safe_at(dev, 20)
+    t = dev.tick(TICK, servo_bad=True)
+    assert t.status & SERVO_BITS & ~(Status.SPEED_VALID | Status.LOAD_VALID)  # that tick's reading was bad
+    (err,) = send(dev, Setpoint(goal_position=600), TICK + 100)
+    assert err.code == ErrorCode.NOT_ARMED
+    assert err.detail == Status.SAFE | Status.TORQUE_ENABLED | Status.ENCODER_ZEROED
+    assert err.detail == t.status & ~SERVO_BITS
