@@ -151,3 +151,18 @@ def test_not_armed_detail_is_the_state_bits_without_the_servo_reading_bits(dev):
     assert err.code == ErrorCode.NOT_ARMED
     assert err.detail == Status.SAFE | Status.TORQUE_ENABLED | Status.ENCODER_ZEROED
     assert err.detail == t.status & ~SERVO_BITS
+
+
+# ---------------------------------------------------------------- an ERROR from the host
+def test_a_host_error_is_never_answered_and_changes_nothing(dev):
+    send(dev, ModeCommand(mode=Mode.ARM), 10)
+    send(dev, Setpoint(goal_position=600), 20)
+    before = dev.tick(TICK)
+    assert send(dev, Error(code=ErrorCode.BAD_ARGUMENT, ref_type=0x10, ref_seq=before.seq, detail=7), TICK + 100) == []
+    after = dev.tick(2 * TICK)
+    assert (after.status, after.goal_position, after.last_cmd_seq) == (before.status, before.goal_position, before.last_cmd_seq)
+    # nor is it a command: the watchdog runs from the last setpoint
+    send(dev, Error(code=ErrorCode.NOT_ARMED), 4 * TICK + 100)
+    for k in range(3, 6):
+        assert dev.tick(k * TICK).status & Status.ARMED
+    assert dev.tick(6 * TICK).status & Status.WATCHDOG  # more than 5 periods after the setpoint at 20 us
