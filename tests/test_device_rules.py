@@ -63,7 +63,7 @@ class PyDev:
         for msg in self.rx.feed(wire):
             out += self.dev.handle(msg, now)
         if self.rx.rejected["version"] > version_rejects:
-            out.append(self.dev.version_mismatch(self.rx.last_foreign_version or 0, now))
+            out.append(self.dev.version_mismatch(self.rx.last_foreign_type or 0, self.rx.last_foreign_seq or 0, now))
         return self.dec.feed(b"".join(encode(m) for m in out))
 
     def tick(self, now_us: int, servo_bad: bool = False) -> Telemetry:
@@ -166,3 +166,12 @@ def test_a_host_error_is_never_answered_and_changes_nothing(dev):
     for k in range(3, 6):
         assert dev.tick(k * TICK).status & Status.ARMED
     assert dev.tick(6 * TICK).status & Status.WATCHDOG  # more than 5 periods after the setpoint at 20 us
+
+
+# ---------------------------------------------------------------- VERSION_MISMATCH's reference
+@pytest.mark.parametrize("msg", [Hello(seq=99), ModeCommand(mode=Mode.ARM, seq=0xBEEF)])
+def test_version_mismatch_names_the_refused_frames_type_and_seq(dev, msg):
+    msg.version = 2
+    (err,) = dev.feed(encode(msg), 100)
+    assert (err.code, err.detail, err.ref_type, err.ref_seq) == (ErrorCode.VERSION_MISMATCH, 1, int(msg.TYPE), msg.seq)
+    assert not dev.tick(TICK).status & Status.ARMED  # and it was not applied

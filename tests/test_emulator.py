@@ -108,6 +108,7 @@ def test_handshake_version_and_telemetry_every_tick(emulator):
     c.serial.write(encode(Hello(version=PROTOCOL_VERSION + 1, seq=99)))
     _, err = c.wait_for(lambda m: isinstance(m, Error), 0.5)
     assert err.code == ErrorCode.VERSION_MISMATCH and err.detail == PROTOCOL_VERSION
+    assert (err.ref_type, err.ref_seq) == (Hello.TYPE, 99)  # the refused frame's, read from its header
     c.wait_for(lambda m: isinstance(m, Telemetry) and m.tick >= 60, 2.0)  # the bar has been lifted by then
     tels = [c.telemetry(0.5)[1] for _ in range(400)]
     c.close()

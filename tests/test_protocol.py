@@ -82,8 +82,9 @@ def test_byte_by_byte_feeding_and_resync_after_garbage():
 
 def test_version_mismatch_is_counted_and_named():
     d = Decoder()
-    assert d.feed(encode(Hello(version=PROTOCOL_VERSION + 1))) == []
+    assert d.feed(encode(Hello(version=PROTOCOL_VERSION + 1, seq=0x1234))) == []
     assert d.rejected["version"] == 1 and d.last_foreign_version == PROTOCOL_VERSION + 1
+    assert (d.last_foreign_type, d.last_foreign_seq) == (Hello.TYPE, 0x1234)  # for VERSION_MISMATCH's reference
 
 
 def test_out_of_range_field_is_an_error_not_a_wrap():

@@ -115,6 +115,6 @@ def test_fuzzed_stream_same_frames_and_counts(harness):
     assert [astuple(f) for f in c_frames] == [astuple(f) for f in py_frames]
     s = [int(x) for x in lines[-1].split()[1:]]
     assert s == [py.frames_ok, *(py.rejected[r] for r in ("length", "cobs", "crc", "version", "type")),
-                 py.bytes_discarded, py.last_foreign_version or 0]
+                 py.bytes_discarded, py.last_foreign_version or 0, py.last_foreign_type or 0, py.last_foreign_seq or 0]
     assert py.frames_ok >= 100_000 // len(kinds) * 0.9  # the valid ones, less those eaten by flipped delimiters
     assert py.rejected["version"] > 0 and py.rejected["crc"] > 0 and py.rejected["cobs"] > 0

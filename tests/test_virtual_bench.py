@@ -22,12 +22,14 @@ from hil.protocol import (
     Ack,
     Error,
     ErrorCode,
+    Hello,
     Info,
     Mode,
     ModeCommand,
     Setpoint,
     Status,
     Telemetry,
+    encode,
     rad_to_encoder_counts,
 )
 from hil.virtual_bench import spawn
@@ -311,6 +313,16 @@ def test_version_mismatch_is_refused_at_handshake(bench_factory):
     assert c.decoder.frames_ok == 0 and c.decoder.rejected["version"] > 0
     time.sleep(0.05)
     assert "VERSION_MISMATCH" in b.log_text()
+
+
+def test_a_host_frame_of_another_version_is_answered_naming_it(bench_factory):
+    b = bench_factory()
+    c = BenchClient(b.path)
+    c.handshake()
+    c.serial.write(encode(Hello(version=PROTOCOL_VERSION + 1, seq=99)))
+    _, err = c.wait_for(lambda m: isinstance(m, Error), 0.5)
+    assert (err.code, err.detail, err.ref_type, err.ref_seq) == (ErrorCode.VERSION_MISMATCH, PROTOCOL_VERSION, Hello.TYPE, 99)
+    c.close()
 
 
 def test_bad_options_are_named():

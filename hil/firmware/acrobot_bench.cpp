@@ -422,7 +422,7 @@ static void on_host_byte(uint8_t b)
     if (hp_decoder_feed(&decoder, b, &in)) {
         if (dev_handle(&dev, &in, clock_us(), enc_read(), &reply)) send(&reply);
     } else if (decoder.stats.rej_version != version_rejects) {
-        dev_version_mismatch(&dev, clock_us(), &reply);
+        dev_version_mismatch(&dev, clock_us(), decoder.last_foreign_type, decoder.last_foreign_seq, &reply);
         send(&reply);
     }
 }

@@ -178,9 +178,11 @@ int dev_handle(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encode
     }
 }
 
-void dev_version_mismatch(dev_t *d, uint32_t now_us, hp_msg_t *out)
+void dev_version_mismatch(dev_t *d, uint32_t now_us, uint8_t ref_type, uint16_t ref_seq, hp_msg_t *out)
 {
     error(d, out, now_us, HP_ERR_VERSION_MISMATCH, 0, d->cfg.version);
+    out->u.error.ref_type = ref_type;
+    out->u.error.ref_seq = ref_seq;
 }
 
 void dev_check_watchdog(dev_t *d, uint32_t at_us)

@@ -63,8 +63,9 @@ void dev_info(dev_t *d, uint32_t now_us, hp_msg_t *out);
  * *reply holds a frame to send. */
 int dev_handle(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encoder, hp_msg_t *reply);
 
-/* The ERROR answering a frame of another protocol version (the decoder's rej_version). */
-void dev_version_mismatch(dev_t *d, uint32_t now_us, hp_msg_t *out);
+/* The ERROR answering a frame of another protocol version (the decoder's rej_version): ref_type and
+ * ref_seq are that frame's (the decoder's last_foreign_type / last_foreign_seq). */
+void dev_version_mismatch(dev_t *d, uint32_t now_us, uint8_t ref_type, uint16_t ref_seq, hp_msg_t *out);
 
 /* The tick's two calls take its sample instant at_us, the Timer1 match at which the glue latched
  * raw_encoder (in the timer's interrupt), not the time the loop got to serve it: the telemetry

@@ -260,6 +260,8 @@ static HP_NOINLINE int finish(hp_decoder_t *d, hp_msg_t *out)
     }
     if (body[0] != d->version) {
         d->last_foreign_version = body[0];
+        d->last_foreign_type = body[1];
+        d->last_foreign_seq = get16(body + 2);
         d->stats.rej_version++; d->stats.bytes_discarded += n; return 0;
     }
     size = hp_payload_size(body[1]);

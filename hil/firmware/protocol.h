@@ -104,6 +104,8 @@ typedef struct {
     uint8_t overflow;
     uint8_t version;              /* the version this side speaks */
     uint8_t last_foreign_version; /* of the last CRC-valid frame of another version, 0 if none */
+    uint8_t last_foreign_type;    /* that frame's bytes 1 and 2-3, read as this version's header */
+    uint16_t last_foreign_seq;    /* (type and seq), for ERROR VERSION_MISMATCH's ref_type / ref_seq */
     hp_stats_t stats;
 } hp_decoder_t;
 

@@ -32,6 +32,9 @@ class Decoder:
         self.rejected: Counter[str] = Counter({r: 0 for r in REJECT_REASONS})
         self.bytes_discarded = 0
         self.last_foreign_version: int | None = None  # of a CRC-valid frame: what the peer speaks
+        # that frame's bytes 1 and 2-3 read as this version's header: ERROR VERSION_MISMATCH's ref_type, ref_seq
+        self.last_foreign_type: int | None = None
+        self.last_foreign_seq: int | None = None
 
     @property
     def rejected_total(self) -> int:
@@ -86,7 +89,7 @@ class Decoder:
             return None
         version, mtype, seq, timestamp = HEADER.unpack_from(body)
         if version != self.version:
-            self.last_foreign_version = version
+            self.last_foreign_version, self.last_foreign_type, self.last_foreign_seq = version, mtype, seq
             self._reject("version", len(encoded))
             return None
         cls = MESSAGE_CLASSES.get(mtype)

@@ -95,7 +95,8 @@ class VirtualBench:
         if self.decoder.rejected["version"] > rejected_version:
             log.info("VERSION_MISMATCH: host frame of version %s, device speaks %d",
                      self.decoder.last_foreign_version, self.device.version)
-            self._send(self.device.version_mismatch(self.decoder.last_foreign_version or 0, now), now)
+            d = self.decoder
+            self._send(self.device.version_mismatch(d.last_foreign_type or 0, d.last_foreign_seq or 0, now), now)
 
     # ------------------------------------------------------------------ one tick
     def _goals(self, t0: float) -> list[float]:

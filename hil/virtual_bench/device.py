@@ -120,8 +120,10 @@ class Device:
             return []
         return [self.stamp(Error(code=ErrorCode.BAD_ARGUMENT, ref_type=msg.TYPE, ref_seq=msg.seq, detail=msg.TYPE), now)]
 
-    def version_mismatch(self, their_version: int, now: float) -> Message:
-        return self.stamp(Error(code=ErrorCode.VERSION_MISMATCH, detail=self.version), now)
+    def version_mismatch(self, ref_type: int, ref_seq: int, now: float) -> Message:
+        """The ERROR answering a frame of another version: ref_type / ref_seq are that frame's
+        (the decoder's ``last_foreign_type`` / ``last_foreign_seq``), detail this device's version."""
+        return self.stamp(Error(code=ErrorCode.VERSION_MISMATCH, ref_type=ref_type, ref_seq=ref_seq, detail=self.version), now)
 
     def _set_goal(self, goal: int, now: float) -> None:
         if goal != self.goal:

@@ -42,7 +42,7 @@ size_t shim_feed(void *p, const uint8_t *wire, size_t n, uint32_t now_us, int32_
         if (hp_decoder_feed(&s->dec, wire[i], &in)) {
             if (dev_handle(&s->dev, &in, now_us, raw, &reply)) at = put(&reply, out, cap, at);
         } else if (s->dec.stats.rej_version != vrej) {
-            dev_version_mismatch(&s->dev, now_us, &reply);
+            dev_version_mismatch(&s->dev, now_us, s->dec.last_foreign_type, s->dec.last_foreign_seq, &reply);
             at = put(&reply, out, cap, at);
         }
     }

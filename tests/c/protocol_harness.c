@@ -3,7 +3,7 @@
  *   E <version> <type> <seq> <timestamp> <payload fields...>   -> hex of the wire bytes
  *   D <hex bytes>        -> feeds them to the decoder; one "F <version> <type> <seq> <ts> <fields...>"
  *                           line per decoded frame, then "."
- *   S                    -> "S ok length cobs crc version type bytes_discarded last_foreign_version"
+ *   S                    -> "S ok length cobs crc version type bytes_discarded last_foreign_version last_foreign_type last_foreign_seq"
  * Payload fields are in the order of hil/protocol/messages.py's dataclasses. */
 #include <stdio.h>
 #include <stdlib.h>
@@ -111,11 +111,11 @@ int main(void)
             }
             printf(".\n");
         } else if (c == 'S') {
-            printf("S %lu %lu %lu %lu %lu %lu %lu %u\n", (unsigned long)dec.stats.frames_ok,
+            printf("S %lu %lu %lu %lu %lu %lu %lu %u %u %u\n", (unsigned long)dec.stats.frames_ok,
                    (unsigned long)dec.stats.rej_length, (unsigned long)dec.stats.rej_cobs,
                    (unsigned long)dec.stats.rej_crc, (unsigned long)dec.stats.rej_version,
                    (unsigned long)dec.stats.rej_type, (unsigned long)dec.stats.bytes_discarded,
-                   dec.last_foreign_version);
+                   dec.last_foreign_version, dec.last_foreign_type, dec.last_foreign_seq);
         } else {
             continue;
         }
