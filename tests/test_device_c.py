@@ -126,6 +126,7 @@ def test_a_tick_served_late_reports_the_sample_of_its_timer_match(dev):
     serves the tick when its loop gets to it. A setpoint decoded in between belongs to the next
     tick: telemetry k carries the match's instant and count and the setpoint before, and the
     watchdog does not read the later setpoint as a negative (wrapped, huge) age."""
+    dev.tick(0)  # telemetry 0, which the setpoints answer (one answering a tick not sent yet is refused)
     dev.send(ModeCommand(mode=Mode.ARM), 0)
     dev.send(Setpoint(goal_position=600), 1000)  # seq 1
     t = dev.tick(2000, raw=4)
@@ -186,7 +187,9 @@ def test_agrees_with_the_virtual_bench_device(so):
                 at = t_us - TICK + rng.randrange(1, TICK - 1)  # between ticks, never on a boundary
                 r = rng.random()
                 if r < 0.85:
-                    msg = Setpoint(goal_position=rng.randrange(100, 950))
+                    # mostly the last tick sent (k - 2), sometimes an older one or one not sent yet
+                    answers = max(0, k - 2 + rng.choice([-3, 0, 0, 0, 0, 1]))
+                    msg = Setpoint(goal_position=rng.randrange(100, 950), answers_tick=answers)
                 elif r < 0.97:
                     msg = ModeCommand(mode=rng.choice([Mode.ARM, Mode.ARM, Mode.SAFE, Mode.TORQUE_OFF, Mode.SET_ENCODER_ZERO]))
                 else:

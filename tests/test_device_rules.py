@@ -175,3 +175,28 @@ def test_version_mismatch_names_the_refused_frames_type_and_seq(dev, msg):
     (err,) = dev.feed(encode(msg), 100)
     assert (err.code, err.detail, err.ref_type, err.ref_seq) == (ErrorCode.VERSION_MISMATCH, 1, int(msg.TYPE), msg.seq)
     assert not dev.tick(TICK).status & Status.ARMED  # and it was not applied
+
+
+# ---------------------------------------------------------------- SETPOINT's answers_tick
+def test_a_setpoint_answering_a_tick_not_sent_yet_is_refused(dev):
+    send(dev, ModeCommand(mode=Mode.ARM), 10)
+    t = dev.tick(TICK)  # tick 0 sent: the next is 1
+    (err,) = send(dev, Setpoint(goal_position=600, answers_tick=t.tick + 1), TICK + 100)
+    assert (err.code, err.detail, err.ref_type) == (ErrorCode.BAD_ARGUMENT, t.tick + 1, int(Setpoint.TYPE))
+    far = send(dev, Setpoint(goal_position=600, answers_tick=0xFFFF_FFF0), TICK + 200)  # 2^31 ahead or more: the past
+    assert far == []
+    t = dev.tick(2 * TICK)
+    assert (t.goal_position, t.last_cmd_seq) == (600, dev.seq - 1)  # the second, not the first
+    (err,) = send(dev, Setpoint(goal_position=700, answers_tick=0x7FFF_FFFF), 2 * TICK + 100)  # ahead by 2^31 - 2
+    assert err.code == ErrorCode.BAD_ARGUMENT and err.detail == 0x7FFF_FFFF
+    assert send(dev, Setpoint(goal_position=650, answers_tick=0), 2 * TICK + 200) == []  # an old tick: applied
+    assert dev.tick(3 * TICK).goal_position == 650
+
+
+def test_a_refused_answers_tick_is_no_command_for_the_watchdog(dev):
+    send(dev, ModeCommand(mode=Mode.ARM), 10)
+    for k in range(1, 6):
+        t = dev.tick(k * TICK)
+        assert t.status & Status.ARMED
+        assert send(dev, Setpoint(goal_position=600, answers_tick=t.tick + 5), k * TICK + 100)[0].code == ErrorCode.BAD_ARGUMENT
+    assert dev.tick(6 * TICK).status & Status.WATCHDOG  # more than 5 periods since ARM at 10 us

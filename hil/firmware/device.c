@@ -157,6 +157,10 @@ int dev_handle(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encode
             error(d, reply, now_us, HP_ERR_NOT_ARMED, in, dev_status(d));
             return 1;
         }
+        if ((int32_t)(in->u.setpoint.answers_tick - d->tick) >= 0) { /* a tick not sent yet */
+            error(d, reply, now_us, HP_ERR_BAD_ARGUMENT, in, (int32_t)in->u.setpoint.answers_tick);
+            return 1;
+        }
         if (goal < DEV_SERVO_MIN) goal = DEV_SERVO_MIN;
         if (goal > DEV_SERVO_MAX) goal = DEV_SERVO_MAX;
         d->goal_clamped = goal != want;

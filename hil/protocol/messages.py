@@ -58,7 +58,7 @@ class ErrorCode(enum.IntEnum):
     VERSION_MISMATCH = 1  # detail: the sender's own protocol version
     NOT_ARMED = 2  # a SETPOINT while not armed; detail: the state bits (0-3, 8, 9), never the servo bits 4-7
     BAD_STATE = 3  # a MODE not allowed now (e.g. SET_ENCODER_ZERO while armed); detail: the mode
-    BAD_ARGUMENT = 4  # unknown mode; detail: the value
+    BAD_ARGUMENT = 4  # unknown mode, a type the device does not take, a SETPOINT answering a future tick; detail: the value
     SERVO_FAULT = 5  # detail: servo error bits
 
 

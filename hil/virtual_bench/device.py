@@ -104,6 +104,9 @@ class Device:
             if not self.armed:
                 refused = Error(code=ErrorCode.NOT_ARMED, ref_type=msg.TYPE, ref_seq=msg.seq, detail=self.status())
                 return [self.stamp(refused, now)]
+            if (msg.answers_tick - self.tick) & 0xFFFFFFFF < 0x80000000:  # a tick not sent yet (wrap-safe)
+                detail = msg.answers_tick - (1 << 32) if msg.answers_tick >= 1 << 31 else msg.answers_tick  # as int32
+                return [self.stamp(Error(code=ErrorCode.BAD_ARGUMENT, ref_type=msg.TYPE, ref_seq=msg.seq, detail=detail), now)]
             goal = max(SERVO_MIN, min(SERVO_MAX, msg.goal_position))
             self.goal_clamped = goal != msg.goal_position
             self._set_goal(goal, now)
