@@ -107,3 +107,26 @@ def build_emulated(what: str) -> Path:
     elf = build_firmware().elf
     build_emulator()
     return elf
+
+
+def refusals_per_tick(client, rounds: int, per_tick: int) -> list[int]:
+    """A device in SAFE sent ``per_tick`` setpoints after each of ``rounds`` telemetries: the number
+    of ERROR answers the host read after each telemetry (before the next), in order. The device
+    answers at most one refused setpoint a tick (docs/hil-protocol.md, SETPOINT)."""
+    from hil.protocol import Error, ErrorCode, Setpoint, Telemetry
+
+    counts: list[int] = []
+
+    def note(_t, m) -> None:
+        if isinstance(m, Telemetry):
+            counts.append(0)
+        elif isinstance(m, Error) and m.code == ErrorCode.NOT_ARMED and counts:
+            counts[-1] += 1
+
+    for _ in range(rounds):
+        _, tel = client.wait_for(lambda m: isinstance(m, Telemetry), 0.5, other=note)
+        counts.append(0)
+        for _ in range(per_tick):
+            client.send(Setpoint(goal_position=600, answers_tick=tel.tick))
+    client.first(lambda m: False, 0.05, other=note)  # the answers to the last round
+    return counts

@@ -200,3 +200,21 @@ def test_a_refused_answers_tick_is_no_command_for_the_watchdog(dev):
         assert t.status & Status.ARMED
         assert send(dev, Setpoint(goal_position=600, answers_tick=t.tick + 5), k * TICK + 100)[0].code == ErrorCode.BAD_ARGUMENT
     assert dev.tick(6 * TICK).status & Status.WATCHDOG  # more than 5 periods since ARM at 10 us
+
+
+# ---------------------------------------------------------------- refusals answered once a tick
+def test_at_most_one_refused_setpoint_is_answered_per_tick(dev):
+    safe_at(dev, 10)
+    answered = []
+    for k in range(1, 6):
+        t = dev.tick(k * TICK)
+        replies = [send(dev, Setpoint(goal_position=600, answers_tick=t.tick), k * TICK + 100 * i) for i in range(1, 4)]
+        answered.append([len(r) for r in replies])
+    assert answered == [[1, 0, 0]] * 5  # the first after each telemetry
+    send(dev, ModeCommand(mode=Mode.ARM), 6 * TICK)
+    t = dev.tick(7 * TICK)  # NOT_ARMED and BAD_ARGUMENT share the one answer a tick
+    (err,) = send(dev, Setpoint(goal_position=600, answers_tick=t.tick + 1), 7 * TICK + 100)
+    assert err.code == ErrorCode.BAD_ARGUMENT
+    assert send(dev, Setpoint(goal_position=600, answers_tick=t.tick + 2), 7 * TICK + 200) == []
+    assert send(dev, Setpoint(goal_position=610, answers_tick=t.tick), 7 * TICK + 300) == []  # accepted: no answer anyway
+    assert dev.tick(8 * TICK).goal_position == 610

@@ -35,6 +35,7 @@ from hil.protocol import (
     rad_to_encoder_counts,
 )
 from hil.stand_in import last_stats
+from tests.hil_support import refusals_per_tick
 
 pytestmark = pytest.mark.realtime
 
@@ -191,6 +192,22 @@ def test_watchdog_legs_straight_then_torque_off_then_arm_recovers(emulator):
     assert ev[-1][1:] == ("Torque Enable", 1)
     s = stats(log)
     assert s["servo"]["bus_contention"] == 0 and s["servo"]["tx_into_receive"] == 0, [l for l in log.splitlines() if "BUS" in l]
+
+
+def test_refused_setpoints_are_answered_once_a_tick(emulator):
+    """In SAFE, 376 of 500 setpoints were answered by NOT_ARMED here, all of them on the virtual
+    bench (issue 19): now one a tick on both, and every one when the host sends one a tick."""
+    c = BenchClient(emulator().path)
+    c.handshake(timeout=3.0)
+    assert isinstance(c.mode(Mode.SAFE), Ack)
+    one = refusals_per_tick(c, 200, 1)
+    three = refusals_per_tick(c, 200, 3)
+    c.close()
+    # one setpoint a tick: each answered (a host that woke late and answered two telemetries in one of
+    # the device's ticks has the second refused without an answer: a few per cent at most)
+    assert max(one) <= 1 and sum(one) >= 0.95 * 200, one
+    # three a tick: one answer a tick, the first
+    assert max(three) <= 1 and sum(three) >= 0.95 * 200, three
 
 
 def test_corrupt_frames_are_rejected_by_the_firmware_decoder(emulator):

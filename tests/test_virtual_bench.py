@@ -33,6 +33,7 @@ from hil.protocol import (
     rad_to_encoder_counts,
 )
 from hil.virtual_bench import spawn
+from tests.hil_support import refusals_per_tick
 from tests.realtime import realtime
 
 pytestmark = pytest.mark.realtime
@@ -323,6 +324,21 @@ def test_a_host_frame_of_another_version_is_answered_naming_it(bench_factory):
     _, err = c.wait_for(lambda m: isinstance(m, Error), 0.5)
     assert (err.code, err.detail, err.ref_type, err.ref_seq) == (ErrorCode.VERSION_MISMATCH, PROTOCOL_VERSION, Hello.TYPE, 99)
     c.close()
+
+
+def test_refused_setpoints_are_answered_once_a_tick(bench_factory):
+    """The rate limit, over the pty: as the firmware (tests/test_emulator.py), the same script."""
+    c = BenchClient(bench_factory().path)
+    c.handshake()
+    assert isinstance(c.mode(Mode.SAFE), Ack)
+    one = refusals_per_tick(c, 200, 1)
+    three = refusals_per_tick(c, 200, 3)
+    c.close()
+    # one setpoint a tick: each answered (a host that woke late and answered two telemetries in one of
+    # the device's ticks has the second refused without an answer: a few per cent at most)
+    assert max(one) <= 1 and sum(one) >= 0.95 * 200, one
+    # three a tick: one answer a tick, the first
+    assert max(three) <= 1 and sum(three) >= 0.95 * 200, three
 
 
 def test_bad_options_are_named():

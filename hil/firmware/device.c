@@ -147,20 +147,24 @@ static int mode(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encod
     return 1;
 }
 
+/* A refused SETPOINT: answered by ERROR only if none was since the last telemetry (one a tick). */
+static int refuse_setpoint(dev_t *d, const hp_msg_t *in, uint32_t now_us, uint8_t code, int32_t detail, hp_msg_t *reply)
+{
+    if (d->refusal_answered) return 0;
+    d->refusal_answered = 1;
+    error(d, reply, now_us, code, in, detail);
+    return 1;
+}
+
 int dev_handle(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encoder, hp_msg_t *reply)
 {
     d->last_host_frame_us = now_us;
     switch (in->type) {
     case HP_SETPOINT: {
         uint16_t want = in->u.setpoint.goal_position, goal = want;
-        if (!d->armed) {
-            error(d, reply, now_us, HP_ERR_NOT_ARMED, in, dev_status(d));
-            return 1;
-        }
-        if ((int32_t)(in->u.setpoint.answers_tick - d->tick) >= 0) { /* a tick not sent yet */
-            error(d, reply, now_us, HP_ERR_BAD_ARGUMENT, in, (int32_t)in->u.setpoint.answers_tick);
-            return 1;
-        }
+        if (!d->armed) return refuse_setpoint(d, in, now_us, HP_ERR_NOT_ARMED, dev_status(d), reply);
+        if ((int32_t)(in->u.setpoint.answers_tick - d->tick) >= 0) /* a tick not sent yet */
+            return refuse_setpoint(d, in, now_us, HP_ERR_BAD_ARGUMENT, (int32_t)in->u.setpoint.answers_tick, reply);
         if (goal < DEV_SERVO_MIN) goal = DEV_SERVO_MIN;
         if (goal > DEV_SERVO_MAX) goal = DEV_SERVO_MAX;
         d->goal_clamped = goal != want;
@@ -212,6 +216,7 @@ void dev_telemetry(dev_t *d, uint32_t at_us, int32_t raw_encoder, const dev_serv
     uint16_t seq = later ? d->prev_cmd_seq : d->last_cmd_seq;
     uint32_t age = since(at_us, later ? d->prev_cmd_us : d->last_cmd_us);
     stamp(d, out, HP_TELEMETRY, at_us);
+    d->refusal_answered = 0;
     if (servo->answered) status |= HP_ST_SPEED_VALID | HP_ST_LOAD_VALID;
     else status |= HP_ST_SERVO_TIMEOUT;
     if (servo->position > 1023u) status |= HP_ST_SERVO_RANGE;

@@ -47,6 +47,7 @@ typedef struct {
     uint32_t tick;
     uint8_t torque_on, armed, safe, watchdog, goal_clamped, encoder_zeroed, have_cmd, prev_have_cmd;
     uint8_t servo_dirty; /* DEV_DIRTY_* bits: what the servo must be told; the glue clears them */
+    uint8_t refusal_answered; /* a refused SETPOINT was answered since the last telemetry: others go unanswered */
     uint16_t goal;
     int32_t encoder_zero;
     uint16_t last_cmd_seq, prev_cmd_seq; /* prev_*: the command before the last (dev_telemetry) */

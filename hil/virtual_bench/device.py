@@ -60,6 +60,7 @@ class Device:
         self.last_host_frame = now
         self.safe_since = now
         self.goal_changes: list[tuple[float, int]] = []  # (arrival time, goal) within this tick
+        self.refusal_answered = False  # a refused SETPOINT was answered since the last telemetry: others are not
 
     # ------------------------------------------------------------------ frames out
     def stamp(self, msg: Message, now: float) -> Message:
@@ -94,6 +95,7 @@ class Device:
                         servo_speed=speed, servo_load=load, goal_position=self.goal, status=int(status), servo_error=0,
                         last_cmd_seq=self.last_cmd_seq, last_cmd_age_us=age)
         self.tick += 1
+        self.refusal_answered = False
         return self.stamp(msg, now)
 
     # ------------------------------------------------------------------ frames in
@@ -102,11 +104,10 @@ class Device:
         self.last_host_frame = now
         if isinstance(msg, Setpoint):
             if not self.armed:
-                refused = Error(code=ErrorCode.NOT_ARMED, ref_type=msg.TYPE, ref_seq=msg.seq, detail=self.status())
-                return [self.stamp(refused, now)]
+                return self._refuse(msg, ErrorCode.NOT_ARMED, self.status(), now)
             if (msg.answers_tick - self.tick) & 0xFFFFFFFF < 0x80000000:  # a tick not sent yet (wrap-safe)
                 detail = msg.answers_tick - (1 << 32) if msg.answers_tick >= 1 << 31 else msg.answers_tick  # as int32
-                return [self.stamp(Error(code=ErrorCode.BAD_ARGUMENT, ref_type=msg.TYPE, ref_seq=msg.seq, detail=detail), now)]
+                return self._refuse(msg, ErrorCode.BAD_ARGUMENT, detail, now)
             goal = max(SERVO_MIN, min(SERVO_MAX, msg.goal_position))
             self.goal_clamped = goal != msg.goal_position
             self._set_goal(goal, now)
@@ -122,6 +123,15 @@ class Device:
                      self.tick, msg.code, msg.ref_type, msg.ref_seq, msg.detail)
             return []
         return [self.stamp(Error(code=ErrorCode.BAD_ARGUMENT, ref_type=msg.TYPE, ref_seq=msg.seq, detail=msg.TYPE), now)]
+
+    def _refuse(self, msg: Setpoint, code: ErrorCode, detail: int, now: float) -> list[Message]:
+        """A refused SETPOINT, answered by ERROR only if none was since the last telemetry: an ERROR
+        is longer than the setpoint it answers, so a host sending faster than one a tick would make
+        the answers outgrow the line (and the firmware's CPU)."""
+        if self.refusal_answered:
+            return []
+        self.refusal_answered = True
+        return [self.stamp(Error(code=code, ref_type=msg.TYPE, ref_seq=msg.seq, detail=detail), now)]
 
     def version_mismatch(self, ref_type: int, ref_seq: int, now: float) -> Message:
         """The ERROR answering a frame of another version: ref_type / ref_seq are that frame's
