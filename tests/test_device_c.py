@@ -175,8 +175,7 @@ def test_agrees_with_the_virtual_bench_device(so):
         c = CDevice(so)
         # 1 s less half a microsecond: the C device counts whole microseconds, while Python's float
         # differences of tick times land 1e-16 either side of exactly 1 s (1.142 - 0.142 < 1.0)
-        py = Device(0.0, 0.002, 4096, 5, 1.0 - 0.5e-6, 1, random.Random(0))
-        py.boot_id = 0xC0FFEE
+        py = Device(0.0, 0.002, 4096, 5, 1.0 - 0.5e-6, 1, 0xC0FFEE)
         raw = 0
         silent_until = 0
         for k in range(1, 1500):

@@ -9,7 +9,6 @@ and replies are read back with the Python decoder, as a host reads them."""
 from __future__ import annotations
 
 import logging
-import random
 
 import pytest
 from firmware_c import call_bytes, compile_shim
@@ -52,7 +51,7 @@ class PyDev:
     def __init__(self) -> None:
         logging.getLogger("virtual_bench").setLevel(logging.WARNING)
         # 1 s less half a microsecond: Python's float tick times land 1e-16 either side of 1 s
-        self.dev = Device(0.0, 0.002, 4096, 5, 1.0 - 0.5e-6, 1, random.Random(0))
+        self.dev = Device(0.0, 0.002, 4096, 5, 1.0 - 0.5e-6, 1, 0xC0FFEE)
         self.rx = Decoder()
         self.dec = Decoder()
 

@@ -210,6 +210,17 @@ def test_refused_setpoints_are_answered_once_a_tick(emulator):
     assert max(three) <= 1 and sum(three) >= 0.95 * 200, three
 
 
+def test_every_fresh_emulator_boots_with_its_own_boot_id(emulator):
+    """The EEPROM's boot counter starts erased in each process; the firmware also hashes its
+    uninitialised SRAM, which the harness fills from /dev/urandom at power-up."""
+    ids = []
+    for _ in range(2):
+        c = BenchClient(emulator().path)
+        ids.append(c.handshake(timeout=3.0).boot_id)
+        c.close()
+    assert ids[0] != ids[1], ids
+
+
 def test_corrupt_frames_are_rejected_by_the_firmware_decoder(emulator):
     """Every host frame corrupted on the wire (one flipped bit, or a byte replaced): the firmware's
     C decoder accepts none; with a third corrupted, exactly the intact HELLOs are answered."""

@@ -341,6 +341,16 @@ def test_refused_setpoints_are_answered_once_a_tick(bench_factory):
     assert max(three) <= 1 and sum(three) >= 0.95 * 200, three
 
 
+def test_every_fresh_bench_boots_with_its_own_boot_id(bench_factory):
+    """boot_id is from the OS's entropy, not from --seed (the same seed, two processes)."""
+    ids = []
+    for _ in range(2):
+        c = BenchClient(bench_factory(seed=0).path)
+        ids.append(c.handshake().boot_id)
+        c.close()
+    assert ids[0] != ids[1], ids
+
+
 def test_bad_options_are_named():
     options = ["--drop", "2", "--period", "0.002", "--inner-step", "0.0007"]
     out = subprocess.run([sys.executable, "-m", "hil.virtual_bench", *options],

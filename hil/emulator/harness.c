@@ -960,6 +960,19 @@ static int parse_args(int argc, char **argv)
     return 0;
 }
 
+/* SRAM powers up holding what its cells settle to, not zeros as simavr leaves it: random bytes from
+ * /dev/urandom (not from --seed: the firmware's boot_id hashes uninitialised SRAM, and it must differ
+ * between fresh processes, as between boots of a board). The startup code initialises .data and
+ * .bss over it; .noinit and the stack keep it. */
+static void power_up_sram(void)
+{
+    uint32_t start = 0x200; /* RAMSTART of the ATmega2560: registers and I/O below */
+    FILE *f = fopen("/dev/urandom", "rb");
+    if (!f || fread(avr->data + start, 1, (size_t)avr->ramend + 1u - start, f) != (size_t)avr->ramend + 1u - start)
+        fprintf(stderr, "emulator: cannot read /dev/urandom (%s): SRAM starts zeroed, boot_id repeats between runs\n", strerror(errno));
+    if (f) fclose(f);
+}
+
 static void on_signal(int sig)
 {
     (void)sig;
@@ -996,6 +1009,7 @@ int main(int argc, char **argv)
     }
     avr_init(avr);
     avr_load_firmware(avr, &fw);
+    power_up_sram();
     fflush(stdout);
     dup2(saved_stdout, STDOUT_FILENO);
     close(saved_stdout);

@@ -35,6 +35,8 @@ static const uint8_t SERVO_RETURN_DELAY = 25;
 static const uint16_t SERVO_TIMEOUT_US = 600;  /* return delay 50 us + a 12-byte status at 500 kbps (240 us) + margin */
 static const uint16_t SERVO_BOOT_TIMEOUT_US = 900; /* before the Return Delay Time is set: a 7-byte status after up to 508 us */
 static const uint32_t BOOT_ID_EEPROM = 0;      /* a boot counter: every boot gets a new boot_id */
+/* Never written: what the SRAM held at power-up (or before a reset), mixed into boot_id */
+static uint8_t boot_noise[128] __attribute__((section(".noinit")));
 
 /* ------------------------------------------------------------------ encoder (INT4/INT5) */
 static volatile int32_t enc_count;
@@ -371,12 +373,17 @@ static void servo_setup(void)
 }
 
 /* ------------------------------------------------------------------ setup / loop */
+/* A boot counter in EEPROM (a new value at every boot of one board, spread over 32 bits by Knuth's
+ * multiplicative hash) mixed with the CRC-32 of uninitialised SRAM: the counter alone repeats when
+ * the EEPROM is erased (reflashing with EESAVE clear, and every fresh emulator process, whose EEPROM
+ * starts erased); SRAM's power-up content differs between boots and boards (the emulator fills it
+ * from /dev/urandom, hil/emulator/harness.c). */
 static uint32_t next_boot_id(void)
 {
     uint32_t n = eeprom_read_dword((uint32_t *)BOOT_ID_EEPROM);
     n = (n == 0xFFFFFFFFUL) ? 1u : n + 1u; /* an erased EEPROM reads all ones */
     eeprom_update_dword((uint32_t *)BOOT_ID_EEPROM, n);
-    return n * 2654435761UL; /* spread the counter over 32 bits (Knuth's multiplicative hash) */
+    return (n * 2654435761UL) ^ hp_crc32(boot_noise, sizeof boot_noise);
 }
 
 #ifndef HP_WATCHDOG_TICKS

@@ -30,7 +30,7 @@ from hil.protocol import (
 )
 
 from .config import BenchConfig
-from .device import Device
+from .device import Device, new_boot_id
 from .link import PtyLink
 from .pacing import Pacer, summary_us
 from .plant import BenchPhysics
@@ -64,7 +64,7 @@ class VirtualBench:
 
     def _boot(self, now: float) -> Device:
         c = self.cfg
-        dev = Device(now, c.period, c.encoder_cpr, c.watchdog_ticks, c.torque_off_delay, c.faults.version, self.rng)
+        dev = Device(now, c.period, c.encoder_cpr, c.watchdog_ticks, c.torque_off_delay, c.faults.version, new_boot_id())
         dev.last_raw_encoder = self._sensors(False)[0]  # the firmware reads the encoder from power-up
         log.info("BOOT boot_id=%08x protocol version %d", dev.boot_id, dev.version)
         return dev

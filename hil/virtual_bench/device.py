@@ -9,7 +9,7 @@ torque on; by command or by the watchdog) -> TORQUE_OFF (limp). ARM is accepted 
 from __future__ import annotations
 
 import logging
-import random
+import os
 
 from hil.protocol import (
     SERVO_CENTER,
@@ -34,16 +34,23 @@ FIRMWARE_VERSION = (0, 1, 0)
 SERVO_MODEL_RX24F = 24
 
 
+def new_boot_id() -> int:
+    """A boot's id from the OS's entropy, not from the bench's seeded generator: every fresh process
+    (and every reboot fault) must give a new one, as INFO's boot_id is how a host sees a reboot,
+    while ``--seed`` keeps the noise reproducible."""
+    return int.from_bytes(os.urandom(4), "little")
+
+
 class Device:
     def __init__(self, now: float, period: float, encoder_cpr: int, watchdog_ticks: int, torque_off_delay: float, version: int,
-                 rng: random.Random) -> None:
+                 boot_id: int) -> None:
         self.boot_time = now
         self.period = period
         self.encoder_cpr = encoder_cpr
         self.watchdog_ticks = watchdog_ticks
         self.torque_off_delay = torque_off_delay
         self.version = version
-        self.boot_id = rng.getrandbits(32)
+        self.boot_id = boot_id
         self.seq = 0
         self.tick = 0
         self.torque_on = False
