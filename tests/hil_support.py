@@ -109,13 +109,19 @@ def build_emulated(what: str) -> Path:
     return elf
 
 
-def refusals_per_tick(client, rounds: int, per_tick: int) -> list[int]:
+def refusals_per_tick(client, rounds: int, per_tick: int) -> tuple[list[int], int]:
     """A device in SAFE sent ``per_tick`` setpoints after each of ``rounds`` telemetries: the number
-    of ERROR answers the host read after each telemetry (before the next), in order. The device
-    answers at most one refused setpoint a tick (docs/hil-protocol.md, SETPOINT)."""
+    of ERROR answers after each telemetry on the wire (before the next one: the device sends its
+    answers between its telemetries), in the wire's order, and the number of rounds answered in
+    time (sent while no newer telemetry was waiting: a host that fell behind answers a backlog of
+    telemetries within one of the device's ticks, where only the first refusal is answered).
+    The device answers at most one refused setpoint a tick (docs/hil-protocol.md, SETPOINT)."""
+    import select
+
     from hil.protocol import Error, ErrorCode, Setpoint, Telemetry
 
     counts: list[int] = []
+    timely = 0
 
     def note(_t, m) -> None:
         if isinstance(m, Telemetry):
@@ -126,7 +132,9 @@ def refusals_per_tick(client, rounds: int, per_tick: int) -> list[int]:
     for _ in range(rounds):
         _, tel = client.wait_for(lambda m: isinstance(m, Telemetry), 0.5, other=note)
         counts.append(0)
+        newer = bool(client.pending) or bool(select.select([client.fd], [], [], 0)[0])
         for _ in range(per_tick):
             client.send(Setpoint(goal_position=600, answers_tick=tel.tick))
+        timely += not newer
     client.first(lambda m: False, 0.05, other=note)  # the answers to the last round
-    return counts
+    return counts, timely
