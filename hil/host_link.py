@@ -132,9 +132,15 @@ class HostLink:
 
     def handshake(self, timeout: float, retries: int = 4) -> Info:
         """HELLO -> INFO; a device speaking another protocol version is refused by name."""
+        sent: set[int] = set()
         for _ in range(retries):
-            self.send(Hello())
-            got = self.first(lambda m: isinstance(m, Info), timeout / retries)
+            hello = Hello()
+            self.send(hello)
+            sent.add(hello.seq)
+            # an INFO answering one of these HELLOs (a late answer to a retried one is as good), never
+            # the INFO a device sends unsolicited at boot (ref_type 0), which may come just after a HELLO
+            got = self.first(lambda m: isinstance(m, Info) and m.ref_type == Hello.TYPE and m.ref_seq in sent,
+                             timeout / retries)
             if got is not None:
                 return got[1]  # type: ignore[return-value]
             if self.decoder.last_foreign_version is not None:

@@ -10,7 +10,21 @@ import random
 import pytest
 from firmware_c import call_bytes, compile_shim
 
-from hil.protocol import Ack, Decoder, Error, ErrorCode, Hello, Info, Mode, ModeCommand, Setpoint, Status, Telemetry, encode
+from hil.protocol import (
+    PROTOCOL_VERSION,
+    Ack,
+    Decoder,
+    Error,
+    ErrorCode,
+    Hello,
+    Info,
+    Mode,
+    ModeCommand,
+    Setpoint,
+    Status,
+    Telemetry,
+    encode,
+)
 from hil.virtual_bench.device import Device
 
 TICK = 2000  # us
@@ -64,9 +78,9 @@ def test_hello_info_and_refusals(dev):
     assert dev.send(Error(code=ErrorCode.BAD_ARGUMENT), 350) == []  # a host ERROR is never answered
     (err,) = dev.send(Ack(acked_type=1), 360)  # a type the host must not send
     assert isinstance(err, Error) and err.code == ErrorCode.BAD_ARGUMENT and err.detail == int(Ack.TYPE)
-    wire = bytearray(encode(Hello(version=2)))
+    wire = bytearray(encode(Hello(version=PROTOCOL_VERSION + 1)))
     (err,) = dev.dec.feed(call_bytes(dev.so.shim_feed, dev.h, bytes(wire), len(wire), 400, 0))
-    assert isinstance(err, Error) and err.code == ErrorCode.VERSION_MISMATCH and err.detail == 1
+    assert isinstance(err, Error) and err.code == ErrorCode.VERSION_MISMATCH and err.detail == PROTOCOL_VERSION
     wire = bytearray(encode(ModeCommand(mode=Mode.ARM)))
     wire[5] ^= 0x04  # corrupted on the wire: the C decoder rejects it, nothing happens
     assert dev.dec.feed(call_bytes(dev.so.shim_feed, dev.h, bytes(wire), len(wire), 500, 0)) == []
@@ -175,7 +189,7 @@ def test_agrees_with_the_virtual_bench_device(so):
         c = CDevice(so)
         # 1 s less half a microsecond: the C device counts whole microseconds, while Python's float
         # differences of tick times land 1e-16 either side of exactly 1 s (1.142 - 0.142 < 1.0)
-        py = Device(0.0, 0.002, 4096, 5, 1.0 - 0.5e-6, 1, 0xC0FFEE)
+        py = Device(0.0, 0.002, 4096, 5, 1.0 - 0.5e-6, PROTOCOL_VERSION, 0xC0FFEE)
         raw = 0
         silent_until = 0
         for k in range(1, 1500):

@@ -13,7 +13,19 @@ import logging
 import pytest
 from firmware_c import call_bytes, compile_shim
 
-from hil.protocol import Decoder, Error, ErrorCode, Hello, Mode, ModeCommand, Setpoint, Status, Telemetry, encode
+from hil.protocol import (
+    PROTOCOL_VERSION,
+    Decoder,
+    Error,
+    ErrorCode,
+    Hello,
+    Mode,
+    ModeCommand,
+    Setpoint,
+    Status,
+    Telemetry,
+    encode,
+)
 from hil.virtual_bench.device import Device
 
 TICK = 2000  # us
@@ -51,7 +63,7 @@ class PyDev:
     def __init__(self) -> None:
         logging.getLogger("virtual_bench").setLevel(logging.WARNING)
         # 1 s less half a microsecond: Python's float tick times land 1e-16 either side of 1 s
-        self.dev = Device(0.0, 0.002, 4096, 5, 1.0 - 0.5e-6, 1, 0xC0FFEE)
+        self.dev = Device(0.0, 0.002, 4096, 5, 1.0 - 0.5e-6, PROTOCOL_VERSION, 0xC0FFEE)
         self.rx = Decoder()
         self.dec = Decoder()
 
@@ -120,7 +132,7 @@ def test_frames_the_decoder_rejects_do_not_restart_the_torque_off_timer(dev, dam
     safe_at(dev, 0)
     for k in range(1, 250):
         dev.tick(k * TICK)
-    msg = Setpoint(goal_position=600, seq=dev.seq, version=2 if damage == "version" else 1)
+    msg = Setpoint(goal_position=600, seq=dev.seq, version=PROTOCOL_VERSION + (damage == "version"))
     wire = bytearray(encode(msg))
     if damage == "crc":
         wire[5] ^= 0x04
@@ -170,9 +182,10 @@ def test_a_host_error_is_never_answered_and_changes_nothing(dev):
 # ---------------------------------------------------------------- VERSION_MISMATCH's reference
 @pytest.mark.parametrize("msg", [Hello(seq=99), ModeCommand(mode=Mode.ARM, seq=0xBEEF)])
 def test_version_mismatch_names_the_refused_frames_type_and_seq(dev, msg):
-    msg.version = 2
+    msg.version = PROTOCOL_VERSION + 1
     (err,) = dev.feed(encode(msg), 100)
-    assert (err.code, err.detail, err.ref_type, err.ref_seq) == (ErrorCode.VERSION_MISMATCH, 1, int(msg.TYPE), msg.seq)
+    assert (err.code, err.detail) == (ErrorCode.VERSION_MISMATCH, PROTOCOL_VERSION)
+    assert (err.ref_type, err.ref_seq) == (int(msg.TYPE), msg.seq)
     assert not dev.tick(TICK).status & Status.ARMED  # and it was not applied
 
 
@@ -217,3 +230,15 @@ def test_at_most_one_refused_setpoint_is_answered_per_tick(dev):
     assert send(dev, Setpoint(goal_position=600, answers_tick=t.tick + 2), 7 * TICK + 200) == []
     assert send(dev, Setpoint(goal_position=610, answers_tick=t.tick), 7 * TICK + 300) == []  # accepted: no answer anyway
     assert dev.tick(8 * TICK).goal_position == 610
+
+
+# ---------------------------------------------------------------- INFO names the HELLO it answers
+def test_info_names_the_hello_it_answers_and_the_boot_info_none(dev, so):
+    (info,) = send(dev, Hello(), 100)
+    (again,) = send(dev, Hello(), 200)
+    assert (info.ref_type, info.ref_seq, again.ref_type, again.ref_seq) == (Hello.TYPE, 0, Hello.TYPE, 1)
+    if isinstance(dev, CDev):
+        (boot,) = dev.dec.feed(call_bytes(so.shim_info, dev.h, 300))
+    else:
+        (boot,) = dev.dec.feed(encode(dev.dev.info(300e-6)))  # what the bench sends at boot and after a reboot
+    assert (boot.ref_type, boot.ref_seq, boot.boot_id) == (0, 0, info.boot_id)

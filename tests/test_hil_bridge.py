@@ -31,6 +31,7 @@ import pytest
 import pysim
 from hil.bridge import BenchComponent
 from hil.bridge.interface import model_description_xml
+from hil.protocol import PROTOCOL_VERSION
 from pysim.cosim.errors import SystemFileError
 from tests.hil_support import check_and_its_children, freeze_child, rows_in
 from tests.realtime import realtime
@@ -289,9 +290,10 @@ def test_device_reboot_is_a_named_error(fmu_dir, tmp_path):
 
 
 def test_version_mismatch_refused_at_handshake(fmu_dir, tmp_path):
-    result, out = hil(tmp_path, 5.0, "version", {"protocol_version": 2})
+    result, out = hil(tmp_path, 5.0, "version", {"protocol_version": PROTOCOL_VERSION + 1})
     assert result.status == "failed" and result.ticks == 0
-    assert "protocol version mismatch: the device speaks version 2, this host version 1" in result.error
+    v = PROTOCOL_VERSION
+    assert f"protocol version mismatch: the device speaks version {v + 1}, this host version {v}" in result.error
     assert run_json(out)["failed_component"]["function"] == "handshake"
 
 

@@ -20,6 +20,7 @@ import pytest
 
 import pysim
 from hil.bridge import BenchComponent
+from hil.protocol import PROTOCOL_VERSION
 from tests.hil_support import check_and_its_children, freeze_child
 from tests.realtime import realtime
 
@@ -137,10 +138,11 @@ def test_a_stopped_emulator_is_named_in_the_run_warnings(emulated_firmware, fmu_
 
 # ---------------------------------------------------------------------------- device faults
 def test_version_mismatch_refused_at_handshake(emulated_firmware, fmu_dir, tmp_path):
-    """A firmware built to speak protocol version 2 (emulated.protocol_version): refused by name, never armed."""
-    result, out = hil(tmp_path, 2.0, "version", {"protocol_version": 2})
+    """A firmware built to speak the next protocol version (emulated.protocol_version): refused by name, never armed."""
+    result, out = hil(tmp_path, 2.0, "version", {"protocol_version": PROTOCOL_VERSION + 1})
     assert result.status == "failed" and result.ticks == 0
-    assert "protocol version mismatch: the device speaks version 2, this host version 1" in result.error
+    v = PROTOCOL_VERSION
+    assert f"protocol version mismatch: the device speaks version {v + 1}, this host version {v}" in result.error
     assert read(out, "run.json")["failed_component"]["function"] == "handshake"
     assert all(v == 0 for _, v in servo_writes((out / "emulator.log").read_text(), "Torque Enable"))  # never armed
 

@@ -8,7 +8,7 @@ import tty
 import pytest
 
 from hil.host_link import HostLink
-from hil.protocol import Ack, Decoder, Mode, ModeCommand, MsgType, Status, Telemetry, encode
+from hil.protocol import Ack, Decoder, Hello, Info, Mode, ModeCommand, MsgType, Status, Telemetry, encode
 
 
 @pytest.fixture
@@ -39,3 +39,19 @@ def test_telemetry_read_with_the_ack_is_not_lost(pty_link):
     assert got is not None and got[1].tick == 238
     assert [m.tick for _, m in link.read(0.0)] == [239, 240]
     assert dropped == [] and link.read(0.01) == []
+
+
+def test_handshake_takes_the_info_answering_its_hello_not_the_boot_info(pty_link):
+    """The device booted just as the host said HELLO: its unsolicited boot INFO (ref_type 0) comes
+    first, in the same read as the answer (ref_type HELLO, ref_seq the HELLO's seq), and an INFO
+    answering some other HELLO before them. The handshake returns the answer."""
+    link, device = pty_link
+    link.seq = 41
+    boot = Info(boot_id=0xB007, ref_type=0, ref_seq=0)
+    other = Info(boot_id=0x0DD, ref_type=Hello.TYPE, ref_seq=7)
+    answer = Info(boot_id=0xA115, ref_type=Hello.TYPE, ref_seq=41)
+    os.write(device, b"".join(encode(m) for m in (boot, other, answer)))
+    info = link.handshake(0.5, retries=1)
+    assert info.boot_id == 0xA115
+    (hello,) = Decoder().feed(os.read(device, 4096))
+    assert isinstance(hello, Hello) and hello.seq == 41

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from hil.protocol import MESSAGE_CLASSES, Decoder, MsgType, encode, fuzz
+from hil.protocol import MESSAGE_CLASSES, PROTOCOL_VERSION, Decoder, MsgType, encode, fuzz
 from hil.protocol.vectors import random_message
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -100,7 +100,7 @@ def test_fuzzed_stream_same_frames_and_counts(harness):
     chunks = []
     for i in range(100_000):
         kind = kinds[i % len(kinds)]
-        wire = encode(random_message(rng.choice(classes), rng, version=1 if rng.random() < 0.95 else 2))
+        wire = encode(random_message(rng.choice(classes), rng, version=PROTOCOL_VERSION + (rng.random() >= 0.95)))
         if kind == "garbage":
             chunks.append(bytes(rng.randrange(256) if rng.random() < 0.95 else 0 for _ in range(rng.randrange(1, 100))))
         elif kind == "valid":

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from hil.host_link import HandshakeError, HostLink, LinkClosed
-from hil.protocol import Error, ErrorCode, Info, Message, Mode, Setpoint, Status, Telemetry
+from hil.protocol import MAX_ENCODED, Error, ErrorCode, Info, Message, Mode, Setpoint, Status, Telemetry
 from hil.protocol.messages import PROTOCOL_VERSION
 from hil.stand_in import clock_lateness, last_stats
 from pysim.cosim.errors import ComponentError
@@ -56,7 +56,7 @@ from .settings import BenchSettings, parse_settings
 from .stall import host_stall
 from .timing import FLAG_GAP, FLAG_LATE, FLAG_NOT_APPLIED, FLAG_STALE, ArrivalClock, TimingLog
 
-HP_MAX_WIRE = 45  # the longest frame on the wire (INFO, COBS and both delimiters; hil/firmware/protocol.h)
+HP_MAX_WIRE = MAX_ENCODED + 2  # the longest frame on the wire (INFO, COBS and both delimiters; hil/firmware/protocol.h)
 MAX_EVENTS = 200  # misses beyond this are counted in timing.json, not listed in events.json
 SERVO_NO_ANSWER = 0x100  # ERROR SERVO_FAULT detail: the servo stopped answering (docs/hil-protocol.md)
 DYNAMIXEL_ERRORS = ("input voltage", "angle limit", "overheating", "range", "checksum", "overload", "instruction")

@@ -417,7 +417,7 @@ void setup()
     dev_init(&dev, &cfg, next_boot_id(), clock_us());
     servo_setup();
     servo_apply(); /* torque off, goal centred */
-    dev_info(&dev, clock_us(), &m); /* unsolicited at boot: a new boot_id tells the host we rebooted */
+    dev_info(&dev, clock_us(), 0, &m); /* unsolicited at boot: a new boot_id tells the host we rebooted */
     send(&m);
     serving = 1;
 }

@@ -52,7 +52,7 @@ uint16_t dev_status(const dev_t *d)
     return s;
 }
 
-void dev_info(dev_t *d, uint32_t now_us, hp_msg_t *out)
+void dev_info(dev_t *d, uint32_t now_us, const hp_msg_t *hello, hp_msg_t *out)
 {
     hp_info_t *i = &out->u.info;
     stamp(d, out, HP_INFO, now_us);
@@ -70,6 +70,8 @@ void dev_info(dev_t *d, uint32_t now_us, hp_msg_t *out)
     i->watchdog_ticks = d->cfg.watchdog_ticks;
     i->torque_off_ms = d->cfg.torque_off_ms;
     i->boot_id = d->boot_id;
+    i->ref_type = hello ? hello->type : 0;
+    i->ref_seq = hello ? hello->seq : 0;
 }
 
 static void error(dev_t *d, hp_msg_t *out, uint32_t now_us, uint8_t code, const hp_msg_t *ref, int32_t detail)
@@ -176,7 +178,7 @@ int dev_handle(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encode
     case HP_MODE:
         return mode(d, in, now_us, raw_encoder, reply);
     case HP_HELLO:
-        dev_info(d, now_us, reply);
+        dev_info(d, now_us, in, reply);
         return 1;
     case HP_ERROR: /* the host refused something of ours: never answered (no ping-pong) */
         return 0;

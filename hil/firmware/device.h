@@ -57,8 +57,9 @@ typedef struct {
 void dev_init(dev_t *d, const dev_config_t *cfg, uint32_t boot_id, uint32_t now_us);
 uint16_t dev_status(const dev_t *d);
 
-/* The INFO frame (at boot, and in answer to HELLO). */
-void dev_info(dev_t *d, uint32_t now_us, hp_msg_t *out);
+/* The INFO frame: in answer to the HELLO hello (its type and seq in ref_type / ref_seq), or
+ * unsolicited at boot (hello 0: ref_type and ref_seq 0). */
+void dev_info(dev_t *d, uint32_t now_us, const hp_msg_t *hello, hp_msg_t *out);
 
 /* One valid host frame. raw_encoder: the count now (SET_ENCODER_ZERO takes it). Returns 1 when
  * *reply holds a frame to send. */

@@ -116,7 +116,7 @@ int hp_payload_size(uint8_t type)
 {
     switch (type) {
     case HP_HELLO: return 0;
-    case HP_INFO: return 30;
+    case HP_INFO: return 33;
     case HP_TELEMETRY: return 23;
     case HP_SETPOINT: return 6;
     case HP_MODE: return 1;
@@ -150,7 +150,7 @@ static uint8_t *put_payload(const hp_msg_t *m, uint8_t *p)
         p = put16(p, x->servo_model); p = put16(p, x->servo_center); p = put16(p, x->servo_min);
         p = put16(p, x->servo_max); p = put16(p, x->servo_max_count); p = put16(p, x->servo_range_cdeg);
         p = put32(p, x->tick_us); p = put8(p, x->watchdog_ticks); p = put16(p, x->torque_off_ms);
-        p = put32(p, x->boot_id);
+        p = put32(p, x->boot_id); p = put8(p, x->ref_type); p = put16(p, x->ref_seq);
         break;
     }
     case HP_TELEMETRY: {
@@ -186,7 +186,7 @@ static void get_payload(hp_msg_t *m, const uint8_t *p)
         x->servo_model = get16(p + 7); x->servo_center = get16(p + 9); x->servo_min = get16(p + 11);
         x->servo_max = get16(p + 13); x->servo_max_count = get16(p + 15); x->servo_range_cdeg = get16(p + 17);
         x->tick_us = get32(p + 19); x->watchdog_ticks = p[23]; x->torque_off_ms = get16(p + 24);
-        x->boot_id = get32(p + 26);
+        x->boot_id = get32(p + 26); x->ref_type = p[30]; x->ref_seq = get16(p + 31);
         break;
     }
     case HP_TELEMETRY: {

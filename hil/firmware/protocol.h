@@ -10,11 +10,11 @@
 #include <stdint.h>
 
 #ifndef HP_PROTOCOL_VERSION /* -DHP_PROTOCOL_VERSION=2u builds a mismatch-test firmware (hil.emulator protocol_version) */
-#define HP_PROTOCOL_VERSION 1u
+#define HP_PROTOCOL_VERSION 2u
 #endif
 #define HP_HEADER_SIZE 8u
 #define HP_CRC_SIZE 4u
-#define HP_MAX_FRAME 42u               /* INFO, the largest frame (header + payload + CRC) */
+#define HP_MAX_FRAME 45u               /* INFO, the largest frame (header + payload + CRC) */
 #define HP_MAX_ENCODED (HP_MAX_FRAME + 1u) /* COBS adds one byte (frames < 254 bytes) */
 #define HP_MAX_WIRE (HP_MAX_ENCODED + 2u)  /* plus a 0x00 delimiter before and after */
 
@@ -59,6 +59,8 @@ typedef struct {
     uint8_t watchdog_ticks;
     uint16_t torque_off_ms;
     uint32_t boot_id;
+    uint8_t ref_type;  /* HP_HELLO when answering one, 0 when unsolicited (boot) */
+    uint16_t ref_seq;  /* that HELLO's seq */
 } hp_info_t;
 
 typedef struct {

@@ -13,7 +13,7 @@ import struct
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 """Bumped on any change of a layout, a message type or a rule; sides refuse any other version."""
 
 HEADER = struct.Struct("<BBHI")  # version, type, seq, timestamp_us
@@ -112,7 +112,9 @@ class Hello(Message):
 
 @dataclass(kw_only=True)
 class Info(Message):
-    """Device -> host: answers HELLO, and is sent unsolicited at boot (a new boot_id = a reboot)."""
+    """Device -> host: answers HELLO (ref_type HELLO, ref_seq its seq), and is sent unsolicited at
+    boot (ref_type 0; a new boot_id = a reboot). Why the reference: a host that sends HELLO just as
+    the device boots could otherwise take the boot INFO for its answer."""
 
     fw_major: int = 0
     fw_minor: int = 0
@@ -128,9 +130,11 @@ class Info(Message):
     watchdog_ticks: int = 5
     torque_off_ms: int = 1000
     boot_id: int = 0
+    ref_type: int = 0  # HELLO (0x01) when this INFO answers one, 0 when unsolicited (at boot)
+    ref_seq: int = 0  # that HELLO's header seq (0 when unsolicited)
 
     TYPE: ClassVar[MsgType] = MsgType.INFO
-    LAYOUT: ClassVar[struct.Struct] = struct.Struct("<BBBIHHHHHHIBHI")
+    LAYOUT: ClassVar[struct.Struct] = struct.Struct("<BBBIHHHHHHIBHIBH")
 
 
 @dataclass(kw_only=True)

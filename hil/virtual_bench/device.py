@@ -77,8 +77,10 @@ class Device:
         self.seq = (self.seq + 1) & 0xFFFF
         return msg
 
-    def info(self, now: float) -> Info:
-        return self.stamp(Info(fw_major=FIRMWARE_VERSION[0], fw_minor=FIRMWARE_VERSION[1], fw_patch=FIRMWARE_VERSION[2],
+    def info(self, now: float, hello: Hello | None = None) -> Info:
+        """INFO answering ``hello`` (its type and seq as the reference), or unsolicited at boot (None)."""
+        ref = {"ref_type": hello.TYPE, "ref_seq": hello.seq} if hello else {}
+        return self.stamp(Info(**ref, fw_major=FIRMWARE_VERSION[0], fw_minor=FIRMWARE_VERSION[1], fw_patch=FIRMWARE_VERSION[2],
                                encoder_cpr=self.encoder_cpr, servo_model=SERVO_MODEL_RX24F, servo_center=SERVO_CENTER,
                                servo_min=SERVO_MIN, servo_max=SERVO_MAX, servo_max_count=1023, servo_range_cdeg=30000,
                                tick_us=round(self.period * 1e6), watchdog_ticks=self.watchdog_ticks,
@@ -124,7 +126,7 @@ class Device:
         if isinstance(msg, ModeCommand):
             return [self._mode(msg, now)]
         if isinstance(msg, Hello):
-            return [self.info(now)]
+            return [self.info(now, msg)]
         if isinstance(msg, Error):  # the host refused something of ours: log it, never answer (no ping-pong)
             log.info("tick=%d host ERROR code %d (ref type %d seq %d, detail %d)",
                      self.tick, msg.code, msg.ref_type, msg.ref_seq, msg.detail)

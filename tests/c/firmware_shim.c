@@ -69,7 +69,7 @@ size_t shim_info(void *p, uint32_t now_us, uint8_t *out, size_t cap)
 {
     shim_t *s = p;
     hp_msg_t m;
-    dev_info(&s->dev, now_us, &m);
+    dev_info(&s->dev, now_us, 0, &m);
     return put(&m, out, cap, 0);
 }
 

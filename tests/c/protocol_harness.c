@@ -30,7 +30,7 @@ static void encode_line(void)
         x->encoder_cpr = (uint32_t)rd(); x->servo_model = (uint16_t)rd(); x->servo_center = (uint16_t)rd();
         x->servo_min = (uint16_t)rd(); x->servo_max = (uint16_t)rd(); x->servo_max_count = (uint16_t)rd();
         x->servo_range_cdeg = (uint16_t)rd(); x->tick_us = (uint32_t)rd(); x->watchdog_ticks = (uint8_t)rd();
-        x->torque_off_ms = (uint16_t)rd(); x->boot_id = (uint32_t)rd();
+        x->torque_off_ms = (uint16_t)rd(); x->boot_id = (uint32_t)rd(); x->ref_type = (uint8_t)rd(); x->ref_seq = (uint16_t)rd();
         break;
     }
     case HP_TELEMETRY: {
@@ -61,10 +61,10 @@ static void print_msg(const hp_msg_t *m)
     switch (m->type) {
     case HP_INFO: {
         const hp_info_t *x = &m->u.info;
-        printf(" %u %u %u %lu %u %u %u %u %u %u %lu %u %u %lu", x->fw_major, x->fw_minor, x->fw_patch,
+        printf(" %u %u %u %lu %u %u %u %u %u %u %lu %u %u %lu %u %u", x->fw_major, x->fw_minor, x->fw_patch,
                (unsigned long)x->encoder_cpr, x->servo_model, x->servo_center, x->servo_min, x->servo_max,
                x->servo_max_count, x->servo_range_cdeg, (unsigned long)x->tick_us, x->watchdog_ticks,
-               x->torque_off_ms, (unsigned long)x->boot_id);
+               x->torque_off_ms, (unsigned long)x->boot_id, x->ref_type, x->ref_seq);
         break;
     }
     case HP_TELEMETRY: {
