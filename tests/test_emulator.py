@@ -21,6 +21,7 @@ import pytest
 from hil.client import BenchClient, HandshakeError, LinkClosed, LinkTimeout
 from hil.emulator import spawn
 from hil.protocol import (
+    FRAME_SIZES,
     PROTOCOL_VERSION,
     Ack,
     Error,
@@ -28,6 +29,7 @@ from hil.protocol import (
     Hello,
     Info,
     Mode,
+    MsgType,
     Setpoint,
     Status,
     Telemetry,
@@ -151,7 +153,8 @@ def test_host_bytes_reach_the_receive_interrupt_at_their_wire_time(emulator):
     for i, t in enumerate(isr):
         later = received[i + 1] if i + 1 < len(received) else math.inf
         assert received[i] <= t < later, (i, received[i], t)
-    reply = [float(m.group(1)) for m in re.finditer(r"^t=([0-9.]+) DEVICE frame of 44 bytes", log, re.M)]  # INFO
+    info_bytes = FRAME_SIZES[MsgType.INFO] + 2  # its COBS byte and the closing delimiter (the leading one is logged apart)
+    reply = [float(m.group(1)) for m in re.finditer(rf"^t=([0-9.]+) DEVICE frame of {info_bytes} bytes", log, re.M)]
     assert any(received[-1] < t < received[-1] + 0.002 for t in reply), reply
     s = stats(log)
     assert s["host_to_device"]["bytes"] == len(wire) and s["host_to_device"]["overrun"] == 0
