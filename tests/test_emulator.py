@@ -224,6 +224,27 @@ def test_every_fresh_emulator_boots_with_its_own_boot_id(emulator):
     assert ids[0] != ids[1], ids
 
 
+def test_a_burst_at_line_rate_loses_whole_frames_not_the_rest(emulator):
+    """200 setpoints back to back (42 ms at 1 Mbaud) to an armed device: more than its loop decodes.
+    Its receive buffer drops whole frames when full, so the setpoints that get through keep coming
+    through the burst: the watchdog never trips and the last applied is near the burst's end. When
+    the buffer dropped single bytes as they found no room, every frame after the first ten was cut
+    (last_cmd_seq stayed at 10) and the watchdog tripped 10 ms into the burst."""
+    c = BenchClient(emulator().path)
+    c.handshake(timeout=3.0)
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    _, tel = c.telemetry(0.5)
+    for i in range(200):
+        c.send(Setpoint(goal_position=500 + i % 50, answers_tick=tel.tick))
+    last = c.seq - 1
+    tels = [c.telemetry(0.5)[1] for _ in range(40)]
+    c.close()
+    assert not any(t.status & Status.WATCHDOG for t in tels[:25]), [hex(t.status) for t in tels]
+    applied = [t.last_cmd_seq for t in tels[:25]]
+    assert max(applied) >= last - 10, (last, applied)
+    assert len(set(applied)) >= 15, applied  # a new setpoint applied in most ticks of the burst
+
+
 def test_corrupt_frames_are_rejected_by_the_firmware_decoder(emulator):
     """Every host frame corrupted on the wire (one flipped bit, or a byte replaced): the firmware's
     C decoder accepts none; with a third corrupted, exactly the intact HELLOs are answered."""

@@ -151,16 +151,25 @@ static void alarm_cancel(void) { TIMSK1 &= (uint8_t)~_BV(OCIE1B); }
 static volatile uint8_t host_tx[256], host_rx[128];
 static volatile uint8_t host_tx_head, host_tx_tail, host_rx_head, host_rx_tail;
 static volatile uint16_t host_rx_lost; /* receive buffer full, or a framing error or overrun in UART0 */
+static volatile uint8_t host_rx_skipping; /* the buffer was full: bytes are dropped (see below) */
+#define HOST_RX_RESUME (HP_MAX_WIRE + 2u) /* free bytes at a 0x00 to take bytes again: a whole frame fits */
 
+/* A full buffer drops whole frames, not single bytes: from the byte that found no room, every byte
+ * up to a 0x00 that finds room for a whole frame behind it. Dropping bytes only as they found no
+ * room, a host sending faster than the loop decodes (back-to-back setpoints at the line's rate)
+ * had nearly every frame damaged (a burst of 200: 10 applied, the last one never); dropping to the
+ * next 0x00 alone still cut the next frame, as the room freed meanwhile was less than one. */
 ISR(USART0_RX_vect)
 {
     uint8_t status = UCSR0A, b = UDR0, next = (uint8_t)((host_rx_head + 1u) & 127u);
     if (status & (_BV(FE0) | _BV(DOR0) | _BV(UPE0))) ++host_rx_lost; /* the byte before this one was lost (DOR0), or this one is bad */
     if (status & (_BV(FE0) | _BV(UPE0))) return;
-    if (next == host_rx_tail) {
+    if ((host_rx_skipping && (b != 0 || ((uint8_t)(host_rx_tail - next) & 127u) < HOST_RX_RESUME)) || next == host_rx_tail) {
         ++host_rx_lost;
+        host_rx_skipping = 1;
         return;
     }
+    host_rx_skipping = 0; /* a delimiter with room behind it: it ends the cut frame (the decoder rejects that) */
     host_rx[host_rx_head] = b;
     host_rx_head = next;
 }
