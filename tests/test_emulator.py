@@ -21,6 +21,7 @@ import pytest
 from hil.client import BenchClient, HandshakeError, LinkClosed, LinkTimeout
 from hil.emulator import spawn
 from hil.protocol import (
+    FRAME_SIZES,
     PROTOCOL_VERSION,
     Ack,
     Error,
@@ -28,6 +29,7 @@ from hil.protocol import (
     Hello,
     Info,
     Mode,
+    MsgType,
     Setpoint,
     Status,
     Telemetry,
@@ -35,6 +37,7 @@ from hil.protocol import (
     rad_to_encoder_counts,
 )
 from hil.stand_in import last_stats
+from tests.hil_support import refusals_per_tick
 
 pytestmark = pytest.mark.realtime
 
@@ -108,6 +111,7 @@ def test_handshake_version_and_telemetry_every_tick(emulator):
     c.serial.write(encode(Hello(version=PROTOCOL_VERSION + 1, seq=99)))
     _, err = c.wait_for(lambda m: isinstance(m, Error), 0.5)
     assert err.code == ErrorCode.VERSION_MISMATCH and err.detail == PROTOCOL_VERSION
+    assert (err.ref_type, err.ref_seq) == (Hello.TYPE, 99)  # the refused frame's, read from its header
     c.wait_for(lambda m: isinstance(m, Telemetry) and m.tick >= 60, 2.0)  # the bar has been lifted by then
     tels = [c.telemetry(0.5)[1] for _ in range(400)]
     c.close()
@@ -149,7 +153,8 @@ def test_host_bytes_reach_the_receive_interrupt_at_their_wire_time(emulator):
     for i, t in enumerate(isr):
         later = received[i + 1] if i + 1 < len(received) else math.inf
         assert received[i] <= t < later, (i, received[i], t)
-    reply = [float(m.group(1)) for m in re.finditer(r"^t=([0-9.]+) DEVICE frame of 44 bytes", log, re.M)]  # INFO
+    info_bytes = FRAME_SIZES[MsgType.INFO] + 2  # its COBS byte and the closing delimiter (the leading one is logged apart)
+    reply = [float(m.group(1)) for m in re.finditer(rf"^t=([0-9.]+) DEVICE frame of {info_bytes} bytes", log, re.M)]
     assert any(received[-1] < t < received[-1] + 0.002 for t in reply), reply
     s = stats(log)
     assert s["host_to_device"]["bytes"] == len(wire) and s["host_to_device"]["overrun"] == 0
@@ -190,6 +195,54 @@ def test_watchdog_legs_straight_then_torque_off_then_arm_recovers(emulator):
     assert ev[-1][1:] == ("Torque Enable", 1)
     s = stats(log)
     assert s["servo"]["bus_contention"] == 0 and s["servo"]["tx_into_receive"] == 0, [l for l in log.splitlines() if "BUS" in l]
+
+
+def test_refused_setpoints_are_answered_once_a_tick(emulator):
+    """In SAFE, 376 of 500 setpoints were answered by NOT_ARMED here, all of them on the virtual
+    bench (issue 19): now one a tick on both, and every one when the host sends one a tick."""
+    c = BenchClient(emulator().path)
+    c.handshake(timeout=3.0)
+    assert isinstance(c.mode(Mode.SAFE), Ack)
+    one, timely = refusals_per_tick(c, 200, 1)
+    three, _ = refusals_per_tick(c, 200, 3)
+    c.close()
+    # one setpoint a tick: each answered when the host kept up (one answering a backlog shares a
+    # device tick with the one before, and goes unanswered); never two answers in a tick
+    assert timely >= 40 and max(one) <= 1 and sum(one) >= 0.95 * timely, (timely, one)
+    # three a tick: one answer a tick, the first
+    assert max(three) <= 1 and sum(three) >= 0.95 * timely, (timely, three)
+
+
+def test_every_fresh_emulator_boots_with_its_own_boot_id(emulator):
+    """The EEPROM's boot counter starts erased in each process; the firmware also hashes its
+    uninitialised SRAM, which the harness fills from /dev/urandom at power-up."""
+    ids = []
+    for _ in range(2):
+        c = BenchClient(emulator().path)
+        ids.append(c.handshake(timeout=3.0).boot_id)
+        c.close()
+    assert ids[0] != ids[1], ids
+
+
+def test_a_burst_at_line_rate_loses_whole_frames_not_the_rest(emulator):
+    """200 setpoints back to back (42 ms at 1 Mbaud) to an armed device: more than its loop decodes.
+    Its receive buffer drops whole frames when full, so the setpoints that get through keep coming
+    through the burst: the watchdog never trips and the last applied is near the burst's end. When
+    the buffer dropped single bytes as they found no room, every frame after the first ten was cut
+    (last_cmd_seq stayed at 10) and the watchdog tripped 10 ms into the burst."""
+    c = BenchClient(emulator().path)
+    c.handshake(timeout=3.0)
+    assert isinstance(c.mode(Mode.ARM), Ack)
+    _, tel = c.telemetry(0.5)
+    for i in range(200):
+        c.send(Setpoint(goal_position=500 + i % 50, answers_tick=tel.tick))
+    last = c.seq - 1
+    tels = [c.telemetry(0.5)[1] for _ in range(40)]
+    c.close()
+    assert not any(t.status & Status.WATCHDOG for t in tels[:25]), [hex(t.status) for t in tels]
+    applied = [t.last_cmd_seq for t in tels[:25]]
+    assert max(applied) >= last - 10, (last, applied)
+    assert len(set(applied)) >= 15, applied  # a new setpoint applied in most ticks of the burst
 
 
 def test_corrupt_frames_are_rejected_by_the_firmware_decoder(emulator):

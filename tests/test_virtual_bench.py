@@ -22,15 +22,18 @@ from hil.protocol import (
     Ack,
     Error,
     ErrorCode,
+    Hello,
     Info,
     Mode,
     ModeCommand,
     Setpoint,
     Status,
     Telemetry,
+    encode,
     rad_to_encoder_counts,
 )
 from hil.virtual_bench import spawn
+from tests.hil_support import refusals_per_tick
 from tests.realtime import realtime
 
 pytestmark = pytest.mark.realtime
@@ -311,6 +314,41 @@ def test_version_mismatch_is_refused_at_handshake(bench_factory):
     assert c.decoder.frames_ok == 0 and c.decoder.rejected["version"] > 0
     time.sleep(0.05)
     assert "VERSION_MISMATCH" in b.log_text()
+
+
+def test_a_host_frame_of_another_version_is_answered_naming_it(bench_factory):
+    b = bench_factory()
+    c = BenchClient(b.path)
+    c.handshake()
+    c.serial.write(encode(Hello(version=PROTOCOL_VERSION + 1, seq=99)))
+    _, err = c.wait_for(lambda m: isinstance(m, Error), 0.5)
+    assert (err.code, err.detail, err.ref_type, err.ref_seq) == (ErrorCode.VERSION_MISMATCH, PROTOCOL_VERSION, Hello.TYPE, 99)
+    c.close()
+
+
+def test_refused_setpoints_are_answered_once_a_tick(bench_factory):
+    """The rate limit, over the pty: as the firmware (tests/test_emulator.py), the same script."""
+    c = BenchClient(bench_factory().path)
+    c.handshake()
+    assert isinstance(c.mode(Mode.SAFE), Ack)
+    one, timely = refusals_per_tick(c, 200, 1)
+    three, _ = refusals_per_tick(c, 200, 3)
+    c.close()
+    # one setpoint a tick: each answered when the host kept up (one answering a backlog shares a
+    # device tick with the one before, and goes unanswered); never two answers in a tick
+    assert timely >= 40 and max(one) <= 1 and sum(one) >= 0.95 * timely, (timely, one)
+    # three a tick: one answer a tick, the first
+    assert max(three) <= 1 and sum(three) >= 0.95 * timely, (timely, three)
+
+
+def test_every_fresh_bench_boots_with_its_own_boot_id(bench_factory):
+    """boot_id is from the OS's entropy, not from --seed (the same seed, two processes)."""
+    ids = []
+    for _ in range(2):
+        c = BenchClient(bench_factory(seed=0).path)
+        ids.append(c.handshake().boot_id)
+        c.close()
+    assert ids[0] != ids[1], ids
 
 
 def test_bad_options_are_named():

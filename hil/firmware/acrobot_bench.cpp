@@ -35,6 +35,8 @@ static const uint8_t SERVO_RETURN_DELAY = 25;
 static const uint16_t SERVO_TIMEOUT_US = 600;  /* return delay 50 us + a 12-byte status at 500 kbps (240 us) + margin */
 static const uint16_t SERVO_BOOT_TIMEOUT_US = 900; /* before the Return Delay Time is set: a 7-byte status after up to 508 us */
 static const uint32_t BOOT_ID_EEPROM = 0;      /* a boot counter: every boot gets a new boot_id */
+/* Never written: what the SRAM held at power-up (or before a reset), mixed into boot_id */
+static uint8_t boot_noise[128] __attribute__((section(".noinit")));
 
 /* ------------------------------------------------------------------ encoder (INT4/INT5) */
 static volatile int32_t enc_count;
@@ -149,16 +151,25 @@ static void alarm_cancel(void) { TIMSK1 &= (uint8_t)~_BV(OCIE1B); }
 static volatile uint8_t host_tx[256], host_rx[128];
 static volatile uint8_t host_tx_head, host_tx_tail, host_rx_head, host_rx_tail;
 static volatile uint16_t host_rx_lost; /* receive buffer full, or a framing error or overrun in UART0 */
+static volatile uint8_t host_rx_skipping; /* the buffer was full: bytes are dropped (see below) */
+#define HOST_RX_RESUME (HP_MAX_WIRE + 2u) /* free bytes at a 0x00 to take bytes again: a whole frame fits */
 
+/* A full buffer drops whole frames, not single bytes: from the byte that found no room, every byte
+ * up to a 0x00 that finds room for a whole frame behind it. Dropping bytes only as they found no
+ * room, a host sending faster than the loop decodes (back-to-back setpoints at the line's rate)
+ * had nearly every frame damaged (a burst of 200: 10 applied, the last one never); dropping to the
+ * next 0x00 alone still cut the next frame, as the room freed meanwhile was less than one. */
 ISR(USART0_RX_vect)
 {
     uint8_t status = UCSR0A, b = UDR0, next = (uint8_t)((host_rx_head + 1u) & 127u);
     if (status & (_BV(FE0) | _BV(DOR0) | _BV(UPE0))) ++host_rx_lost; /* the byte before this one was lost (DOR0), or this one is bad */
     if (status & (_BV(FE0) | _BV(UPE0))) return;
-    if (next == host_rx_tail) {
+    if ((host_rx_skipping && (b != 0 || ((uint8_t)(host_rx_tail - next) & 127u) < HOST_RX_RESUME)) || next == host_rx_tail) {
         ++host_rx_lost;
+        host_rx_skipping = 1;
         return;
     }
+    host_rx_skipping = 0; /* a delimiter with room behind it: it ends the cut frame (the decoder rejects that) */
     host_rx[host_rx_head] = b;
     host_rx_head = next;
 }
@@ -371,12 +382,17 @@ static void servo_setup(void)
 }
 
 /* ------------------------------------------------------------------ setup / loop */
+/* A boot counter in EEPROM (a new value at every boot of one board, spread over 32 bits by Knuth's
+ * multiplicative hash) mixed with the CRC-32 of uninitialised SRAM: the counter alone repeats when
+ * the EEPROM is erased (reflashing with EESAVE clear, and every fresh emulator process, whose EEPROM
+ * starts erased); SRAM's power-up content differs between boots and boards (the emulator fills it
+ * from /dev/urandom, hil/emulator/harness.c). */
 static uint32_t next_boot_id(void)
 {
     uint32_t n = eeprom_read_dword((uint32_t *)BOOT_ID_EEPROM);
     n = (n == 0xFFFFFFFFUL) ? 1u : n + 1u; /* an erased EEPROM reads all ones */
     eeprom_update_dword((uint32_t *)BOOT_ID_EEPROM, n);
-    return n * 2654435761UL; /* spread the counter over 32 bits (Knuth's multiplicative hash) */
+    return (n * 2654435761UL) ^ hp_crc32(boot_noise, sizeof boot_noise);
 }
 
 #ifndef HP_WATCHDOG_TICKS
@@ -410,7 +426,7 @@ void setup()
     dev_init(&dev, &cfg, next_boot_id(), clock_us());
     servo_setup();
     servo_apply(); /* torque off, goal centred */
-    dev_info(&dev, clock_us(), &m); /* unsolicited at boot: a new boot_id tells the host we rebooted */
+    dev_info(&dev, clock_us(), 0, &m); /* unsolicited at boot: a new boot_id tells the host we rebooted */
     send(&m);
     serving = 1;
 }
@@ -422,7 +438,7 @@ static void on_host_byte(uint8_t b)
     if (hp_decoder_feed(&decoder, b, &in)) {
         if (dev_handle(&dev, &in, clock_us(), enc_read(), &reply)) send(&reply);
     } else if (decoder.stats.rej_version != version_rejects) {
-        dev_version_mismatch(&dev, clock_us(), &reply);
+        dev_version_mismatch(&dev, clock_us(), decoder.last_foreign_type, decoder.last_foreign_seq, &reply);
         send(&reply);
     }
 }

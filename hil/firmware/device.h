@@ -47,6 +47,7 @@ typedef struct {
     uint32_t tick;
     uint8_t torque_on, armed, safe, watchdog, goal_clamped, encoder_zeroed, have_cmd, prev_have_cmd;
     uint8_t servo_dirty; /* DEV_DIRTY_* bits: what the servo must be told; the glue clears them */
+    uint8_t refusal_answered; /* a refused SETPOINT was answered since the last telemetry: others go unanswered */
     uint16_t goal;
     int32_t encoder_zero;
     uint16_t last_cmd_seq, prev_cmd_seq; /* prev_*: the command before the last (dev_telemetry) */
@@ -56,15 +57,17 @@ typedef struct {
 void dev_init(dev_t *d, const dev_config_t *cfg, uint32_t boot_id, uint32_t now_us);
 uint16_t dev_status(const dev_t *d);
 
-/* The INFO frame (at boot, and in answer to HELLO). */
-void dev_info(dev_t *d, uint32_t now_us, hp_msg_t *out);
+/* The INFO frame: in answer to the HELLO hello (its type and seq in ref_type / ref_seq), or
+ * unsolicited at boot (hello 0: ref_type and ref_seq 0). */
+void dev_info(dev_t *d, uint32_t now_us, const hp_msg_t *hello, hp_msg_t *out);
 
 /* One valid host frame. raw_encoder: the count now (SET_ENCODER_ZERO takes it). Returns 1 when
  * *reply holds a frame to send. */
 int dev_handle(dev_t *d, const hp_msg_t *in, uint32_t now_us, int32_t raw_encoder, hp_msg_t *reply);
 
-/* The ERROR answering a frame of another protocol version (the decoder's rej_version). */
-void dev_version_mismatch(dev_t *d, uint32_t now_us, hp_msg_t *out);
+/* The ERROR answering a frame of another protocol version (the decoder's rej_version): ref_type and
+ * ref_seq are that frame's (the decoder's last_foreign_type / last_foreign_seq). */
+void dev_version_mismatch(dev_t *d, uint32_t now_us, uint8_t ref_type, uint16_t ref_seq, hp_msg_t *out);
 
 /* The tick's two calls take its sample instant at_us, the Timer1 match at which the glue latched
  * raw_encoder (in the timer's interrupt), not the time the loop got to serve it: the telemetry

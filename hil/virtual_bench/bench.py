@@ -31,7 +31,7 @@ from hil.protocol import (
 )
 
 from .config import BenchConfig
-from .device import Device
+from .device import Device, new_boot_id
 from .link import PtyLink
 from .pacing import Pacer, summary_us
 from .plant import BenchPhysics, PhysicsEnded, PhysicsStopped
@@ -69,7 +69,7 @@ class VirtualBench:
 
     def _boot(self, now: float) -> Device:
         c = self.cfg
-        dev = Device(now, c.period, c.encoder_cpr, c.watchdog_ticks, c.torque_off_delay, c.faults.version, self.rng)
+        dev = Device(now, c.period, c.encoder_cpr, c.watchdog_ticks, c.torque_off_delay, c.faults.version, new_boot_id())
         dev.last_raw_encoder = self._sensors(False)[0]  # the firmware reads the encoder from power-up
         log.info("BOOT boot_id=%08x protocol version %d", dev.boot_id, dev.version)
         return dev
@@ -100,7 +100,8 @@ class VirtualBench:
         if self.decoder.rejected["version"] > rejected_version:
             log.info("VERSION_MISMATCH: host frame of version %s, device speaks %d",
                      self.decoder.last_foreign_version, self.device.version)
-            self._send(self.device.version_mismatch(self.decoder.last_foreign_version or 0, now), now)
+            d = self.decoder
+            self._send(self.device.version_mismatch(d.last_foreign_type or 0, d.last_foreign_seq or 0, now), now)
 
     # ------------------------------------------------------------------ one tick
     def _goals(self, t0: float) -> list[float]:

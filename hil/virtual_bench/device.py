@@ -9,7 +9,7 @@ torque on; by command or by the watchdog) -> TORQUE_OFF (limp). ARM is accepted 
 from __future__ import annotations
 
 import logging
-import random
+import os
 
 from hil.protocol import (
     SERVO_CENTER,
@@ -34,16 +34,23 @@ FIRMWARE_VERSION = (0, 1, 0)
 SERVO_MODEL_RX24F = 24
 
 
+def new_boot_id() -> int:
+    """A boot's id from the OS's entropy, not from the bench's seeded generator: every fresh process
+    (and every reboot fault) must give a new one, as INFO's boot_id is how a host sees a reboot,
+    while ``--seed`` keeps the noise reproducible."""
+    return int.from_bytes(os.urandom(4), "little")
+
+
 class Device:
     def __init__(self, now: float, period: float, encoder_cpr: int, watchdog_ticks: int, torque_off_delay: float, version: int,
-                 rng: random.Random) -> None:
+                 boot_id: int) -> None:
         self.boot_time = now
         self.period = period
         self.encoder_cpr = encoder_cpr
         self.watchdog_ticks = watchdog_ticks
         self.torque_off_delay = torque_off_delay
         self.version = version
-        self.boot_id = rng.getrandbits(32)
+        self.boot_id = boot_id
         self.seq = 0
         self.tick = 0
         self.torque_on = False
@@ -60,6 +67,7 @@ class Device:
         self.last_host_frame = now
         self.safe_since = now
         self.goal_changes: list[tuple[float, int]] = []  # (arrival time, goal) within this tick
+        self.refusal_answered = False  # a refused SETPOINT was answered since the last telemetry: others are not
 
     # ------------------------------------------------------------------ frames out
     def stamp(self, msg: Message, now: float) -> Message:
@@ -69,8 +77,10 @@ class Device:
         self.seq = (self.seq + 1) & 0xFFFF
         return msg
 
-    def info(self, now: float) -> Info:
-        return self.stamp(Info(fw_major=FIRMWARE_VERSION[0], fw_minor=FIRMWARE_VERSION[1], fw_patch=FIRMWARE_VERSION[2],
+    def info(self, now: float, hello: Hello | None = None) -> Info:
+        """INFO answering ``hello`` (its type and seq as the reference), or unsolicited at boot (None)."""
+        ref = {"ref_type": hello.TYPE, "ref_seq": hello.seq} if hello else {}
+        return self.stamp(Info(**ref, fw_major=FIRMWARE_VERSION[0], fw_minor=FIRMWARE_VERSION[1], fw_patch=FIRMWARE_VERSION[2],
                                encoder_cpr=self.encoder_cpr, servo_model=SERVO_MODEL_RX24F, servo_center=SERVO_CENTER,
                                servo_min=SERVO_MIN, servo_max=SERVO_MAX, servo_max_count=1023, servo_range_cdeg=30000,
                                tick_us=round(self.period * 1e6), watchdog_ticks=self.watchdog_ticks,
@@ -94,6 +104,7 @@ class Device:
                         servo_speed=speed, servo_load=load, goal_position=self.goal, status=int(status), servo_error=0,
                         last_cmd_seq=self.last_cmd_seq, last_cmd_age_us=age)
         self.tick += 1
+        self.refusal_answered = False
         return self.stamp(msg, now)
 
     # ------------------------------------------------------------------ frames in
@@ -102,8 +113,10 @@ class Device:
         self.last_host_frame = now
         if isinstance(msg, Setpoint):
             if not self.armed:
-                refused = Error(code=ErrorCode.NOT_ARMED, ref_type=msg.TYPE, ref_seq=msg.seq, detail=self.status())
-                return [self.stamp(refused, now)]
+                return self._refuse(msg, ErrorCode.NOT_ARMED, self.status(), now)
+            if (msg.answers_tick - self.tick) & 0xFFFFFFFF < 0x80000000:  # a tick not sent yet (wrap-safe)
+                detail = msg.answers_tick - (1 << 32) if msg.answers_tick >= 1 << 31 else msg.answers_tick  # as int32
+                return self._refuse(msg, ErrorCode.BAD_ARGUMENT, detail, now)
             goal = max(SERVO_MIN, min(SERVO_MAX, msg.goal_position))
             self.goal_clamped = goal != msg.goal_position
             self._set_goal(goal, now)
@@ -113,15 +126,26 @@ class Device:
         if isinstance(msg, ModeCommand):
             return [self._mode(msg, now)]
         if isinstance(msg, Hello):
-            return [self.info(now)]
+            return [self.info(now, msg)]
         if isinstance(msg, Error):  # the host refused something of ours: log it, never answer (no ping-pong)
             log.info("tick=%d host ERROR code %d (ref type %d seq %d, detail %d)",
                      self.tick, msg.code, msg.ref_type, msg.ref_seq, msg.detail)
             return []
         return [self.stamp(Error(code=ErrorCode.BAD_ARGUMENT, ref_type=msg.TYPE, ref_seq=msg.seq, detail=msg.TYPE), now)]
 
-    def version_mismatch(self, their_version: int, now: float) -> Message:
-        return self.stamp(Error(code=ErrorCode.VERSION_MISMATCH, detail=self.version), now)
+    def _refuse(self, msg: Setpoint, code: ErrorCode, detail: int, now: float) -> list[Message]:
+        """A refused SETPOINT, answered by ERROR only if none was since the last telemetry: an ERROR
+        is longer than the setpoint it answers, so a host sending faster than one a tick would make
+        the answers outgrow the line (and the firmware's CPU)."""
+        if self.refusal_answered:
+            return []
+        self.refusal_answered = True
+        return [self.stamp(Error(code=code, ref_type=msg.TYPE, ref_seq=msg.seq, detail=detail), now)]
+
+    def version_mismatch(self, ref_type: int, ref_seq: int, now: float) -> Message:
+        """The ERROR answering a frame of another version: ref_type / ref_seq are that frame's
+        (the decoder's ``last_foreign_type`` / ``last_foreign_seq``), detail this device's version."""
+        return self.stamp(Error(code=ErrorCode.VERSION_MISMATCH, ref_type=ref_type, ref_seq=ref_seq, detail=self.version), now)
 
     def _set_goal(self, goal: int, now: float) -> None:
         if goal != self.goal:
