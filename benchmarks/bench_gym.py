@@ -36,7 +36,7 @@ import numpy as np
 import typer
 
 import pysim
-import pysim.gym  # noqa: F401  (registers pysim/Acrobot-v0)
+import pysim.gym  # registers pysim/Acrobot-v0
 from pysim.cosim.system import default_fmu_dir
 from pysim.gym.acrobot import SCENARIO, STATES
 

@@ -196,7 +196,7 @@ class FMU3Component(ComponentBase):
         self._shadow: dict[int, list[Any]] = {}
 
     # ------------------------------------------------------------ set-up
-    def _logger(self, env, status, category, message) -> None:  # noqa: ANN001 (ctypes callback)
+    def _logger(self, env, status, category, message) -> None:
         # Runs inside the FMU's C call: must never raise.
         try:
             label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
@@ -207,7 +207,7 @@ class FMU3Component(ComponentBase):
             pass
 
     @staticmethod
-    def _intermediate_update(env, time, set_requested, get_allowed, step_finished, can_return_early,  # noqa: ANN001
+    def _intermediate_update(env, time, set_requested, get_allowed, step_finished, can_return_early,
                              early_return_requested, early_return_time) -> None:
         """Every intermediate update is accepted and nothing is asked back: no early return."""
         try:
