@@ -10,7 +10,9 @@ emulator's emulated time, never from the test machine's speed."""
 from __future__ import annotations
 
 import math
+import os
 import re
+import select
 import subprocess
 import sys
 import time
@@ -234,15 +236,25 @@ def test_a_burst_at_line_rate_loses_whole_frames_not_the_rest(emulator):
     c.handshake(timeout=3.0)
     assert isinstance(c.mode(Mode.ARM), Ack)
     _, tel = c.telemetry(0.5)
+    burst = bytearray()  # encoded first and written at once: a slow or loaded host must not spread the burst
     for i in range(200):
-        c.send(Setpoint(goal_position=500 + i % 50, answers_tick=tel.tick))
+        msg = Setpoint(goal_position=500 + i % 50, answers_tick=tel.tick)
+        msg.seq, c.seq = c.seq, (c.seq + 1) & 0xFFFF
+        burst += encode(msg)
+    view = memoryview(bytes(burst))
+    while view:  # the port is non-blocking: the pty takes what fits, the rest when the emulator reads
+        select.select([], [c.fd], [], 1.0)
+        try:
+            view = view[os.write(c.fd, view):]
+        except BlockingIOError:
+            pass
     last = c.seq - 1
     tels = [c.telemetry(0.5)[1] for _ in range(40)]
     c.close()
     assert not any(t.status & Status.WATCHDOG for t in tels[:25]), [hex(t.status) for t in tels]
-    applied = [t.last_cmd_seq for t in tels[:25]]
-    assert max(applied) >= last - 10, (last, applied)
-    assert len(set(applied)) >= 15, applied  # a new setpoint applied in most ticks of the burst
+    applied = [t.last_cmd_seq for t in tels]
+    assert max(applied) >= last - 10, (last, applied)  # the burst's end got through, once the ring drained
+    assert len(set(applied[:25])) >= 15, applied  # a new setpoint applied in most ticks of the burst
 
 
 def test_corrupt_frames_are_rejected_by_the_firmware_decoder(emulator):
