@@ -46,6 +46,7 @@ from pysim.cosim.fmu_binary import binary_problems
 from pysim.cosim.fmu_component import interface_of
 from pysim.cosim.fmu_kinds import TABLE_KEYS as FMU_TABLE_KEYS
 from pysim.cosim.fmu_kinds import UnsupportedFMU, fmu_kind
+from pysim.cosim.load.context import Context, array_hint, split_ref
 from pysim.cosim.plugins import import_target, kwargs_problems, listing
 from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
 from pysim.cosim.starts import assign, hint, parse_starts, written_directly
@@ -163,20 +164,6 @@ def build_system(data: Mapping[str, Any], base_dir: Path, source: str = "<dict>"
         dict(overrides or {}), step, stop_time)
 
 
-def split_ref(text: str, names: Sequence[str]) -> tuple[str, str] | None:
-    """``"component.variable"`` -> (component, variable), the longest component name winning:
-    component names may hold dots (an SSP's nested systems flattened: ``Sub.Motor``), variable
-    names too (``body.frame_a.r[1]``)."""
-    best = None
-    for name in names:
-        if text.startswith(name + ".") and len(text) > len(name) + 1 and (best is None or len(name) > len(best)):
-            best = name
-    if best is None:
-        comp, dot, rest = text.partition(".")
-        return (comp, rest) if dot and comp and rest else None
-    return best, text[len(best) + 1:]
-
-
 _md_cache: dict[tuple[Path, int, int], ModelDescription] = {}
 
 
@@ -190,27 +177,8 @@ def model_description(path: Path) -> ModelDescription:
     return md
 
 
-class _Builder:
+class _Builder(Context):
     """Collects problems stage by stage; later stages need earlier ones to be sound."""
-
-    def __init__(self, data: dict[str, Any], base_dir: Path, source: str, fmu_dir: Path) -> None:
-        self.data = data
-        self.base_dir = base_dir
-        self.source = source
-        self.fmu_dir = fmu_dir
-        self.problems: list[str] = []
-        self.warnings: list[str] = []
-        self.components: dict[str, FMUSpec | BlockSpec | ClassSpec] = {}
-        self.broken: set[str] = set()  # declared but failed to load: no follow-on errors about them
-        self.overridden: set[tuple[str, str]] = set()  # (component, key) given as overrides (--set)
-
-    def fail_if_new(self, mark: int) -> None:
-        if len(self.problems) > mark:
-            self.fail_if_problems()
-
-    def fail_if_problems(self) -> None:
-        if self.problems:
-            raise SystemFileError(self.source, self.problems)
 
     # -------------------------------------------------------------- top
     def build(self, overrides: dict[str, Any], step: float | None, stop_time: float | None) -> SystemDescription:
@@ -397,20 +365,6 @@ class _Builder:
         if len(self.problems) > mark or name not in self.components:
             self.broken.add(name)
 
-    def _values(self, where: str, values: Any, numbers_only: bool = False) -> dict[str, Any]:
-        if not isinstance(values, dict):
-            self.problems.append(f"{where} must be a table of name = value")
-            return {}
-        if numbers_only:
-            out = {}
-            for k, v in values.items():
-                if isinstance(v, bool) or not isinstance(v, (int, float)):
-                    self.problems.append(f"{where}.{k} must be a number, got {v!r}")
-                else:
-                    out[k] = float(v)
-            return out
-        return dict(values)
-
     def _roles(self, name: str, table: dict[str, Any], variables: dict[str, Variable], what: str) -> dict[str, str]:
         roles = table.get("roles", {})
         if not isinstance(roles, dict) or not all(isinstance(v, str) for v in roles.values()):
@@ -427,7 +381,7 @@ class _Builder:
         """parameters/start values checked against each variable's causality and type; a start value
         of a state mapped by ``starts`` goes to its target (pysim.cosim.starts)."""
         settable = [spec.role_of(v.name) for v in spec.variables.values() if v.takes_start]
-        for role, value in self._values(f"components.{name}.{section}", values).items():
+        for role, value in self.values(f"components.{name}.{section}", values).items():
             var = spec.variables.get(spec.resolve(role))
             if var is None:
                 if section == "parameters":
@@ -435,7 +389,7 @@ class _Builder:
                                          f"{listing(spec.names_with_causality('parameter'))}")
                 else:
                     self.problems.append(f"component '{name}': no variable '{role}'"
-                                         f"{_array_hint(spec.variables, spec.resolve(role))}; variables that take a "
+                                         f"{array_hint(spec.variables, spec.resolve(role))}; variables that take a "
                                          f"start value: {listing(settable)}")
                 continue
             if var.causality == "structuralParameter":
@@ -492,7 +446,7 @@ class _Builder:
         if "feedthrough" in table:
             spec.feedthrough, bad = feedthrough.from_table(spec, table["feedthrough"])
             self.problems += bad
-        self.components[name] = spec
+        self.add_stepped(spec)
 
     def _class_component(self, name: str, table: dict[str, Any]) -> None:
         unknown = set(table) - CLASS_KEYS
@@ -504,7 +458,7 @@ class _Builder:
         if problem:
             self.problems.append(f"component '{name}': {problem}")
             return
-        params = self._values(f"components.{name}.parameters", table.get("parameters", {}))
+        params = self.values(f"components.{name}.parameters", table.get("parameters", {}))
         bad = kwargs_problems(cls, params, skip=("name",))
         if bad:
             self.problems += [f"component '{name}' ({target}): {p}" for p in bad]
@@ -525,7 +479,7 @@ class _Builder:
         if "interface" in table:
             self._check_interface(name, spec, table["interface"])
         self._typed(name, spec, "start", table.get("start", {}))
-        self.components[name] = spec
+        self.add_stepped(spec)
 
     def _check_interface(self, name: str, spec: ClassSpec, ref: Any) -> None:
         """A Python component checked against a declared interface (an FMU or modelDescription.xml)."""
@@ -567,7 +521,7 @@ class _Builder:
         if not isinstance(params, dict):
             self.problems.append(f"components.{name}.parameters must be a table")
             return
-        constants = self._values(f"components.{name}.inputs", table.get("inputs", {}), numbers_only=True)
+        constants = self.values(f"components.{name}.inputs", table.get("inputs", {}), numbers_only=True)
         model_parameters = tuple(getattr(cls, "model_parameters", ()) or ())
         bad = kwargs_problems(cls, params, skip=("model",) if model_parameters else ())
         if bad:
@@ -599,7 +553,7 @@ class _Builder:
             if k not in spec.inputs:
                 self.problems.append(f"component '{name}': constant input '{k}' is not an input of {target}; "
                                      f"inputs: {listing(spec.inputs)}")
-        self.components[name] = spec
+        self.add_block(spec)
 
     def _provisional_model(self, name: str, spec: BlockSpec) -> dict[str, float] | None:
         """Model values to construct the block once at load time (to learn its ports).
@@ -646,25 +600,10 @@ class _Builder:
         return values
 
     # -------------------------------------------------------------- [initial]
-    def _plugin(self, table: Any, section: str, key: str, rest: str, what: str) -> tuple[str, type] | None:
-        """(target, class) of a table naming its class with ``key = "module:Class"``, or a problem noted."""
-        if not isinstance(table, dict):
-            self.problems.append(f"[{section}] must be a table: {key} = \"module:Class\", {rest}")
-            return None
-        if key not in table:
-            self.problems.append(f"[{section}] needs {key} = \"module:Class\" ({what}) and {rest} "
-                                 "(see docs/system-format.md)")
-            return None
-        cls, problem = import_target(table[key], f"[{section}] {key}")
-        if problem:
-            self.problems.append(f"[{section}]: {problem}")
-            return None
-        return table[key], cls
-
     def _initial(self, table: Any) -> InitialSpec | None:
         """[initial]: a start-state provider sets a component's start values from its own parameters,
         so a scenario stays right when the plant is swapped or re-parameterized."""
-        found = self._plugin(table, "initial", "provider", "component = \"...\", settings",
+        found = self.plugin(table, "initial", "provider", "component = \"...\", settings",
                              "the class of the plant's package that computes the start state")
         if found is None:
             return None
@@ -675,7 +614,7 @@ class _Builder:
             stepped = [k for k, v in self.components.items() if not isinstance(v, BlockSpec)]
             self.problems.append(f"[initial] component '{name}' is not an FMU or Python component; they are: {listing(stepped)}")
             return None
-        settings = self._values("[initial]", {k: v for k, v in table.items() if k not in ("provider", "component")},
+        settings = self.values("[initial]", {k: v for k, v in table.items() if k not in ("provider", "component")},
                                 numbers_only=True)
         required = tuple(getattr(cls, "settings_required", ()))
         allowed = set(required) | set(getattr(cls, "settings_optional", ()))
@@ -774,21 +713,9 @@ class _Builder:
         return list(order)
 
     # -------------------------------------------------------------- connections
-    def _component_ref(self, text: Any, where: str, what: str) -> tuple[str, str, Any] | None:
-        """``"component.variable"`` -> (component, variable, its spec), or a problem noted."""
-        if not isinstance(text, str) or "." not in text:
-            self.problems.append(f"{where}: {what} \"component.variable\", got {text!r}")
-            return None
-        comp, name = split_ref(text, list(self.components)) or text.partition(".")[::2]
-        spec = self.components.get(comp)
-        if spec is None:
-            self.problems.append(f"{where}: no component '{comp}'; components: {listing(self.components)}")
-            return None
-        return comp, name, spec
-
     def _endpoint(self, text: Any, where: str, direction: str) -> tuple[Endpoint, Variable] | None:
         """Parse and check one side of a connection (direction 'from' or 'to')."""
-        ref = self._component_ref(text, where, f"'{direction}' must be")
+        ref = self.component_ref(text, where, f"'{direction}' must be")
         if ref is None:
             return None
         comp, name, spec = ref
@@ -807,7 +734,7 @@ class _Builder:
             self.problems.append(
                 f"{where}: component '{comp}' ({spec.title}) has no variable '{name}'"
                 + (f" (role -> '{spec.resolve(name)}')" if name in spec.roles else "")
-                + _array_hint(spec.variables, spec.resolve(name))
+                + array_hint(spec.variables, spec.resolve(name))
                 + f"; its {wanted}s: {listing(available)}")
             return None
         if var.causality != wanted:
@@ -892,7 +819,7 @@ class _Builder:
 
     # -------------------------------------------------------------- recording / analysis
     def _signal(self, text: Any, where: str) -> Endpoint | None:
-        ref = self._component_ref(text, where, "signals are")
+        ref = self.component_ref(text, where, "signals are")
         if ref is None:
             return None
         comp, name, spec = ref
@@ -902,7 +829,7 @@ class _Builder:
                           if v.type in NUMERIC_TYPES and v.causality in ("input", "output")]
             why = f"is a {var.type}, which cannot be recorded" if var is not None and var.type not in NUMERIC_TYPES else (
                 f"is a {var.causality}, not a signal" if var is not None and var.type in NUMERIC_TYPES
-                else "does not exist" + _array_hint(spec.variables, spec.resolve(name)))
+                else "does not exist" + array_hint(spec.variables, spec.resolve(name)))
             self.problems.append(f"{where}: '{comp}.{name}' {why}; signals of '{comp}': {listing(recordable)}")
             return None
         return Endpoint(comp, name, var.name)
@@ -932,7 +859,7 @@ class _Builder:
         return recording
 
     def _analysis(self, table: Any, recording: list[Endpoint]) -> AnalysisSpec | None:
-        found = self._plugin(table, "analysis", "processor", "signals = { role = \"component.variable\" }",
+        found = self.plugin(table, "analysis", "processor", "signals = { role = \"component.variable\" }",
                              "the plant package's post-processor")
         if found is None:
             return None
@@ -1036,12 +963,6 @@ class _Builder:
         if conns:
             out["connections"] = conns
         return out
-
-
-def _array_hint(variables: Mapping[str, Variable], name: str) -> str:
-    """`` ('w' is an array: name its elements, w[1] .. w[3])`` when ``name`` is one (FMI 3.0), else ""."""
-    elements = [v for v in variables if v.startswith(f"{name}[")]
-    return f" ('{name}' is an array: name its elements, {elements[0]} .. {elements[-1]})" if elements else ""
 
 
 def read_model_values(plant: FMUSpec | ClassSpec, roles: Sequence[str]) -> dict[str, float]:
