@@ -29,81 +29,46 @@ from __future__ import annotations
 import copy
 import inspect
 import math
-import os
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
-
-from fmpy.model_description import ModelDescription, read_model_description
 
 from pysim.cosim import feedthrough
 from pysim.cosim.block_component import block_interface
 from pysim.cosim.blocks import check_block_instance
-from pysim.cosim.component import NUMERIC_TYPES, Variable, coerce, protocol_problems
+from pysim.cosim.component import NUMERIC_TYPES, Variable, protocol_problems
 from pysim.cosim.errors import SystemFileError
-from pysim.cosim.fmu_binary import binary_problems
 from pysim.cosim.fmu_component import interface_of
 from pysim.cosim.fmu_kinds import TABLE_KEYS as FMU_TABLE_KEYS
-from pysim.cosim.fmu_kinds import UnsupportedFMU, fmu_kind
+from pysim.cosim.load import fmu
 from pysim.cosim.load.context import Context, array_hint, split_ref
+from pysim.cosim.load.fmu import (
+    FMU_DIR_ENV,
+    FMU_DIR_PLACEHOLDER,
+    default_fmu_dir,
+    fmu_path,
+    model_description,
+    model_description_of,
+    unreadable_model_description,
+)
+from pysim.cosim.load.model_values import read_model_values
+from pysim.cosim.load.typed import roles_of, typed
 from pysim.cosim.plugins import import_target, kwargs_problems, listing
 from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
-from pysim.cosim.starts import assign, hint, parse_starts, written_directly
+from pysim.cosim.starts import hint
 from pysim.cosim.starts import verify as verify_starts
-
-REPO_ROOT = Path(__file__).resolve().parents[2]
-FMU_DIR_PLACEHOLDER = "${FMU_DIR}"
-FMU_DIR_ENV = "PYSIM_FMU_DIR"
 
 TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "analysis", "initial"}
 SIM_KEYS = {"step", "stop_time"}
-FMU_KEYS = {"fmu", "parameters", "start", "roles", "starts", "feedthrough"} | FMU_TABLE_KEYS
 BLOCK_KEYS = {"block", "parameters", "model_from", "inputs"}
 CLASS_KEYS = {"component", "parameters", "start", "roles", "interface"}
 CONN_KEYS = {"from", "to", "delay", "convert"}
 KIND_KEYS = ("fmu", "block", "component")
 
-__all__ = ["SystemFileError", "load_system", "build_system", "parse_value", "parse_override", "default_fmu_dir"]
-
-
-def unreadable_model_description(path: Path, exc: Exception) -> str:
-    """Why an FMU's modelDescription.xml could not be read, in a line or three.
-
-    fmpy's schema validation lists every element that breaks the schema of the version the file
-    declares; for a file whose fmiVersion was edited, or an FMU damaged on the way, that is a
-    screenful saying one thing: the file does not match the version it claims."""
-    from fmpy.model_description import ValidationError
-
-    if isinstance(exc, ValidationError):
-        problems = [str(p).strip() for p in getattr(exc, "problems", [])] or [str(exc)]
-        version = _declared_version(path)
-        shown = "; ".join(problems[:2]) + (f"; and {len(problems) - 2} more" if len(problems) > 2 else "")
-        return (f"{path.name}'s modelDescription.xml does not follow the FMI {version} schema it declares "
-                f"({len(problems)} problem{'s' if len(problems) != 1 else ''}: {shown}); the FMU was damaged or edited "
-                "by hand: export it again from its tool")
-    return (f"cannot read modelDescription.xml of {path}: {type(exc).__name__}: {exc} "
-            "(is it an FMU, i.e. a zip file with a modelDescription.xml?)")
-
-
-def _declared_version(path: Path) -> str:
-    """The fmiVersion attribute as written in the FMU's modelDescription.xml, or '?'."""
-    import re
-    import zipfile
-
-    try:
-        with zipfile.ZipFile(path) as zf:
-            head = zf.read("modelDescription.xml")[:4096].decode("utf-8", "replace")
-    except (OSError, KeyError, zipfile.BadZipFile):
-        return "?"
-    found = re.search(r'fmiVersion\s*=\s*"([^"]*)"', head)
-    return found.group(1) if found else "?"
-
-
-def default_fmu_dir() -> Path:
-    """Where ``${FMU_DIR}`` points: ``$PYSIM_FMU_DIR`` or ``<repo>/build/fmus``."""
-    env = os.environ.get(FMU_DIR_ENV)
-    return Path(env) if env else REPO_ROOT / "build" / "fmus"
+__all__ = ["SystemFileError", "SystemDescription", "load_system", "build_system", "parse_value", "parse_override",
+           "split_ref", "default_fmu_dir", "FMU_DIR_ENV", "FMU_DIR_PLACEHOLDER", "model_description",
+           "unreadable_model_description", "read_model_values"]
 
 
 # ----------------------------------------------------------------- overrides
@@ -162,19 +127,6 @@ def build_system(data: Mapping[str, Any], base_dir: Path, source: str = "<dict>"
         data = ssp.include(data, Path(base_dir), source)
     return _Builder(data, Path(base_dir), source, fmu_dir or default_fmu_dir()).build(
         dict(overrides or {}), step, stop_time)
-
-
-_md_cache: dict[tuple[Path, int, int], ModelDescription] = {}
-
-
-def model_description(path: Path) -> ModelDescription:
-    """modelDescription.xml, parsed once per file version (a batch loads the same system often)."""
-    stat = path.stat()
-    key = (path, stat.st_size, stat.st_mtime_ns)
-    md = _md_cache.get(key)
-    if md is None:
-        md = _md_cache[key] = read_model_description(str(path))
-    return md
 
 
 class _Builder(Context):
@@ -297,7 +249,7 @@ class _Builder(Context):
                 continue
             roles = table.get("roles", {}) if isinstance(table.get("roles", {}), dict) else {}
             if "fmu" in table:
-                md = self._model_description(comp, table, quiet=True)
+                md = model_description_of(self, comp, table, quiet=True)
                 if md is None:
                     table.setdefault("parameters", {})[name] = value  # the FMU's own error comes later
                     continue
@@ -323,32 +275,6 @@ class _Builder(Context):
             return True
 
     # -------------------------------------------------------------- components
-    def _fmu_path(self, ref: str) -> Path:
-        if ref.startswith(FMU_DIR_PLACEHOLDER):
-            return (self.fmu_dir / ref[len(FMU_DIR_PLACEHOLDER):].lstrip("/\\")).resolve()
-        p = Path(ref).expanduser()
-        return (p if p.is_absolute() else self.base_dir / p).resolve()
-
-    def _model_description(self, name: str, table: dict[str, Any], quiet: bool = False) -> ModelDescription | None:
-        ref = table.get("fmu")
-        if not isinstance(ref, str):
-            if not quiet:
-                self.problems.append(f"components.{name}.fmu must be a path string")
-            return None
-        path = self._fmu_path(ref)
-        if not path.is_file():
-            if not quiet:
-                hint = " (build the project's FMUs with: python -m fmus build)" if ref.startswith(FMU_DIR_PLACEHOLDER) else ""
-                what = "is a folder, not an .fmu file" if path.is_dir() else "FMU file not found"
-                self.problems.append(f"component '{name}': {what}: {path}{hint}")
-            return None
-        try:
-            return model_description(path)
-        except Exception as exc:
-            if not quiet:
-                self.problems.append(f"component '{name}': {unreadable_model_description(path, exc)}")
-            return None
-
     def _component(self, name: str, table: dict[str, Any]) -> None:
         kinds = [k for k in KIND_KEYS if k in table]
         mark = len(self.problems)
@@ -357,96 +283,13 @@ class _Builder(Context):
                                  f"'block = \"module:Class\"' or 'component = \"module:Class\"'"
                                  + (f" (it has {kinds})" if kinds else ""))
         elif kinds[0] == "fmu":
-            self._fmu_component(name, table)
+            fmu.load(self, name, table)
         elif kinds[0] == "block":
             self._block_component(name, table)
         else:
             self._class_component(name, table)
         if len(self.problems) > mark or name not in self.components:
             self.broken.add(name)
-
-    def _roles(self, name: str, table: dict[str, Any], variables: dict[str, Variable], what: str) -> dict[str, str]:
-        roles = table.get("roles", {})
-        if not isinstance(roles, dict) or not all(isinstance(v, str) for v in roles.values()):
-            self.problems.append(f"component '{name}': roles must be a table of role = \"variable\"")
-            return {}
-        for role, var in roles.items():
-            if var not in variables:
-                self.problems.append(f"component '{name}': role '{role}' maps to '{var}', which {what} does not "
-                                     f"have; its variables: {listing(variables)}")
-        return dict(roles)
-
-    def _typed(self, name: str, spec: FMUSpec | ClassSpec, section: str, values: dict[str, Any],
-               direct: set[str] = frozenset()) -> None:
-        """parameters/start values checked against each variable's causality and type; a start value
-        of a state mapped by ``starts`` goes to its target (pysim.cosim.starts)."""
-        settable = [spec.role_of(v.name) for v in spec.variables.values() if v.takes_start]
-        for role, value in self.values(f"components.{name}.{section}", values).items():
-            var = spec.variables.get(spec.resolve(role))
-            if var is None:
-                if section == "parameters":
-                    self.problems.append(f"component '{name}': no parameter '{role}'; parameters: "
-                                         f"{listing(spec.names_with_causality('parameter'))}")
-                else:
-                    self.problems.append(f"component '{name}': no variable '{role}'"
-                                         f"{array_hint(spec.variables, spec.resolve(role))}; variables that take a "
-                                         f"start value: {listing(settable)}")
-                continue
-            if var.causality == "structuralParameter":
-                self.problems.append(f"component '{name}': '{role}' is a structural parameter (it sizes the FMU's arrays, "
-                                     f"laid out at load time from its start value {var.start}); it cannot be set")
-                continue
-            if section == "parameters" and not var.is_parameter:
-                self.problems.append(f"component '{name}': '{role}' is not a settable parameter (causality "
-                                     f"{var.causality}, variability {var.variability}); set states and inputs with 'start'")
-                continue
-            if section == "start" and var.name in spec.starts:
-                var, problem = assign(spec, var, direct)
-                if problem:
-                    self.problems.append(f"component '{name}': {problem}")
-                    continue
-            if section == "start" and not var.takes_start:
-                self.problems.append(f"component '{name}': '{role}' cannot take a start value (causality "
-                                     f"{var.causality}, initial {var.initial}); variables that can: {listing(settable)}"
-                                     + hint(spec, var, role))
-                continue
-            converted, problem = coerce(var, value)
-            if problem:
-                self.problems.append(f"component '{name}': {section} '{role}' {problem}")
-                continue
-            target = spec.parameters if (var.is_parameter and isinstance(spec, FMUSpec)) else spec.start
-            target[var.name] = converted
-
-    def _fmu_component(self, name: str, table: dict[str, Any]) -> None:
-        unknown = set(table) - FMU_KEYS
-        if unknown:
-            hint = " (constant inputs of an FMU are 'start' values)" if "inputs" in unknown else ""
-            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for an FMU: "
-                                 f"{listing(FMU_KEYS)}{hint}")
-        md = self._model_description(name, table)
-        if md is None:
-            return
-        path = self._fmu_path(table["fmu"])
-        try:
-            kind = fmu_kind(md, table, path.name)
-        except UnsupportedFMU as exc:
-            self.problems.append(f"component '{name}': {exc}")
-            return
-        binary = binary_problems(path, md, model_exchange=kind.interface == "ModelExchange")
-        if binary:
-            self.problems += [f"component '{name}': {p}" for p in binary]
-            return
-        variables = kind.interface_of(md)
-        roles = self._roles(name, table, variables, path.name)
-        spec = FMUSpec(name, variables, roles, path=path, md=md, kind=kind)
-        spec.starts, bad = parse_starts(name, table.get("starts"), spec)  # before the values that go through it
-        self.problems += bad
-        self._typed(name, spec, "parameters", table.get("parameters", {}))
-        self._typed(name, spec, "start", table.get("start", {}), written_directly(spec, table))
-        if "feedthrough" in table:
-            spec.feedthrough, bad = feedthrough.from_table(spec, table["feedthrough"])
-            self.problems += bad
-        self.add_stepped(spec)
 
     def _class_component(self, name: str, table: dict[str, Any]) -> None:
         unknown = set(table) - CLASS_KEYS
@@ -474,11 +317,11 @@ class _Builder(Context):
                                  "(pysim.cosim.component): " + "; ".join(bad))
             return
         variables = dict(instance.variables)
-        roles = self._roles(name, table, variables, target)
+        roles = roles_of(self, name, table, variables, target)
         spec = ClassSpec(name, variables, roles, target=target, cls=cls, parameters=params)
         if "interface" in table:
             self._check_interface(name, spec, table["interface"])
-        self._typed(name, spec, "start", table.get("start", {}))
+        typed(self, name, spec, "start", table.get("start", {}))
         self.add_stepped(spec)
 
     def _check_interface(self, name: str, spec: ClassSpec, ref: Any) -> None:
@@ -486,7 +329,7 @@ class _Builder(Context):
         if not isinstance(ref, str):
             self.problems.append(f"component '{name}': interface must be a path to an .fmu or modelDescription.xml")
             return
-        path = self._fmu_path(ref)
+        path = fmu_path(self, ref)
         try:
             md = model_description(path)
         except Exception as exc:
@@ -963,51 +806,3 @@ class _Builder(Context):
         if conns:
             out["connections"] = conns
         return out
-
-
-def read_model_values(plant: FMUSpec | ClassSpec, roles: Sequence[str]) -> dict[str, float]:
-    """Instantiate ``plant`` briefly, enter initialization mode and read ``roles``.
-
-    Used at load time only for values the interface gives no number for (calculated
-    parameters of a derived model, parameters a start-state provider needs).  A Python
-    component is never instantiated at load (that could open a port): its declared start
-    values are used.
-    """
-    if isinstance(plant, ClassSpec):
-        values = {}
-        for r in roles:
-            var = plant.variables[plant.resolve(r)]
-            if var.name in plant.start:
-                values[r] = float(plant.start[var.name])
-            elif var.start is not None:
-                values[r] = float(var.start)
-            else:
-                raise KeyError(f"'{plant.name}' declares no start value for '{r}'")
-        return values
-    missing = [r for r in roles if plant.resolve(r) not in plant.variables]
-    if missing:
-        raise KeyError(f"'{plant.name}' ({plant.path.name}) has no variable(s) {missing}; map them with roles")
-    names = [plant.resolve(r) for r in roles]
-    stat = plant.path.stat()
-    key = (plant.path, stat.st_size, stat.st_mtime_ns, plant.kind.fmi_version, plant.kind.interface,
-           repr(sorted(plant.initial_values.items())),
-           tuple(names))
-    values = _model_values_cache.get(key)
-    if values is None:
-        comp = plant.create()
-        try:
-            comp.instantiate()
-            comp.setup(0.0, 1.0, plant.initial_values)
-            values = [float(v) for v in comp.get(names)]
-        finally:
-            comp.close()
-        if len(_model_values_cache) >= 256:
-            _model_values_cache.clear()
-        _model_values_cache[key] = values
-    return dict(zip(roles, values, strict=True))
-
-
-#: What an FMU reported for the same file, interface and values set before initialization: a
-#: batch loads the same plant with only its start state changed, and instantiating it to ask
-#: cost ~3.5 ms of each Fig. 6 run (measured), more than the run's summary.
-_model_values_cache: dict[tuple[Any, ...], list[float]] = {}
