@@ -27,7 +27,6 @@ The engine knows no plant family: ``[initial]`` names a start-state provider cla
 from __future__ import annotations
 
 import copy
-import inspect
 import math
 import tomllib
 from collections.abc import Mapping
@@ -49,10 +48,10 @@ from pysim.cosim.load.fmu import (
     default_fmu_dir,
     fmu_path,
     model_description,
-    model_description_of,
     unreadable_model_description,
 )
 from pysim.cosim.load.model_values import read_model_values
+from pysim.cosim.load.overrides import apply_overrides, parse_override, parse_value
 from pysim.cosim.load.typed import roles_of, typed
 from pysim.cosim.plugins import import_target, kwargs_problems, listing
 from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
@@ -69,24 +68,6 @@ KIND_KEYS = ("fmu", "block", "component")
 __all__ = ["SystemFileError", "SystemDescription", "load_system", "build_system", "parse_value", "parse_override",
            "split_ref", "default_fmu_dir", "FMU_DIR_ENV", "FMU_DIR_PLACEHOLDER", "model_description",
            "unreadable_model_description", "read_model_values"]
-
-
-# ----------------------------------------------------------------- overrides
-def parse_value(text: str) -> Any:
-    """A TOML literal (``0.1``, ``true``, ``nan``, ``"s"``, ``[1, 2]``); anything else is a string."""
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
-def parse_override(text: str) -> tuple[str, Any]:
-    """``"plant.b_u=0.001"`` -> ``("plant.b_u", 0.001)`` (the CLI's ``--set``)."""
-    lhs, sep, rhs = text.partition("=")
-    comp, dot, key = lhs.strip().partition(".")
-    if not sep or not dot or not comp or not key.strip():
-        raise SystemFileError("", [f"override '{text}' must look like component.name=value"])
-    return f"{comp}.{key.strip()}", parse_value(rhs.strip())
 
 
 # ----------------------------------------------------------------- loading
@@ -150,7 +131,7 @@ class _Builder(Context):
             self.problems += structural
             self.fail_if_problems()
 
-        self._apply_overrides(overrides)
+        apply_overrides(self, overrides)
         h, t_end, n_ticks = self._simulation(data.get("simulation", {}), step, stop_time)
         mark = len(self.problems)
         # Stepped components first: a block's model_from may name one declared after it.
@@ -210,69 +191,6 @@ class _Builder(Context):
                 f"({t_end / h:.6g} steps); choose e.g. stop_time = {max(n, 1) * h:.12g}")
             self.fail_if_problems()
         return float(h), float(t_end), int(n)
-
-    # -------------------------------------------------------------- overrides
-    def _apply_overrides(self, overrides: dict[str, Any]) -> None:
-        comps = self.data["components"]
-        parsed = []
-        for key, value in overrides.items():
-            ref = split_ref(str(key), list(comps) + ["initial", "analysis", "simulation"])
-            if ref is None:
-                self.problems.append(f"override {key!r} must be named component.name (e.g. plant.b_u)")
-                continue
-            parsed.append((key, *ref, value))
-            self.overridden.add(ref)
-        # "comp.fmu" swaps the FMU (plant swapping); it goes first so that the other
-        # overrides of that component are checked against the new FMU.
-        for key, comp, name, value in sorted(parsed, key=lambda o: o[2] != "fmu"):
-            if comp in ("initial", "analysis", "simulation"):
-                table = self.data.get(comp)
-                if table is None and comp == "simulation":
-                    table = self.data["simulation"] = {}
-                if not isinstance(table, dict):
-                    self.problems.append(f"override '{key}': the system has no [{comp}] table")
-                else:
-                    table[name] = value
-                continue
-            table = comps.get(comp)
-            if table is None:
-                self.problems.append(f"override '{key}': no component '{comp}'; components: {listing(comps)}")
-                continue
-            if name == "fmu":
-                if "fmu" not in table or not isinstance(value, (str, Path)):
-                    self.problems.append(f"override '{key}': only an FMU component takes fmu = \"path.fmu\"")
-                else:
-                    table["fmu"] = str(value)
-                continue
-            if name in FMU_TABLE_KEYS and "fmu" in table:  # how the FMU runs, not one of its variables
-                table[name] = value
-                continue
-            roles = table.get("roles", {}) if isinstance(table.get("roles", {}), dict) else {}
-            if "fmu" in table:
-                md = model_description_of(self, comp, table, quiet=True)
-                if md is None:
-                    table.setdefault("parameters", {})[name] = value  # the FMU's own error comes later
-                    continue
-                var = {v.name: v for v in md.modelVariables}.get(roles.get(name, name))
-                section = "parameters" if var is not None and var.causality == "parameter" else "start"
-            elif "block" in table:
-                section = "inputs" if name in table.get("inputs", {}) else "parameters"
-            else:  # a constructor parameter, else a start value of one of its variables
-                section = "parameters" if self._is_constructor_parameter(table.get("component"), name) else "start"
-            if not isinstance(table.get(section, {}), dict):
-                self.problems.append(f"override '{key}': components.{comp}.{section} is not a table")
-                continue
-            table.setdefault(section, {})[name] = value
-
-    @staticmethod
-    def _is_constructor_parameter(target: Any, name: str) -> bool:
-        cls, problem = import_target(target, "component")
-        if problem:
-            return True  # the import error is reported with the component
-        try:
-            return name in inspect.signature(cls).parameters
-        except (TypeError, ValueError):
-            return True
 
     # -------------------------------------------------------------- components
     def _component(self, name: str, table: dict[str, Any]) -> None:
