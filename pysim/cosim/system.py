@@ -36,23 +36,20 @@ from typing import Any
 from pysim.cosim import feedthrough
 from pysim.cosim.block_component import block_interface
 from pysim.cosim.blocks import check_block_instance
-from pysim.cosim.component import NUMERIC_TYPES, Variable, protocol_problems
+from pysim.cosim.component import NUMERIC_TYPES, Variable
 from pysim.cosim.errors import SystemFileError
-from pysim.cosim.fmu_component import interface_of
 from pysim.cosim.fmu_kinds import TABLE_KEYS as FMU_TABLE_KEYS
-from pysim.cosim.load import fmu
+from pysim.cosim.load import fmu, python_class
 from pysim.cosim.load.context import Context, array_hint, split_ref
 from pysim.cosim.load.fmu import (
     FMU_DIR_ENV,
     FMU_DIR_PLACEHOLDER,
     default_fmu_dir,
-    fmu_path,
     model_description,
     unreadable_model_description,
 )
 from pysim.cosim.load.model_values import read_model_values
 from pysim.cosim.load.overrides import apply_overrides, parse_override, parse_value
-from pysim.cosim.load.typed import roles_of, typed
 from pysim.cosim.plugins import import_target, kwargs_problems, listing
 from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
 from pysim.cosim.starts import hint
@@ -61,7 +58,6 @@ from pysim.cosim.starts import verify as verify_starts
 TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "analysis", "initial"}
 SIM_KEYS = {"step", "stop_time"}
 BLOCK_KEYS = {"block", "parameters", "model_from", "inputs"}
-CLASS_KEYS = {"component", "parameters", "start", "roles", "interface"}
 CONN_KEYS = {"from", "to", "delay", "convert"}
 KIND_KEYS = ("fmu", "block", "component")
 
@@ -205,68 +201,9 @@ class _Builder(Context):
         elif kinds[0] == "block":
             self._block_component(name, table)
         else:
-            self._class_component(name, table)
+            python_class.load(self, name, table)
         if len(self.problems) > mark or name not in self.components:
             self.broken.add(name)
-
-    def _class_component(self, name: str, table: dict[str, Any]) -> None:
-        unknown = set(table) - CLASS_KEYS
-        if unknown:
-            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for a Python "
-                                 f"component: {listing(CLASS_KEYS)}")
-        target = table["component"]
-        cls, problem = import_target(target, "component")
-        if problem:
-            self.problems.append(f"component '{name}': {problem}")
-            return
-        params = self.values(f"components.{name}.parameters", table.get("parameters", {}))
-        bad = kwargs_problems(cls, params, skip=("name",))
-        if bad:
-            self.problems += [f"component '{name}' ({target}): {p}" for p in bad]
-            return
-        try:
-            instance = cls(name, **params)
-        except Exception as exc:
-            self.problems.append(f"component '{name}': {target}(name, **parameters) failed: {type(exc).__name__}: {exc}")
-            return
-        bad = protocol_problems(instance)
-        if bad:
-            self.problems.append(f"component '{name}': {target} does not follow the component protocol "
-                                 "(pysim.cosim.component): " + "; ".join(bad))
-            return
-        variables = dict(instance.variables)
-        roles = roles_of(self, name, table, variables, target)
-        spec = ClassSpec(name, variables, roles, target=target, cls=cls, parameters=params)
-        if "interface" in table:
-            self._check_interface(name, spec, table["interface"])
-        typed(self, name, spec, "start", table.get("start", {}))
-        self.add_stepped(spec)
-
-    def _check_interface(self, name: str, spec: ClassSpec, ref: Any) -> None:
-        """A Python component checked against a declared interface (an FMU or modelDescription.xml)."""
-        if not isinstance(ref, str):
-            self.problems.append(f"component '{name}': interface must be a path to an .fmu or modelDescription.xml")
-            return
-        path = fmu_path(self, ref)
-        try:
-            md = model_description(path)
-        except Exception as exc:
-            self.problems.append(f"component '{name}': cannot read interface {path}: {type(exc).__name__}: {exc}")
-            return
-        spec.interface = path
-        for var in interface_of(md).values():
-            if var.causality not in ("input", "output"):
-                continue
-            mine = spec.variables.get(var.name)
-            if mine is None:
-                self.problems.append(f"component '{name}': the interface {path.name} declares {var.causality} "
-                                     f"'{var.name}', which {spec.target} lacks; it has: {listing(spec.variables)}")
-                continue
-            for attr in ("causality", "type", "unit"):
-                a, b = getattr(mine, attr), getattr(var, attr)
-                if a != b and not (attr == "unit" and (a is None or b is None)):
-                    self.problems.append(f"component '{name}': '{var.name}' has {attr} {a!r} but the interface "
-                                         f"{path.name} says {b!r}")
 
     def _block_component(self, name: str, table: dict[str, Any]) -> None:
         unknown = set(table) - BLOCK_KEYS
