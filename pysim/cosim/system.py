@@ -34,12 +34,10 @@ from pathlib import Path
 from typing import Any
 
 from pysim.cosim import feedthrough
-from pysim.cosim.block_component import block_interface
-from pysim.cosim.blocks import check_block_instance
 from pysim.cosim.component import NUMERIC_TYPES, Variable
 from pysim.cosim.errors import SystemFileError
 from pysim.cosim.fmu_kinds import TABLE_KEYS as FMU_TABLE_KEYS
-from pysim.cosim.load import fmu, python_class
+from pysim.cosim.load import block, fmu, python_class
 from pysim.cosim.load.context import Context, array_hint, split_ref
 from pysim.cosim.load.fmu import (
     FMU_DIR_ENV,
@@ -50,14 +48,13 @@ from pysim.cosim.load.fmu import (
 )
 from pysim.cosim.load.model_values import read_model_values
 from pysim.cosim.load.overrides import apply_overrides, parse_override, parse_value
-from pysim.cosim.plugins import import_target, kwargs_problems, listing
+from pysim.cosim.plugins import kwargs_problems, listing
 from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
 from pysim.cosim.starts import hint
 from pysim.cosim.starts import verify as verify_starts
 
 TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "analysis", "initial"}
 SIM_KEYS = {"step", "stop_time"}
-BLOCK_KEYS = {"block", "parameters", "model_from", "inputs"}
 CONN_KEYS = {"from", "to", "delay", "convert"}
 KIND_KEYS = ("fmu", "block", "component")
 
@@ -150,7 +147,7 @@ class _Builder(Context):
         recording = self._recording()
         analysis = self._analysis(data["analysis"], recording) if "analysis" in data else None
         self.fail_if_problems()
-        self._step_warnings(h)
+        block.step_warnings(self, h)
 
         resolved = self._resolved(h, t_end, order, recording, analysis, initial)
         system = SystemDescription(source=self.source, step=h, stop_time=t_end, n_ticks=n_ticks,
@@ -199,103 +196,11 @@ class _Builder(Context):
         elif kinds[0] == "fmu":
             fmu.load(self, name, table)
         elif kinds[0] == "block":
-            self._block_component(name, table)
+            block.load(self, name, table)
         else:
             python_class.load(self, name, table)
         if len(self.problems) > mark or name not in self.components:
             self.broken.add(name)
-
-    def _block_component(self, name: str, table: dict[str, Any]) -> None:
-        unknown = set(table) - BLOCK_KEYS
-        if unknown:
-            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for a block: "
-                                 f"{listing(BLOCK_KEYS)}")
-        target = table["block"]
-        cls, problem = import_target(target, "block")
-        if problem:
-            self.problems.append(f"component '{name}': {problem}")
-            return
-        params = table.get("parameters", {})
-        if not isinstance(params, dict):
-            self.problems.append(f"components.{name}.parameters must be a table")
-            return
-        constants = self.values(f"components.{name}.inputs", table.get("inputs", {}), numbers_only=True)
-        model_parameters = tuple(getattr(cls, "model_parameters", ()) or ())
-        bad = kwargs_problems(cls, params, skip=("model",) if model_parameters else ())
-        if bad:
-            self.problems += [f"component '{name}' ({target}): {p}" for p in bad]
-            return
-        model_from = table.get("model_from")
-        spec = BlockSpec(name, {}, {}, target=target, cls=cls, parameters=dict(params), model_from=model_from,
-                         constants=constants, model_parameters=model_parameters)
-        model: dict[str, float] | None = None
-        if model_parameters:
-            model = self._provisional_model(name, spec)
-            if model is None:
-                return
-        elif model_from is not None:
-            self.problems.append(f"component '{name}': model_from is set but {target} declares no model_parameters")
-        try:
-            instance = spec.create(model)
-        except Exception as exc:
-            self.problems.append(f"component '{name}': {target}(**parameters) failed: {type(exc).__name__}: {exc}")
-            return
-        bad = check_block_instance(instance)
-        if bad:
-            self.problems.append(f"component '{name}': {target} does not follow the block protocol: " + "; ".join(bad))
-            return
-        spec.inputs, spec.outputs = tuple(instance.inputs), tuple(instance.outputs)
-        spec.variables = block_interface(spec.inputs, spec.outputs, dict(getattr(instance, "units", {}) or {}))
-        spec.max_step = getattr(instance, "max_step", None)
-        for k in constants:
-            if k not in spec.inputs:
-                self.problems.append(f"component '{name}': constant input '{k}' is not an input of {target}; "
-                                     f"inputs: {listing(spec.inputs)}")
-        self.add_block(spec)
-
-    def _provisional_model(self, name: str, spec: BlockSpec) -> dict[str, float] | None:
-        """Model values to construct the block once at load time (to learn its ports).
-
-        The master re-reads the real values from the initialized component; here the declared
-        start values (with this file's parameters) are enough, and for parameters without one
-        (calculated parameters) the FMU is instantiated briefly to ask it.
-        """
-        src = spec.model_from
-        plant = self.components.get(src) if isinstance(src, str) else None
-        if isinstance(src, str) and src in self.broken:
-            return None  # its own error is already listed; no follow-on error here
-        if plant is None or isinstance(plant, BlockSpec):
-            stepped = [k for k, v in self.components.items() if not isinstance(v, BlockSpec)]
-            self.problems.append(
-                f"component '{name}': {spec.target} needs plant parameters {list(spec.model_parameters)}; "
-                f"set model_from to one of the FMU components: {listing(stepped)}"
-                + (f" (got {src!r})" if src is not None else ""))
-            return None
-        missing = [r for r in spec.model_parameters if plant.resolve(r) not in plant.variables]
-        if missing:
-            self.problems.append(
-                f"component '{name}': plant '{src}' ({plant.title}) has no variable for required model "
-                f"parameter(s) {missing} (add roles = {{{missing[0]} = \"...\"}} to components.{src}); "
-                f"its parameters: {listing(plant.names_with_causality('parameter', 'calculatedParameter'))}")
-            return None
-        values: dict[str, float] = {}
-        unknown: list[str] = []
-        given = plant.initial_values
-        for role in spec.model_parameters:
-            var = plant.variables[plant.resolve(role)]
-            if var.name in given:
-                values[role] = float(given[var.name])
-            elif var.causality == "parameter" and var.start is not None:
-                values[role] = float(var.start)
-            else:
-                unknown.append(role)
-        if unknown:
-            try:
-                values.update(read_model_values(plant, unknown))
-            except Exception as exc:
-                self.problems.append(f"component '{name}': could not read {unknown} from '{src}': {exc}")
-                return None
-        return values
 
     # -------------------------------------------------------------- [initial]
     def _initial(self, table: Any) -> InitialSpec | None:
@@ -598,15 +503,6 @@ class _Builder(Context):
                 recording.append(ep)
                 labels.add(ep.label)
         return AnalysisSpec(target, cls, signals, plant, settings)
-
-    def _step_warnings(self, h: float) -> None:
-        """A block may declare ``max_step`` (s): the largest communication step its discrete-time
-        design holds for.  Running coarser is allowed (e.g. a quick look) but said out loud."""
-        for name, spec in self.components.items():
-            limit = getattr(spec, "max_step", None)
-            if isinstance(limit, (int, float)) and h > limit:
-                self.warnings.append(f"step {h:g} s is large for block '{name}' ({spec.target}), whose design holds "
-                                     f"up to {limit:g} s; results may be inaccurate or unstable")
 
     # -------------------------------------------------------------- resolved copy
     def _resolved(self, h: float, t_end: float, order: list[str], recording: list[Endpoint],
