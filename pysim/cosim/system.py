@@ -46,11 +46,11 @@ from pysim.cosim.load.fmu import (
     model_description,
     unreadable_model_description,
 )
+from pysim.cosim.load.initial import initial as load_initial
 from pysim.cosim.load.model_values import read_model_values
 from pysim.cosim.load.overrides import apply_overrides, parse_override, parse_value
 from pysim.cosim.plugins import kwargs_problems, listing
 from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
-from pysim.cosim.starts import hint
 from pysim.cosim.starts import verify as verify_starts
 
 TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "analysis", "initial"}
@@ -135,7 +135,7 @@ class _Builder(Context):
             if "block" in table:
                 self._component(name, table)
         self.fail_if_new(mark)
-        initial = self._initial(data["initial"]) if "initial" in data else None
+        initial = load_initial(self, data["initial"]) if "initial" in data else None
         self.fail_if_new(mark)
         for spec in self.components.values():
             self.problems += verify_starts(spec)
@@ -201,97 +201,6 @@ class _Builder(Context):
             python_class.load(self, name, table)
         if len(self.problems) > mark or name not in self.components:
             self.broken.add(name)
-
-    # -------------------------------------------------------------- [initial]
-    def _initial(self, table: Any) -> InitialSpec | None:
-        """[initial]: a start-state provider sets a component's start values from its own parameters,
-        so a scenario stays right when the plant is swapped or re-parameterized."""
-        found = self.plugin(table, "initial", "provider", "component = \"...\", settings",
-                             "the class of the plant's package that computes the start state")
-        if found is None:
-            return None
-        target, cls = found
-        name = table.get("component", "plant")
-        spec = self.components.get(name)
-        if spec is None or isinstance(spec, BlockSpec):
-            stepped = [k for k, v in self.components.items() if not isinstance(v, BlockSpec)]
-            self.problems.append(f"[initial] component '{name}' is not an FMU or Python component; they are: {listing(stepped)}")
-            return None
-        settings = self.values("[initial]", {k: v for k, v in table.items() if k not in ("provider", "component")},
-                                numbers_only=True)
-        required = tuple(getattr(cls, "settings_required", ()))
-        allowed = set(required) | set(getattr(cls, "settings_optional", ()))
-        unknown = sorted(set(settings) - allowed)
-        if unknown:
-            self.problems.append(f"unknown keys in [initial]: {unknown}; {target} takes: {listing(allowed)}")
-        missing = [k for k in required if k not in settings]
-        if missing:
-            self.problems.append(f"[initial] needs {', '.join(missing)} for {target}")
-        if unknown or missing:
-            return None
-        for role in getattr(cls, "states", ()):
-            var = spec.variables.get(spec.resolve(role))
-            if var is None or not (var.takes_start or var.name in spec.starts):
-                self.problems.append(f"[initial]: '{name}' has no settable state '{role}' for {target}; map it with roles "
-                                     f"(variables: {listing(spec.variables)})"
-                                     + (hint(spec, var, role) if var is not None else ""))
-                return None
-        initial = InitialSpec(target, cls, name, settings)
-        roles = tuple(getattr(cls, "model_parameters", ()))
-        try:
-            provider = initial.create()
-            model = read_model_values(spec, roles) if roles else {}
-            state = provider.start_values(model)
-        except Exception as exc:  # a missing role or a component that fails to initialize
-            self.problems.append(f"[initial]: {target} could not compute the start of '{name}': {type(exc).__name__}: {exc}")
-            return None
-        raw = self.data["components"][name]
-        clash = self._set_twice(name, spec, raw, state)
-        if clash:
-            keys = [k for k in (*required, *getattr(cls, "settings_optional", ())) if k in settings]
-            role, _, value = next(((r, w, v) for r, w, v in clash if r in keys), clash[0])
-            example = f"--set initial.{role}={value}" if role in keys else f"--set initial.{keys[0]}=..." if keys else ""
-            self.problems.append(
-                f"[initial]: {target} sets the start of {', '.join(repr(r) for r, _, _ in clash)} of '{name}', which "
-                f"{' and '.join(w for _, w, _ in clash)} also set{'s' if len(clash) == 1 else ''}: the run would start "
-                "from one of the two values without a word. Set it one way: move [initial]'s start with its settings "
-                f"({', '.join('initial.' + k for k in keys)}{'; e.g. ' + example if example else ''}), or remove the "
-                "[initial] table and give every start by hand")
-            return None
-        for role, value in state.items():
-            var = spec.variables.get(spec.resolve(role))
-            if var is None or not (var.takes_start or var.name in spec.starts):
-                self.problems.append(f"[initial]: {target} sets '{role}', which '{name}' cannot take as a start value")
-                continue
-            var = spec.variables[spec.starts.get(var.name, var.name)]  # a target set by name too: _set_twice
-            into = spec.parameters if (var.is_parameter and isinstance(spec, FMUSpec)) else spec.start
-            into[var.name] = float(value)
-        return initial
-
-    def _set_twice(self, name: str, spec: Any, raw: dict[str, Any], state: dict[str, Any]) -> list[tuple[str, str, Any]]:
-        """(role, where it is also set, the value given there) for each start of ``state`` the component's
-        table or an override gives by hand.  Why refused, not ordered: an override of a start was
-        overwritten by [initial] without a word, and letting it win would start from a state the
-        provider did not compute (its other states are computed for its own value): either way one
-        of the two values the user gave is not the start, so the user says which
-        (docs/system-format.md)."""
-        given: dict[str, tuple[str, str]] = {}  # variable name -> (section, key as written)
-        for section in ("start", "parameters"):
-            values = raw.get(section, {})
-            if isinstance(values, dict):
-                for key in values:
-                    given.setdefault(spec.resolve(key), (section, key))
-        out = []
-        for role in state:
-            var = spec.resolve(role)
-            hit = given.get(var) or given.get(spec.starts.get(var, var))
-            if hit is None:
-                continue
-            section, key = hit
-            where = (f"the override {name}.{key} (--set {name}.{key}=...)" if (name, key) in self.overridden
-                     else f"components.{name}.{section}.{key}")
-            out.append((role, where, raw[section][key]))
-        return out
 
     # -------------------------------------------------------------- order
     def _order(self, order: Any) -> list[str]:
@@ -463,7 +372,7 @@ class _Builder(Context):
 
     def _analysis(self, table: Any, recording: list[Endpoint]) -> AnalysisSpec | None:
         found = self.plugin(table, "analysis", "processor", "signals = { role = \"component.variable\" }",
-                             "the plant package's post-processor")
+                            "the plant package's post-processor")
         if found is None:
             return None
         target, cls = found
