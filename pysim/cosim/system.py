@@ -33,11 +33,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from pysim.cosim import feedthrough
-from pysim.cosim.component import NUMERIC_TYPES, Variable
+from pysim.cosim.component import NUMERIC_TYPES
 from pysim.cosim.errors import SystemFileError
 from pysim.cosim.fmu_kinds import TABLE_KEYS as FMU_TABLE_KEYS
-from pysim.cosim.load import block, fmu, python_class
+from pysim.cosim.load import block, fmu, python_class, wiring
 from pysim.cosim.load.context import Context, array_hint, split_ref
 from pysim.cosim.load.fmu import (
     FMU_DIR_ENV,
@@ -50,12 +49,11 @@ from pysim.cosim.load.initial import initial as load_initial
 from pysim.cosim.load.model_values import read_model_values
 from pysim.cosim.load.overrides import apply_overrides, parse_override, parse_value
 from pysim.cosim.plugins import kwargs_problems, listing
-from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
+from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Endpoint, FMUSpec, InitialSpec, SystemDescription
 from pysim.cosim.starts import verify as verify_starts
 
 TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "analysis", "initial"}
 SIM_KEYS = {"step", "stop_time"}
-CONN_KEYS = {"from", "to", "delay", "convert"}
 KIND_KEYS = ("fmu", "block", "component")
 
 __all__ = ["SystemFileError", "SystemDescription", "load_system", "build_system", "parse_value", "parse_override",
@@ -141,9 +139,9 @@ class _Builder(Context):
             self.problems += verify_starts(spec)
         self.fail_if_new(mark)
         mark = len(self.problems)
-        order = self._order(data.get("order"))
+        order = wiring.block_order(self, data.get("order"))
         self.fail_if_new(mark)
-        connections = self._connections(data.get("connections", []), order)
+        connections = wiring.connections(self, data.get("connections", []), order)
         recording = self._recording()
         analysis = self._analysis(data["analysis"], recording) if "analysis" in data else None
         self.fail_if_problems()
@@ -154,7 +152,7 @@ class _Builder(Context):
                                    components=self.components, connections=connections, order=order,
                                    recording=recording, analysis=analysis, initial=initial,
                                    resolved=resolved, warnings=self.warnings)
-        self.problems += feedthrough.loop_problems(system)
+        wiring.loop_problems(self, system)
         self.fail_if_problems()
         return system
 
@@ -201,133 +199,6 @@ class _Builder(Context):
             python_class.load(self, name, table)
         if len(self.problems) > mark or name not in self.components:
             self.broken.add(name)
-
-    # -------------------------------------------------------------- order
-    def _order(self, order: Any) -> list[str]:
-        blocks = [k for k, v in self.components.items() if isinstance(v, BlockSpec)]
-        if order is None:
-            return blocks
-        if not isinstance(order, list) or not all(isinstance(x, str) for x in order):
-            self.problems.append("order must be a list of block names")
-            return []
-        for x in order:
-            if x not in self.components:
-                self.problems.append(f"order: no component '{x}'; blocks: {listing(blocks)}")
-            elif x not in blocks:
-                self.problems.append(f"order: '{x}' is not a block; only blocks are ordered "
-                                     "(the others step together after them)")
-        dup = sorted({x for x in order if order.count(x) > 1})
-        if dup:
-            self.problems.append(f"order lists {dup} more than once")
-        missing = [b for b in blocks if b not in order]
-        if missing:
-            self.problems.append(f"order does not list the blocks {missing}")
-        return list(order)
-
-    # -------------------------------------------------------------- connections
-    def _endpoint(self, text: Any, where: str, direction: str) -> tuple[Endpoint, Variable] | None:
-        """Parse and check one side of a connection (direction 'from' or 'to')."""
-        ref = self.component_ref(text, where, f"'{direction}' must be")
-        if ref is None:
-            return None
-        comp, name, spec = ref
-        wanted = "output" if direction == "from" else "input"
-        var = spec.variables.get(spec.resolve(name))
-        available = spec.names_with_causality(wanted)
-        if isinstance(spec, BlockSpec):
-            if var is None or var.causality != wanted:
-                other = var is not None
-                why = (f"'{name}' is an {var.causality} of block '{comp}', a connection goes from an output to an input"
-                       if other else f"block '{comp}' has no {wanted} '{name}'")
-                self.problems.append(f"{where}: {why}; {wanted}s of '{comp}': {listing(available)}")
-                return None
-            return Endpoint(comp, name, name), var
-        if var is None:
-            self.problems.append(
-                f"{where}: component '{comp}' ({spec.title}) has no variable '{name}'"
-                + (f" (role -> '{spec.resolve(name)}')" if name in spec.roles else "")
-                + array_hint(spec.variables, spec.resolve(name))
-                + f"; its {wanted}s: {listing(available)}")
-            return None
-        if var.causality != wanted:
-            self.problems.append(
-                f"{where}: cannot connect {direction} '{text}': it has causality '{var.causality}' "
-                f"(a connection goes from an output to an input); {wanted}s of '{comp}': {listing(available)}")
-            return None
-        if var.type not in NUMERIC_TYPES:
-            self.problems.append(f"{where}: '{text}' is a {var.type}; only Real, Integer and Boolean signals can be "
-                                 "connected (set String values with parameters/start)")
-            return None
-        return Endpoint(comp, name, var.name), var
-
-    def _connections(self, raw: Any, order: list[str]) -> list[Connection]:
-        if not isinstance(raw, list):
-            self.problems.append("connections must be an array of tables: [[connections]] from = ..., to = ...")
-            return []
-        position = {b: i for i, b in enumerate(order)}
-        result: list[Connection] = []
-        driven: dict[tuple[str, str], str] = {}
-        attempted: set[str] = set()  # 'to' of every connection, even broken ones: no second error for those
-        for comp, spec in self.components.items():
-            if isinstance(spec, BlockSpec):
-                for k in spec.constants:
-                    driven[(comp, k)] = f"constant {spec.constants[k]} (components.{comp}.inputs)"
-        for i, item in enumerate(raw):
-            where = f"connection #{i + 1}"
-            if not isinstance(item, dict):
-                self.problems.append(f"{where} must be a table")
-                continue
-            if "from" in item and "to" in item:
-                where += f" ({item['from']} -> {item['to']})"
-            attempted.add(str(item.get("to")))
-            unknown = set(item) - CONN_KEYS
-            if unknown:
-                hint = "; a top-level 'order = [...]' must be written before the first [table]" if "order" in unknown else ""
-                self.problems.append(f"{where}: unknown keys {sorted(unknown)}; allowed: {listing(CONN_KEYS)}{hint}")
-            src = self._endpoint(item.get("from"), where, "from")
-            dst = self._endpoint(item.get("to"), where, "to")
-            delay = item.get("delay", 0)
-            convert = item.get("convert", False)
-            if delay not in (0, 1) or isinstance(delay, bool):
-                self.problems.append(f"{where}: delay must be 0 or 1, got {delay!r}")
-                continue
-            if not isinstance(convert, bool):
-                self.problems.append(f"{where}: convert must be true or false, got {convert!r}")
-                continue
-            if src is None or dst is None:
-                continue
-            (src, s_var), (dst, d_var) = src, dst
-            if s_var.type != d_var.type:
-                if not (convert and d_var.type == "Real"):
-                    hint = (" (add convert = true to use it as a Real)" if d_var.type == "Real"
-                            else "; only Integer/Boolean -> Real converts, and only with convert = true")
-                    self.problems.append(f"{where}: type mismatch: {src.label} is {s_var.type} but {dst.label} "
-                                         f"is {d_var.type}{hint}")
-                    continue
-            u_src = s_var.unit.replace(" ", "") if s_var.unit else None
-            u_dst = d_var.unit.replace(" ", "") if d_var.unit else None
-            if u_src and u_dst and u_src != u_dst:
-                self.problems.append(f"{where}: unit mismatch: {src.label} is in '{u_src}' but {dst.label} expects '{u_dst}'")
-            key = (dst.component, dst.var)
-            if key in driven:
-                self.problems.append(f"{where}: input {dst.label} is already driven by {driven[key]}")
-                continue
-            driven[key] = src.label
-            if src.component in position and dst.component in position and not delay:
-                if position[src.component] >= position[dst.component]:
-                    self.problems.append(
-                        f"{where}: block '{src.component}' is evaluated "
-                        f"{'at the same time as' if src.component == dst.component else 'after'} "
-                        f"'{dst.component}' (order {order}); add delay = 1 to use its previous-tick value, or reorder")
-            result.append(Connection(src, dst, int(delay), bool(convert)))
-        for comp, spec in self.components.items():
-            if isinstance(spec, BlockSpec):
-                for port in spec.inputs:
-                    if (comp, port) not in driven and f"{comp}.{port}" not in attempted:
-                        self.problems.append(
-                            f"block input {comp}.{port} is not connected; connect it or give it a constant "
-                            f"in [components.{comp}.inputs] {port} = ...")
-        return result
 
     # -------------------------------------------------------------- recording / analysis
     def _signal(self, text: Any, where: str) -> Endpoint | None:
