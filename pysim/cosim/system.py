@@ -22,6 +22,18 @@ strings as TOML literals first.
 
 The engine knows no plant family: ``[initial]`` names a start-state provider class and
 ``[analysis]`` a post-processor class (see pysim.cosim.processors for their contracts).
+
+This module is the entry (load_system, build_system, and the names other code imports from it)
+and runs the stages in order; each stage lives in pysim.cosim.load, one module per
+responsibility: ``context`` (the state every stage shares: tables, problems, the components
+loaded, split stepped/blocks once), ``overrides`` (parsing ``--set`` and routing each override
+into its table), one loader per component kind, ``fmu`` (also where an FMU is and its cached
+model description), ``python_class`` and ``block`` (also its ``max_step`` warning), with
+``typed`` (roles, parameters and start values FMUs and Python components share) and
+``model_values`` (calculated parameters read at load); ``initial`` (start-state providers);
+``wiring`` (block order, connections and delays, undriven inputs, the feedthrough plan's
+loops); ``recording`` (recorded signals and ``[analysis]``); ``resolved`` (the re-loadable
+copy).  The SSP include lives in pysim.cosim.ssp.
 """
 
 from __future__ import annotations
@@ -29,15 +41,13 @@ from __future__ import annotations
 import copy
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from pysim.cosim.component import NUMERIC_TYPES
 from pysim.cosim.errors import SystemFileError
-from pysim.cosim.fmu_kinds import TABLE_KEYS as FMU_TABLE_KEYS
 from pysim.cosim.load import block, fmu, python_class, wiring
-from pysim.cosim.load.context import Context, array_hint, split_ref
+from pysim.cosim.load.context import Context, split_ref
 from pysim.cosim.load.fmu import (
     FMU_DIR_ENV,
     FMU_DIR_PLACEHOLDER,
@@ -48,13 +58,14 @@ from pysim.cosim.load.fmu import (
 from pysim.cosim.load.initial import initial as load_initial
 from pysim.cosim.load.model_values import read_model_values
 from pysim.cosim.load.overrides import apply_overrides, parse_override, parse_value
-from pysim.cosim.plugins import kwargs_problems, listing
-from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Endpoint, FMUSpec, InitialSpec, SystemDescription
+from pysim.cosim.load.recording import analysis, recorded
+from pysim.cosim.load.resolved import resolved
+from pysim.cosim.plugins import listing
+from pysim.cosim.spec import SystemDescription
 from pysim.cosim.starts import verify as verify_starts
 
 TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "analysis", "initial"}
 SIM_KEYS = {"step", "stop_time"}
-KIND_KEYS = ("fmu", "block", "component")
 
 __all__ = ["SystemFileError", "SystemDescription", "load_system", "build_system", "parse_value", "parse_override",
            "split_ref", "default_fmu_dir", "FMU_DIR_ENV", "FMU_DIR_PLACEHOLDER", "model_description",
@@ -97,243 +108,106 @@ def build_system(data: Mapping[str, Any], base_dir: Path, source: str = "<dict>"
         from pysim.cosim import ssp
 
         data = ssp.include(data, Path(base_dir), source)
-    return _Builder(data, Path(base_dir), source, fmu_dir or default_fmu_dir()).build(
-        dict(overrides or {}), step, stop_time)
+    ctx = Context(data, Path(base_dir), source, fmu_dir or default_fmu_dir())
+    return _build(ctx, dict(overrides or {}), step, stop_time)
 
 
-class _Builder(Context):
-    """Collects problems stage by stage; later stages need earlier ones to be sound."""
+#: One loader per component kind, chosen by the key naming what the component is.
+LOADERS: dict[str, Callable[[Context, str, dict[str, Any]], None]] = {
+    "fmu": fmu.load, "block": block.load, "component": python_class.load}
 
-    # -------------------------------------------------------------- top
-    def build(self, overrides: dict[str, Any], step: float | None, stop_time: float | None) -> SystemDescription:
-        data = self.data
-        unknown = set(data) - TOP_KEYS
-        if unknown:
-            self.problems.append(f"unknown top-level keys {sorted(unknown)}; allowed: {listing(TOP_KEYS)}")
-        comps = data.get("components")
-        if not isinstance(comps, dict) or not comps:
-            self.problems.append("no [components.<name>] tables")
-            self.fail_if_problems()
-        structural = []
-        for name, table in comps.items():
-            if not isinstance(table, dict):
-                structural.append(f"components.{name} must be a table")
-        if structural:
-            self.problems += structural
-            self.fail_if_problems()
 
-        apply_overrides(self, overrides)
-        h, t_end, n_ticks = self._simulation(data.get("simulation", {}), step, stop_time)
-        mark = len(self.problems)
-        # Stepped components first: a block's model_from may name one declared after it.
-        for name, table in comps.items():
-            if "block" not in table:
-                self._component(name, table)
-        for name, table in comps.items():
-            if "block" in table:
-                self._component(name, table)
-        self.fail_if_new(mark)
-        initial = load_initial(self, data["initial"]) if "initial" in data else None
-        self.fail_if_new(mark)
-        for spec in self.components.values():
-            self.problems += verify_starts(spec)
-        self.fail_if_new(mark)
-        mark = len(self.problems)
-        order = wiring.block_order(self, data.get("order"))
-        self.fail_if_new(mark)
-        connections = wiring.connections(self, data.get("connections", []), order)
-        recording = self._recording()
-        analysis = self._analysis(data["analysis"], recording) if "analysis" in data else None
-        self.fail_if_problems()
-        block.step_warnings(self, h)
+def _build(ctx: Context, overrides: dict[str, Any], step: float | None, stop_time: float | None) -> SystemDescription:
+    """The stages in order; problems are collected per stage, and a stage runs only if the ones
+    it needs are sound (no follow-on errors about a component that failed to load)."""
+    data = ctx.data
+    unknown = set(data) - TOP_KEYS
+    if unknown:
+        ctx.problems.append(f"unknown top-level keys {sorted(unknown)}; allowed: {listing(TOP_KEYS)}")
+    comps = data.get("components")
+    if not isinstance(comps, dict) or not comps:
+        ctx.problems.append("no [components.<name>] tables")
+        ctx.fail_if_problems()
+    structural = []
+    for name, table in comps.items():
+        if not isinstance(table, dict):
+            structural.append(f"components.{name} must be a table")
+    if structural:
+        ctx.problems += structural
+        ctx.fail_if_problems()
 
-        resolved = self._resolved(h, t_end, order, recording, analysis, initial)
-        system = SystemDescription(source=self.source, step=h, stop_time=t_end, n_ticks=n_ticks,
-                                   components=self.components, connections=connections, order=order,
-                                   recording=recording, analysis=analysis, initial=initial,
-                                   resolved=resolved, warnings=self.warnings)
-        wiring.loop_problems(self, system)
-        self.fail_if_problems()
-        return system
+    apply_overrides(ctx, overrides)
+    h, t_end, n_ticks = _simulation(ctx, data.get("simulation", {}), step, stop_time)
+    mark = len(ctx.problems)
+    # Stepped components first: a block's model_from may name one declared after it.
+    for name, table in comps.items():
+        if "block" not in table:
+            _component(ctx, name, table)
+    for name, table in comps.items():
+        if "block" in table:
+            _component(ctx, name, table)
+    ctx.fail_if_new(mark)
+    initial = load_initial(ctx, data["initial"]) if "initial" in data else None
+    ctx.fail_if_new(mark)
+    for spec in ctx.components.values():
+        ctx.problems += verify_starts(spec)
+    ctx.fail_if_new(mark)
+    mark = len(ctx.problems)
+    order = wiring.block_order(ctx, data.get("order"))
+    ctx.fail_if_new(mark)
+    connections = wiring.connections(ctx, data.get("connections", []), order)
+    recording = recorded(ctx)
+    analysis_spec = analysis(ctx, data["analysis"], recording) if "analysis" in data else None
+    ctx.fail_if_problems()
+    block.step_warnings(ctx, h)
 
-    # -------------------------------------------------------------- [simulation]
-    def _simulation(self, sim: Any, step: float | None, stop_time: float | None) -> tuple[float, float, int]:
-        if not isinstance(sim, dict):
-            self.problems.append("[simulation] must be a table")
-            sim = {}
-        unknown = set(sim) - SIM_KEYS
-        if unknown:
-            self.problems.append(f"unknown keys in [simulation]: {sorted(unknown)}; allowed: {listing(SIM_KEYS)}")
-        h = step if step is not None else sim.get("step", 0.002)
-        t_end = stop_time if stop_time is not None else sim.get("stop_time")
-        if t_end is None:
-            self.problems.append("[simulation] stop_time is missing")
-            self.fail_if_problems()
-        if not isinstance(h, (int, float)) or isinstance(h, bool) or not math.isfinite(h) or h <= 0:
-            self.problems.append(f"step must be a number > 0 (seconds), got {h!r}")
-            self.fail_if_problems()
-        if not isinstance(t_end, (int, float)) or isinstance(t_end, bool) or not math.isfinite(t_end) or t_end <= 0:
-            self.problems.append(f"stop_time must be a number > 0 (seconds), got {t_end!r}")
-            self.fail_if_problems()
-        n = round(t_end / h)
-        if n < 1 or abs(n * h - t_end) > 1e-9 * max(1.0, abs(t_end)):
-            self.problems.append(
-                f"stop_time {t_end} is not a whole number of steps of {h} s "
-                f"({t_end / h:.6g} steps); choose e.g. stop_time = {max(n, 1) * h:.12g}")
-            self.fail_if_problems()
-        return float(h), float(t_end), int(n)
+    system = SystemDescription(source=ctx.source, step=h, stop_time=t_end, n_ticks=n_ticks,
+                               components=ctx.components, connections=connections, order=order,
+                               recording=recording, analysis=analysis_spec, initial=initial,
+                               resolved=resolved(ctx, h, t_end, order, recording, analysis_spec, initial),
+                               warnings=ctx.warnings)
+    wiring.loop_problems(ctx, system)
+    ctx.fail_if_problems()
+    return system
 
-    # -------------------------------------------------------------- components
-    def _component(self, name: str, table: dict[str, Any]) -> None:
-        kinds = [k for k in KIND_KEYS if k in table]
-        mark = len(self.problems)
-        if len(kinds) != 1:
-            self.problems.append(f"component '{name}' needs exactly one of 'fmu = \"path.fmu\"', "
-                                 f"'block = \"module:Class\"' or 'component = \"module:Class\"'"
-                                 + (f" (it has {kinds})" if kinds else ""))
-        elif kinds[0] == "fmu":
-            fmu.load(self, name, table)
-        elif kinds[0] == "block":
-            block.load(self, name, table)
-        else:
-            python_class.load(self, name, table)
-        if len(self.problems) > mark or name not in self.components:
-            self.broken.add(name)
 
-    # -------------------------------------------------------------- recording / analysis
-    def _signal(self, text: Any, where: str) -> Endpoint | None:
-        ref = self.component_ref(text, where, "signals are")
-        if ref is None:
-            return None
-        comp, name, spec = ref
-        var = spec.variables.get(spec.resolve(name))
-        if var is None or var.type not in NUMERIC_TYPES or var.causality not in ("input", "output", "local"):
-            recordable = [spec.role_of(v.name) for v in spec.variables.values()
-                          if v.type in NUMERIC_TYPES and v.causality in ("input", "output")]
-            why = f"is a {var.type}, which cannot be recorded" if var is not None and var.type not in NUMERIC_TYPES else (
-                f"is a {var.causality}, not a signal" if var is not None and var.type in NUMERIC_TYPES
-                else "does not exist" + array_hint(spec.variables, spec.resolve(name)))
-            self.problems.append(f"{where}: '{comp}.{name}' {why}; signals of '{comp}': {listing(recordable)}")
-            return None
-        return Endpoint(comp, name, var.name)
+def _simulation(ctx: Context, sim: Any, step: float | None, stop_time: float | None) -> tuple[float, float, int]:
+    """[simulation]: the communication step and stop time (arguments win), a whole number of steps."""
+    if not isinstance(sim, dict):
+        ctx.problems.append("[simulation] must be a table")
+        sim = {}
+    unknown = set(sim) - SIM_KEYS
+    if unknown:
+        ctx.problems.append(f"unknown keys in [simulation]: {sorted(unknown)}; allowed: {listing(SIM_KEYS)}")
+    h = step if step is not None else sim.get("step", 0.002)
+    t_end = stop_time if stop_time is not None else sim.get("stop_time")
+    if t_end is None:
+        ctx.problems.append("[simulation] stop_time is missing")
+        ctx.fail_if_problems()
+    if not isinstance(h, (int, float)) or isinstance(h, bool) or not math.isfinite(h) or h <= 0:
+        ctx.problems.append(f"step must be a number > 0 (seconds), got {h!r}")
+        ctx.fail_if_problems()
+    if not isinstance(t_end, (int, float)) or isinstance(t_end, bool) or not math.isfinite(t_end) or t_end <= 0:
+        ctx.problems.append(f"stop_time must be a number > 0 (seconds), got {t_end!r}")
+        ctx.fail_if_problems()
+    n = round(t_end / h)
+    if n < 1 or abs(n * h - t_end) > 1e-9 * max(1.0, abs(t_end)):
+        ctx.problems.append(
+            f"stop_time {t_end} is not a whole number of steps of {h} s "
+            f"({t_end / h:.6g} steps); choose e.g. stop_time = {max(n, 1) * h:.12g}")
+        ctx.fail_if_problems()
+    return float(h), float(t_end), int(n)
 
-    def _recording(self) -> list[Endpoint]:
-        rec_table = self.data.get("recording", {})
-        if not isinstance(rec_table, dict) or set(rec_table) - {"signals"}:
-            self.problems.append("[recording] may only contain signals = [\"component.variable\", ...]")
-            rec_table = {}
-        recording: list[Endpoint] = []
-        if "signals" in rec_table:
-            for s in rec_table["signals"]:
-                ep = self._signal(s, "[recording]")
-                if ep is not None:
-                    recording.append(ep)
-        else:
-            for comp, spec in self.components.items():
-                if isinstance(spec, BlockSpec):
-                    recording += [Endpoint(comp, p, p) for p in spec.outputs]
-                else:
-                    for v in spec.variables.values():
-                        if v.causality == "output" and v.type in NUMERIC_TYPES:
-                            recording.append(Endpoint(comp, spec.role_of(v.name), v.name))
-                    for v in spec.variables.values():
-                        if v.causality == "input" and v.type in NUMERIC_TYPES:
-                            recording.append(Endpoint(comp, spec.role_of(v.name), v.name))
-        return recording
 
-    def _analysis(self, table: Any, recording: list[Endpoint]) -> AnalysisSpec | None:
-        found = self.plugin(table, "analysis", "processor", "signals = { role = \"component.variable\" }",
-                            "the plant package's post-processor")
-        if found is None:
-            return None
-        target, cls = found
-        raw = table.get("signals", {})
-        if not isinstance(raw, dict):
-            self.problems.append("[analysis] signals must be a table role = \"component.variable\"")
-            return None
-        required = tuple(getattr(cls, "signals_required", ()))
-        allowed = set(required) | set(getattr(cls, "signals_optional", ()))
-        unknown = sorted(set(raw) - allowed)
-        if unknown:
-            self.problems.append(f"[analysis] signals: unknown {unknown}; {target} reads: {listing(allowed)}")
-        missing = [k for k in required if k not in raw]
-        if missing:
-            self.problems.append(f"[analysis] signals misses {missing}; {target} needs {list(required)}")
-        signals: dict[str, Endpoint] = {}
-        for key, value in raw.items():
-            ep = self._signal(value, f"[analysis] signals.{key}")
-            if ep is not None:
-                signals[key] = ep
-        plant = table.get("plant")
-        if plant is not None and (plant not in self.components or isinstance(self.components[plant], BlockSpec)):
-            stepped = [k for k, v in self.components.items() if not isinstance(v, BlockSpec)]
-            self.problems.append(f"[analysis] plant = {plant!r} must name an FMU or Python component: {listing(stepped)}")
-            plant = None
-        if plant is None:
-            first = next((ep.component for ep in signals.values()
-                          if not isinstance(self.components[ep.component], BlockSpec)), None)
-            plant = first
-        settings = {k: v for k, v in table.items() if k not in ("processor", "signals", "plant")}
-        bad = kwargs_problems(cls, settings)
-        if bad:
-            self.problems += [f"[analysis] ({target}): {p}" for p in bad]
-        labels = {ep.label for ep in recording}
-        for ep in signals.values():
-            if ep.label not in labels:
-                recording.append(ep)
-                labels.add(ep.label)
-        return AnalysisSpec(target, cls, signals, plant, settings)
-
-    # -------------------------------------------------------------- resolved copy
-    def _resolved(self, h: float, t_end: float, order: list[str], recording: list[Endpoint],
-                  analysis: AnalysisSpec | None, initial: InitialSpec | None) -> dict[str, Any]:
-        comps: dict[str, Any] = {}
-        for name, spec in self.components.items():
-            raw = self.data["components"][name]
-            if isinstance(spec, FMUSpec):
-                entry: dict[str, Any] = {"fmu": str(spec.path)}
-                for key in ("parameters", "start", "roles", "starts", "feedthrough"):
-                    if raw.get(key):
-                        entry[key] = dict(raw[key])
-                entry.update({key: raw[key] for key in sorted(FMU_TABLE_KEYS) if key in raw})
-            elif isinstance(spec, ClassSpec):
-                entry = {"component": spec.target}
-                if spec.parameters:
-                    entry["parameters"] = dict(spec.parameters)
-                for key in ("start", "roles"):
-                    if raw.get(key):
-                        entry[key] = dict(raw[key])
-                if spec.interface:
-                    entry["interface"] = str(spec.interface)
-            else:
-                entry = {"block": spec.target}
-                if spec.parameters:
-                    entry["parameters"] = dict(spec.parameters)
-                if spec.model_from:
-                    entry["model_from"] = spec.model_from
-                if spec.constants:
-                    entry["inputs"] = dict(spec.constants)
-            comps[name] = entry
-        out: dict[str, Any] = {
-            "order": list(order),
-            "simulation": {"step": h, "stop_time": t_end},
-            "components": comps,
-            "recording": {"signals": [ep.label for ep in recording]},
-        }
-        if initial is not None:
-            out["initial"] = {"provider": initial.target, "component": initial.component, **initial.settings}
-        if analysis is not None:
-            out["analysis"] = {"processor": analysis.target,
-                               "signals": {k: v.label for k, v in analysis.signals.items()},
-                               **({"plant": analysis.plant} if analysis.plant else {}), **analysis.settings}
-        conns = []
-        for item in self.data.get("connections", []):
-            c = {"from": item["from"], "to": item["to"]}
-            if item.get("delay"):
-                c["delay"] = int(item["delay"])
-            if item.get("convert"):
-                c["convert"] = True
-            conns.append(c)
-        if conns:
-            out["connections"] = conns
-        return out
+def _component(ctx: Context, name: str, table: dict[str, Any]) -> None:
+    """One component, by the loader of its kind; one that fails is marked broken."""
+    kinds = [k for k in LOADERS if k in table]
+    mark = len(ctx.problems)
+    if len(kinds) != 1:
+        ctx.problems.append(f"component '{name}' needs exactly one of 'fmu = \"path.fmu\"', "
+                            f"'block = \"module:Class\"' or 'component = \"module:Class\"'"
+                            + (f" (it has {kinds})" if kinds else ""))
+    else:
+        LOADERS[kinds[0]](ctx, name, table)
+    if len(ctx.problems) > mark or name not in ctx.components:
+        ctx.broken.add(name)
