@@ -15,8 +15,8 @@ through parameters) is set on its target instead (pysim.cosim.starts).
 Overrides (``pysim.load(..., overrides={"plant.b_u": 1e-4})``, CLI ``--set plant.b_u=1e-4``)
 are applied before validation: for an FMU they go to ``parameters`` if the variable is a
 parameter, else to ``start``; for a block to ``inputs`` if it names a constant input, else to
-``parameters``; for a Python component to ``start`` if it names a variable, else to
-``parameters``; ``initial.X``, ``analysis.X`` and ``simulation.X`` edit those tables;
+``parameters``; for a Python component to ``parameters`` if its constructor takes the name,
+else to ``start``; ``initial.X``, ``analysis.X`` and ``simulation.X`` edit those tables;
 ``comp.fmu`` swaps the FMU file.  Values are typed (a float stays a float); the CLI parses its
 strings as TOML literals first.
 
@@ -24,16 +24,22 @@ The engine knows no plant family: ``[initial]`` names a start-state provider cla
 ``[analysis]`` a post-processor class (see pysim.cosim.processors for their contracts).
 
 This module is the entry (load_system, build_system, and the names other code imports from it)
-and runs the stages in order; each stage lives in pysim.cosim.load, one module per
-responsibility: ``context`` (the state every stage shares: tables, problems, the components
-loaded, split stepped/blocks once), ``overrides`` (parsing ``--set`` and routing each override
-into its table), one loader per component kind, ``fmu`` (also where an FMU is and its cached
-model description), ``python_class`` and ``block`` (also its ``max_step`` warning), with
-``typed`` (roles, parameters and start values FMUs and Python components share) and
-``model_values`` (calculated parameters read at load); ``initial`` (start-state providers);
-``wiring`` (block order, connections and delays, undriven inputs, the feedthrough plan's
-loops); ``recording`` (recorded signals and ``[analysis]``); ``resolved`` (the re-loadable
-copy).  The SSP include lives in pysim.cosim.ssp.
+and runs the stages in order; each stage is a module of pysim.cosim.load:
+
+- ``context``: the state every stage shares (tables, problems, the components loaded, split
+  into stepped components and blocks once) and the helpers several stages use;
+- ``overrides``: parsing ``--set`` and routing each override into its table;
+- one loader per component kind: ``fmu`` (also where an FMU is and its cached model
+  description), ``python_class``, ``block`` (also its ``max_step`` warning); ``typed`` holds the
+  roles, parameters and start values FMUs and Python components share, ``model_values`` the
+  calculated parameters read at load;
+- ``initial``: ``[initial]`` start-state providers;
+- ``wiring``: block order, connections and delays, undriven block inputs, the feedthrough
+  plan's loops;
+- ``recording``: the recorded signals and ``[analysis]``;
+- ``resolved``: the re-loadable copy of the loaded system.
+
+The SSP include (``include = ...``) lives in pysim.cosim.ssp.
 """
 
 from __future__ import annotations
