@@ -15,112 +15,67 @@ through parameters) is set on its target instead (pysim.cosim.starts).
 Overrides (``pysim.load(..., overrides={"plant.b_u": 1e-4})``, CLI ``--set plant.b_u=1e-4``)
 are applied before validation: for an FMU they go to ``parameters`` if the variable is a
 parameter, else to ``start``; for a block to ``inputs`` if it names a constant input, else to
-``parameters``; for a Python component to ``start`` if it names a variable, else to
-``parameters``; ``initial.X``, ``analysis.X`` and ``simulation.X`` edit those tables;
+``parameters``; for a Python component to ``parameters`` if its constructor takes the name,
+else to ``start``; ``initial.X``, ``analysis.X`` and ``simulation.X`` edit those tables;
 ``comp.fmu`` swaps the FMU file.  Values are typed (a float stays a float); the CLI parses its
 strings as TOML literals first.
 
 The engine knows no plant family: ``[initial]`` names a start-state provider class and
 ``[analysis]`` a post-processor class (see pysim.cosim.processors for their contracts).
+
+This module is the entry (load_system, build_system, and the names other code imports from it)
+and runs the stages in order; each stage is a module of pysim.cosim.load:
+
+- ``context``: the state every stage shares (tables, problems, the components loaded, split
+  into stepped components and blocks once) and the helpers several stages use;
+- ``overrides``: parsing ``--set`` and routing each override into its table;
+- one loader per component kind: ``fmu`` (also where an FMU is and its cached model
+  description), ``python_class``, ``block`` (also its ``max_step`` warning); ``typed`` holds the
+  roles, parameters and start values FMUs and Python components share, ``model_values`` the
+  calculated parameters read at load;
+- ``initial``: ``[initial]`` start-state providers;
+- ``wiring``: block order, connections and delays, undriven block inputs, the feedthrough
+  plan's loops;
+- ``recording``: the recorded signals and ``[analysis]``;
+- ``resolved``: the re-loadable copy of the loaded system.
+
+The SSP include (``include = ...``) lives in pysim.cosim.ssp.
 """
 
 from __future__ import annotations
 
 import copy
-import inspect
 import math
-import os
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from fmpy.model_description import ModelDescription, read_model_description
-
-from pysim.cosim import feedthrough
-from pysim.cosim.block_component import block_interface
-from pysim.cosim.blocks import check_block_instance
-from pysim.cosim.component import NUMERIC_TYPES, Variable, coerce, protocol_problems
 from pysim.cosim.errors import SystemFileError
-from pysim.cosim.fmu_binary import binary_problems
-from pysim.cosim.fmu_component import interface_of
-from pysim.cosim.fmu_kinds import TABLE_KEYS as FMU_TABLE_KEYS
-from pysim.cosim.fmu_kinds import UnsupportedFMU, fmu_kind
-from pysim.cosim.plugins import import_target, kwargs_problems, listing
-from pysim.cosim.spec import AnalysisSpec, BlockSpec, ClassSpec, Connection, Endpoint, FMUSpec, InitialSpec, SystemDescription
-from pysim.cosim.starts import assign, hint, parse_starts, written_directly
+from pysim.cosim.load import block, fmu, python_class, wiring
+from pysim.cosim.load.context import Context, split_ref
+from pysim.cosim.load.fmu import (
+    FMU_DIR_ENV,
+    FMU_DIR_PLACEHOLDER,
+    default_fmu_dir,
+    model_description,
+    unreadable_model_description,
+)
+from pysim.cosim.load.initial import initial as load_initial
+from pysim.cosim.load.model_values import read_model_values
+from pysim.cosim.load.overrides import apply_overrides, parse_override, parse_value
+from pysim.cosim.load.recording import analysis, recorded
+from pysim.cosim.load.resolved import resolved
+from pysim.cosim.plugins import listing
+from pysim.cosim.spec import SystemDescription
 from pysim.cosim.starts import verify as verify_starts
-
-REPO_ROOT = Path(__file__).resolve().parents[2]
-FMU_DIR_PLACEHOLDER = "${FMU_DIR}"
-FMU_DIR_ENV = "PYSIM_FMU_DIR"
 
 TOP_KEYS = {"simulation", "components", "connections", "order", "recording", "analysis", "initial"}
 SIM_KEYS = {"step", "stop_time"}
-FMU_KEYS = {"fmu", "parameters", "start", "roles", "starts", "feedthrough"} | FMU_TABLE_KEYS
-BLOCK_KEYS = {"block", "parameters", "model_from", "inputs"}
-CLASS_KEYS = {"component", "parameters", "start", "roles", "interface"}
-CONN_KEYS = {"from", "to", "delay", "convert"}
-KIND_KEYS = ("fmu", "block", "component")
 
-__all__ = ["SystemFileError", "load_system", "build_system", "parse_value", "parse_override", "default_fmu_dir"]
-
-
-def unreadable_model_description(path: Path, exc: Exception) -> str:
-    """Why an FMU's modelDescription.xml could not be read, in a line or three.
-
-    fmpy's schema validation lists every element that breaks the schema of the version the file
-    declares; for a file whose fmiVersion was edited, or an FMU damaged on the way, that is a
-    screenful saying one thing: the file does not match the version it claims."""
-    from fmpy.model_description import ValidationError
-
-    if isinstance(exc, ValidationError):
-        problems = [str(p).strip() for p in getattr(exc, "problems", [])] or [str(exc)]
-        version = _declared_version(path)
-        shown = "; ".join(problems[:2]) + (f"; and {len(problems) - 2} more" if len(problems) > 2 else "")
-        return (f"{path.name}'s modelDescription.xml does not follow the FMI {version} schema it declares "
-                f"({len(problems)} problem{'s' if len(problems) != 1 else ''}: {shown}); the FMU was damaged or edited "
-                "by hand: export it again from its tool")
-    return (f"cannot read modelDescription.xml of {path}: {type(exc).__name__}: {exc} "
-            "(is it an FMU, i.e. a zip file with a modelDescription.xml?)")
-
-
-def _declared_version(path: Path) -> str:
-    """The fmiVersion attribute as written in the FMU's modelDescription.xml, or '?'."""
-    import re
-    import zipfile
-
-    try:
-        with zipfile.ZipFile(path) as zf:
-            head = zf.read("modelDescription.xml")[:4096].decode("utf-8", "replace")
-    except (OSError, KeyError, zipfile.BadZipFile):
-        return "?"
-    found = re.search(r'fmiVersion\s*=\s*"([^"]*)"', head)
-    return found.group(1) if found else "?"
-
-
-def default_fmu_dir() -> Path:
-    """Where ``${FMU_DIR}`` points: ``$PYSIM_FMU_DIR`` or ``<repo>/build/fmus``."""
-    env = os.environ.get(FMU_DIR_ENV)
-    return Path(env) if env else REPO_ROOT / "build" / "fmus"
-
-
-# ----------------------------------------------------------------- overrides
-def parse_value(text: str) -> Any:
-    """A TOML literal (``0.1``, ``true``, ``nan``, ``"s"``, ``[1, 2]``); anything else is a string."""
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
-def parse_override(text: str) -> tuple[str, Any]:
-    """``"plant.b_u=0.001"`` -> ``("plant.b_u", 0.001)`` (the CLI's ``--set``)."""
-    lhs, sep, rhs = text.partition("=")
-    comp, dot, key = lhs.strip().partition(".")
-    if not sep or not dot or not comp or not key.strip():
-        raise SystemFileError("", [f"override '{text}' must look like component.name=value"])
-    return f"{comp}.{key.strip()}", parse_value(rhs.strip())
+__all__ = ["SystemFileError", "SystemDescription", "load_system", "build_system", "parse_value", "parse_override",
+           "split_ref", "default_fmu_dir", "FMU_DIR_ENV", "FMU_DIR_PLACEHOLDER", "model_description",
+           "unreadable_model_description", "read_model_values"]
 
 
 # ----------------------------------------------------------------- loading
@@ -160,938 +115,107 @@ def build_system(data: Mapping[str, Any], base_dir: Path, source: str = "<dict>"
         from pysim.cosim import ssp
 
         data, brought = ssp.include(data, Path(base_dir), source)
-    builder = _Builder(data, Path(base_dir), source, fmu_dir or default_fmu_dir())
-    builder.from_ssp = brought
-    return builder.build(dict(overrides or {}), step, stop_time)
+    ctx = Context(data, Path(base_dir), source, fmu_dir or default_fmu_dir())
+    ctx.from_ssp = brought
+    return _build(ctx, dict(overrides or {}), step, stop_time)
 
 
-def split_ref(text: str, names: Sequence[str]) -> tuple[str, str] | None:
-    """``"component.variable"`` -> (component, variable), the longest component name winning:
-    component names may hold dots (an SSP's nested systems flattened: ``Sub.Motor``), variable
-    names too (``body.frame_a.r[1]``)."""
-    best = None
-    for name in names:
-        if text.startswith(name + ".") and len(text) > len(name) + 1 and (best is None or len(name) > len(best)):
-            best = name
-    if best is None:
-        comp, dot, rest = text.partition(".")
-        return (comp, rest) if dot and comp and rest else None
-    return best, text[len(best) + 1:]
+#: One loader per component kind, chosen by the key naming what the component is.
+LOADERS: dict[str, Callable[[Context, str, dict[str, Any]], None]] = {
+    "fmu": fmu.load, "block": block.load, "component": python_class.load}
 
 
-_md_cache: dict[tuple[Path, int, int], ModelDescription] = {}
-
-
-def model_description(path: Path) -> ModelDescription:
-    """modelDescription.xml, parsed once per file version (a batch loads the same system often)."""
-    stat = path.stat()
-    key = (path, stat.st_size, stat.st_mtime_ns)
-    md = _md_cache.get(key)
-    if md is None:
-        md = _md_cache[key] = read_model_description(str(path))
-    return md
-
-
-class _Builder:
-    """Collects problems stage by stage; later stages need earlier ones to be sound."""
-
-    def __init__(self, data: dict[str, Any], base_dir: Path, source: str, fmu_dir: Path) -> None:
-        self.data = data
-        self.base_dir = base_dir
-        self.source = source
-        self.fmu_dir = fmu_dir
-        self.problems: list[str] = []
-        self.warnings: list[str] = []
-        self.components: dict[str, FMUSpec | BlockSpec | ClassSpec] = {}
-        self.broken: set[str] = set()  # declared but failed to load: no follow-on errors about them
-        self.overridden: set[tuple[str, str]] = set()  # (component, key) given as overrides (--set)
-        self.from_ssp: set[tuple[str, str, str]] = set()  # (component, table, key) only an included SSP gives
-
-    def fail_if_new(self, mark: int) -> None:
-        if len(self.problems) > mark:
-            self.fail_if_problems()
-
-    def fail_if_problems(self) -> None:
-        if self.problems:
-            raise SystemFileError(self.source, self.problems)
-
-    # -------------------------------------------------------------- top
-    def build(self, overrides: dict[str, Any], step: float | None, stop_time: float | None) -> SystemDescription:
-        data = self.data
-        unknown = set(data) - TOP_KEYS
-        if unknown:
-            self.problems.append(f"unknown top-level keys {sorted(unknown)}; allowed: {listing(TOP_KEYS)}")
-        comps = data.get("components")
-        if not isinstance(comps, dict) or not comps:
-            self.problems.append("no [components.<name>] tables")
-            self.fail_if_problems()
-        structural = []
-        for name, table in comps.items():
-            if not isinstance(table, dict):
-                structural.append(f"components.{name} must be a table")
-        if structural:
-            self.problems += structural
-            self.fail_if_problems()
-
-        self._apply_overrides(overrides)
-        h, t_end, n_ticks = self._simulation(data.get("simulation", {}), step, stop_time)
-        mark = len(self.problems)
-        # Stepped components first: a block's model_from may name one declared after it.
-        for name, table in comps.items():
-            if "block" not in table:
-                self._component(name, table)
-        for name, table in comps.items():
-            if "block" in table:
-                self._component(name, table)
-        self.fail_if_new(mark)
-        initial = self._initial(data["initial"]) if "initial" in data else None
-        self.fail_if_new(mark)
-        for spec in self.components.values():
-            self.problems += verify_starts(spec)
-        self.fail_if_new(mark)
-        mark = len(self.problems)
-        order = self._order(data.get("order"))
-        self.fail_if_new(mark)
-        connections = self._connections(data.get("connections", []), order)
-        recording = self._recording()
-        analysis = self._analysis(data["analysis"], recording) if "analysis" in data else None
-        self.fail_if_problems()
-        self._step_warnings(h)
-
-        resolved = self._resolved(h, t_end, order, recording, analysis, initial)
-        system = SystemDescription(source=self.source, step=h, stop_time=t_end, n_ticks=n_ticks,
-                                   components=self.components, connections=connections, order=order,
-                                   recording=recording, analysis=analysis, initial=initial,
-                                   resolved=resolved, warnings=self.warnings)
-        self.problems += feedthrough.loop_problems(system)
-        self.fail_if_problems()
-        return system
-
-    # -------------------------------------------------------------- [simulation]
-    def _simulation(self, sim: Any, step: float | None, stop_time: float | None) -> tuple[float, float, int]:
-        if not isinstance(sim, dict):
-            self.problems.append("[simulation] must be a table")
-            sim = {}
-        unknown = set(sim) - SIM_KEYS
-        if unknown:
-            self.problems.append(f"unknown keys in [simulation]: {sorted(unknown)}; allowed: {listing(SIM_KEYS)}")
-        h = step if step is not None else sim.get("step", 0.002)
-        t_end = stop_time if stop_time is not None else sim.get("stop_time")
-        if t_end is None:
-            self.problems.append("[simulation] stop_time is missing")
-            self.fail_if_problems()
-        if not isinstance(h, (int, float)) or isinstance(h, bool) or not math.isfinite(h) or h <= 0:
-            self.problems.append(f"step must be a number > 0 (seconds), got {h!r}")
-            self.fail_if_problems()
-        if not isinstance(t_end, (int, float)) or isinstance(t_end, bool) or not math.isfinite(t_end) or t_end <= 0:
-            self.problems.append(f"stop_time must be a number > 0 (seconds), got {t_end!r}")
-            self.fail_if_problems()
-        n = round(t_end / h)
-        if n < 1 or abs(n * h - t_end) > 1e-9 * max(1.0, abs(t_end)):
-            self.problems.append(
-                f"stop_time {t_end} is not a whole number of steps of {h} s "
-                f"({t_end / h:.6g} steps); choose e.g. stop_time = {max(n, 1) * h:.12g}")
-            self.fail_if_problems()
-        return float(h), float(t_end), int(n)
-
-    # -------------------------------------------------------------- overrides
-    def _apply_overrides(self, overrides: dict[str, Any]) -> None:
-        comps = self.data["components"]
-        parsed = []
-        for key, value in overrides.items():
-            ref = split_ref(str(key), list(comps) + ["initial", "analysis", "simulation"])
-            if ref is None:
-                self.problems.append(f"override {key!r} must be named component.name (e.g. plant.b_u)")
-                continue
-            parsed.append((key, *ref, value))
-            self.overridden.add(ref)
-        # "comp.fmu" swaps the FMU (plant swapping); it goes first so that the other
-        # overrides of that component are checked against the new FMU.
-        for key, comp, name, value in sorted(parsed, key=lambda o: o[2] != "fmu"):
-            if comp in ("initial", "analysis", "simulation"):
-                table = self.data.get(comp)
-                if table is None and comp == "simulation":
-                    table = self.data["simulation"] = {}
-                if not isinstance(table, dict):
-                    self.problems.append(f"override '{key}': the system has no [{comp}] table")
-                else:
-                    table[name] = value
-                continue
-            table = comps.get(comp)
-            if table is None:
-                self.problems.append(f"override '{key}': no component '{comp}'; components: {listing(comps)}")
-                continue
-            if name == "fmu":
-                if "fmu" not in table or not isinstance(value, (str, Path)):
-                    self.problems.append(f"override '{key}': only an FMU component takes fmu = \"path.fmu\"")
-                else:
-                    table["fmu"] = str(value)
-                continue
-            if name in FMU_TABLE_KEYS and "fmu" in table:  # how the FMU runs, not one of its variables
-                table[name] = value
-                continue
-            roles = table.get("roles", {}) if isinstance(table.get("roles", {}), dict) else {}
-            if "fmu" in table:
-                md = self._model_description(comp, table, quiet=True)
-                if md is None:
-                    table.setdefault("parameters", {})[name] = value  # the FMU's own error comes later
-                    continue
-                var = {v.name: v for v in md.modelVariables}.get(roles.get(name, name))
-                section = "parameters" if var is not None and var.causality == "parameter" else "start"
-            elif "block" in table:
-                section = "inputs" if name in table.get("inputs", {}) else "parameters"
-            else:  # a constructor parameter, else a start value of one of its variables
-                section = "parameters" if self._is_constructor_parameter(table.get("component"), name) else "start"
-            if not isinstance(table.get(section, {}), dict):
-                self.problems.append(f"override '{key}': components.{comp}.{section} is not a table")
-                continue
-            table.setdefault(section, {})[name] = value
-
-    @staticmethod
-    def _is_constructor_parameter(target: Any, name: str) -> bool:
-        cls, problem = import_target(target, "component")
-        if problem:
-            return True  # the import error is reported with the component
-        try:
-            return name in inspect.signature(cls).parameters
-        except (TypeError, ValueError):
-            return True
-
-    # -------------------------------------------------------------- components
-    def _fmu_path(self, ref: str) -> Path:
-        if ref.startswith(FMU_DIR_PLACEHOLDER):
-            return (self.fmu_dir / ref[len(FMU_DIR_PLACEHOLDER):].lstrip("/\\")).resolve()
-        p = Path(ref).expanduser()
-        return (p if p.is_absolute() else self.base_dir / p).resolve()
-
-    def _model_description(self, name: str, table: dict[str, Any], quiet: bool = False) -> ModelDescription | None:
-        ref = table.get("fmu")
-        if not isinstance(ref, str):
-            if not quiet:
-                self.problems.append(f"components.{name}.fmu must be a path string")
-            return None
-        path = self._fmu_path(ref)
-        if not path.is_file():
-            if not quiet:
-                hint = " (build the project's FMUs with: python -m fmus build)" if ref.startswith(FMU_DIR_PLACEHOLDER) else ""
-                what = "is a folder, not an .fmu file" if path.is_dir() else "FMU file not found"
-                self.problems.append(f"component '{name}': {what}: {path}{hint}")
-            return None
-        try:
-            return model_description(path)
-        except Exception as exc:
-            if not quiet:
-                self.problems.append(f"component '{name}': {unreadable_model_description(path, exc)}")
-            return None
-
-    def _component(self, name: str, table: dict[str, Any]) -> None:
-        kinds = [k for k in KIND_KEYS if k in table]
-        mark = len(self.problems)
-        if len(kinds) != 1:
-            self.problems.append(f"component '{name}' needs exactly one of 'fmu = \"path.fmu\"', "
-                                 f"'block = \"module:Class\"' or 'component = \"module:Class\"'"
-                                 + (f" (it has {kinds})" if kinds else ""))
-        elif kinds[0] == "fmu":
-            self._fmu_component(name, table)
-        elif kinds[0] == "block":
-            self._block_component(name, table)
-        else:
-            self._class_component(name, table)
-        if len(self.problems) > mark or name not in self.components:
-            self.broken.add(name)
-
-    def _values(self, where: str, values: Any, numbers_only: bool = False) -> dict[str, Any]:
-        if not isinstance(values, dict):
-            self.problems.append(f"{where} must be a table of name = value")
-            return {}
-        if numbers_only:
-            out = {}
-            for k, v in values.items():
-                if isinstance(v, bool) or not isinstance(v, (int, float)):
-                    self.problems.append(f"{where}.{k} must be a number, got {v!r}")
-                else:
-                    out[k] = float(v)
-            return out
-        return dict(values)
-
-    def _roles(self, name: str, table: dict[str, Any], variables: dict[str, Variable], what: str) -> dict[str, str]:
-        roles = table.get("roles", {})
-        if not isinstance(roles, dict) or not all(isinstance(v, str) for v in roles.values()):
-            self.problems.append(f"component '{name}': roles must be a table of role = \"variable\"")
-            return {}
-        for role, var in roles.items():
-            if var not in variables:
-                self.problems.append(f"component '{name}': role '{role}' maps to '{var}', which {what} does not "
-                                     f"have; its variables: {listing(variables)}")
-        return dict(roles)
-
-    def _typed(self, name: str, spec: FMUSpec | ClassSpec, section: str, values: dict[str, Any],
-               direct: set[str] = frozenset()) -> None:
-        """parameters/start values checked against each variable's causality and type; a start value
-        of a state mapped by ``starts`` goes to its target (pysim.cosim.starts)."""
-        settable = [spec.role_of(v.name) for v in spec.variables.values() if v.takes_start]
-        for role, value in self._values(f"components.{name}.{section}", values).items():
-            var = spec.variables.get(spec.resolve(role))
-            if var is None:
-                if section == "parameters":
-                    self.problems.append(f"component '{name}': no parameter '{role}'; parameters: "
-                                         f"{listing(spec.names_with_causality('parameter'))}")
-                else:
-                    self.problems.append(f"component '{name}': no variable '{role}'"
-                                         f"{_array_hint(spec.variables, spec.resolve(role))}; variables that take a "
-                                         f"start value: {listing(settable)}")
-                continue
-            if var.causality == "structuralParameter":
-                self.problems.append(f"component '{name}': '{role}' is a structural parameter (it sizes the FMU's arrays, "
-                                     f"laid out at load time from its start value {var.start}); it cannot be set")
-                continue
-            if section == "parameters" and not var.is_parameter:
-                self.problems.append(f"component '{name}': '{role}' is not a settable parameter (causality "
-                                     f"{var.causality}, variability {var.variability}); set states and inputs with 'start'")
-                continue
-            if section == "start" and var.name in spec.starts:
-                var, problem = assign(spec, var, direct)
-                if problem:
-                    self.problems.append(f"component '{name}': {problem}")
-                    continue
-            if section == "start" and not var.takes_start:
-                self.problems.append(f"component '{name}': '{role}' cannot take a start value (causality "
-                                     f"{var.causality}, initial {var.initial}); variables that can: {listing(settable)}"
-                                     + hint(spec, var, role))
-                continue
-            converted, problem = coerce(var, value)
-            if problem:
-                self.problems.append(f"component '{name}': {section} '{role}' {problem}")
-                continue
-            target = spec.parameters if (var.is_parameter and isinstance(spec, FMUSpec)) else spec.start
-            target[var.name] = converted
-
-    def _fmu_component(self, name: str, table: dict[str, Any]) -> None:
-        unknown = set(table) - FMU_KEYS
-        if unknown:
-            hint = " (constant inputs of an FMU are 'start' values)" if "inputs" in unknown else ""
-            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for an FMU: "
-                                 f"{listing(FMU_KEYS)}{hint}")
-        md = self._model_description(name, table)
-        if md is None:
-            return
-        path = self._fmu_path(table["fmu"])
-        try:
-            kind = fmu_kind(md, table, path.name)
-        except UnsupportedFMU as exc:
-            self.problems.append(f"component '{name}': {exc}")
-            return
-        binary = binary_problems(path, md, model_exchange=kind.interface == "ModelExchange")
-        if binary:
-            self.problems += [f"component '{name}': {p}" for p in binary]
-            return
-        variables = kind.interface_of(md)
-        roles = self._roles(name, table, variables, path.name)
-        spec = FMUSpec(name, variables, roles, path=path, md=md, kind=kind)
-        spec.starts, bad = parse_starts(name, table.get("starts"), spec)  # before the values that go through it
-        self.problems += bad
-        self._typed(name, spec, "parameters", table.get("parameters", {}))
-        self._typed(name, spec, "start", table.get("start", {}), written_directly(spec, table))
-        if "feedthrough" in table:
-            spec.feedthrough, bad = feedthrough.from_table(spec, table["feedthrough"])
-            self.problems += bad
-        self.components[name] = spec
-
-    def _class_component(self, name: str, table: dict[str, Any]) -> None:
-        unknown = set(table) - CLASS_KEYS
-        if unknown:
-            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for a Python "
-                                 f"component: {listing(CLASS_KEYS)}")
-        target = table["component"]
-        cls, problem = import_target(target, "component")
-        if problem:
-            self.problems.append(f"component '{name}': {problem}")
-            return
-        params = self._values(f"components.{name}.parameters", table.get("parameters", {}))
-        bad = kwargs_problems(cls, params, skip=("name",))
-        if bad:
-            self.problems += [f"component '{name}' ({target}): {p}" for p in bad]
-            return
-        try:
-            instance = cls(name, **params)
-        except Exception as exc:
-            self.problems.append(f"component '{name}': {target}(name, **parameters) failed: {type(exc).__name__}: {exc}")
-            return
-        bad = protocol_problems(instance)
-        if bad:
-            self.problems.append(f"component '{name}': {target} does not follow the component protocol "
-                                 "(pysim.cosim.component): " + "; ".join(bad))
-            return
-        variables = dict(instance.variables)
-        roles = self._roles(name, table, variables, target)
-        spec = ClassSpec(name, variables, roles, target=target, cls=cls, parameters=params)
-        if "interface" in table:
-            self._check_interface(name, spec, table["interface"])
-        self._typed(name, spec, "start", table.get("start", {}))
-        self.components[name] = spec
-
-    def _check_interface(self, name: str, spec: ClassSpec, ref: Any) -> None:
-        """A Python component checked against a declared interface (an FMU or modelDescription.xml)."""
-        if not isinstance(ref, str):
-            self.problems.append(f"component '{name}': interface must be a path to an .fmu or modelDescription.xml")
-            return
-        path = self._fmu_path(ref)
-        try:
-            md = model_description(path)
-        except Exception as exc:
-            self.problems.append(f"component '{name}': cannot read interface {path}: {type(exc).__name__}: {exc}")
-            return
-        spec.interface = path
-        for var in interface_of(md).values():
-            if var.causality not in ("input", "output"):
-                continue
-            mine = spec.variables.get(var.name)
-            if mine is None:
-                self.problems.append(f"component '{name}': the interface {path.name} declares {var.causality} "
-                                     f"'{var.name}', which {spec.target} lacks; it has: {listing(spec.variables)}")
-                continue
-            for attr in ("causality", "type", "unit"):
-                a, b = getattr(mine, attr), getattr(var, attr)
-                if a != b and not (attr == "unit" and (a is None or b is None)):
-                    self.problems.append(f"component '{name}': '{var.name}' has {attr} {a!r} but the interface "
-                                         f"{path.name} says {b!r}")
-
-    def _block_component(self, name: str, table: dict[str, Any]) -> None:
-        unknown = set(table) - BLOCK_KEYS
-        if unknown:
-            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for a block: "
-                                 f"{listing(BLOCK_KEYS)}")
-        target = table["block"]
-        cls, problem = import_target(target, "block")
-        if problem:
-            self.problems.append(f"component '{name}': {problem}")
-            return
-        params = table.get("parameters", {})
-        if not isinstance(params, dict):
-            self.problems.append(f"components.{name}.parameters must be a table")
-            return
-        constants = self._values(f"components.{name}.inputs", table.get("inputs", {}), numbers_only=True)
-        model_parameters = tuple(getattr(cls, "model_parameters", ()) or ())
-        bad = kwargs_problems(cls, params, skip=("model",) if model_parameters else ())
-        if bad:
-            self.problems += [f"component '{name}' ({target}): {p}" for p in bad]
-            return
-        model_from = table.get("model_from")
-        spec = BlockSpec(name, {}, {}, target=target, cls=cls, parameters=dict(params), model_from=model_from,
-                         constants=constants, model_parameters=model_parameters)
-        model: dict[str, float] | None = None
-        if model_parameters:
-            model = self._provisional_model(name, spec)
-            if model is None:
-                return
-        elif model_from is not None:
-            self.problems.append(f"component '{name}': model_from is set but {target} declares no model_parameters")
-        try:
-            instance = spec.create(model)
-        except Exception as exc:
-            self.problems.append(f"component '{name}': {target}(**parameters) failed: {type(exc).__name__}: {exc}")
-            return
-        bad = check_block_instance(instance)
-        if bad:
-            self.problems.append(f"component '{name}': {target} does not follow the block protocol: " + "; ".join(bad))
-            return
-        spec.inputs, spec.outputs = tuple(instance.inputs), tuple(instance.outputs)
-        spec.variables = block_interface(spec.inputs, spec.outputs, dict(getattr(instance, "units", {}) or {}))
-        spec.max_step = getattr(instance, "max_step", None)
-        for k in constants:
-            if k not in spec.inputs:
-                self.problems.append(f"component '{name}': constant input '{k}' is not an input of {target}; "
-                                     f"inputs: {listing(spec.inputs)}")
-        self.components[name] = spec
-
-    def _provisional_model(self, name: str, spec: BlockSpec) -> dict[str, float] | None:
-        """Model values to construct the block once at load time (to learn its ports).
-
-        The master re-reads the real values from the initialized component; here the declared
-        start values (with this file's parameters) are enough, and for parameters without one
-        (calculated parameters) the FMU is instantiated briefly to ask it.
-        """
-        src = spec.model_from
-        plant = self.components.get(src) if isinstance(src, str) else None
-        if isinstance(src, str) and src in self.broken:
-            return None  # its own error is already listed; no follow-on error here
-        if plant is None or isinstance(plant, BlockSpec):
-            stepped = [k for k, v in self.components.items() if not isinstance(v, BlockSpec)]
-            self.problems.append(
-                f"component '{name}': {spec.target} needs plant parameters {list(spec.model_parameters)}; "
-                f"set model_from to one of the FMU components: {listing(stepped)}"
-                + (f" (got {src!r})" if src is not None else ""))
-            return None
-        missing = [r for r in spec.model_parameters if plant.resolve(r) not in plant.variables]
-        if missing:
-            self.problems.append(
-                f"component '{name}': plant '{src}' ({plant.title}) has no variable for required model "
-                f"parameter(s) {missing} (add roles = {{{missing[0]} = \"...\"}} to components.{src}); "
-                f"its parameters: {listing(plant.names_with_causality('parameter', 'calculatedParameter'))}")
-            return None
-        values: dict[str, float] = {}
-        unknown: list[str] = []
-        given = plant.initial_values
-        for role in spec.model_parameters:
-            var = plant.variables[plant.resolve(role)]
-            if var.name in given:
-                values[role] = float(given[var.name])
-            elif var.causality == "parameter" and var.start is not None:
-                values[role] = float(var.start)
-            else:
-                unknown.append(role)
-        if unknown:
-            try:
-                values.update(read_model_values(plant, unknown))
-            except Exception as exc:
-                self.problems.append(f"component '{name}': could not read {unknown} from '{src}': {exc}")
-                return None
-        return values
-
-    # -------------------------------------------------------------- [initial]
-    def _plugin(self, table: Any, section: str, key: str, rest: str, what: str) -> tuple[str, type] | None:
-        """(target, class) of a table naming its class with ``key = "module:Class"``, or a problem noted."""
+def _build(ctx: Context, overrides: dict[str, Any], step: float | None, stop_time: float | None) -> SystemDescription:
+    """The stages in order; problems are collected per stage, and a stage runs only if the ones
+    it needs are sound (no follow-on errors about a component that failed to load)."""
+    data = ctx.data
+    unknown = set(data) - TOP_KEYS
+    if unknown:
+        ctx.problems.append(f"unknown top-level keys {sorted(unknown)}; allowed: {listing(TOP_KEYS)}")
+    comps = data.get("components")
+    if not isinstance(comps, dict) or not comps:
+        ctx.problems.append("no [components.<name>] tables")
+        ctx.fail_if_problems()
+    structural = []
+    for name, table in comps.items():
         if not isinstance(table, dict):
-            self.problems.append(f"[{section}] must be a table: {key} = \"module:Class\", {rest}")
-            return None
-        if key not in table:
-            self.problems.append(f"[{section}] needs {key} = \"module:Class\" ({what}) and {rest} "
-                                 "(see docs/system-format.md)")
-            return None
-        cls, problem = import_target(table[key], f"[{section}] {key}")
-        if problem:
-            self.problems.append(f"[{section}]: {problem}")
-            return None
-        return table[key], cls
+            structural.append(f"components.{name} must be a table")
+    if structural:
+        ctx.problems += structural
+        ctx.fail_if_problems()
 
-    def _initial(self, table: Any) -> InitialSpec | None:
-        """[initial]: a start-state provider sets a component's start values from its own parameters,
-        so a scenario stays right when the plant is swapped or re-parameterized."""
-        found = self._plugin(table, "initial", "provider", "component = \"...\", settings",
-                             "the class of the plant's package that computes the start state")
-        if found is None:
-            return None
-        target, cls = found
-        name = table.get("component", "plant")
-        spec = self.components.get(name)
-        if spec is None or isinstance(spec, BlockSpec):
-            stepped = [k for k, v in self.components.items() if not isinstance(v, BlockSpec)]
-            self.problems.append(f"[initial] component '{name}' is not an FMU or Python component; they are: {listing(stepped)}")
-            return None
-        settings = self._values("[initial]", {k: v for k, v in table.items() if k not in ("provider", "component")},
-                                numbers_only=True)
-        required = tuple(getattr(cls, "settings_required", ()))
-        allowed = set(required) | set(getattr(cls, "settings_optional", ()))
-        unknown = sorted(set(settings) - allowed)
-        if unknown:
-            self.problems.append(f"unknown keys in [initial]: {unknown}; {target} takes: {listing(allowed)}")
-        missing = [k for k in required if k not in settings]
-        if missing:
-            self.problems.append(f"[initial] needs {', '.join(missing)} for {target}")
-        if unknown or missing:
-            return None
-        for role in getattr(cls, "states", ()):
-            var = spec.variables.get(spec.resolve(role))
-            if var is None or not (var.takes_start or var.name in spec.starts):
-                self.problems.append(f"[initial]: '{name}' has no settable state '{role}' for {target}; map it with roles "
-                                     f"(variables: {listing(spec.variables)})"
-                                     + (hint(spec, var, role) if var is not None else ""))
-                return None
-        initial = InitialSpec(target, cls, name, settings)
-        roles = tuple(getattr(cls, "model_parameters", ()))
-        try:
-            provider = initial.create()
-            model = read_model_values(spec, roles) if roles else {}
-            state = provider.start_values(model)
-        except Exception as exc:  # a missing role or a component that fails to initialize
-            self.problems.append(f"[initial]: {target} could not compute the start of '{name}': {type(exc).__name__}: {exc}")
-            return None
-        raw = self.data["components"][name]
-        clash = self._set_twice(name, spec, raw, state)
-        if clash:
-            keys = [k for k in (*required, *getattr(cls, "settings_optional", ())) if k in settings]
-            role, _, value = next(((r, w, v) for r, w, v in clash if r in keys), clash[0])
-            example = f"--set initial.{role}={value}" if role in keys else f"--set initial.{keys[0]}=..." if keys else ""
-            self.problems.append(
-                f"[initial]: {target} sets the start of {', '.join(repr(r) for r, _, _ in clash)} of '{name}', which "
-                f"{' and '.join(w for _, w, _ in clash)} also set{'s' if len(clash) == 1 else ''}: the run would start "
-                "from one of the two values without a word. Set it one way: move [initial]'s start with its settings "
-                f"({', '.join('initial.' + k for k in keys)}{'; e.g. ' + example if example else ''}), or remove the "
-                "[initial] table and give every start by hand")
-            return None
-        for role, value in state.items():
-            var = spec.variables.get(spec.resolve(role))
-            if var is None or not (var.takes_start or var.name in spec.starts):
-                self.problems.append(f"[initial]: {target} sets '{role}', which '{name}' cannot take as a start value")
-                continue
-            var = spec.variables[spec.starts.get(var.name, var.name)]  # a target set by name too: _set_twice
-            into = spec.parameters if (var.is_parameter and isinstance(spec, FMUSpec)) else spec.start
-            into[var.name] = float(value)
-        return initial
+    apply_overrides(ctx, overrides)
+    h, t_end, n_ticks = _simulation(ctx, data.get("simulation", {}), step, stop_time)
+    mark = len(ctx.problems)
+    # Stepped components first: a block's model_from may name one declared after it.
+    for name, table in comps.items():
+        if "block" not in table:
+            _component(ctx, name, table)
+    for name, table in comps.items():
+        if "block" in table:
+            _component(ctx, name, table)
+    ctx.fail_if_new(mark)
+    initial = load_initial(ctx, data["initial"]) if "initial" in data else None
+    ctx.fail_if_new(mark)
+    for spec in ctx.components.values():
+        ctx.problems += verify_starts(spec)
+    ctx.fail_if_new(mark)
+    mark = len(ctx.problems)
+    order = wiring.block_order(ctx, data.get("order"))
+    ctx.fail_if_new(mark)
+    connections = wiring.connections(ctx, data.get("connections", []), order)
+    recording = recorded(ctx)
+    analysis_spec = analysis(ctx, data["analysis"], recording) if "analysis" in data else None
+    ctx.fail_if_problems()
+    block.step_warnings(ctx, h)
 
-    def _set_twice(self, name: str, spec: Any, raw: dict[str, Any], state: dict[str, Any]) -> list[tuple[str, str, Any]]:
-        """(role, where it is also set, the value given there) for each start of ``state`` the component's
-        table or an override gives by hand.  Why refused, not ordered: an override of a start was
-        overwritten by [initial] without a word, and letting it win would start from a state the
-        provider did not compute (its other states are computed for its own value): either way one
-        of the two values the user gave is not the start, so the user says which
-        (docs/system-format.md).  A value only an included SSP gives is the plant's default, as an
-        FMU's own start value is: the provider replaces it."""
-        given: dict[str, tuple[str, str]] = {}  # variable name -> (section, key as written)
-        for section in ("start", "parameters"):
-            values = raw.get(section, {})
-            if isinstance(values, dict):
-                for key in values:
-                    if (name, section, key) not in self.from_ssp or (name, key) in self.overridden:
-                        given.setdefault(spec.resolve(key), (section, key))
-        out = []
-        for role in state:
-            var = spec.resolve(role)
-            hit = given.get(var) or given.get(spec.starts.get(var, var))
-            if hit is None:
-                continue
-            section, key = hit
-            where = (f"the override {name}.{key} (--set {name}.{key}=...)" if (name, key) in self.overridden
-                     else f"components.{name}.{section}.{key}")
-            out.append((role, where, raw[section][key]))
-        return out
-
-    # -------------------------------------------------------------- order
-    def _order(self, order: Any) -> list[str]:
-        blocks = [k for k, v in self.components.items() if isinstance(v, BlockSpec)]
-        if order is None:
-            return blocks
-        if not isinstance(order, list) or not all(isinstance(x, str) for x in order):
-            self.problems.append("order must be a list of block names")
-            return []
-        for x in order:
-            if x not in self.components:
-                self.problems.append(f"order: no component '{x}'; blocks: {listing(blocks)}")
-            elif x not in blocks:
-                self.problems.append(f"order: '{x}' is not a block; only blocks are ordered "
-                                     "(the others step together after them)")
-        dup = sorted({x for x in order if order.count(x) > 1})
-        if dup:
-            self.problems.append(f"order lists {dup} more than once")
-        missing = [b for b in blocks if b not in order]
-        if missing:
-            self.problems.append(f"order does not list the blocks {missing}")
-        return list(order)
-
-    # -------------------------------------------------------------- connections
-    def _component_ref(self, text: Any, where: str, what: str) -> tuple[str, str, Any] | None:
-        """``"component.variable"`` -> (component, variable, its spec), or a problem noted."""
-        if not isinstance(text, str) or "." not in text:
-            self.problems.append(f"{where}: {what} \"component.variable\", got {text!r}")
-            return None
-        comp, name = split_ref(text, list(self.components)) or text.partition(".")[::2]
-        spec = self.components.get(comp)
-        if spec is None:
-            self.problems.append(f"{where}: no component '{comp}'; components: {listing(self.components)}")
-            return None
-        return comp, name, spec
-
-    def _endpoint(self, text: Any, where: str, direction: str) -> tuple[Endpoint, Variable] | None:
-        """Parse and check one side of a connection (direction 'from' or 'to')."""
-        ref = self._component_ref(text, where, f"'{direction}' must be")
-        if ref is None:
-            return None
-        comp, name, spec = ref
-        wanted = "output" if direction == "from" else "input"
-        var = spec.variables.get(spec.resolve(name))
-        available = spec.names_with_causality(wanted)
-        if isinstance(spec, BlockSpec):
-            if var is None or var.causality != wanted:
-                other = var is not None
-                why = (f"'{name}' is an {var.causality} of block '{comp}', a connection goes from an output to an input"
-                       if other else f"block '{comp}' has no {wanted} '{name}'")
-                self.problems.append(f"{where}: {why}; {wanted}s of '{comp}': {listing(available)}")
-                return None
-            return Endpoint(comp, name, name), var
-        if var is None:
-            self.problems.append(
-                f"{where}: component '{comp}' ({spec.title}) has no variable '{name}'"
-                + (f" (role -> '{spec.resolve(name)}')" if name in spec.roles else "")
-                + _array_hint(spec.variables, spec.resolve(name))
-                + f"; its {wanted}s: {listing(available)}")
-            return None
-        if var.causality != wanted:
-            self.problems.append(
-                f"{where}: cannot connect {direction} '{text}': it has causality '{var.causality}' "
-                f"(a connection goes from an output to an input); {wanted}s of '{comp}': {listing(available)}")
-            return None
-        if var.type not in NUMERIC_TYPES:
-            self.problems.append(f"{where}: '{text}' is a {var.type}; only Real, Integer and Boolean signals can be "
-                                 "connected (set String values with parameters/start)")
-            return None
-        return Endpoint(comp, name, var.name), var
-
-    def _connections(self, raw: Any, order: list[str]) -> list[Connection]:
-        if not isinstance(raw, list):
-            self.problems.append("connections must be an array of tables: [[connections]] from = ..., to = ...")
-            return []
-        position = {b: i for i, b in enumerate(order)}
-        result: list[Connection] = []
-        driven: dict[tuple[str, str], str] = {}
-        attempted: set[str] = set()  # 'to' of every connection, even broken ones: no second error for those
-        for comp, spec in self.components.items():
-            if isinstance(spec, BlockSpec):
-                for k in spec.constants:
-                    driven[(comp, k)] = f"constant {spec.constants[k]} (components.{comp}.inputs)"
-        for i, item in enumerate(raw):
-            where = f"connection #{i + 1}"
-            if not isinstance(item, dict):
-                self.problems.append(f"{where} must be a table")
-                continue
-            if "from" in item and "to" in item:
-                where += f" ({item['from']} -> {item['to']})"
-            attempted.add(str(item.get("to")))
-            unknown = set(item) - CONN_KEYS
-            if unknown:
-                hint = "; a top-level 'order = [...]' must be written before the first [table]" if "order" in unknown else ""
-                self.problems.append(f"{where}: unknown keys {sorted(unknown)}; allowed: {listing(CONN_KEYS)}{hint}")
-            src = self._endpoint(item.get("from"), where, "from")
-            dst = self._endpoint(item.get("to"), where, "to")
-            delay = item.get("delay", 0)
-            convert = item.get("convert", False)
-            if delay not in (0, 1) or isinstance(delay, bool):
-                self.problems.append(f"{where}: delay must be 0 or 1, got {delay!r}")
-                continue
-            if not isinstance(convert, bool):
-                self.problems.append(f"{where}: convert must be true or false, got {convert!r}")
-                continue
-            if src is None or dst is None:
-                continue
-            (src, s_var), (dst, d_var) = src, dst
-            if s_var.type != d_var.type:
-                if not (convert and d_var.type == "Real"):
-                    hint = (" (add convert = true to use it as a Real)" if d_var.type == "Real"
-                            else "; only Integer/Boolean -> Real converts, and only with convert = true")
-                    self.problems.append(f"{where}: type mismatch: {src.label} is {s_var.type} but {dst.label} "
-                                         f"is {d_var.type}{hint}")
-                    continue
-            u_src = s_var.unit.replace(" ", "") if s_var.unit else None
-            u_dst = d_var.unit.replace(" ", "") if d_var.unit else None
-            if u_src and u_dst and u_src != u_dst:
-                self.problems.append(f"{where}: unit mismatch: {src.label} is in '{u_src}' but {dst.label} expects '{u_dst}'")
-            key = (dst.component, dst.var)
-            if key in driven:
-                self.problems.append(f"{where}: input {dst.label} is already driven by {driven[key]}")
-                continue
-            driven[key] = src.label
-            if src.component in position and dst.component in position and not delay:
-                if position[src.component] >= position[dst.component]:
-                    self.problems.append(
-                        f"{where}: block '{src.component}' is evaluated "
-                        f"{'at the same time as' if src.component == dst.component else 'after'} "
-                        f"'{dst.component}' (order {order}); add delay = 1 to use its previous-tick value, or reorder")
-            result.append(Connection(src, dst, int(delay), bool(convert)))
-        for comp, spec in self.components.items():
-            if isinstance(spec, BlockSpec):
-                for port in spec.inputs:
-                    if (comp, port) not in driven and f"{comp}.{port}" not in attempted:
-                        self.problems.append(
-                            f"block input {comp}.{port} is not connected; connect it or give it a constant "
-                            f"in [components.{comp}.inputs] {port} = ...")
-        return result
-
-    # -------------------------------------------------------------- recording / analysis
-    def _signal(self, text: Any, where: str) -> Endpoint | None:
-        ref = self._component_ref(text, where, "signals are")
-        if ref is None:
-            return None
-        comp, name, spec = ref
-        var = spec.variables.get(spec.resolve(name))
-        if var is None or var.type not in NUMERIC_TYPES or var.causality not in ("input", "output", "local"):
-            recordable = [spec.role_of(v.name) for v in spec.variables.values()
-                          if v.type in NUMERIC_TYPES and v.causality in ("input", "output")]
-            why = f"is a {var.type}, which cannot be recorded" if var is not None and var.type not in NUMERIC_TYPES else (
-                f"is a {var.causality}, not a signal" if var is not None and var.type in NUMERIC_TYPES
-                else "does not exist" + _array_hint(spec.variables, spec.resolve(name)))
-            self.problems.append(f"{where}: '{comp}.{name}' {why}; signals of '{comp}': {listing(recordable)}")
-            return None
-        return Endpoint(comp, name, var.name)
-
-    def _recording(self) -> list[Endpoint]:
-        rec_table = self.data.get("recording", {})
-        if not isinstance(rec_table, dict) or set(rec_table) - {"signals"}:
-            self.problems.append("[recording] may only contain signals = [\"component.variable\", ...]")
-            rec_table = {}
-        recording: list[Endpoint] = []
-        if "signals" in rec_table:
-            for s in rec_table["signals"]:
-                ep = self._signal(s, "[recording]")
-                if ep is not None:
-                    recording.append(ep)
-        else:
-            for comp, spec in self.components.items():
-                if isinstance(spec, BlockSpec):
-                    recording += [Endpoint(comp, p, p) for p in spec.outputs]
-                else:
-                    for v in spec.variables.values():
-                        if v.causality == "output" and v.type in NUMERIC_TYPES:
-                            recording.append(Endpoint(comp, spec.role_of(v.name), v.name))
-                    for v in spec.variables.values():
-                        if v.causality == "input" and v.type in NUMERIC_TYPES:
-                            recording.append(Endpoint(comp, spec.role_of(v.name), v.name))
-        return recording
-
-    def _analysis(self, table: Any, recording: list[Endpoint]) -> AnalysisSpec | None:
-        found = self._plugin(table, "analysis", "processor", "signals = { role = \"component.variable\" }",
-                             "the plant package's post-processor")
-        if found is None:
-            return None
-        target, cls = found
-        raw = table.get("signals", {})
-        if not isinstance(raw, dict):
-            self.problems.append("[analysis] signals must be a table role = \"component.variable\"")
-            return None
-        required = tuple(getattr(cls, "signals_required", ()))
-        allowed = set(required) | set(getattr(cls, "signals_optional", ()))
-        unknown = sorted(set(raw) - allowed)
-        if unknown:
-            self.problems.append(f"[analysis] signals: unknown {unknown}; {target} reads: {listing(allowed)}")
-        missing = [k for k in required if k not in raw]
-        if missing:
-            self.problems.append(f"[analysis] signals misses {missing}; {target} needs {list(required)}")
-        signals: dict[str, Endpoint] = {}
-        for key, value in raw.items():
-            ep = self._signal(value, f"[analysis] signals.{key}")
-            if ep is not None:
-                signals[key] = ep
-        plant = table.get("plant")
-        if plant is not None and (plant not in self.components or isinstance(self.components[plant], BlockSpec)):
-            stepped = [k for k, v in self.components.items() if not isinstance(v, BlockSpec)]
-            self.problems.append(f"[analysis] plant = {plant!r} must name an FMU or Python component: {listing(stepped)}")
-            plant = None
-        if plant is None:
-            first = next((ep.component for ep in signals.values()
-                          if not isinstance(self.components[ep.component], BlockSpec)), None)
-            plant = first
-        settings = {k: v for k, v in table.items() if k not in ("processor", "signals", "plant")}
-        bad = kwargs_problems(cls, settings)
-        if bad:
-            self.problems += [f"[analysis] ({target}): {p}" for p in bad]
-        labels = {ep.label for ep in recording}
-        for ep in signals.values():
-            if ep.label not in labels:
-                recording.append(ep)
-                labels.add(ep.label)
-        return AnalysisSpec(target, cls, signals, plant, settings)
-
-    def _step_warnings(self, h: float) -> None:
-        """A block may declare ``max_step`` (s): the largest communication step its discrete-time
-        design holds for.  Running coarser is allowed (e.g. a quick look) but said out loud."""
-        for name, spec in self.components.items():
-            limit = getattr(spec, "max_step", None)
-            if isinstance(limit, (int, float)) and h > limit:
-                self.warnings.append(f"step {h:g} s is large for block '{name}' ({spec.target}), whose design holds "
-                                     f"up to {limit:g} s; results may be inaccurate or unstable")
-
-    # -------------------------------------------------------------- resolved copy
-    def _resolved(self, h: float, t_end: float, order: list[str], recording: list[Endpoint],
-                  analysis: AnalysisSpec | None, initial: InitialSpec | None) -> dict[str, Any]:
-        comps: dict[str, Any] = {}
-        for name, spec in self.components.items():
-            raw = self.data["components"][name]
-            if isinstance(spec, FMUSpec):
-                entry: dict[str, Any] = {"fmu": str(spec.path)}
-                for key in ("parameters", "start", "roles", "starts", "feedthrough"):
-                    if raw.get(key):
-                        entry[key] = dict(raw[key])
-                entry.update({key: raw[key] for key in sorted(FMU_TABLE_KEYS) if key in raw})
-            elif isinstance(spec, ClassSpec):
-                entry = {"component": spec.target}
-                if spec.parameters:
-                    entry["parameters"] = dict(spec.parameters)
-                for key in ("start", "roles"):
-                    if raw.get(key):
-                        entry[key] = dict(raw[key])
-                if spec.interface:
-                    entry["interface"] = str(spec.interface)
-            else:
-                entry = {"block": spec.target}
-                if spec.parameters:
-                    entry["parameters"] = dict(spec.parameters)
-                if spec.model_from:
-                    entry["model_from"] = spec.model_from
-                if spec.constants:
-                    entry["inputs"] = dict(spec.constants)
-            comps[name] = entry
-        out: dict[str, Any] = {
-            "order": list(order),
-            "simulation": {"step": h, "stop_time": t_end},
-            "components": comps,
-            "recording": {"signals": [ep.label for ep in recording]},
-        }
-        if initial is not None:
-            out["initial"] = {"provider": initial.target, "component": initial.component, **initial.settings}
-        if analysis is not None:
-            out["analysis"] = {"processor": analysis.target,
-                               "signals": {k: v.label for k, v in analysis.signals.items()},
-                               **({"plant": analysis.plant} if analysis.plant else {}), **analysis.settings}
-        conns = []
-        for item in self.data.get("connections", []):
-            c = {"from": item["from"], "to": item["to"]}
-            if item.get("delay"):
-                c["delay"] = int(item["delay"])
-            if item.get("convert"):
-                c["convert"] = True
-            conns.append(c)
-        if conns:
-            out["connections"] = conns
-        return out
+    system = SystemDescription(source=ctx.source, step=h, stop_time=t_end, n_ticks=n_ticks,
+                               components=ctx.components, connections=connections, order=order,
+                               recording=recording, analysis=analysis_spec, initial=initial,
+                               resolved=resolved(ctx, h, t_end, order, recording, analysis_spec, initial),
+                               warnings=ctx.warnings)
+    wiring.loop_problems(ctx, system)
+    ctx.fail_if_problems()
+    return system
 
 
-def _array_hint(variables: Mapping[str, Variable], name: str) -> str:
-    """`` ('w' is an array: name its elements, w[1] .. w[3])`` when ``name`` is one (FMI 3.0), else ""."""
-    elements = [v for v in variables if v.startswith(f"{name}[")]
-    return f" ('{name}' is an array: name its elements, {elements[0]} .. {elements[-1]})" if elements else ""
+def _simulation(ctx: Context, sim: Any, step: float | None, stop_time: float | None) -> tuple[float, float, int]:
+    """[simulation]: the communication step and stop time (arguments win), a whole number of steps."""
+    if not isinstance(sim, dict):
+        ctx.problems.append("[simulation] must be a table")
+        sim = {}
+    unknown = set(sim) - SIM_KEYS
+    if unknown:
+        ctx.problems.append(f"unknown keys in [simulation]: {sorted(unknown)}; allowed: {listing(SIM_KEYS)}")
+    h = step if step is not None else sim.get("step", 0.002)
+    t_end = stop_time if stop_time is not None else sim.get("stop_time")
+    if t_end is None:
+        ctx.problems.append("[simulation] stop_time is missing")
+        ctx.fail_if_problems()
+    if not isinstance(h, (int, float)) or isinstance(h, bool) or not math.isfinite(h) or h <= 0:
+        ctx.problems.append(f"step must be a number > 0 (seconds), got {h!r}")
+        ctx.fail_if_problems()
+    if not isinstance(t_end, (int, float)) or isinstance(t_end, bool) or not math.isfinite(t_end) or t_end <= 0:
+        ctx.problems.append(f"stop_time must be a number > 0 (seconds), got {t_end!r}")
+        ctx.fail_if_problems()
+    n = round(t_end / h)
+    if n < 1 or abs(n * h - t_end) > 1e-9 * max(1.0, abs(t_end)):
+        ctx.problems.append(
+            f"stop_time {t_end} is not a whole number of steps of {h} s "
+            f"({t_end / h:.6g} steps); choose e.g. stop_time = {max(n, 1) * h:.12g}")
+        ctx.fail_if_problems()
+    return float(h), float(t_end), int(n)
 
 
-def read_model_values(plant: FMUSpec | ClassSpec, roles: Sequence[str]) -> dict[str, float]:
-    """Instantiate ``plant`` briefly, enter initialization mode and read ``roles``.
-
-    Used at load time only for values the interface gives no number for (calculated
-    parameters of a derived model, parameters a start-state provider needs).  A Python
-    component is never instantiated at load (that could open a port): its declared start
-    values are used.
-    """
-    if isinstance(plant, ClassSpec):
-        values = {}
-        for r in roles:
-            var = plant.variables[plant.resolve(r)]
-            if var.name in plant.start:
-                values[r] = float(plant.start[var.name])
-            elif var.start is not None:
-                values[r] = float(var.start)
-            else:
-                raise KeyError(f"'{plant.name}' declares no start value for '{r}'")
-        return values
-    missing = [r for r in roles if plant.resolve(r) not in plant.variables]
-    if missing:
-        raise KeyError(f"'{plant.name}' ({plant.path.name}) has no variable(s) {missing}; map them with roles")
-    names = [plant.resolve(r) for r in roles]
-    stat = plant.path.stat()
-    key = (plant.path, stat.st_size, stat.st_mtime_ns, plant.kind.fmi_version, plant.kind.interface,
-           repr(sorted(plant.initial_values.items())),
-           tuple(names))
-    values = _model_values_cache.get(key)
-    if values is None:
-        comp = plant.create()
-        try:
-            comp.instantiate()
-            comp.setup(0.0, 1.0, plant.initial_values)
-            values = [float(v) for v in comp.get(names)]
-        finally:
-            comp.close()
-        if len(_model_values_cache) >= 256:
-            _model_values_cache.clear()
-        _model_values_cache[key] = values
-    return dict(zip(roles, values, strict=True))
-
-
-#: What an FMU reported for the same file, interface and values set before initialization: a
-#: batch loads the same plant with only its start state changed, and instantiating it to ask
-#: cost ~3.5 ms of each Fig. 6 run (measured), more than the run's summary.
-_model_values_cache: dict[tuple[Any, ...], list[float]] = {}
+def _component(ctx: Context, name: str, table: dict[str, Any]) -> None:
+    """One component, by the loader of its kind; one that fails is marked broken."""
+    kinds = [k for k in LOADERS if k in table]
+    mark = len(ctx.problems)
+    if len(kinds) != 1:
+        ctx.problems.append(f"component '{name}' needs exactly one of 'fmu = \"path.fmu\"', "
+                            f"'block = \"module:Class\"' or 'component = \"module:Class\"'"
+                            + (f" (it has {kinds})" if kinds else ""))
+    else:
+        LOADERS[kinds[0]](ctx, name, table)
+    if len(ctx.problems) > mark or name not in ctx.components:
+        ctx.broken.add(name)
