@@ -59,3 +59,14 @@ def test_avr_cycle_benchmark_runs():
         pytest.skip("needs avr-gcc, avr-libc and simavr: apt-get install gcc-avr avr-libc simavr")
     out = _run("benchmarks/bench_protocol_avr.py")
     assert re.search(r"TELEMETRY\s+38\s+\d+ cy", out) and re.search(r"SETPOINT\s+21\s+\d+ cy", out), out
+
+
+@pytest.mark.realtime
+def test_layers_benchmark_prints_every_layer_and_the_round_trip(fmu_dir, emulated_firmware):
+    out = _run("benchmarks/bench_layers.py", "--emulated-runs", "1", "--stop-time", "1")
+    header = next(line for line in out.splitlines() if "bench_servo" in line)
+    assert header.split() == ["bench_servo", "hil_virtual", "hil_emulated", "#1"], out
+    assert re.search(r"^run\s+completed\s+completed\s+completed$", out, re.M), out
+    assert re.search(r"^  hil_emulated #1\s+round trip [0-9.]+ = wire 0\.590 \+ host [0-9.]+ \+ device and pty -?[0-9.]+$",
+                     out, re.M), out
+    assert re.search(r"^not applied by the next tick\s+—\s+\d+ \([0-9.]+%\)\s+\d+ \([0-9.]+%\)$", out, re.M), out
