@@ -18,8 +18,10 @@ no traces), the initial states drawn as in the Fig. 6 study:
       block: controller.generated = true) beside the same study with the Python controller, N runs
       each, in the same run of this script; the two results tables compared bit for bit; and the
       per-run cost outside the loop, measured in this process on 30 of the runs: loading the case,
-      the rest of pysim.simulate (instantiation, initialization, summary), and the parent's share
-      (journal, result transfer: the batch's wall beyond its workers' run time).
+      the rest of pysim.simulate in its parts (PARTS: set-up = instantiation, layout, initialization;
+      stops = the master between the loop's stretches; end = freeing and the trace's join; summary =
+      the [analysis] processor; other = the row and the result), and the parent's share (journal,
+      result transfer: the batch's wall beyond its workers' run time).
 
 The Fig. 5 study (a)-(e) is derived from studies/fig6_monte_carlo.toml, so it uses native blocks too.
 
@@ -143,8 +145,20 @@ def fig6_variant(folder: Path, generated: bool) -> Path:
     return path
 
 
+PARTS = {  # (f)'s parts of a run outside its loop: (module, object, attribute) timed around each call
+    "load": ("pysim.batch.case", "CaseRunner", "_load"),  # the case's system from the loaded base
+    "set-up": ("pysim.simulation", "Simulation", "__init__"),  # instantiate, lay out, initialize, row 0
+    "stops": ("pysim.cosim.master", "Master", "advance"),  # the master between stretches (minus the loop)
+    "end": ("pysim.cosim.master", "Master", "finish"),  # free the components, join the trace's chunks
+    "summary": ("pysim.api", None, "_summary"),  # the [analysis] processor over the trace
+}
+
+
 def outside_the_loop(study: Path, n: int) -> dict[str, float]:
-    """Median ms per run of: the whole run, its loop, loading the case (see (f) in the module docstring)."""
+    """Median ms per run of: the whole run, its loop and the PARTS of the rest (see (f) in the
+    module docstring); "other" is what none of them holds (the row, the result)."""
+    import importlib
+
     from pysim.batch.case import CaseRunner
     from pysim.batch.command import prepare
     from pysim.cosim import native
@@ -152,32 +166,40 @@ def outside_the_loop(study: Path, n: int) -> dict[str, float]:
     prep = prepare(study, runs=n + 3)
     runner = CaseRunner(prep.study)
     runner.probe()
-    loops: list[float] = []
-    in_loop = [0.0]  # a run's stretches, summed: the loop's share of it
-    advance = native.NativeSchedule.advance
+    spent: dict[str, float] = {}
+    saved: list[tuple[object, str, object]] = []
 
-    def timed(schedule: object, k0: int, k1: int, buffer: object) -> None:
-        t0 = time.perf_counter()
-        try:
-            advance(schedule, k0, k1, buffer)
-        finally:
-            in_loop[0] += time.perf_counter() - t0
+    def timing(key: str, owner: object, attr: str) -> None:
+        fn = getattr(owner, attr)
+        saved.append((owner, attr, fn))
 
-    native.NativeSchedule.advance = timed  # type: ignore[method-assign]
-    walls, loads = [], []
+        def timed(*args: object, **kwargs: object) -> object:
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[key] = spent.get(key, 0.0) + time.perf_counter() - t0
+
+        setattr(owner, attr, timed)
+
+    timing("loop", native.NativeSchedule, "advance")
+    for key, (module, cls, attr) in PARTS.items():
+        mod = importlib.import_module(module)
+        timing(key, getattr(mod, cls) if cls else mod, attr)
+    parts: dict[str, list[float]] = {k: [] for k in ("run", "loop", *PARTS, "other")}
     try:
         for case in prep.cases:
-            t0 = time.perf_counter()
-            runner._load(case.overrides)
-            loads.append(time.perf_counter() - t0)
-            in_loop[0] = 0.0
-            walls.append(runner.run(case)[0]["wall_s"])
-            loops.append(in_loop[0])
+            spent.clear()
+            parts["run"].append(runner.run(case)[0]["wall_s"])
+            spent["stops"] = spent.get("stops", 0.0) - spent.get("loop", 0.0)
+            for key in ("loop", *PARTS):
+                parts[key].append(spent.get(key, 0.0))
+            parts["other"].append(parts["run"][-1] - sum(spent.values()))
     finally:
-        native.NativeSchedule.advance = advance  # type: ignore[method-assign]
+        for owner, attr, fn in reversed(saved):
+            setattr(owner, attr, fn)
     skip = 3  # the first runs warm the caches
-    return {"run": 1e3 * float(np.median(walls[skip:])), "loop": 1e3 * float(np.median(loops[skip:])),
-            "load": 1e3 * float(np.median(loads[skip:]))}
+    return {k: 1e3 * float(np.median(v[skip:])) for k, v in parts.items()}
 
 
 def fig6(folder: Path, runs: int) -> None:
@@ -200,6 +222,8 @@ def fig6(folder: Path, runs: int) -> None:
         name = "native blocks" if generated else "Python blocks"
         print(f"    per run, {name:13s} (1 process, ms, median): whole {ms['run']:.1f}, loop {ms['loop']:.1f}, "
               f"outside the loop {ms['run'] - ms['loop']:.1f} (of which loading the case {ms['load']:.1f})")
+        print("        outside the loop, each part's median: " +
+              ", ".join(f"{k} {ms[k]:.2f}" for k in (*PARTS, "other")))
 
 
 def max_diff(a: list[float | None], b: list[float | None]) -> str:
