@@ -12,7 +12,7 @@ from pysim.acrobot.dynamics import AcrobotParams
 from pysim.acrobot.energy import nominal_energy
 from pysim.acrobot.plots import phase_portrait
 from pysim.acrobot.summary import summarize
-from pysim.signals.crossings import crossings, wrap
+from pysim.signals.crossings import crossings, unwrap, wrap
 from pysim.signals.time_plots import time_plots
 
 D = AcrobotParams.table_one().as_dict()
@@ -49,6 +49,67 @@ def test_crossings_of_sine_to_1e6():
     assert np.max(np.abs(times - exact)) < 1e-6
     up, _, _ = crossings(t, x, 0.0, direction=+1)
     assert np.allclose(up, exact[1::2], atol=1e-6)
+
+
+def crossings_per_pair(t, x, level=0.0, period=None, direction=0):
+    """The specification crossings() must equal bit for bit: every quantity formed per sample pair."""
+    t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
+    a, b = x[:-1], x[1:]
+    if period is None:
+        up, dn = (a < level) & (b >= level), (a > level) & (b <= level)
+        L = np.full(a.shape, float(level))
+    else:
+        fa, fb = np.floor((a - level) / period), np.floor((b - level) / period)
+        ca, cb = np.ceil((a - level) / period), np.ceil((b - level) / period)
+        up, dn = (b > a) & (fb > fa), (b < a) & (ca > cb)
+        L = np.where(b > a, level + fb * period, level + cb * period)
+    k = np.nonzero(up if direction > 0 else dn if direction < 0 else up | dn)[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (L[k] - a[k]) / (b[k] - a[k])
+    return t[k] + s * (t[k + 1] - t[k]), k, s
+
+
+def same_bits(x, y):
+    x, y = np.asarray(x), np.asarray(y)
+    return x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
+
+
+def awkward_signals():
+    """Signals that hit the levels exactly, sit on them, jump, carry -0.0, inf and NaN, and are
+    strided like a trace column."""
+    rng = np.random.default_rng(21)
+    t = np.arange(3001) * 0.002
+    walk = np.cumsum(rng.normal(0.0, 0.3, t.size))
+    on_grid = np.round(rng.normal(0.0, 4.0, t.size) / (np.pi / 2)) * (np.pi / 2)  # exactly 0, +-pi, +-2pi ...
+    flat = np.repeat([0.0, -0.0, np.pi, np.pi, -np.pi, 1.0, 0.0], 5)
+    odd = np.array([0.0, np.inf, -np.inf, np.nan, 1.0, -1.0, np.nan, 3.5, -0.0, 7.0])
+    trace = np.stack([walk, 12.0 * np.sin(t)], axis=1)
+    return [(t, walk), (t, 7.0 * np.sin(3.0 * t)), (t, on_grid), (t[:flat.size], flat), (t[:odd.size], odd),
+            (t, trace[:, 0]), (t, trace[:, 1]), (t[:1], walk[:1])]
+
+
+@pytest.mark.parametrize("level, period", [(0.0, None), (np.pi, None), (0.0, 2 * np.pi), (np.pi, 2 * np.pi),
+                                           (0.25, 1.0)])
+@pytest.mark.parametrize("direction", [0, 1, -1])
+def test_crossings_equal_the_per_pair_formulation_bit_for_bit(level, period, direction):
+    for t, x in awkward_signals():
+        got = crossings(t, x, level=level, period=period, direction=direction)
+        if x.size < 2:
+            assert all(g.size == 0 for g in got)
+            continue
+        want = crossings_per_pair(t, x, level=level, period=period, direction=direction)
+        assert all(same_bits(g, w) for g, w in zip(got, want, strict=True)), (level, period, direction, x[:8])
+
+
+def test_unwrap_equals_numpy_bit_for_bit():
+    rng = np.random.default_rng(4)
+    smooth = np.cumsum(rng.normal(0.0, 0.1, 5000))  # no jump of pi: the short cut
+    smooth[[0, 7, 100]] = -0.0  # whose sign np.unwrap's zero correction drops (but not at x[0])
+    cases = [smooth, wrap(smooth * 10.0), np.array([1.0, np.nan, 2.0]), np.array([0.0, np.pi, 0.0]),
+             np.array([-0.0]), np.array([]), np.array([3.0, -3.0]), np.stack([smooth, smooth], axis=1)[:, 1]]
+    for x in cases:
+        assert same_bits(unwrap(x), np.unwrap(np.asarray(x, dtype=float))), x[:5]
+    assert np.signbit(unwrap(smooth)[0]) and not np.signbit(unwrap(smooth)[7])
 
 
 def test_summary_on_uniform_rotation_wrapped_and_unwrapped():

@@ -18,7 +18,7 @@ import numpy as np
 from pysim.acrobot.dynamics import AcrobotParams
 from pysim.acrobot.energy import nominal_energy
 from pysim.cosim.processors import jsonable
-from pysim.signals.crossings import crossings, interp_at, wrap
+from pysim.signals.crossings import crossings, interp_at, unwrap, wrap
 
 
 def _f(x: Any) -> float | None:
@@ -39,7 +39,7 @@ def summarize(t: Sequence[float], q_u: Sequence[float], q_a: Sequence[float], p_
     ``tau`` may be None (setpoint-mode runs record no torque).
     """
     t = np.asarray(t, dtype=float)
-    qu = np.unwrap(np.asarray(q_u, dtype=float))
+    qu = unwrap(q_u)
     qa = np.asarray(q_a, dtype=float)
     pu = np.asarray(p_u, dtype=float)
     nom = nominal_energy(params)
