@@ -24,7 +24,10 @@ class Checkpoints:
     def __init__(self, n: int, buffer: TraceBuffer, flush: Flush | None, flush_every: int,
                  progress: Callable[[int, int], None] | None, progress_every: int) -> None:
         self.n, self.buffer = n, buffer
-        self.flush, self.flush_every, self.next_flush = flush, flush_every, flush_every
+        self.flush, self.flush_every = flush, flush_every
+        # Without a flush (a run that writes no trace as it goes, e.g. a batch run) the loop need not
+        # stop every flush_every ticks: 50 s at 2 ms was 56 stretches instead of 7 (measured).
+        self.next_flush = flush_every if flush is not None else math.inf
         self.progress, self.progress_every = progress, progress_every
         self.next_progress = progress_every if progress is not None else math.inf
         self._chunk_after(0)  # row 0 is recorded before the loop: it may have filled the first chunk
