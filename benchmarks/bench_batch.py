@@ -156,13 +156,16 @@ PARTS = {  # (f)'s parts of a run outside its loop: (module, object, attribute) 
 
 def outside_the_loop(study: Path, n: int) -> dict[str, float]:
     """Median ms per run of: the whole run, its loop and the PARTS of the rest (see (f) in the
-    module docstring); "other" is what none of them holds (the row, the result)."""
+    module docstring); "other" is what none of them holds (the row, the result).  The process is
+    set up as a batch worker sets up its own (keep_freed_memory)."""
     import importlib
 
     from pysim.batch.case import CaseRunner
+    from pysim.batch.child import keep_freed_memory
     from pysim.batch.command import prepare
     from pysim.cosim import native
 
+    keep_freed_memory()
     prep = prepare(study, runs=n + 3)
     runner = CaseRunner(prep.study)
     runner.probe()

@@ -185,3 +185,33 @@ def _is_our_child(pid: int) -> bool:
     except OSError:
         return False
     return ppid == os.getpid() and b"pysim.batch.child" in cmd
+
+
+FREED_MEMORY_PROBE = r"""
+import resource, sys
+import numpy as np
+from pysim.batch.child import keep_freed_memory
+if not keep_freed_memory():
+    print("not glibc"); sys.exit(0)
+faults = []
+for _ in range(6):  # what a run does: big blocks (trace chunks, the joined trace) filled, then freed
+    f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    blocks = [np.ones(4096 * 12) for _ in range(7)] + [np.ones(25001 * 12)]
+    del blocks
+    faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
+print(*faults)
+"""
+
+
+def test_a_worker_reuses_the_memory_its_last_run_freed():
+    """keep_freed_memory() (called by every worker): after the first round, allocating and
+    freeing a run's ~5 MB of blocks faults in no fresh pages, where glibc's start values give
+    ~1200 faults a round (the ~5 ms a Fig. 6 run lost to them; bench_batch (f) and the commit)."""
+    proc = subprocess.run([sys.executable, "-c", FREED_MEMORY_PROBE], capture_output=True, text=True, cwd=ROOT,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    if proc.stdout.strip() == "not glibc":
+        pytest.skip("mallopt is glibc's; elsewhere keep_freed_memory() does nothing")
+    first, *rest = map(int, proc.stdout.split())
+    assert first > 1000, first  # the probe does fault pages in once: it measures what it claims to
+    assert max(rest) < 50, rest

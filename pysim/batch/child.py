@@ -18,6 +18,7 @@ printf can never corrupt a message.
 
 from __future__ import annotations
 
+import ctypes
 import os
 import pickle
 import signal
@@ -29,6 +30,12 @@ import traceback
 from typing import Any, BinaryIO
 
 _HEADER = struct.Struct("<Q")
+
+# glibc's mallopt parameters (malloc.h) and the values its own heuristic reaches at most
+# (DEFAULT_MMAP_THRESHOLD_MAX on 64-bit, and twice that for the trim threshold).
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
+MMAP_THRESHOLD_BYTES = 32 * 2**20
+TRIM_THRESHOLD_BYTES = 64 * 2**20
 
 
 def send(f: BinaryIO, obj: Any) -> None:
@@ -68,6 +75,27 @@ def rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+def keep_freed_memory() -> bool:
+    """Let the worker re-use the memory its last run freed, instead of faulting fresh pages in.
+
+    Why: a 50 s Fig. 6 run allocates ~5 MB in blocks of 0.4-2.4 MB (trace chunks, the joined
+    trace, the summary's arrays).  glibc serves blocks above its mmap threshold (128 KiB at
+    start) with fresh mappings and unmaps them on free, so every run took ~1200 page faults
+    (measured in the workers of a 60-run batch) costing 3-5 ms of a ~55 ms run.  glibc raises
+    the threshold itself once it frees such a block, but not reliably (one worker of two did,
+    after five runs).  This sets, from the start, the values that heuristic goes up to: blocks
+    below 32 MiB come from the heap, and up to 64 MiB freed at its top stay there.  The cost is
+    that a worker keeps the memory of its largest run (a few MB here) until it exits; a block
+    of 32 MiB or more (a long kept trace) is still mapped and returned.  Elsewhere (musl, macOS)
+    this does nothing; returns whether glibc took both settings."""
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return bool(mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)) and bool(mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES))
+
+
 def _exit_when_orphaned(parent: int) -> None:
     """A run hung in C code never reads stdin again; this thread ends the process if the parent dies.
 
@@ -86,6 +114,7 @@ def main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's business: it stops us
     threading.Thread(target=_exit_when_orphaned, args=(os.getppid(),), daemon=True).start()
     proto_in = sys.stdin.buffer
+    keep_freed_memory()
     msg = recv(proto_in)
     if msg is None:
         return
