@@ -74,16 +74,42 @@ def _matches(value: Any, accepted: tuple[type, ...]) -> bool:
     return False
 
 
-def kwargs_problems(cls: Any, kwargs: Mapping[str, Any], skip: tuple[str, ...] = ()) -> list[str]:
-    """Unknown or mistyped keyword arguments of ``cls(...)``, each named with what is allowed."""
+#: (callable, its __init__) -> (signature, type hints); see _interface
+_INTERFACES: dict[tuple[Any, Any], tuple[inspect.Signature | None, dict[str, Any]]] = {}
+
+
+def _interface(cls: Any) -> tuple[inspect.Signature | None, dict[str, Any]]:
+    """The signature and type hints of ``cls(...)``, worked out once per callable.
+
+    Why cached: a batch re-checks every case's system, and the two cost ~0.35 ms per case for
+    Fig. 6's block and start provider (typing re-compiles each string annotation each time),
+    a quarter of loading a case (measured).  The key holds the class's ``__init__`` too, so a
+    class given another constructor is looked at again."""
+    key = (cls, getattr(cls, "__init__", None) if isinstance(cls, type) else None)
     try:
-        sig = inspect.signature(cls)
+        return _INTERFACES[key]
+    except KeyError:
+        pass
+    except TypeError:  # an unhashable callable: not cached
+        key = None
+    try:
+        sig: inspect.Signature | None = inspect.signature(cls)
     except (TypeError, ValueError):
-        return []
+        sig = None
     try:
         hints = typing.get_type_hints(cls.__init__) if isinstance(cls, type) else typing.get_type_hints(cls)
     except Exception:
         hints = {}
+    if key is not None:
+        _INTERFACES[key] = (sig, hints)
+    return sig, hints
+
+
+def kwargs_problems(cls: Any, kwargs: Mapping[str, Any], skip: tuple[str, ...] = ()) -> list[str]:
+    """Unknown or mistyped keyword arguments of ``cls(...)``, each named with what is allowed."""
+    sig, hints = _interface(cls)
+    if sig is None:
+        return []
     params = {n: p for n, p in sig.parameters.items() if n not in skip}
     open_kwargs = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
     named = [n for n, p in params.items() if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)]
