@@ -170,6 +170,7 @@ def test_trace_chunk_boundaries_change_nothing(fmu_dir, monkeypatch, scenario, c
                         overrides=loose if scenario == "hil_virtual" else None)
     reference = Master(system, native=False).run(None)
     monkeypatch.setattr(trace_buffer, "CHUNK_ROWS", chunk_rows)
+    monkeypatch.setattr(trace_buffer, "WHOLE_RUN_BYTES", 0)  # else 751 rows would be one chunk
     for use in (False, True):
         flushed: list[int] = []
         trace = Master(system, native=use).run(lambda buf, rows, cols, flushed=flushed: flushed.append(len(buf[:rows])))

@@ -48,3 +48,16 @@ def test_reading_rows_not_yet_allocated_and_going_past_the_end_are_errors():
         buf[3]
     with pytest.raises(ValueError, match="at least 1"):
         TraceBuffer(["time"], 10, 0.1, 0)
+
+
+def test_a_short_run_is_one_chunk_read_back_without_a_copy():
+    """Fig. 6's 50 s (25,001 rows of 12 columns, 2.4 MB) fits WHOLE_RUN_BYTES: one chunk, and the
+    rows are a view of it, with the same time column as the chunked buffer's."""
+    short = TraceBuffer([f"c{j}" for j in range(12)], 25_001, 0.002)
+    assert len(short.chunks) == 1 and short.last_row == 25_000
+    whole = short.rows(0, 25_001)
+    assert np.shares_memory(whole, short.current)
+    chunked = TraceBuffer([f"c{j}" for j in range(12)], 25_001, 0.002, 4096)
+    while chunked.last_row < 25_000:
+        chunked.next_chunk()
+    assert whole[:, 0].tobytes() == chunked.rows(0, 25_001)[:, 0].tobytes()

@@ -17,13 +17,21 @@ import numpy as np
 # 4096 rows of Fig. 5's 12 columns are 384 KiB: one allocation per ~8 s simulated at 2 ms, and
 # a chunk ends seldom enough that the loops' extra checkpoint costs nothing measurable.
 CHUNK_ROWS = 4096
+# A run whose whole trace takes at most this much is one chunk, allocated at the start: the
+# trace is then read back as a view, where joining the chunks of a 50 s Fig. 6 run (25,001 rows
+# of 12 columns, 2.4 MB in 7 chunks) copied it once more at the end, ~0.4 ms of a batch run
+# (measured); a failed run has allocated at most this much for nothing.
+WHOLE_RUN_BYTES = 4 * 2**20
 
 
 class TraceBuffer:
-    """Rows 0..n_rows-1 of ``columns`` (time first, t_k = k * h), in chunks of ``chunk_rows``."""
+    """Rows 0..n_rows-1 of ``columns`` (time first, t_k = k * h), in chunks of ``chunk_rows``
+    (by default one chunk if the whole trace fits in WHOLE_RUN_BYTES, else CHUNK_ROWS)."""
 
     def __init__(self, columns: list[str], n_rows: int, h: float, chunk_rows: int | None = None) -> None:
-        chunk_rows = CHUNK_ROWS if chunk_rows is None else chunk_rows
+        if chunk_rows is None:
+            whole = 0 < n_rows * len(columns) * 8 <= WHOLE_RUN_BYTES
+            chunk_rows = n_rows if whole else CHUNK_ROWS
         if chunk_rows < 1:
             raise ValueError(f"chunk_rows must be at least 1, not {chunk_rows}")
         self.columns = list(columns)
