@@ -36,6 +36,10 @@ import numpy as np
 import typer
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))  # the repo's packages, run as a script
+
+from hil.bridge.timing import FLAG_NOT_APPLIED  # noqa: E402
+
 TELEMETRY_WIRE, SETPOINT_WIRE = 38, 21  # bytes on the wire with both delimiters (docs/hil-protocol.md)
 
 
@@ -53,6 +57,9 @@ def run(scenario: str, out: Path, stop_time: float) -> dict[str, Any]:
     info["timing"] = json.loads(timing.read_text()) if timing.is_file() else None
     import pyarrow.csv as pacsv
 
+    log = out / "emulator.log"
+    if log.is_file() and (out / "timing.csv").is_file():
+        info["away_from_slips"] = away_from_slips(log.read_text(), pacsv.read_csv(out / "timing.csv"))
     trace = out / "trace.csv"
     if trace.is_file():
         table = pacsv.read_csv(trace)
@@ -66,6 +73,26 @@ def run(scenario: str, out: Path, stop_time: float) -> dict[str, Any]:
         info["tracking"] = (float(np.sqrt(np.mean(before ** 2))), float(np.max(np.abs(before))),
                             float(np.sqrt(np.mean(err ** 2))))
     return info
+
+
+SLIP_WINDOW = (-0.005, 0.030)  # s around a slip: its lag builds up before it, the catch-up runs after
+
+
+def away_from_slips(log: str, timing: Any) -> tuple[int, int]:
+    """(setpoints not applied by the next tick, ticks) over the ticks farther than SLIP_WINDOW from
+    every slip the emulator logged: the firmware's own figure, without the moments the machine
+    stopped the emulator (its catch-up runs emulated time ahead of the host's clock, so answers
+    on time by the wall clock arrive late in emulated time).  The device's clock (Timer1, from
+    boot) stands for the emulated time of the log (from power-on; they differ by the boot)."""
+    import re
+
+    slips = np.array([float(t) for t in re.findall(r"^t=([0-9.]+) SLIP ", log, re.M)])
+    t = timing.column("device_time_us").to_numpy() * 1e-6
+    missed = (timing.column("flags").to_numpy().astype(np.int64) & FLAG_NOT_APPLIED) != 0
+    near = np.zeros(len(t), dtype=bool)
+    for s in slips:
+        near |= (t >= s + SLIP_WINDOW[0]) & (t <= s + SLIP_WINDOW[1])
+    return int(np.sum(missed & ~near)), int(np.sum(~near))
 
 
 def fmt(x: Any, spec: str = ".3f") -> str:
@@ -115,6 +142,8 @@ def main(emulated_runs: Annotated[int, typer.Option(help="hil_emulated runs")] =
         f"({100 * timing(i, 'counts', 'commands_not_applied_by_next_tick') / timing(i, 'ticks'):.1f}%)")
     row("emulator lag max [ms], slips", lambda i: f"{timing(i, 'emulator', 'lag_max_ms'):.1f}, "
         f"{timing(i, 'emulator', 'slips')}")
+    row("not applied, away from the slips", lambda i: f"{i['away_from_slips'][0]} of {i['away_from_slips'][1]} "
+        f"({100 * i['away_from_slips'][0] / i['away_from_slips'][1]:.1f}%)")
     width = max(len(label) for label, _ in rows)
     names = [name for name, _ in runs]
     cw = max(16, *map(len, names))

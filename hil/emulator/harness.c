@@ -709,6 +709,7 @@ static void throttle(void)
         st.slipped_us += lag - MAX_CATCH_UP_US;
         ++st.slips;
         wall0 += (lag - MAX_CATCH_UP_US) * 1e-6;
+        logf_("SLIP %.3f ms behind, %.3f ms dropped", lag * 1e-3, (lag - MAX_CATCH_UP_US) * 1e-3);
     }
     if (lag > 0) {
         if (emu > 0.5) { /* after start-up (FMU loading, first page faults) */
