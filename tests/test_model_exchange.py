@@ -30,6 +30,22 @@ def ball_system(c_fmu_dir: Path, **table) -> dict:
             "recording": {"signals": ["ball.h", "ball.v", "ball.bounces", "ball.apexes"]}}
 
 
+def assert_ball_matches_fmpy(result: pysim.Result, fmu: Path, **fmpy_options) -> None:
+    """Bounce times within 1e-6 s and heights on the ticks within 1e-4 of fmpy's CVode loop at
+    rtol 1e-10 on the same ball FMU (any FMI version)."""
+    seen = state_events(result)
+    ref = fmpy.simulate_fmu(str(fmu), fmi_type="ModelExchange", solver="CVode", relative_tolerance=1e-10,
+                            stop_time=BALL["stop"], output_interval=H, output=["h", "bounces"], **fmpy_options)
+    changed = np.nonzero(np.diff(ref["bounces"]))[0] + 1
+    assert len(changed) == len(seen) == 8
+    assert np.abs(ref["time"][changed] - np.array(seen)).max() < 1e-6
+    on_grid = np.isclose(ref["time"][:, None], result.time[None, :], rtol=0, atol=1e-12).any(axis=1)
+    _, last = np.unique(ref["time"][on_grid][::-1], return_index=True)  # at an event on a tick: the value after it
+    ref_h = ref["h"][on_grid][::-1][last]
+    assert len(ref_h) == len(result.time)
+    assert np.abs(ref_h - result.signal("ball.h")).max() < 1e-4
+
+
 def ball_closed_form(t_grid: np.ndarray, kicks: tuple[tuple[float, float], ...] = ((BALL["t_kick"], BALL["dv"]),)
                      ) -> tuple[list[float], int, np.ndarray]:
     """(bounce times, apexes passed by the end, heights on t_grid): ballistic flights, the
@@ -88,18 +104,7 @@ def test_bouncing_ball_at_the_default_rtol_counts_every_event_and_tracks_the_hei
 def test_bouncing_ball_matches_fmpys_model_exchange_loop(c_fmu_dir):
     """Event times within 1e-6 s and heights within 1e-4 of fmpy's CVode at rtol 1e-10."""
     result = pysim.simulate(pysim.load(ball_system(c_fmu_dir, rtol=1e-10), base_dir=ROOT))
-    seen = state_events(result)
-    ref = fmpy.simulate_fmu(str(c_fmu_dir / "BouncingBall.fmu"), fmi_type="ModelExchange", solver="CVode",
-                            relative_tolerance=1e-10, stop_time=BALL["stop"], output_interval=H,
-                            output=["h", "bounces"], record_events=True)
-    changed = np.nonzero(np.diff(ref["bounces"]))[0] + 1
-    assert len(changed) == len(seen) == 8
-    assert np.abs(ref["time"][changed] - np.array(seen)).max() < 1e-6
-    on_grid = np.isclose(ref["time"][:, None], result.time[None, :], rtol=0, atol=1e-12).any(axis=1)
-    _, last = np.unique(ref["time"][on_grid][::-1], return_index=True)  # at an event on a tick: the value after it
-    ref_h = ref["h"][on_grid][::-1][last]
-    assert len(ref_h) == len(result.time)
-    assert np.abs(ref_h - result.signal("ball.h")).max() < 1e-4
+    assert_ball_matches_fmpy(result, c_fmu_dir / "BouncingBall.fmu", record_events=True)
 
 
 @pytest.mark.parametrize("t_kick", [850 * H - 1e-13, 850 * H + 1e-13, 1.7011])

@@ -16,7 +16,7 @@ import pytest
 import pysim
 from fmus.build import build
 from tests.c_fmus import rewrite_fmu
-from tests.test_model_exchange import BALL, ball_closed_form, state_events
+from tests.test_model_exchange import BALL, assert_ball_matches_fmpy, ball_closed_form, state_events
 
 ROOT = Path(__file__).resolve().parent.parent
 H = 0.002
@@ -130,14 +130,4 @@ def test_fmi3_bouncing_ball_has_every_event_and_is_the_fmi2_balls_run(c_fmu_dir)
 def test_fmi3_bouncing_ball_matches_fmpys_model_exchange_loop(c_fmu_dir):
     """Event times within 1e-6 s and heights within 1e-4 of fmpy's FMI 3.0 CVode loop at rtol 1e-10."""
     result = pysim.simulate(pysim.load(ball3(c_fmu_dir, rtol=1e-10), base_dir=ROOT))
-    seen = state_events(result)
-    ref = fmpy.simulate_fmu(str(c_fmu_dir / "BouncingBall3.fmu"), fmi_type="ModelExchange", solver="CVode",
-                            relative_tolerance=1e-10, stop_time=BALL["stop"], output_interval=H, output=["h", "bounces"])
-    changed = np.nonzero(np.diff(ref["bounces"]))[0] + 1
-    assert len(changed) == len(seen) == 8
-    assert np.abs(ref["time"][changed] - np.array(seen)).max() < 1e-6
-    on_grid = np.isclose(ref["time"][:, None], result.time[None, :], rtol=0, atol=1e-12).any(axis=1)
-    _, last = np.unique(ref["time"][on_grid][::-1], return_index=True)  # at an event on a tick: the value after it
-    ref_h = ref["h"][on_grid][::-1][last]
-    assert len(ref_h) == len(result.time)
-    assert np.abs(ref_h - result.signal("ball.h")).max() < 1e-4
+    assert_ball_matches_fmpy(result, c_fmu_dir / "BouncingBall3.fmu")
