@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+import pysim
 from pysim.cosim import toml_writer
 from pysim.cosim.system import SystemFileError, build_system, load_system, parse_override
 
@@ -354,3 +355,18 @@ def test_a_start_set_by_hand_and_by_initial_is_refused_naming_both(fmu_dir: Path
     moved = build_system(data, Path("."), overrides={"initial.q_u": 0.3}).fmus["plant"].start
     assert moved["q_u"] == 0.3 and moved["dq_u"] != build_system(data, Path(".")).fmus["plant"].start["dq_u"]
     assert build_system(data, Path("."), overrides={"plant.b_u": 1e-3}).fmus["plant"].parameters == {"b_u": 1e-3}
+
+
+@pytest.mark.parametrize("table, message", [
+    ({"fmu": "${FMU_DIR}/Acrobot.fmu", "inputs": {"tau": 0.0}},
+     "component 'c': unknown keys ['inputs']; allowed for an FMU: event_mode, feedthrough, fmu, interface, method, "
+     "parameters, roles, rtol, start, starts (constant inputs of an FMU are 'start' values)"),
+    ({"block": "pysim.cosim.blocks:StepBlock", "bogus": 1},
+     "component 'c': unknown keys ['bogus']; allowed for a block: block, inputs, model_from, parameters"),
+    ({"component": "tests.python_washout:PythonWashout", "x": 1},
+     "component 'c': unknown keys ['x']; allowed for a Python component: component, interface, parameters, roles, start"),
+], ids=["fmu", "block", "python-component"])
+def test_an_unknown_key_names_what_the_kind_takes(fmu_dir, table, message):
+    with pytest.raises(pysim.SystemFileError) as info:
+        pysim.load({"simulation": {"step": 0.002, "stop_time": 0.01}, "components": {"c": table}})
+    assert message in str(info.value)

@@ -19,10 +19,7 @@ KEYS = {"block", "parameters", "model_from", "inputs"}
 def load(ctx: Context, name: str, table: dict[str, Any]) -> None:
     """``[components.name] block = "module:Class"``: checked, and added to the context if sound.
     Blocks load after every stepped component (see Context)."""
-    unknown = set(table) - KEYS
-    if unknown:
-        ctx.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for a block: "
-                            f"{listing(KEYS)}")
+    ctx.unknown_keys(name, table, KEYS, "a block")
     target = table["block"]
     cls, problem = import_target(target, "block")
     if problem:

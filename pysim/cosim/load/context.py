@@ -53,6 +53,16 @@ class Context:
         if self.problems:
             raise SystemFileError(self.source, self.problems)
 
+    def unknown_keys(self, name: str, table: Mapping[str, Any], keys: set[str], kind: str,
+                     hints: Mapping[str, str] | None = None) -> None:
+        """A component table's keys its kind does not take, listed with the ones it does, and the
+        hint for each unknown key that has one (a key another kind takes, say)."""
+        unknown = set(table) - keys
+        if unknown:
+            extra = "".join(text for key, text in (hints or {}).items() if key in unknown)
+            self.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for {kind}: "
+                                 f"{listing(keys)}{extra}")
+
     def values(self, where: str, values: Any, numbers_only: bool = False) -> dict[str, Any]:
         """A table of name = value (floats only if ``numbers_only``), or a problem noted."""
         if not isinstance(values, dict):

@@ -16,7 +16,6 @@ from pysim.cosim.fmu_kinds import TABLE_KEYS as FMU_TABLE_KEYS
 from pysim.cosim.fmu_kinds import UnsupportedFMU, fmu_kind
 from pysim.cosim.load.context import Context
 from pysim.cosim.load.typed import roles_of, typed
-from pysim.cosim.plugins import listing
 from pysim.cosim.spec import FMUSpec
 from pysim.cosim.starts import parse_starts, written_directly
 
@@ -113,11 +112,7 @@ def model_description_of(ctx: Context, name: str, table: dict[str, Any], quiet: 
 
 def load(ctx: Context, name: str, table: dict[str, Any]) -> None:
     """``[components.name] fmu = "..."``: checked, and added to the context if sound."""
-    unknown = set(table) - KEYS
-    if unknown:
-        hint = " (constant inputs of an FMU are 'start' values)" if "inputs" in unknown else ""
-        ctx.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for an FMU: "
-                            f"{listing(KEYS)}{hint}")
+    ctx.unknown_keys(name, table, KEYS, "an FMU", {"inputs": " (constant inputs of an FMU are 'start' values)"})
     md = model_description_of(ctx, name, table)
     if md is None:
         return

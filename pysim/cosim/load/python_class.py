@@ -19,10 +19,7 @@ KEYS = {"component", "parameters", "start", "roles", "interface"}
 
 def load(ctx: Context, name: str, table: dict[str, Any]) -> None:
     """``[components.name] component = "module:Class"``: checked, and added to the context if sound."""
-    unknown = set(table) - KEYS
-    if unknown:
-        ctx.problems.append(f"component '{name}': unknown keys {sorted(unknown)}; allowed for a Python "
-                            f"component: {listing(KEYS)}")
+    ctx.unknown_keys(name, table, KEYS, "a Python component")
     target = table["component"]
     cls, problem = import_target(target, "component")
     if problem:
