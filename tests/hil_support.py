@@ -138,3 +138,14 @@ def refusals_per_tick(client, rounds: int, per_tick: int) -> tuple[list[int], in
         timely += not newer
     client.first(lambda m: False, 0.05, other=note)  # the answers to the last round
     return counts, timely
+
+
+def assert_refusals_once_a_tick(client) -> None:
+    """A device in SAFE answers refused setpoints at most once a tick, and every one when the host
+    sends one a tick and keeps up (a setpoint answering a backlog shares a device tick with the one
+    before, and goes unanswered); with three a tick, the first of each tick. Closes ``client``."""
+    one, timely = refusals_per_tick(client, 200, 1)
+    three, _ = refusals_per_tick(client, 200, 3)
+    client.close()
+    assert timely >= 40 and max(one) <= 1 and sum(one) >= 0.95 * timely, (timely, one)
+    assert max(three) <= 1 and sum(three) >= 0.95 * timely, (timely, three)

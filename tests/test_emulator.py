@@ -39,7 +39,7 @@ from hil.protocol import (
     rad_to_encoder_counts,
 )
 from hil.stand_in import last_stats
-from tests.hil_support import refusals_per_tick
+from tests.hil_support import assert_refusals_once_a_tick
 
 pytestmark = pytest.mark.realtime
 
@@ -205,14 +205,7 @@ def test_refused_setpoints_are_answered_once_a_tick(emulator):
     c = BenchClient(emulator().path)
     c.handshake(timeout=3.0)
     assert isinstance(c.mode(Mode.SAFE), Ack)
-    one, timely = refusals_per_tick(c, 200, 1)
-    three, _ = refusals_per_tick(c, 200, 3)
-    c.close()
-    # one setpoint a tick: each answered when the host kept up (one answering a backlog shares a
-    # device tick with the one before, and goes unanswered); never two answers in a tick
-    assert timely >= 40 and max(one) <= 1 and sum(one) >= 0.95 * timely, (timely, one)
-    # three a tick: one answer a tick, the first
-    assert max(three) <= 1 and sum(three) >= 0.95 * timely, (timely, three)
+    assert_refusals_once_a_tick(c)
 
 
 def test_every_fresh_emulator_boots_with_its_own_boot_id(emulator):
