@@ -31,12 +31,17 @@ def _c_string(s: str) -> str:
 
 
 def write_casadi_code(model: ExplicitModel, folder: Path) -> Path:
-    """CasADi writes the equations as plain C (no runtime library needed)."""
+    """CasADi writes the equations as plain C (no runtime library needed).
+
+    ``ca.cse`` shares repeated subexpressions first: CasADi's graph repeats sin(q_a), cos(q_a) and
+    sin(q_u + q_a) in the Acrobot's equations, and the C compiler does not merge calls to libm.
+    Sharing changes no operation, so the FMUs' numbers stay bit for bit the same (measured on Fig. 5
+    and the bench chain)."""
     gen = ca.CodeGenerator("model_equations.c", {"with_header": False, "casadi_int": "long long", "casadi_real": "double"})
     for fname in FUNCTIONS:
         fn: ca.Function = getattr(model, f"{fname}_fn")
         args = fn.sx_in()
-        gen.add(ca.Function(f"m_{fname}", args, fn.call(args)))
+        gen.add(ca.Function(f"m_{fname}", args, ca.cse(fn.call(args))))
     gen.generate(str(folder) + "/")
     return folder / "model_equations.c"
 

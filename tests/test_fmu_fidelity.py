@@ -13,7 +13,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
-from tests.reference_acrobot import TABLE_I, hamiltonian_rhs
+from tests.reference_acrobot import TABLE_I, hamiltonian_rhs, plant
 
 H = 0.002  # communication step, 500 Hz
 
@@ -405,3 +405,21 @@ def test_model_exchange_solves_the_initial_equations(fmu_dir):
     w = fmpy.simulate_fmu(fmu_dir / "WashoutFilter.fmu", fmi_type="ModelExchange", start_values={"q_u": 0.3},
                           stop_time=0.1, output=["x_u", "dq_u"])
     assert np.all(w["x_u"] == 0.3) and np.all(w["dq_u"] == 0.0)
+
+
+def test_derivatives_read_after_a_step_and_a_set_follow_the_newest_input(open_slave):
+    """The der(x) variables are computed when read, not at every step: a read after the step and
+    after a new torque must give the equations of motion at that state and that torque."""
+    s = open_slave("Acrobot")
+    s.fmu.setupExperiment(startTime=0.0)
+    s.set(q_u=0.5, q_a=0.2, dq_u=1.0, dq_a=-1.0)
+    s.fmu.enterInitializationMode()
+    s.fmu.exitInitializationMode()
+    names = ("der(q_u)", "der(q_a)", "der(dq_u)", "der(dq_a)")
+    for k, tau in enumerate((0.05, -0.2, 0.0)):
+        s.set(tau=tau)
+        x = s.get("q_u", "q_a", "dq_u", "dq_a")
+        assert s.get(*names) == pytest.approx(plant(x, tau), rel=1e-12, abs=1e-12)
+        s.fmu.doStep(k * H, H)
+        x = s.get("q_u", "q_a", "dq_u", "dq_a")
+        assert s.get(*names) == pytest.approx(plant(x, tau), rel=1e-12, abs=1e-12)

@@ -93,6 +93,7 @@ void core_reset(Core *c) {
     c->time = 0;
     c->params_dirty = 1;
     c->values_dirty = 0;
+    c->derivs_dirty = 1;
     c->state = S_INSTANTIATED;
 }
 
@@ -118,21 +119,39 @@ static int update_parameters(Core *c, const char *when) {
     return 0;
 }
 
-/* Algebraic variables (outputs such as the momenta and the energy) and the state derivatives,
- * from states and inputs. */
-static int update_algebraics(Core *c, const char *when) {
+/* Algebraic variables (outputs such as the momenta and the energy) from states and inputs; the
+ * derivatives too when `derivatives` is set, else on demand (core_derivatives): after a step or a
+ * set, only a read of a der(x) variable or Model Exchange needs them. Skipping them saves one model
+ * evaluation per step and one per feedthrough read: a 2 ms step of the Acrobot evaluates it 16
+ * times, not 17, and a feedthrough FMU read twice a tick saves two. */
+static int check_finite(Core *c, int from, int to, const char *when) {
     int i;
-    if (call(c, M.alg, c->v + OFF_X, c->v + OFF_U, c->v, c->v + OFF_Z))
-        return core_fail(c, "%s: evaluating the algebraic equations failed", when);
-    if (M.n_x && call(c, M.ode, c->v + OFF_X, c->v + OFF_U, c->v, c->v + OFF_DX))
-        return core_fail(c, "%s: evaluating the derivatives failed", when);
-    c->values_dirty = 0;
-    for (i = OFF_X; i < N_REAL; i++) {
+    for (i = from; i < to; i++) {
         if (!isfinite(c->v[i]))
             return core_fail(c, "%s at t = %.9g: %s became %g; the model left its valid region "
                              "(check parameters and inputs)", when, c->time, var_name(i), c->v[i]);
     }
     return 0;
+}
+
+int core_derivatives(Core *c, const char *fn) {
+    if (!c->derivs_dirty) return 0;
+    if ((M.n_x && call(c, M.ode, c->v + OFF_X, c->v + OFF_U, c->v, c->v + OFF_DX) &&
+         core_fail(c, "%s: evaluating the derivatives failed", fn)) || check_finite(c, OFF_DX, OFF_DX + M.n_x, fn)) {
+        if (c->state == S_STEP) c->state = S_ERROR;
+        return 1;
+    }
+    c->derivs_dirty = 0;
+    return 0;
+}
+
+static int update_algebraics(Core *c, const char *when, int derivatives) {
+    if (call(c, M.alg, c->v + OFF_X, c->v + OFF_U, c->v, c->v + OFF_Z))
+        return core_fail(c, "%s: evaluating the algebraic equations failed", when);
+    c->values_dirty = 0;
+    c->derivs_dirty = 1;
+    if (check_finite(c, OFF_X, OFF_DX, when)) return 1;
+    return derivatives ? core_derivatives(c, when) : 0;
 }
 
 static int ode(Core *c, const double *x, double *dx) {
@@ -155,7 +174,7 @@ int core_initial_values(Core *c) {
         if (call(c, M.init, c->xt, c->v + OFF_U, c->v, c->v + OFF_X))
             return core_fail(c, "initialization: solving the initial equations failed");
     }
-    return update_algebraics(c, "initialization");
+    return update_algebraics(c, "initialization", 1);
 }
 
 int core_exit_initialization(Core *c) {
@@ -177,7 +196,7 @@ int core_exit_initialization(Core *c) {
 /* Bring parameters and algebraics up to date after a set; a failure ends the instance. */
 int core_refresh(Core *c, const char *fn) {
     if (!c->params_dirty && !c->values_dirty) return 0;
-    if ((c->params_dirty && update_parameters(c, fn)) || update_algebraics(c, fn)) {
+    if ((c->params_dirty && update_parameters(c, fn)) || update_algebraics(c, fn, 0)) {
         c->state = S_ERROR;
         return 1;
     }
@@ -194,6 +213,7 @@ int core_get(Core *c, const unsigned int vr[], size_t nvr, double value[], const
     }
     for (i = 0; i < nvr; i++) {
         if (vr[i] >= (unsigned int)N_REAL) return core_fail(c, "%s: unknown value reference %u", fn, vr[i]);
+        if (CORE_IS_DERIVATIVE(vr[i]) && core_derivatives(c, fn)) return 1;
         value[i] = c->v[vr[i]];
     }
     return 0;
@@ -262,7 +282,7 @@ int core_do_step(Core *c, double t, double h, const char *fn) {
         for (i = 0; i < n; i++) x[i] += dt / 6.0 * (c->k1[i] + 2.0 * c->k2[i] + 2.0 * c->k3[i] + c->k4[i]);
     }
     c->time = t + h;
-    if (update_algebraics(c, fn)) goto error;
+    if (update_algebraics(c, fn, 0)) goto error;
     return 0;
 error:
     c->state = S_ERROR;
@@ -294,7 +314,7 @@ int core_get_derivatives(Core *c, double dx[], size_t n, const char *fn) {
     if (n && !dx) return core_fail(c, "%s: NULL argument", fn);
     if (c->state == S_INIT) {
         if (core_initial_values(c)) return 1;
-    } else if (core_refresh(c, fn)) {
+    } else if (core_refresh(c, fn) || core_derivatives(c, fn)) {
         return 1;
     }
     memcpy(dx, c->v + OFF_DX, sizeof(double) * n);

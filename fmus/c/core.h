@@ -34,6 +34,7 @@ struct Core {
     double time;
     int params_dirty;
     int values_dirty;             /* inputs or states changed since the algebraics were computed */
+    int derivs_dirty;             /* the derivatives (der(x) variables) are not yet computed for them */
     double *v;                    /* all Real variables, indexed by value reference */
     double *x0, *k1, *k2, *k3, *k4, *xt;
     const double **arg;           /* CasADi uses arg/res beyond its inputs as scratch space */
@@ -67,6 +68,9 @@ int core_exit_initialization(Core *c);
 int core_get(Core *c, const unsigned int vr[], size_t nvr, double value[], const char *fn);
 int core_set(Core *c, const unsigned int vr[], size_t nvr, const double value[], const char *fn);
 int core_refresh(Core *c, const char *fn);
+/* The der(x) variables, computed on demand: a co-simulation step needs them only when asked. */
+int core_derivatives(Core *c, const char *fn);
+#define CORE_IS_DERIVATIVE(vr) ((int)(vr) >= OFF_DX && (int)(vr) < OFF_DX + M.n_x)
 
 /* Co-Simulation: one communication step of h from t, ceil(h / max_internal_step) RK4 sub-steps. */
 int core_do_step(Core *c, double t, double h, const char *fn);

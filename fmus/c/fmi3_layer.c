@@ -196,8 +196,10 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     for (i = 0; i < nValueReferences; i++) {
         fmi3ValueReference vr = valueReferences[i];
         if (vr == VR_TIME) values[i] = c->time;
-        else if (vr < VR_TIME) values[i] = c->v[vr];
-        else return status(core_fail(c, "fmi3GetFloat64: unknown value reference %u", vr));
+        else if (vr < VR_TIME) {
+            if (CORE_IS_DERIVATIVE(vr) && core_derivatives(c, "fmi3GetFloat64")) return fmi3Error;
+            values[i] = c->v[vr];
+        } else return status(core_fail(c, "fmi3GetFloat64: unknown value reference %u", vr));
     }
     return fmi3OK;
 }
