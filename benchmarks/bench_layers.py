@@ -10,7 +10,8 @@ them, and they should be re-measured the same way each time.  Printed per run: s
 onset, p_u at onset, rotations, the hip's tracking error q_a(k+1) - q_a_ref(k) (RMS and max before
 the onset, RMS over the run), and for the HIL runs their timing.json: the device's period error,
 the host's latency (telemetry read -> setpoint written), late commands, lost telemetry, setpoints
-the device had not applied by its next tick, and the emulator's lag and slips.
+the device had not applied by its next tick (and how many of them answered a telemetry frame that
+reached the host late: timing.json's ``not_applied_by_next_tick``), and the emulator's lag and slips.
 
 Then the round trip from tick k's sample to setpoint k's arrival on the device's clock (the
 period minus the age of the last command at tick k+1, p50), split into its layers: the wire
@@ -140,6 +141,8 @@ def main(emulated_runs: Annotated[int, typer.Option(help="hil_emulated runs")] =
         f"{timing(i, 'counts', 'lost_telemetry')} of {timing(i, 'ticks')}")
     row("not applied by the next tick", lambda i: f"{timing(i, 'counts', 'commands_not_applied_by_next_tick')} "
         f"({100 * timing(i, 'counts', 'commands_not_applied_by_next_tick') / timing(i, 'ticks'):.1f}%)")
+    row("  of which after a late delivery / other", lambda i: f"{timing(i, 'not_applied_by_next_tick', 'after_late_delivery')}"
+        f" / {timing(i, 'not_applied_by_next_tick', 'other')}")
     row("emulator lag max [ms], slips", lambda i: f"{timing(i, 'emulator', 'lag_max_ms'):.1f}, "
         f"{timing(i, 'emulator', 'slips')}")
     row("not applied, away from the slips", lambda i: f"{i['away_from_slips'][0]} of {i['away_from_slips'][1]} "

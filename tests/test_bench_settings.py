@@ -14,12 +14,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import pysim
 from hil.bridge.port import not_a_serial_device, why_it_would_not_open
 from hil.bridge.stall import host_stall
-from hil.bridge.timing import ArrivalClock, TimingLog
+from hil.bridge.timing import FLAG_NOT_APPLIED, ArrivalClock, TimingLog
 from hil.protocol import Status, Telemetry
 from pysim.cosim.errors import SystemFileError
 
@@ -179,3 +180,22 @@ def test_a_host_stall_is_named_with_the_devices_watchdog():
             "limit is 100 periods, 200 ms)") in note  # the device's age saturates at 65535 us
     on_time, _ = stalled_log(0.0)
     assert host_stall(on_time, recent=22, period=0.002, armed_us=1_000_000, watchdog_ticks=25, later=[]) is None
+
+
+def test_setpoints_not_applied_are_split_by_the_telemetrys_delivery():
+    """A setpoint that missed the next tick after its telemetry reached the host 1.2 ms late is the
+    machine's delivery; one after an on-time frame is the host's or the device's own. A device
+    clock drifting against the host's (an emulator falling behind) is no delivery delay."""
+    log = TimingLog(0.002, capacity=64)
+    for k in range(40):
+        row = log.new_tick(k)
+        stamp = 2000 * k
+        read = stamp * 1e-6 + 100e-6 + 20e-6 * k + (1.2e-3 if k == 20 else 0.0)  # 20 us/tick of drift
+        log.set(row, device_tick=k, device_time_us=stamp, arrival_s=read)
+        if k in (21, 30):
+            log.flag(row, FLAG_NOT_APPLIED)
+    delay = log.delivery_delay_us()
+    assert delay[20] > 1100 and np.nanmax(np.delete(delay, 20)) < TimingLog.LATE_DELIVERY_US
+    split = log.not_applied_split()
+    assert (split["after_late_delivery"], split["other"]) == (1, 1)
+    assert log.summary({})["not_applied_by_next_tick"] == split

@@ -25,7 +25,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -79,6 +79,8 @@ class TimingLog:
 
     period: float
     capacity: int = 16
+    DELIVERY_WINDOW: ClassVar[int] = 8
+    LATE_DELIVERY_US: ClassVar[float] = 400.0  # a fifth of the bench's 2 ms period
     n: int = 0
     counts: dict[str, int] = field(default_factory=lambda: {"misses": 0, "lost_telemetry": 0, "late_commands": 0,
                                                              "stale_telemetry": 0, "max_consecutive_misses": 0,
@@ -128,6 +130,37 @@ class TimingLog:
         w = (self.column("arrival_s") - self.column("earliest_arrival_s")) * 1e6
         return w[np.isfinite(w)]
 
+    def delivery_delay_us(self) -> np.ndarray:
+        """Per tick, how much later than the fastest of the DELIVERY_WINDOW frames before it (device
+        stamp to host read) this telemetry frame reached the host; NaN where not known.
+
+        Why: a setpoint misses the device's next tick when its telemetry reached the host late, or
+        when the host, the wire or the device were slow. Measured 2026-12-18 on the 2-core VM, 95% of
+        the misses of hil_emulated and hil_virtual came right after a frame read 0.4-3.5 ms late
+        while the device had sent it on time (the emulator's log) and the host sat in select(): the
+        machine's pseudo-terminal delivery, which a bench's USB link does not share. A window of
+        a few frames, not the whole run, so that a device clock drifting against the host's (an
+        emulator that slips) is not taken for a delay."""
+        arr, stamp = self.column("arrival_s"), self.column("device_time_us")
+        off = (arr - stamp * 1e-6) * 1e6
+        out = np.full(off.size, np.nan)
+        w = self.DELIVERY_WINDOW
+        if off.size > w:
+            with np.errstate(invalid="ignore"):
+                before = np.lib.stride_tricks.sliding_window_view(off[:-1], w)
+                out[w:] = off[w:] - np.nanmin(np.where(np.isfinite(before), before, np.inf), axis=1)
+        return out
+
+    def not_applied_split(self) -> dict[str, Any]:
+        """Setpoints the device had not applied by its next tick, split by whether the telemetry
+        they answered reached the host late (``delivery_delay_us`` above LATE_DELIVERY_US)."""
+        flags = np.nan_to_num(self.column("flags")).astype(np.int64)
+        missed = np.nonzero((flags & FLAG_NOT_APPLIED) != 0)[0]
+        missed = missed[missed > 0]
+        late = self.delivery_delay_us()[missed - 1] > self.LATE_DELIVERY_US
+        return {"after_late_delivery": int(np.sum(late)), "other": int(missed.size - np.sum(late)),
+                "late_delivery_us": self.LATE_DELIVERY_US, "window_frames": self.DELIVERY_WINDOW}
+
     def latency_us(self) -> np.ndarray:
         lat = self.column("latency_us")
         return lat[np.isfinite(lat)]
@@ -154,6 +187,7 @@ class TimingLog:
             "host_wait_bound": self.figures(self.host_wait_us()),
             "device_command_age": self.figures(self.command_age_us()),
             "counts": dict(self.counts),
+            "not_applied_by_next_tick": self.not_applied_split(),
             **extra,
         }
 
