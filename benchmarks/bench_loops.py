@@ -10,6 +10,8 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (b)  fmpy.simulate_fmu(Acrobot.fmu, step 2 ms, output every 2 ms)
   (f)  the floor: a plain C loop of fmi2SetReal(tau) / fmi2DoStep / fmi2GetReal(outputs) on the Acrobot
        FMU (benchmarks/floor_loop.c, timed inside the loop, nothing recorded)
+  (f-c) the bench chain's floor: floor_loop.c on each of its FMUs, the three times summed (the FMUs'
+       own work, each set/doStep/get once a tick, with no coupling, controller or recording)
   (c)  our master on the three-FMU bench chain (Acrobot + ServoPID + WashoutFilter + Python blocks)
   (a-py), (a0-py), (c-py): the same with the pure-Python loop (PYSIM_NATIVE=0)
   (c-former), (c-former-py): (c) and (c-py) with the tick's order before feedthrough ordering
@@ -216,12 +218,18 @@ def main(
     floor_fn, floor_walls = floor_loop(fmu, Path(tmp_floor.name), n), []
     floor_name = "(f)  the floor: plain C set/doStep/get"
     cases.insert(3, (floor_name, "Acrobot FMU, floor_loop.c", lambda: floor_walls.append(floor_fn())))
+    # The bench chain's floor: each of its FMUs in floor_loop.c, one after the other (their sum).
+    chain_fns = [floor_loop(Path(spec.path), Path(tmp_floor.name) / name, n) for name, spec in sys_c.fmus.items()]
+    chain_floor_name, chain_floor_walls = "(f-c) the chain's floor: its FMUs' loops", []
+    cases.insert(4, (chain_floor_name, " + ".join(Path(spec.path).stem for spec in sys_c.fmus.values()),
+                     lambda: chain_floor_walls.append(sum(f() for f in chain_fns))))
     # Round-robin, so that the load of the shared machine drifts over all cases alike.
     walls: dict[str, list[float]] = {name: [] for name, _, _ in cases}
     for _ in range(repeat):
         for name, _, fn in cases:
             walls[name] += timings(1, fn)
     walls[floor_name] = floor_walls  # the loop's own time, not its process's
+    walls[chain_floor_name] = chain_floor_walls
     tmp_floor.cleanup()
     rows = [(name, label, walls[name]) for name, label, _ in cases if not name.startswith("(me-")]
     me_rows = [(name, label, walls[name]) for name, label, _ in cases if name.startswith("(me-")]
