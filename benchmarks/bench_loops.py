@@ -9,9 +9,11 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (a0) our master on the Acrobot FMU alone (same work as (b))
   (b)  fmpy.simulate_fmu(Acrobot.fmu, step 2 ms, output every 2 ms)
   (f)  the floor: a plain C loop of fmi2SetReal(tau) / fmi2DoStep / fmi2GetReal(outputs) on the Acrobot
-       FMU (benchmarks/floor_loop.c, timed inside the loop, nothing recorded)
-  (f-c) the bench chain's floor: floor_loop.c on each of its FMUs, the three times summed (the FMUs'
-       own work, each set/doStep/get once a tick, with no coupling, controller or recording)
+       FMU from q_u = 0.3, as (a0) and (b) (benchmarks/floor_loop.c, timed inside the loop, nothing
+       recorded)
+  (f-c) the bench chain's floor: floor_loop.c on each of its FMUs from the chain's start values, the
+       three times summed (the FMUs' own work, each set/doStep/get once a tick, inputs held at 0,
+       with no coupling, controller or recording)
   (c)  our master on the three-FMU bench chain (Acrobot + ServoPID + WashoutFilter + Python blocks)
   (a-py), (a0-py), (c-py): the same with the pure-Python loop (PYSIM_NATIVE=0)
   (c-former), (c-former-py): (c) and (c-py) with the tick's order before feedthrough ordering
@@ -110,9 +112,10 @@ def master_run_former(system: SystemDescription, native: bool) -> Callable[[], N
     return once
 
 
-def floor_loop(fmu: Path, folder: Path, n: int) -> Callable[[], float]:
-    """benchmarks/floor_loop.c built against fmpy's headers, on ``fmu`` extracted into ``folder``:
-    a call runs n ticks and returns the loop's own wall time (its process start-up is not counted)."""
+def floor_loop(fmu: Path, folder: Path, n: int, start: dict[str, float] | None = None) -> Callable[[], float]:
+    """benchmarks/floor_loop.c built against fmpy's headers, on ``fmu`` extracted into ``folder``,
+    from the ``start`` values the master's row uses: a call runs n ticks and returns the loop's own
+    wall time (its process start-up is not counted)."""
     from fmpy import extract, read_model_description
 
     from fmus.build import c_compiler, fmi2_headers
@@ -125,7 +128,9 @@ def floor_loop(fmu: Path, folder: Path, n: int) -> Callable[[], float]:
     lib = unzip / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
     tau = next(v.valueReference for v in md.modelVariables if v.causality == "input")
     outs = [str(v.valueReference) for v in md.modelVariables if v.causality == "output"]
-    cmd = [str(exe), str(lib), md.guid, (unzip / "resources").as_uri(), str(n), str(STEP), str(tau), *outs]
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    starts = [f"{vr[name]}={value!r}" for name, value in (start or {}).items()]
+    cmd = [str(exe), str(lib), md.guid, (unzip / "resources").as_uri(), str(n), str(STEP), str(tau), *outs, *starts]
     return lambda: float(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
 
 
@@ -215,11 +220,12 @@ def main(
         cases[4:4] = [(f"(a-nb) {loop}, injection, native blocks", label_a, master_run(sys_a_nb, native)),
                       (f"(c-nb) {loop}, 3-FMU chain, native blocks", label_c, master_run(sys_c_nb, native))]
     tmp_floor = tempfile.TemporaryDirectory()
-    floor_fn, floor_walls = floor_loop(fmu, Path(tmp_floor.name), n), []
+    floor_fn, floor_walls = floor_loop(fmu, Path(tmp_floor.name), n, {"q_u": 0.3}), []  # as (a0) and (b)
     floor_name = "(f)  the floor: plain C set/doStep/get"
     cases.insert(3, (floor_name, "Acrobot FMU, floor_loop.c", lambda: floor_walls.append(floor_fn())))
     # The bench chain's floor: each of its FMUs in floor_loop.c, one after the other (their sum).
-    chain_fns = [floor_loop(Path(spec.path), Path(tmp_floor.name) / name, n) for name, spec in sys_c.fmus.items()]
+    chain_fns = [floor_loop(Path(spec.path), Path(tmp_floor.name) / name, n, dict(spec.start))
+                 for name, spec in sys_c.fmus.items()]
     chain_floor_name, chain_floor_walls = "(f-c) the chain's floor: its FMUs' loops", []
     cases.insert(4, (chain_floor_name, " + ".join(Path(spec.path).stem for spec in sys_c.fmus.values()),
                      lambda: chain_floor_walls.append(sum(f() for f in chain_fns))))

@@ -2,13 +2,17 @@
  * fmi2GetReal, nothing recorded, no controller.  bench_loops.py compiles it against fmpy's FMI 2.0
  * headers and prints its us/step beside the master's rows.
  *
- * Usage: floor_loop LIBRARY GUID RESOURCE_URI N_STEPS STEP VR_IN VR_OUT...
- * Prints the wall time of the N_STEPS ticks in seconds. */
+ * Usage: floor_loop LIBRARY GUID RESOURCE_URI N_STEPS STEP VR_IN VR_OUT... [VR=START...]
+ * Prints the wall time of the N_STEPS ticks in seconds.  VR=START sets a start value before
+ * initialization: the loop must follow the trajectory the master's row does, since the model's own
+ * cost depends on it (glibc's sin of 0 returns at once; the Acrobot at rest costs 0.88 us a step,
+ * swinging from q_u = 0.3 1.1, measured 2026-12-18). */
 
 #define _POSIX_C_SOURCE 199309L
 #include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
 
 #include "fmi2Functions.h"
@@ -38,15 +42,24 @@ int main(int argc, char **argv) {
     const long n = atol(argv[4]);
     const double h = atof(argv[5]);
     const fmi2ValueReference vr_in = (fmi2ValueReference)atol(argv[6]);
-    const int n_out = argc - 7;
-    fmi2ValueReference vr_out[16];
-    double out[16], u = 0.0;
-    if (n_out > 16) return 2;
-    for (int j = 0; j < n_out; j++) vr_out[j] = (fmi2ValueReference)atol(argv[7 + j]);
+    int n_out = 0, n_start = 0;
+    fmi2ValueReference vr_out[16], vr_start[16];
+    double out[16], start[16], u = 0.0;
+    for (int j = 7; j < argc; j++) {
+        const char *eq = strchr(argv[j], '=');
+        if (n_out >= 16 || n_start >= 16) return 2;
+        if (eq) {
+            vr_start[n_start] = (fmi2ValueReference)atol(argv[j]);
+            start[n_start++] = atof(eq + 1);
+        } else {
+            vr_out[n_out++] = (fmi2ValueReference)atol(argv[j]);
+        }
+    }
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c = fmi2Instantiate("floor", fmi2CoSimulation, argv[2], argv[3], &cb, fmi2False, fmi2False);
     if (!c) return 3;
     if (fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) > fmi2Warning) return 3;
+    if (n_start && fmi2SetReal(c, vr_start, (size_t)n_start, start) > fmi2Warning) return 3;
     if (fmi2EnterInitializationMode(c) > fmi2Warning || fmi2ExitInitializationMode(c) > fmi2Warning) return 3;
     struct timespec t0, t1;
     clock_gettime(CLOCK_MONOTONIC, &t0);
