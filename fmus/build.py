@@ -183,9 +183,10 @@ def build_model(tree, package_dir: Path, name: str, out_dir: Path,
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         generated = Path(tmp)
-        equations = write_casadi_code(model, generated).read_text()
+        code, n_pp = write_casadi_code(model, generated)
+        equations = code.read_text()
         guid = guid_for(name, equations, repr([(v.name, v.causality, v.start) for v in variables]))
-        write_model_c(model, variables, guid, generated)
+        write_model_c(model, variables, guid, generated, n_pp)
         front_end = time.perf_counter() - t0
         for number in versions:
             t1 = time.perf_counter()

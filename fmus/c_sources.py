@@ -14,8 +14,9 @@ import casadi as ca
 
 from .explicit_ode import ExplicitModel
 from .layout import FmuVariable
+from .parametric import split_parametric
 
-FUNCTIONS = ("calc_params", "ode", "alg", "init")
+FUNCTIONS = ("calc_params", "ode", "alg", "init", "ode_params")
 
 
 def _c_double(x: float) -> str:
@@ -30,20 +31,30 @@ def _c_string(s: str) -> str:
     return json.dumps(s)  # a JSON string literal is a valid C string literal for these names
 
 
-def write_casadi_code(model: ExplicitModel, folder: Path) -> Path:
-    """CasADi writes the equations as plain C (no runtime library needed).
+def write_casadi_code(model: ExplicitModel, folder: Path) -> tuple[Path, int]:
+    """CasADi writes the equations as plain C (no runtime library needed); returns the file and the
+    number of hoisted parameter-only subexpressions (``m_ode``'s fourth input, ``m_ode_params``'s
+    output: fmus/parametric.py).
 
     ``ca.cse`` shares repeated subexpressions first: CasADi's graph repeats sin(q_a), cos(q_a) and
     sin(q_u + q_a) in the Acrobot's equations, and the C compiler does not merge calls to libm.
-    Sharing changes no operation, so the FMUs' numbers stay bit for bit the same (measured on Fig. 5
-    and the bench chain)."""
+    Sharing and hoisting change no operation, so the FMUs' numbers stay bit for bit the same
+    (measured on Fig. 5 and the bench chain)."""
     gen = ca.CodeGenerator("model_equations.c", {"with_header": False, "casadi_int": "long long", "casadi_real": "double"})
-    for fname in FUNCTIONS:
+    n_pp = 0
+    for fname in FUNCTIONS[:4]:
         fn: ca.Function = getattr(model, f"{fname}_fn")
         args = fn.sx_in()
-        gen.add(ca.Function(f"m_{fname}", args, ca.cse(fn.call(args))))
+        outs = ca.cse(fn.call(args))
+        if fname == "ode":
+            reduced, pp, definitions = split_parametric(outs[0], args[2])
+            n_pp = pp.numel()
+            gen.add(ca.Function("m_ode", [*args, pp], [reduced]))
+            gen.add(ca.Function("m_ode_params", [args[2]], [definitions]))
+        else:
+            gen.add(ca.Function(f"m_{fname}", args, outs))
     gen.generate(str(folder) + "/")
-    return folder / "model_equations.c"
+    return folder / "model_equations.c", n_pp
 
 
 def guid_for(*texts: str) -> str:
@@ -52,7 +63,7 @@ def guid_for(*texts: str) -> str:
     return "{" + f"{digest[:8]}-{digest[8:12]}-{digest[12:16]}-{digest[16:20]}-{digest[20:32]}" + "}"
 
 
-def write_model_c(model: ExplicitModel, variables: list[FmuVariable], guid: str, folder: Path) -> Path:
+def write_model_c(model: ExplicitModel, variables: list[FmuVariable], guid: str, folder: Path, n_pp: int) -> Path:
     """model.c: the variable table and start values that fill MODEL_INFO for the shared layer."""
     rows = ",\n".join(
         f"    {{{_c_string(v.name)}, {_c_double(v.source.min)}, {_c_double(v.source.max)}}}" for v in variables
@@ -84,7 +95,8 @@ const ModelInfo MODEL_INFO = {{
     start,
     "{calc_states}",
     m_calc_params, m_ode, m_alg, m_init,
-    {{m_calc_params_work, m_ode_work, m_alg_work, m_init_work}},
+    {n_pp}, m_ode_params,
+    {{m_calc_params_work, m_ode_work, m_alg_work, m_init_work, m_ode_params_work}},
 }};
 """
     path = folder / "model.c"

@@ -423,3 +423,18 @@ def test_derivatives_read_after_a_step_and_a_set_follow_the_newest_input(open_sl
         s.fmu.doStep(k * H, H)
         x = s.get("q_u", "q_a", "dq_u", "dq_a")
         assert s.get(*names) == pytest.approx(plant(x, tau), rel=1e-12, abs=1e-12)
+
+
+def test_a_parameter_tuned_after_initialization_reaches_the_hoisted_terms(open_slave):
+    """The derivatives' parameter-only terms are computed once per parameter change
+    (fmus/parametric.py): a gravity set between steps must reach the very next evaluation."""
+    s = open_slave("Acrobot")
+    s.fmu.setupExperiment(startTime=0.0)
+    s.set(q_u=0.5, q_a=0.2, dq_u=1.0, dq_a=-1.0)
+    s.fmu.enterInitializationMode()
+    s.fmu.exitInitializationMode()
+    s.set(tau=0.05)
+    s.fmu.doStep(0.0, H)
+    s.set(g=3.7)
+    x = s.get("q_u", "q_a", "dq_u", "dq_a")
+    assert s.get("der(dq_u)", "der(dq_a)") == pytest.approx(plant(x, 0.05, {**TABLE_I, "g": 3.7})[2:], rel=1e-12)

@@ -50,8 +50,20 @@ static int call(Core *c, casadi_fn f, const double *a0, const double *a1, const 
     return f(c->arg, c->res, c->iw, c->w, 0);
 }
 
+/* The derivatives at state x: the generated ode reads the hoisted parameter terms as its fourth
+ * input (set here each call: the other functions may use arg[3] as scratch). */
+static int call_ode(Core *c, const double *x, double *dx) {
+    c->arg[0] = x; c->arg[1] = c->v + OFF_U; c->arg[2] = c->v; c->arg[3] = c->pp;
+    c->res[0] = dx;
+    return M.ode(c->arg, c->res, c->iw, c->w, 0);
+}
+
+static int update_hoisted(Core *c) {
+    return M.n_pp ? call(c, M.ode_params, c->v, NULL, NULL, c->pp) : 0;
+}
+
 int core_open(Core *c, const char *instance_name, const char *api, core_emit_fn emit, int logging_on, int model_exchange) {
-    casadi_int_t n_arg = 3, n_res = 1, sz_iw = 0, sz_w = 0, a, r, iw, w;
+    casadi_int_t n_arg = 4, n_res = 1, sz_iw = 0, sz_w = 0, a, r, iw, w;
     int i, nx = M.n_x > 0 ? M.n_x : 1;
     const char *n = instance_name ? instance_name : M.model_name;
     memset(c, 0, sizeof *c);
@@ -61,7 +73,7 @@ int core_open(Core *c, const char *instance_name, const char *api, core_emit_fn 
     c->model_exchange = model_exchange;
     c->name = (char *)malloc(strlen(n) + 1);
     if (c->name) memcpy(c->name, n, strlen(n) + 1);
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < 5; i++) {
         M.work[i](&a, &r, &iw, &w);
         if (a > n_arg) n_arg = a;
         if (r > n_res) n_res = r;
@@ -70,11 +82,12 @@ int core_open(Core *c, const char *instance_name, const char *api, core_emit_fn 
     }
     c->v = (double *)calloc((size_t)N_REAL + 1, sizeof(double));
     c->x0 = (double *)calloc((size_t)nx * 6, sizeof(double));
+    c->pp = (double *)calloc((size_t)M.n_pp + 1, sizeof(double));
     c->w = (double *)calloc((size_t)sz_w + 1, sizeof(double));
     c->iw = (casadi_int_t *)calloc((size_t)sz_iw + 1, sizeof(casadi_int_t));
     c->arg = (const double **)calloc((size_t)n_arg, sizeof(double *));
     c->res = (double **)calloc((size_t)n_res, sizeof(double *));
-    if (!c->name || !c->v || !c->x0 || !c->w || !c->iw || !c->arg || !c->res) {
+    if (!c->name || !c->v || !c->x0 || !c->pp || !c->w || !c->iw || !c->arg || !c->res) {
         core_close(c);
         return 1;
     }
@@ -84,7 +97,7 @@ int core_open(Core *c, const char *instance_name, const char *api, core_emit_fn 
 }
 
 void core_close(Core *c) {
-    free(c->name); free(c->v); free(c->x0); free(c->w); free(c->iw); free((void *)c->arg); free(c->res);
+    free(c->name); free(c->v); free(c->x0); free(c->pp); free(c->w); free(c->iw); free((void *)c->arg); free(c->res);
     memset(c, 0, sizeof *c);
 }
 
@@ -115,6 +128,7 @@ static int update_parameters(Core *c, const char *when) {
             return core_fail(c, "%s: calculated parameter %s = %g is outside its range [%g, %g]", when,
                              var_name(i), c->v[i], M.variables[i].min, M.variables[i].max);
     }
+    if (update_hoisted(c)) return core_fail(c, "%s: evaluating the parameter terms of the derivatives failed", when);
     c->params_dirty = 0;
     return 0;
 }
@@ -136,7 +150,7 @@ static int check_finite(Core *c, int from, int to, const char *when) {
 
 int core_derivatives(Core *c, const char *fn) {
     if (!c->derivs_dirty) return 0;
-    if ((M.n_x && call(c, M.ode, c->v + OFF_X, c->v + OFF_U, c->v, c->v + OFF_DX) &&
+    if ((M.n_x && call_ode(c, c->v + OFF_X, c->v + OFF_DX) &&
          core_fail(c, "%s: evaluating the derivatives failed", fn)) || check_finite(c, OFF_DX, OFF_DX + M.n_x, fn)) {
         if (c->state == S_STEP) c->state = S_ERROR;
         return 1;
@@ -155,7 +169,7 @@ static int update_algebraics(Core *c, const char *when, int derivatives) {
 }
 
 static int ode(Core *c, const double *x, double *dx) {
-    if (call(c, M.ode, x, c->v + OFF_U, c->v, dx)) return core_fail(c, "evaluating the derivatives failed");
+    if (call_ode(c, x, dx)) return core_fail(c, "evaluating the derivatives failed");
     return 0;
 }
 
@@ -335,4 +349,5 @@ void core_snapshot_restore(Core *c, const void *snapshot) {
     memcpy(c->v, s->v, sizeof(double) * (size_t)N_REAL);
     c->params_dirty = 0;
     c->values_dirty = 1;
+    update_hoisted(c); /* the parameters of the snapshot, already checked when it was taken */
 }

@@ -37,6 +37,7 @@ struct Core {
     int derivs_dirty;             /* the derivatives (der(x) variables) are not yet computed for them */
     double *v;                    /* all Real variables, indexed by value reference */
     double *x0, *k1, *k2, *k3, *k4, *xt;
+    double *pp;                   /* the derivatives' parameter-only subexpressions, kept with the parameters */
     const double **arg;           /* CasADi uses arg/res beyond its inputs as scratch space */
     double **res;
     double *w;

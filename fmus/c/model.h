@@ -40,10 +40,12 @@ typedef struct {
     const char *calculated_states; /* one char per state: 1 if set by initial equations */
 
     casadi_fn calc_params;  /* p_free -> p_calc */
-    casadi_fn ode;          /* (x, u, p) -> der(x) */
+    casadi_fn ode;          /* (x, u, p, pp) -> der(x) */
     casadi_fn alg;          /* (x, u, p) -> z */
     casadi_fn init;         /* (x_start, u, p) -> x */
-    casadi_work_fn work[4]; /* work sizes of the four functions above */
+    int n_pp;               /* the derivatives' parameter-only subexpressions (fmus/parametric.py) */
+    casadi_fn ode_params;   /* p -> pp, evaluated when a parameter changes */
+    casadi_work_fn work[5]; /* work sizes of the five functions above */
 } ModelInfo;
 
 extern const ModelInfo MODEL_INFO;
