@@ -33,23 +33,32 @@ def split_parametric(expr: ca.SX, p: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
             hoisted[h] = s
         return hoisted[h]
 
-    def visit(e: ca.SX) -> tuple[ca.SX, bool]:
-        h = e.element_hash()
-        if h in memo:
-            return memo[h]
-        if e.is_symbolic():
-            result = (e, h in params)
-        elif e.is_constant():
-            result = (e, True)
-        else:
-            deps = [visit(e.dep(k)) for k in range(e.n_dep())]
+    def visit(root: ca.SX) -> tuple[ca.SX, bool]:
+        """Post-order over the graph with a stack of its own: a user's model may nest deeper than
+        Python's recursion limit."""
+        stack = [root]
+        while stack:
+            e = stack[-1]
+            h = e.element_hash()
+            if h in memo:
+                stack.pop()
+                continue
+            if e.is_symbolic() or e.is_constant():
+                memo[h] = (e, e.is_constant() or h in params)
+                stack.pop()
+                continue
+            pending = [e.dep(k) for k in range(e.n_dep()) if e.dep(k).element_hash() not in memo]
+            if pending:
+                stack.extend(pending)
+                continue
+            deps = [memo[e.dep(k).element_hash()] for k in range(e.n_dep())]
             if all(only for _, only in deps):
-                result = (e, True)
+                memo[h] = (e, True)
             else:
                 args = [hoist(d) if only else d for d, only in deps]
-                result = (ca.SX.unary(e.op(), args[0]) if len(args) == 1 else ca.SX.binary(e.op(), *args), False)
-        memo[h] = result
-        return result
+                memo[h] = (ca.SX.unary(e.op(), args[0]) if len(args) == 1 else ca.SX.binary(e.op(), *args), False)
+            stack.pop()
+        return memo[root.element_hash()]
 
     out = []
     for i in range(expr.numel()):

@@ -47,3 +47,13 @@ def test_the_acrobots_derivatives_are_bit_for_bit_the_same_with_fewer_operations
         xv, uv = rng.normal(size=xs.numel()) * 3, rng.normal(size=us.numel())
         pv = rng.uniform(0.01, 2.0, size=ps.numel())
         assert np.array_equal(np.asarray(full(xv, uv, pv)), np.asarray(hoisted(xv, uv, pv, params(pv))))
+
+
+def test_a_graph_deeper_than_pythons_recursion_limit_is_split():
+    x, p = ca.SX.sym("x"), ca.SX.sym("p")
+    e = x
+    for _ in range(5000):  # each node depends on the one before: 5000 levels
+        e = e * p + x
+    full, via, n = reduced_and_full(ca.vertcat(e, p * p), x, p)
+    assert n == 1  # p*p; every other node reads x
+    assert np.array_equal(np.asarray(full(0.3, 0.999)), np.asarray(via(0.3, 0.999)))
