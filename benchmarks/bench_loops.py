@@ -11,9 +11,9 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (f)  the floor: a plain C loop of fmi2SetReal(tau) / fmi2DoStep / fmi2GetReal(outputs) on the Acrobot
        FMU from q_u = 0.3, as (a0) and (b) (benchmarks/floor_loop.c, timed inside the loop, nothing
        recorded)
-  (f-c) the bench chain's floor: floor_loop.c on each of its FMUs from the chain's start values, the
-       three times summed (the FMUs' own work, each set/doStep/get once a tick, inputs held at 0,
-       with no coupling, controller or recording)
+  (f-c) the bench chain's floor: floor_loop.c on each of its FMUs from the chain's start values and
+       with the inputs the chain gave it tick by tick (from a run of (c-nb)), the three times summed
+       (the FMUs' own work, each set/doStep/get once a tick, with no coupling, controller or recording)
   (c)  our master on the three-FMU bench chain (Acrobot + ServoPID + WashoutFilter + Python blocks)
   (a-py), (a0-py), (c-py): the same with the pure-Python loop (PYSIM_NATIVE=0)
   (c-former), (c-former-py): (c) and (c-py) with the tick's order before feedthrough ordering
@@ -112,9 +112,11 @@ def master_run_former(system: SystemDescription, native: bool) -> Callable[[], N
     return once
 
 
-def floor_loop(fmu: Path, folder: Path, n: int, start: dict[str, float] | None = None) -> Callable[[], float]:
+def floor_loop(fmu: Path, folder: Path, n: int, start: dict[str, float] | None = None,
+               inputs: dict[str, np.ndarray] | None = None) -> Callable[[], float]:
     """benchmarks/floor_loop.c built against fmpy's headers, on ``fmu`` extracted into ``folder``,
-    from the ``start`` values the master's row uses: a call runs n ticks and returns the loop's own
+    from the ``start`` values the master's row uses and with its ``inputs`` tick by tick (name ->
+    the n values set before each step; else 0): a call runs n ticks and returns the loop's own
     wall time (its process start-up is not counted)."""
     from fmpy import extract, read_model_description
 
@@ -126,11 +128,17 @@ def floor_loop(fmu: Path, folder: Path, n: int, start: dict[str, float] | None =
     subprocess.run([c_compiler(), "-O2", "-std=c99", "-I", str(fmi2_headers()), str(REPO / "benchmarks" / "floor_loop.c"),
                     "-o", str(exe), "-ldl"], check=True)
     lib = unzip / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-    tau = next(v.valueReference for v in md.modelVariables if v.causality == "input")
+    ins = [v for v in md.modelVariables if v.causality == "input"]
     outs = [str(v.valueReference) for v in md.modelVariables if v.causality == "output"]
     vr = {v.name: v.valueReference for v in md.modelVariables}
     starts = [f"{vr[name]}={value!r}" for name, value in (start or {}).items()]
-    cmd = [str(exe), str(lib), md.guid, (unzip / "resources").as_uri(), str(n), str(STEP), str(tau), *outs, *starts]
+    extra = []
+    if inputs:
+        path = folder / "inputs.bin"
+        np.ascontiguousarray(np.column_stack([inputs[v.name][:n] for v in ins]), dtype=np.float64).tofile(path)
+        extra = [f"@{path}"]
+    cmd = [str(exe), str(lib), md.guid, (unzip / "resources").as_uri(), str(n), str(STEP),
+           ",".join(str(v.valueReference) for v in ins), *outs, *starts, *extra]
     return lambda: float(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
 
 
@@ -223,8 +231,12 @@ def main(
     floor_fn, floor_walls = floor_loop(fmu, Path(tmp_floor.name), n, {"q_u": 0.3}), []  # as (a0) and (b)
     floor_name = "(f)  the floor: plain C set/doStep/get"
     cases.insert(3, (floor_name, "Acrobot FMU, floor_loop.c", lambda: floor_walls.append(floor_fn())))
-    # The bench chain's floor: each of its FMUs in floor_loop.c, one after the other (their sum).
-    chain_fns = [floor_loop(Path(spec.path), Path(tmp_floor.name) / name, n, dict(spec.start))
+    # The bench chain's floor: each of its FMUs in floor_loop.c, one after the other (their sum),
+    # with the inputs the chain gave it (its trace with native blocks: row k is what steps k+1).
+    chain_trace = Master(sys_c_nb if "controller" in sys_c.blocks else sys_c).run(None)
+    column = {name: chain_trace.data[:, j] for j, name in enumerate(chain_trace.columns)}
+    chain_fns = [floor_loop(Path(spec.path), Path(tmp_floor.name) / name, n, dict(spec.start),
+                            {v.name: column[f"{name}.{v.name}"] for v in spec.md.modelVariables if v.causality == "input"})
                  for name, spec in sys_c.fmus.items()]
     chain_floor_name, chain_floor_walls = "(f-c) the chain's floor: its FMUs' loops", []
     cases.insert(4, (chain_floor_name, " + ".join(Path(spec.path).stem for spec in sys_c.fmus.values()),

@@ -2,9 +2,10 @@
  * fmi2GetReal, nothing recorded, no controller.  bench_loops.py compiles it against fmpy's FMI 2.0
  * headers and prints its us/step beside the master's rows.
  *
- * Usage: floor_loop LIBRARY GUID RESOURCE_URI N_STEPS STEP VR_IN VR_OUT... [VR=START...]
+ * Usage: floor_loop LIBRARY GUID RESOURCE_URI N_STEPS STEP VR_IN[,VR_IN...] VR_OUT... [VR=START...] [@INPUTS]
  * Prints the wall time of the N_STEPS ticks in seconds.  VR=START sets a start value before
- * initialization: the loop must follow the trajectory the master's row does, since the model's own
+ * initialization, and @INPUTS names a file of N_STEPS rows of the inputs (doubles, row-major; else
+ * they are 0): the loop must follow the trajectory the master's row does, since the model's own
  * cost depends on it (glibc's sin of 0 returns at once; the Acrobot at rest costs 0.88 us a step,
  * swinging from q_u = 0.3 1.1, measured 2026-12-18). */
 
@@ -41,14 +42,23 @@ int main(int argc, char **argv) {
     LOAD(fmi2FreeInstanceTYPE, fmi2FreeInstance)
     const long n = atol(argv[4]);
     const double h = atof(argv[5]);
-    const fmi2ValueReference vr_in = (fmi2ValueReference)atol(argv[6]);
-    int n_out = 0, n_start = 0;
-    fmi2ValueReference vr_out[16], vr_start[16];
-    double out[16], start[16], u = 0.0;
+    int n_in = 0, n_out = 0, n_start = 0;
+    fmi2ValueReference vr_in[16], vr_out[16], vr_start[16];
+    double out[16], start[16], zero[16] = {0}, *inputs = NULL;
+    for (const char *q = argv[6]; *q && n_in < 16; q = strchr(q, ',') ? strchr(q, ',') + 1 : "")
+        vr_in[n_in++] = (fmi2ValueReference)atol(q);
     for (int j = 7; j < argc; j++) {
         const char *eq = strchr(argv[j], '=');
         if (n_out >= 16 || n_start >= 16) return 2;
-        if (eq) {
+        if (argv[j][0] == '@') {
+            FILE *f = fopen(argv[j] + 1, "rb");
+            inputs = (double *)malloc(sizeof(double) * (size_t)n * (size_t)n_in);
+            if (!f || !inputs || fread(inputs, sizeof(double) * (size_t)n_in, (size_t)n, f) != (size_t)n) {
+                fprintf(stderr, "cannot read %ld rows of %d inputs from %s\n", n, n_in, argv[j] + 1);
+                return 2;
+            }
+            fclose(f);
+        } else if (eq) {
             vr_start[n_start] = (fmi2ValueReference)atol(argv[j]);
             start[n_start++] = atof(eq + 1);
         } else {
@@ -64,13 +74,14 @@ int main(int argc, char **argv) {
     struct timespec t0, t1;
     clock_gettime(CLOCK_MONOTONIC, &t0);
     for (long k = 1; k <= n; k++) {
-        if (fmi2SetReal(c, &vr_in, 1, &u) > fmi2Warning) return 4;
+        const double *u = inputs ? inputs + (size_t)(k - 1) * (size_t)n_in : zero;
+        if (fmi2SetReal(c, vr_in, (size_t)n_in, u) > fmi2Warning) return 4;
         if (fmi2DoStep(c, (double)(k - 1) * h, h, fmi2True) > fmi2Warning) return 4;
         if (fmi2GetReal(c, vr_out, (size_t)n_out, out) > fmi2Warning) return 4;
-        u = 0.0 * out[0]; /* a value that depends on the outputs, so no call is dead */
     }
     clock_gettime(CLOCK_MONOTONIC, &t1);
     printf("%.9f\n", (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec));
     fmi2FreeInstance(c);
+    free(inputs);
     return 0;
 }
