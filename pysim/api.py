@@ -128,28 +128,66 @@ class Result(RunTrace):
             raise self.exception
 
 
+def _on_signal(signum: int, frame: Any) -> None:
+    """SIGTERM or SIGHUP while pysim holds them: inside an advance, the end of the run; between
+    the advances of a stepwise run, what the handler pysim replaced would have done."""
+    if _Signals.advancing:
+        raise RunInterrupted(signal.Signals(signum).name)
+    previous = _Signals.saved.get(signum, signal.SIG_DFL)
+    if callable(previous):
+        previous(signum, frame)
+    elif previous != signal.SIG_IGN:  # SIG_DFL, or None (set outside Python): the default action
+        signal.signal(signum, signal.SIG_DFL)
+        signal.raise_signal(signum)
+
+
 class _Signals:
-    """SIGTERM and SIGHUP handled like Ctrl-C while a run is on (main thread only: Python allows
-    signal handlers nowhere else), the previous handlers restored afterwards."""
+    """SIGTERM and SIGHUP handled like Ctrl-C while a run advances (main thread only: Python allows
+    signal handlers nowhere else), the previous handlers restored when no run holds them.
+
+    A whole run holds them for its length. A stepwise run (pysim.Simulation, the Gymnasium
+    environment) holds them from its start to its end, and between its advances hands a signal to
+    the handler it replaced, as if that one had stayed installed: swapping them at every advance
+    cost 14 µs of a 76 µs ``step(25)`` (measured 2026-12-18)."""
 
     NAMES = ("SIGTERM", "SIGHUP")
+    saved: dict[int, Any] = {}
+    holders = 0  # runs holding the handlers
+    advancing = 0  # advances under way in the main thread
 
-    def __enter__(self) -> _Signals:
-        self.saved: dict[int, Any] = {}
-        if threading.current_thread() is threading.main_thread():
-            for name in self.NAMES:
+    @classmethod
+    def hold(cls) -> bool:
+        """Install the handlers unless a run holds them already; False outside the main thread."""
+        if threading.current_thread() is not threading.main_thread():
+            return False
+        if cls.holders == 0:
+            for name in cls.NAMES:
                 num = getattr(signal, name, None)
                 if num is not None:
-                    self.saved[num] = signal.signal(num, self._raise)
+                    cls.saved[num] = signal.signal(num, _on_signal)
+        cls.holders += 1
+        return True
+
+    @classmethod
+    def release(cls) -> None:
+        """The last holder puts the previous handlers back (not over one the user set since)."""
+        cls.holders -= 1
+        if cls.holders == 0:
+            for num, handler in cls.saved.items():
+                if signal.getsignal(num) is _on_signal:
+                    signal.signal(num, handler)
+            cls.saved.clear()
+
+    def __enter__(self) -> _Signals:
+        self.held = self.hold()
+        if self.held:
+            type(self).advancing += 1
         return self
 
-    @staticmethod
-    def _raise(signum: int, frame: Any) -> None:
-        raise RunInterrupted(signal.Signals(signum).name)
-
     def __exit__(self, *exc: Any) -> None:
-        for num, handler in self.saved.items():
-            signal.signal(num, handler)
+        if self.held:
+            type(self).advancing -= 1
+            self.release()
 
 
 class _TraceSink:

@@ -63,6 +63,7 @@ class Simulation:
         self._result: api.Result | None = None
         self.folder = RunFolder.claim(out, overwrite) if out is not None else None
         self.sink: api._TraceSink | None = None
+        self._signals_held = api._Signals.hold()  # for the run's life: see api._Signals
         try:
             if self.folder is not None:
                 self.folder.add_files([SYSTEM_FILE])
@@ -272,6 +273,9 @@ class Simulation:
         return result
 
     def _release(self) -> None:
+        if self._signals_held:
+            self._signals_held = False
+            api._Signals.release()
         if self.sink is not None:
             self.sink.close()
         if self.folder is not None:

@@ -165,3 +165,50 @@ def test_a_failing_fmu_raises_from_the_step_that_met_it(c_fmu_dir, tmp_path):
     assert result.status == whole.status == "failed" and result.error == whole.error
     assert result.data.tobytes() == whole.data.tobytes()
     assert json.loads((tmp_path / "run" / "run.json").read_text())["status"] == "failed"
+
+
+def test_signals_between_steps_reach_the_handler_pysim_replaced(fmu_dir, tmp_path):
+    """A stepwise run holds SIGTERM from its start to its end (swapping the handlers at every
+    advance cost 14 us of a step): between its advances a SIGTERM reaches the program's own
+    handler, inside an advance it ends the run "interrupted" with its files, and once the last run
+    is closed the program's handler is back. A child process, so that real signals can be sent."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    code = f"""
+import os, signal, threading, time
+import pysim
+from pysim.cosim.errors import RunInterrupted
+seen = []
+def mine(signum, frame):
+    seen.append(signum)
+signal.signal(signal.SIGTERM, mine)
+system = pysim.load({str(ROOT / "scenarios" / "fig5_injection.toml")!r}, stop_time=30.0)
+a = pysim.start(system)
+b = pysim.start(system, {str(tmp_path / "run")!r})
+a.step(10)
+os.kill(os.getpid(), signal.SIGTERM)  # between advances: the program's handler
+print("between", seen)
+a.close()
+print("after closing one", signal.getsignal(signal.SIGTERM) is mine)
+for attempt in range(2):  # a signal 2 ms into an advance of 5000 ticks (~30 ms): inside it
+    threading.Timer(0.002, os.kill, (os.getpid(), signal.SIGTERM)).start()
+    try:
+        b.step(5000)
+    except RunInterrupted as exc:
+        print("inside", exc.signal_name, exc.result.status)
+        break
+    time.sleep(0.01)
+print("restored", signal.getsignal(signal.SIGTERM) is mine, seen)
+"""
+    res = subprocess.run([sys.executable, "-X", "faulthandler", "-c", code], capture_output=True, text=True,
+                         timeout=120, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT), "PYSIM_FMU_DIR": str(fmu_dir)})
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert lines[0] == f"between [{int(signal.SIGTERM)}]"
+    assert lines[1] == "after closing one False"  # b still runs: pysim's handler stays
+    assert lines[2].startswith("inside SIGTERM ")
+    assert lines[3] == f"restored True [{int(signal.SIGTERM)}]", lines  # the inside one was pysim's
+    assert json.loads((tmp_path / "run" / "run.json").read_text())["status"] == lines[2].split()[-1]

@@ -71,6 +71,11 @@ class TraceWriter:
     the run's :class:`~pysim.cosim.trace_buffer.TraceBuffer` or any array of its rows."""
 
     def __init__(self, path: Path, columns: list[str]) -> None:
+        # orjson imported now, before the run: imported at the first flush, inside an advance, a
+        # SIGTERM landing in its initialization raised there and crashed the process (a
+        # segmentation fault in 3 of 5 runs of tests/test_stepwise.py's signal test, measured).
+        import orjson  # noqa: F401
+
         self.path = Path(path)
         self.columns = list(columns)
         self.written = 0
