@@ -16,7 +16,8 @@ from .explicit_ode import ExplicitModel
 from .layout import FmuVariable
 from .parametric import split_parametric
 
-FUNCTIONS = ("calc_params", "ode", "alg", "init", "ode_params")
+MODEL_FUNCTIONS = ("calc_params", "ode", "alg", "init")  # ExplicitModel's <name>_fn
+FUNCTIONS = (*MODEL_FUNCTIONS, "ode_params")  # m_<name> in model_equations.c: ode's hoisted terms last
 
 
 def _c_double(x: float) -> str:
@@ -42,7 +43,7 @@ def write_casadi_code(model: ExplicitModel, folder: Path) -> tuple[Path, int]:
     (measured on Fig. 5 and the bench chain)."""
     gen = ca.CodeGenerator("model_equations.c", {"with_header": False, "casadi_int": "long long", "casadi_real": "double"})
     n_pp = 0
-    for fname in FUNCTIONS[:4]:
+    for fname in MODEL_FUNCTIONS:
         fn: ca.Function = getattr(model, f"{fname}_fn")
         args = fn.sx_in()
         outs = ca.cse(fn.call(args))

@@ -133,11 +133,7 @@ static int update_parameters(Core *c, const char *when) {
     return 0;
 }
 
-/* Algebraic variables (outputs such as the momenta and the energy) from states and inputs; the
- * derivatives too when `derivatives` is set, else on demand (core_derivatives): after a step or a
- * set, only a read of a der(x) variable or Model Exchange needs them. Skipping them saves one model
- * evaluation per step and one per feedthrough read: a 2 ms step of the Acrobot evaluates it 16
- * times, not 17, and a feedthrough FMU read twice a tick saves two. */
+/* A non-finite variable in v[from, to) is named and refused. */
 static int check_finite(Core *c, int from, int to, const char *when) {
     int i;
     for (i = from; i < to; i++) {
@@ -149,9 +145,13 @@ static int check_finite(Core *c, int from, int to, const char *when) {
 }
 
 int core_derivatives(Core *c, const char *fn) {
+    int failed = 0;
     if (!c->derivs_dirty) return 0;
-    if ((M.n_x && call_ode(c, c->v + OFF_X, c->v + OFF_DX) &&
-         core_fail(c, "%s: evaluating the derivatives failed", fn)) || check_finite(c, OFF_DX, OFF_DX + M.n_x, fn)) {
+    if (M.n_x && call_ode(c, c->v + OFF_X, c->v + OFF_DX))
+        failed = core_fail(c, "%s: evaluating the derivatives failed", fn);
+    else
+        failed = check_finite(c, OFF_DX, OFF_DX + M.n_x, fn);
+    if (failed) {
         if (c->state == S_STEP) c->state = S_ERROR;
         return 1;
     }
@@ -159,6 +159,11 @@ int core_derivatives(Core *c, const char *fn) {
     return 0;
 }
 
+/* Algebraic variables (outputs such as the momenta and the energy) from states and inputs; the
+ * derivatives too when `derivatives` is set, else on demand (core_derivatives): after a step or a
+ * set, only a read of a der(x) variable or Model Exchange needs them. Skipping them saves one model
+ * evaluation per step and one per feedthrough read: a 2 ms step of the Acrobot evaluates it 16
+ * times, not 17, and a feedthrough FMU read twice a tick saves two. */
 static int update_algebraics(Core *c, const char *when, int derivatives) {
     if (call(c, M.alg, c->v + OFF_X, c->v + OFF_U, c->v, c->v + OFF_Z))
         return core_fail(c, "%s: evaluating the algebraic equations failed", when);
@@ -191,18 +196,10 @@ int core_initial_values(Core *c) {
     return update_algebraics(c, "initialization", 1);
 }
 
+/* core_initial_values has computed and checked the derivatives (a singular model, e.g. a zero
+ * inertia, fails there naming the variable that is not finite). */
 int core_exit_initialization(Core *c) {
-    int i;
     if (core_initial_values(c)) { c->state = S_ERROR; return 1; }
-    if (M.n_x && ode(c, c->v + OFF_X, c->k1) == 0) {
-        for (i = 0; i < M.n_x; i++) {
-            if (!isfinite(c->k1[i])) {
-                c->state = S_ERROR;
-                return core_fail(c, "initialization: der(%s) = %g is not finite; the parameters make the model "
-                                 "singular (e.g. a zero inertia)", var_name(OFF_X + i), c->k1[i]);
-            }
-        }
-    }
     c->state = S_STEP;
     return 0;
 }
