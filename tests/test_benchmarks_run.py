@@ -43,3 +43,19 @@ def test_bench_icpm_blocks_prints_both_sides(fmu_dir):
     for row in [r for r in rows if "whole run" in r]:
         e_before, e_after = map(float, re.search(r"last \|\|e\|\|: (\S+) vs (\S+)\)", row).groups())
         assert abs(e_before - e_after) < 1e-3 * e_before, "the rewrite computes the same control"
+
+
+def test_bench_accuracy_prints_the_trade_of_each_sub_step(fmu_dir):
+    """Each max_internal_step reaches the FMUs: the error grows with the sub-step (RK4 is 4th order, so
+    doubling it multiplies the error by ~16) while the cost falls; were the setting lost, the rows would
+    show one error."""
+    proc = subprocess.run([sys.executable, "benchmarks/bench_accuracy.py", "--repeat", "1"], capture_output=True,
+                          text=True, cwd=ROOT, env=dict(os.environ), timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    rows = [line.split() for line in proc.stdout.splitlines() if re.match(r"\s*\d[\d.]* ms", line)]
+    assert [row[0] for row in rows] == ["0.25", "0.5", "1", "2"], proc.stdout
+    numbers = [[float(x) for x in re.findall(r"\d+\.\d+(?:e[-+]\d+)?", " ".join(row[2:]))] for row in rows]
+    swing_q_u = [n[2] for n in numbers]
+    chain_q_u = [n[6] for n in numbers]
+    for errors in (swing_q_u, chain_q_u):
+        assert all(8 < b / a < 40 for a, b in zip(errors, errors[1:], strict=False)), proc.stdout
