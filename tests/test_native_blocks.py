@@ -167,24 +167,28 @@ def test_a_non_finite_input_fails_the_run_as_the_python_block_does(fmu_dir, loop
 
 
 @pytest.mark.slow
-def test_fig6_study_slice_gives_the_same_table_with_native_blocks(fmu_dir, tmp_path):
-    """A 20-run slice of the Fig. 6 study (it uses native blocks), shortened to 30 s, against the same
-    slice with the Python controller."""
-    from pysim.batch.command import run_batch
+@pytest.mark.parametrize(("study", "shorten", "rotating"), [("fig6_monte_carlo", ("stop_time = 50.0", "stop_time = 30.0"), 5),
+                                                          ("onset_I_friction", None, 10)])
+def test_a_study_slice_gives_the_same_table_with_native_blocks(fmu_dir, tmp_path, study, shorten, rotating):
+    """A 20-run slice of each study that runs the VNHC controller (both use native blocks; Fig. 6
+    shortened to 30 s), against the same slice with the Python controller."""
+    from pysim.batch.command import prepare, run_batch
 
-    text = (ROOT / "studies" / "fig6_monte_carlo.toml").read_text()
+    text = (ROOT / "studies" / f"{study}.toml").read_text()
     key = '"controller.generated" = true'
-    assert key in text, "the Fig. 6 study should use the native controller"
-    text = text.replace('system = "../scenarios/', f'system = "{ROOT}/scenarios/').replace("stop_time = 50.0",
-                                                                                        "stop_time = 30.0")
+    assert key in text, f"the {study} study should use the native controller"
+    text = text.replace('system = "../scenarios/', f'system = "{ROOT}/scenarios/')
+    if shorten:
+        text = text.replace(*shorten)
     tables = []
     for generated in ("true", "false"):
-        study = tmp_path / f"fig6-{generated}.toml"
-        study.write_text(text.replace(key, f'"controller.generated" = {generated}'))
-        outcome = run_batch(study, tmp_path / f"out-{generated}", workers=1, runs=20, progress=False, report=False)
+        path = tmp_path / f"{study}-{generated}.toml"
+        path.write_text(text.replace(key, f'"controller.generated" = {generated}'))
+        assert prepare(path, runs=1).system.blocks["controller"].parameters["generated"] is (generated == "true")
+        outcome = run_batch(path, tmp_path / f"out-{generated}", workers=1, runs=20, progress=False, report=False)
         assert outcome.exit_code == 0, outcome.message
         rows = pq.read_table(tmp_path / f"out-{generated}" / "results.parquet").to_pylist()
         tables.append([{k: v for k, v in r.items() if k != "wall_s"} for r in rows])
     assert len(tables[0]) == 20 and all(r["status"] == "completed" for r in tables[0])
-    assert sum(r["rotation_onset_s"] is not None for r in tables[0]) > 5  # the metric is really there
+    assert sum(r["rotation_onset_s"] is not None for r in tables[0]) > rotating  # the metric is really there
     assert tables[0] == tables[1]
