@@ -85,6 +85,37 @@ def reset_cost(make: Callable[[], gymnasium.Env], n: int) -> float:
     return seconds
 
 
+def instance_share(make: Callable[[], gymnasium.Env], n: int) -> float:
+    """Seconds per reset spent in the engine's FMU instantiate and close (fmi2Instantiate on the
+    library it keeps loaded, fmi2Terminate and fmi2FreeInstance): what fmi2Reset could save at most."""
+    from pysim.cosim.fmu_component import FMUComponent
+
+    spent = [0.0]
+    originals = {attr: getattr(FMUComponent, attr) for attr in ("instantiate", "close")}
+
+    def timed(fn: Callable[..., None]) -> Callable[..., None]:
+        def wrapper(*args: object) -> None:
+            t0 = time.perf_counter()
+            try:
+                fn(*args)
+            finally:
+                spent[0] += time.perf_counter() - t0
+        return wrapper
+
+    env = make()
+    env.reset(seed=0)
+    for attr, fn in originals.items():
+        setattr(FMUComponent, attr, timed(fn))
+    try:
+        for _ in range(n):
+            env.reset()
+    finally:
+        for attr, fn in originals.items():
+            setattr(FMUComponent, attr, fn)
+    env.close()
+    return spent[0] / n
+
+
 def fmpy_instance_costs(n: int) -> tuple[float, float]:
     """(a new instance: free + instantiate + set up + initialize, fmi2Reset + set up + initialize), s each."""
     from fmpy import extract, read_model_description
@@ -155,13 +186,15 @@ def main(steps: Annotated[int, typer.Option(help="env steps per case and repeat"
     n = 30
     ours = reset_cost(lambda: gymnasium.make("pysim/Acrobot-v0"), n)
     theirs = reset_cost(lambda: gymnasium.make("Acrobot-v1"), n)
+    share = instance_share(lambda: gymnasium.make("pysim/Acrobot-v0"), n)
     fresh, reused = fmpy_instance_costs(n)
     episode = statistics.median(times["e"]) / steps * 500
     print(f"\nreset (a new run: load with the start values, start, close the last): {ours * 1e3:.2f} ms "
           f"= {100 * ours / (episode + ours):.1f}% of a 500-step episode ({episode * 1e3:.0f} ms); "
           f"Acrobot-v1's reset: {theirs * 1e6:.0f} us")
-    print(f"the FMU alone through fmpy: a new instance {fresh * 1e3:.2f} ms, fmi2Reset of the same {reused * 1e3:.2f} ms: "
-          f"reusing it would save at most {(fresh - reused) * 1e3:.2f} ms per reset")
+    print(f"  of which the engine's FMU instantiate and close: {share * 1e3:.2f} ms (it keeps the library loaded): "
+          f"reusing the instance (fmi2Reset, {reused * 1e3:.2f} ms) would save at most that")
+    print(f"the FMU alone through fmpy, loading its library each time: a new instance {fresh * 1e3:.2f} ms")
 
 
 if __name__ == "__main__":

@@ -294,4 +294,6 @@ def test_bench_gym_prints_every_case(fmu_dir):
     for row in rows:
         per_second, best, us_per_step = re.search(r"\s(\d+) \[(\d+)\]\s+(\d+\.\d+)", row).groups()
         assert float(per_second) > 0 and float(best) > 0 and float(us_per_step) > 0, row
-    assert re.search(r"reset \(a new run.*: \d+\.\d+ ms", proc.stdout), proc.stdout
+    reset = float(re.search(r"reset \(a new run.*?: (\d+\.\d+) ms", proc.stdout).group(1))
+    share = float(re.search(r"FMU instantiate and close: (\d+\.\d+) ms", proc.stdout).group(1))
+    assert 0 < share < reset, proc.stdout  # the instance's part was timed, and is a part
