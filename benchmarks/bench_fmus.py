@@ -22,6 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repo's packages, run as a script
 
 import fmpy
+import typer
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
@@ -101,6 +102,7 @@ def time_fmu(path: Path, start: dict[str, float]) -> tuple[float, float]:
 
 
 def main() -> None:
+    """Export every model as FMI 2.0 and 3.0 and time one doStep of each, through fmpy and raw."""
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         built = build(out_dir=Path(tmp), fmi_versions=(2, 3))
@@ -127,4 +129,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    typer.run(main)

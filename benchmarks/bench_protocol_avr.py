@@ -15,11 +15,18 @@ import sys
 import tempfile
 from pathlib import Path
 
+import typer
+
 ROOT = Path(__file__).resolve().parent.parent
 F_CPU = 16_000_000
 
 
-def main() -> int:
+def main() -> None:
+    """Print the frame module's cycle counts on the emulated ATmega2560 beside CRC-16's."""
+    raise typer.Exit(cycles())
+
+
+def cycles() -> int:
     missing = [t for t in ("avr-gcc", "simavr") if shutil.which(t) is None]
     if missing:
         print(f"missing {', '.join(missing)}: apt-get install gcc-avr avr-libc simavr", file=sys.stderr)
@@ -59,4 +66,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    typer.run(main)

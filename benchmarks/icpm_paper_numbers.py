@@ -13,6 +13,7 @@ from pathlib import Path
 
 import control
 import numpy as np
+import typer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repo's packages, run as a script
 
@@ -95,6 +96,11 @@ def tiptoebot() -> None:
               f"{eig(A + B @ K)}, |P(z*) - z*| = {np.linalg.norm(c['fixed_point_residual']):.2g}")
 
 
-if __name__ == "__main__":
+def main() -> None:
+    """Print the cart-pendulum's and the tiptoebot's A, B, K and eigenvalues: the paper's beside the physics'."""
     cart()
     tiptoebot()
+
+
+if __name__ == "__main__":
+    typer.run(main)

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
+import typer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repo's packages, run as a script
 
@@ -43,8 +45,10 @@ def study(h: float) -> dict:
     }
 
 
-def main(argv: list[str]) -> None:
-    steps = [float(a) for a in argv] or STEPS
+def main(steps: Annotated[list[float] | None, typer.Argument(help="Communication steps h [s]; default: "
+                                                                  + " ".join(map(str, STEPS)))] = None) -> None:
+    """Run the cart-pendulum's ICPM for 20 s at each h and print how it degrades as h nears mu."""
+    steps = steps or STEPS
     print(f"{'h [ms]':>7} {'h/mu':>5} {'jump k=1':>9} {'jump k>1':>9} {'dur [ms]':>9} {'||e(5)||':>9} "
           f"{'floor':>9} {'rate':>6} {'|u|max':>8} {'n':>3}  status")
     for h in steps:
@@ -54,4 +58,4 @@ def main(argv: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    typer.run(main)
