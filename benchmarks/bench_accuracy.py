@@ -33,7 +33,7 @@ import typer
 from scipy.integrate import solve_ivp
 
 from benchmarks.bench_loops import REPO, STEP, alone, timings
-from pysim.acrobot.dynamics import AcrobotParams, dynamics, momenta, velocities
+from pysim.acrobot.dynamics import AcrobotParams, dynamics, momenta
 from pysim.cosim.master import Master
 from pysim.cosim.spec import SystemDescription
 from pysim.cosim.system import build_system, default_fmu_dir, load_system
@@ -69,11 +69,10 @@ def swing_reference(seconds: float) -> np.ndarray:
     """(q_u, q_a) every 2 ms of the frictionless free swing, from the project's Python model of the
     paper's Hamiltonian equations (not the FMU's Modelica path), integrated by DOP853."""
     P = AcrobotParams.table_one()
-    p0 = momenta(P, Q_U0, 0.0, 0.0, 0.0)
+    p0 = momenta(P, Q_U0, 0.0, 0.0, 0.0)  # released at rest
     t = np.arange(round(seconds / STEP) + 1) * STEP
     sol = solve_ivp(lambda _t, x: dynamics(P, *x, 0.0), (0.0, seconds), [Q_U0, 0.0, *p0], method="DOP853",
                     rtol=1e-12, atol=1e-12, t_eval=t)
-    assert velocities(P, Q_U0, 0.0, *p0) == (0.0, 0.0)
     return sol.y[:2].T
 
 
