@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import statistics
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
@@ -39,21 +40,46 @@ from pysim.cosim.spec import SystemDescription
 from pysim.cosim.system import build_system, default_fmu_dir, load_system
 
 DEFAULT = 0.5e-3
-SUB_STEPS = (0.25e-3, DEFAULT, 1e-3, 2e-3)
 REFERENCE_SUB_STEP = DEFAULT / 32
 SWING_S, CHAIN_S = 10.0, 30.0
 Q_U0 = 0.3
+CHAIN_FMUS = ("plant", "servo", "washout")
 
 
-def acrobot_alone(sub_step: float, seconds: float) -> SystemDescription:
+@dataclass(frozen=True)
+class Setting:
+    """The integrator of every FMU of a row: integrator_order and max_internal_step, the Acrobot's
+    (``plant``) and the chain's other two (``others``)."""
+
+    order: int
+    plant: float
+    others: float
+
+    @property
+    def label(self) -> str:
+        steps = f"{self.plant * 1e3:g} ms" if self.plant == self.others else \
+            f"{self.plant * 1e3:g} / {self.others * 1e3:g} ms"
+        return f"RK{self.order} {steps}" + (" (default)" if self == DEFAULT_SETTING else "")
+
+    def parameters(self, component: str) -> dict[str, float]:
+        return {"integrator_order": float(self.order), "max_internal_step": self.plant if component == "plant" else self.others}
+
+
+DEFAULT_SETTING = Setting(4, DEFAULT, DEFAULT)
+SETTINGS = (Setting(4, 0.25e-3, 0.25e-3), DEFAULT_SETTING, Setting(4, 1e-3, 1e-3), Setting(4, 2e-3, 2e-3),
+            Setting(6, 1e-3, 1e-3), Setting(6, 2e-3, 2e-3), Setting(6, 2e-3, 1e-3))
+STAGES = {4: 4, 6: 7}
+
+
+def acrobot_alone(setting: Setting, seconds: float) -> SystemDescription:
     spec = alone()
     spec["simulation"]["stop_time"] = seconds
-    spec["components"]["plant"]["parameters"] = {"max_internal_step": sub_step}
+    spec["components"]["plant"]["parameters"] = setting.parameters("plant")
     return build_system(spec, REPO)
 
 
-def chain(sub_step: float, seconds: float = CHAIN_S) -> SystemDescription:
-    overrides: dict[str, object] = {f"{c}.max_internal_step": sub_step for c in ("plant", "servo", "washout")}
+def chain(setting: Setting, seconds: float = CHAIN_S) -> SystemDescription:
+    overrides: dict[str, object] = {f"{c}.{k}": v for c in CHAIN_FMUS for k, v in setting.parameters(c).items()}
     overrides["controller.generated"] = True
     return load_system(REPO / "scenarios" / "bench_servo.toml", overrides, STEP, seconds)
 
@@ -77,7 +103,7 @@ def swing_reference(seconds: float) -> np.ndarray:
 
 
 def main(repeat: Annotated[int, typer.Option(help="Runs per case; the median is reported.")] = 5) -> None:
-    """Print the speed and the error of each max_internal_step side by side."""
+    """Print the speed and the error of each integrator setting side by side."""
     from fmpy import simulate_fmu
 
     fmu = default_fmu_dir() / "Acrobot.fmu"
@@ -85,19 +111,19 @@ def main(repeat: Annotated[int, typer.Option(help="Runs per case; the median is 
         raise SystemExit(f"{fmu} not found: build the FMUs first (python -m fmus build)")
     n = round(CHAIN_S / STEP)
     reference = swing_reference(SWING_S)
-    chain_ref = traced(chain(REFERENCE_SUB_STEP))
+    chain_ref = traced(chain(Setting(4, REFERENCE_SUB_STEP, REFERENCE_SUB_STEP)))
     swing_err, chain_dev = {}, {}
-    for h in SUB_STEPS:
-        out = traced(acrobot_alone(h, SWING_S))
-        swing_err[h] = np.max(np.abs(np.column_stack([out["plant.q_u"], out["plant.q_a"]]) - reference), axis=0)
-        c = traced(chain(h))
-        chain_dev[h] = (np.max(np.abs(c["plant.q_u"] - chain_ref["plant.q_u"])),
-                        np.max(np.abs(c["plant.p_u"] - chain_ref["plant.p_u"])))
+    for st in SETTINGS:
+        out = traced(acrobot_alone(st, SWING_S))
+        swing_err[st] = np.max(np.abs(np.column_stack([out["plant.q_u"], out["plant.q_a"]]) - reference), axis=0)
+        c = traced(chain(st))
+        chain_dev[st] = (np.max(np.abs(c["plant.q_u"] - chain_ref["plant.q_u"])),
+                         np.max(np.abs(c["plant.p_u"] - chain_ref["plant.p_u"])))
     cases = [("fmpy", lambda: simulate_fmu(str(fmu), step_size=STEP, stop_time=CHAIN_S, output_interval=STEP,
                                            start_values={"q_u": Q_U0}))]
-    for h in SUB_STEPS:
-        alone_h, chain_h = acrobot_alone(h, CHAIN_S), chain(h)
-        cases += [(f"alone {h}", lambda s=alone_h: Master(s).run(None)), (f"chain {h}", lambda s=chain_h: Master(s).run(None))]
+    for st in SETTINGS:
+        alone_s, chain_s = acrobot_alone(st, CHAIN_S), chain(st)
+        cases += [(f"alone {st}", lambda s=alone_s: Master(s).run(None)), (f"chain {st}", lambda s=chain_s: Master(s).run(None))]
     walls: dict[str, list[float]] = {name: [] for name, _ in cases}
     for _ in range(repeat):  # round-robin: the machine's speed drifts
         for name, fn in cases:
@@ -105,17 +131,19 @@ def main(repeat: Annotated[int, typer.Option(help="Runs per case; the median is 
     us = {name: statistics.median(w) / n * 1e6 for name, w in walls.items()}
     base = us["fmpy"]
     print(f"{n} steps of {STEP * 1e3:g} ms, median of {repeat}; x fmpy = µs/step / fmpy.simulate_fmu's "
-          f"({base:.2f} µs/step, the Acrobot at the default {DEFAULT * 1e3:g} ms, in this run)")
-    print(f"{'max_internal_step':>17s} {'RK4/tick':>8s} | {'Acrobot alone':>13s} {'x fmpy':>6s} "
+          f"({base:.2f} µs/step, the Acrobot at the default RK4 {DEFAULT * 1e3:g} ms, in this run)")
+    print(f"{'method, sub-step(s)':24s} {'evals':>5s} | {'Acrobot alone':>13s} {'x fmpy':>6s} "
           f"{'q_u err 10 s':>12s} {'q_a err 10 s':>12s} | {'chain, nb':>9s} {'x fmpy':>6s} "
           f"{'|dq_u| 30 s':>11s} {'|dp_u| 30 s':>11s}")
-    for h in SUB_STEPS:
-        mark = " (default)" if h == DEFAULT else ""
-        a, c = us[f"alone {h}"], us[f"chain {h}"]
-        print(f"{h * 1e3:>6g} ms{mark:10s} {round(STEP / h):>8d} | {a:>10.2f} µs {a / base:>6.3f} "
-              f"{swing_err[h][0]:>12.2e} {swing_err[h][1]:>12.2e} | {c:>6.2f} µs {c / base:>6.3f} "
-              f"{chain_dev[h][0]:>11.2e} {chain_dev[h][1]:>11.2e}")
-    print(f"errors: the swing against scipy DOP853 (rtol = atol = 1e-12); the chain against itself at "
+    for st in SETTINGS:
+        a, c = us[f"alone {st}"], us[f"chain {st}"]
+        evals = STAGES[st.order] * round(STEP / st.plant)
+        print(f"{st.label:24s} {evals:>5d} | {a:>10.2f} µs {a / base:>6.3f} "
+              f"{swing_err[st][0]:>12.2e} {swing_err[st][1]:>12.2e} | {c:>6.2f} µs {c / base:>6.3f} "
+              f"{chain_dev[st][0]:>11.2e} {chain_dev[st][1]:>11.2e}")
+    print("sub-steps a / b: the Acrobot's a, ServoPID's and WashoutFilter's b; evals: the Acrobot's derivative "
+          "evaluations a 2 ms tick")
+    print(f"errors: the swing against scipy DOP853 (rtol = atol = 1e-12); the chain against itself with RK4 at "
           f"max_internal_step = {REFERENCE_SUB_STEP * 1e3:g} ms (rad, kg m^2/s)")
 
 

@@ -17,6 +17,7 @@ from .frontend import ModelicaError, Variable
 from .units import per_second
 
 MAX_INTERNAL_STEP = "max_internal_step"
+INTEGRATOR_ORDER = "integrator_order"
 # 0.5 ms: four RK4 sub-steps of the bench's 2 ms loop, where the Acrobot's free swing matches a
 # 1e-12 scipy reference to 8e-9 rad over 10 s (tests/test_fmu_fidelity.py).
 DEFAULT_MAX_INTERNAL_STEP = 0.5e-3
@@ -68,14 +69,21 @@ def layout(model: ExplicitModel) -> list[FmuVariable]:
         der = Variable(name=f"der({x.name})", kind="derivative", symbol=x.symbol, unit=per_second(x.unit) if x.unit else "",
                        description=f"time derivative of {x.name}")
         add(der, "local", "continuous", "calculated", True, derivative_of=x.name)
-    # The integrator's own parameter: not in any equation, so it comes after every slice the
-    # CasADi functions read. Tunable: fmi2DoStep reads it at each step.
-    if any(v.name == MAX_INTERNAL_STEP for v in result):
-        raise ModelicaError(f"{model.flat.name}: the name '{MAX_INTERNAL_STEP}' is reserved for the FMU's "
-                            "integrator parameter; rename the model's variable")
+    # The integrator's own parameters: not in any equation, so they come after every slice the
+    # CasADi functions read. Tunable: fmi2DoStep reads them at each step.
+    for reserved in (MAX_INTERNAL_STEP, INTEGRATOR_ORDER):
+        if any(v.name == reserved for v in result):
+            raise ModelicaError(f"{model.flat.name}: the name '{reserved}' is reserved for the FMU's "
+                                "integrator parameters; rename the model's variable")
     step = Variable(name=MAX_INTERNAL_STEP, kind="parameter", symbol=ca.MX.sym(MAX_INTERNAL_STEP), unit="s",
-                    description="largest RK4 sub-step inside fmi2DoStep (Co-Simulation): a step h runs "
+                    description="largest Runge-Kutta sub-step inside fmi2DoStep (Co-Simulation): a step h runs "
                                 "ceil(h / max_internal_step) equal sub-steps",
                     start=DEFAULT_MAX_INTERNAL_STEP, min=MIN_INTERNAL_STEP)
     add(step, "parameter", "tunable", "exact", True)
+    order = Variable(name=INTEGRATOR_ORDER, kind="parameter", symbol=ca.MX.sym(INTEGRATOR_ORDER), unit="",
+                     description="order of the fixed-step Runge-Kutta method of fmi2DoStep: 4 (classical RK4) or 6 "
+                                 "(Butcher's 7-stage method: as accurate at a 4x larger max_internal_step, in fewer "
+                                 "evaluations)",
+                     start=4.0, min=4.0, max=6.0)
+    add(order, "parameter", "tunable", "exact", True)
     return result

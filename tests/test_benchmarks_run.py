@@ -45,17 +45,23 @@ def test_bench_icpm_blocks_prints_both_sides(fmu_dir):
         assert abs(e_before - e_after) < 1e-3 * e_before, "the rewrite computes the same control"
 
 
-def test_bench_accuracy_prints_the_trade_of_each_sub_step(fmu_dir):
-    """Each max_internal_step reaches the FMUs: the error grows with the sub-step (RK4 is 4th order, so
-    doubling it multiplies the error by ~16) while the cost falls; were the setting lost, the rows would
-    show one error."""
+def test_bench_accuracy_prints_the_trade_of_each_setting(fmu_dir):
+    """Each integrator setting reaches the FMUs: RK4's error grows ~16x per doubling of the sub-step
+    (4th order) and RK6's ~64x on the smooth free swing, while RK6 at 2 ms beats RK4 at 0.5 ms; were a
+    setting lost, its rows would repeat another's error."""
     proc = subprocess.run([sys.executable, "benchmarks/bench_accuracy.py", "--repeat", "1"], capture_output=True,
                           text=True, cwd=ROOT, env=dict(os.environ), timeout=300)
     assert proc.returncode == 0, proc.stderr
-    rows = [line.split() for line in proc.stdout.splitlines() if re.match(r"\s*\d[\d.]* ms", line)]
-    assert [row[0] for row in rows] == ["0.25", "0.5", "1", "2"], proc.stdout
-    numbers = [[float(x) for x in re.findall(r"\d+\.\d+(?:e[-+]\d+)?", " ".join(row[2:]))] for row in rows]
-    swing_q_u = [n[2] for n in numbers]
-    chain_q_u = [n[6] for n in numbers]
-    for errors in (swing_q_u, chain_q_u):
+    rows = {}
+    for line in proc.stdout.splitlines():
+        if m := re.match(r"(RK[46] [\d.]+(?: / [\d.]+)? ms)", line):
+            rows[m.group(1)] = [float(x) for x in re.findall(r"\d+\.\d+(?:e[-+]\d+)?", line[m.end():])]
+    expected = ["RK4 0.25 ms", "RK4 0.5 ms", "RK4 1 ms", "RK4 2 ms", "RK6 1 ms", "RK6 2 ms", "RK6 2 / 1 ms"]
+    assert list(rows) == expected, proc.stdout
+    swing = {k: v[2] for k, v in rows.items()}  # q_u error of the free swing
+    chain = {k: v[6] for k, v in rows.items()}  # the chain's largest |dq_u|
+    rk4 = ["RK4 0.25 ms", "RK4 0.5 ms", "RK4 1 ms", "RK4 2 ms"]
+    for errors in ([swing[k] for k in rk4], [chain[k] for k in rk4]):
         assert all(8 < b / a < 40 for a, b in zip(errors, errors[1:], strict=False)), proc.stdout
+    assert 30 < chain["RK6 2 ms"] / chain["RK6 1 ms"] < 130, proc.stdout
+    assert swing["RK6 2 ms"] < swing["RK4 0.5 ms"] / 3 and chain["RK6 2 / 1 ms"] < chain["RK4 0.5 ms"], proc.stdout

@@ -128,6 +128,57 @@ def test_a_2ms_step_runs_exactly_four_sub_steps(open_slave):
     assert not np.array_equal(one[:, :4], five[:, :4]), "a fifth sub-step is visible in the states"
 
 
+def test_integrator_order_6_is_sixth_order_and_beats_rk4_per_evaluation(open_slave):
+    """integrator_order = 6 runs Butcher's method: halving its sub-step divides the error against
+    scipy by ~2^6 (RK4's would be 2^4), and one 2 ms step of it (7 evaluations) lands closer to the
+    converged solution (itself at 0.25 ms: the scipy reference's own error, ~3e-9 rad here, is too
+    large to rank the two) than RK4's four 0.5 ms sub-steps (16 evaluations)."""
+    seconds, h = 5.0, 0.02
+    every = round(h / H)
+    ref = reference_acrobot(seconds, 0.5)
+    rk6 = {m: run_acrobot(open_slave, seconds, start={"q_u": 0.5}, h=h,
+                          params={"integrator_order": 6, "max_internal_step": m})[:, :4] for m in (h, h / 2)}
+    err = {m: np.max(np.abs(x - ref[::every])) for m, x in rk6.items()}
+    assert 30 < err[h] / err[h / 2] < 130, err
+    rk4 = run_acrobot(open_slave, seconds, start={"q_u": 0.5})[:, :4]
+    rk6_2ms, converged = (run_acrobot(open_slave, seconds, start={"q_u": 0.5},
+                                      params={"integrator_order": 6, "max_internal_step": m})[:, :4] for m in (H, H / 8))
+    err_rk4, err_rk6 = np.max(np.abs(rk4 - converged)), np.max(np.abs(rk6_2ms - converged))
+    print(f"5 s free swing: RK6 at {h} / {h / 2} s: {err[h]:.2e} / {err[h / 2]:.2e}; at 2 ms {err_rk6:.2e}, "
+          f"RK4 at 0.5 ms {err_rk4:.2e} (both against RK6 at 0.25 ms)")
+    assert err_rk6 < err_rk4 / 3
+
+
+def test_integrator_order_is_tunable_between_steps(open_slave):
+    """Set after initialization, the order applies from the next step on, as max_internal_step does."""
+    start = {"q_u": 0.5, "q_a": 0.3, "dq_u": 1.0, "dq_a": -2.0}
+    from_start = run_acrobot(open_slave, 0.1, start=start, params={"integrator_order": 6})
+    s = open_slave("Acrobot")
+    s.fmu.setupExperiment(startTime=0.0)
+    s.set(**start)
+    s.fmu.enterInitializationMode()
+    s.fmu.exitInitializationMode()
+    s.set(integrator_order=6)
+    for k in range(50):
+        s.fmu.doStep(k * H, H)
+    assert s.get("q_u", "q_a", "dq_u", "dq_a") == list(from_start[-1, :4])
+    assert not np.array_equal(from_start, run_acrobot(open_slave, 0.1, start=start)), "the order changes the result"
+
+
+@pytest.mark.parametrize("value, message", [
+    (5.0, "integrator_order = 5; set 4 (RK4) or 6 (Butcher's 6th-order method)"),
+    (8.0, "integrator_order = 8 is outside its range [4, 6]"),
+])
+def test_a_bad_integrator_order_is_refused_by_name(open_slave, value, message):
+    s = open_slave("Acrobot")
+    s.fmu.setupExperiment(startTime=0.0)
+    s.set(integrator_order=value)
+    s.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
+        s.fmu.exitInitializationMode()
+    assert any(message in m for m in s.logs), s.logs
+
+
 @pytest.mark.parametrize("value, message", [
     (0.0, "max_internal_step = 0 is outside its range [1e-09, inf]"),
     (-1e-3, "max_internal_step = -0.001 is outside its range [1e-09, inf]"),
@@ -150,7 +201,7 @@ def test_too_many_sub_steps_are_refused_with_the_fix(open_slave):
     s.fmu.exitInitializationMode()
     with pytest.raises(FMICallException, match="fmi2DoStep"):
         s.fmu.doStep(0.0, 1.0)
-    assert any("needs 1e+09 RK4 sub-steps" in m and "raise max_internal_step" in m for m in s.logs), s.logs
+    assert any("needs 1e+09 sub-steps" in m and "raise max_internal_step" in m for m in s.logs), s.logs
     s.set(max_internal_step=0.5e-3)
     s.fmu.doStep(0.0, 0.002)  # the step was refused, not the instance
 

@@ -1,8 +1,11 @@
-/* The FMI-version-neutral half of every acrobot-cosim FMU (see core.h): one fixed-step RK4
- * integrator (inputs held constant over the step, as in any fixed-step co-simulation master),
- * where every communication step of h splits into n = ceil(h / max_internal_step) equal
+/* The FMI-version-neutral half of every acrobot-cosim FMU (see core.h): one fixed-step
+ * Runge-Kutta integrator (inputs held constant over the step, as in any fixed-step co-simulation
+ * master), where every communication step of h splits into n = ceil(h / max_internal_step) equal
  * sub-steps, so the step size, not the count, bounds the integration error and a master may
- * choose a long communication step without silently losing accuracy.
+ * choose a long communication step without silently losing accuracy.  integrator_order picks
+ * the method: 4, the classical RK4 (the default), or 6, Butcher's 7-stage method, which on the
+ * Acrobot is ten times as accurate at a 2 ms sub-step as RK4 at 0.5 ms, with 7 evaluations of the
+ * derivatives a 2 ms step instead of 16 (benchmarks/bench_accuracy.py).
  *
  * Errors never crash and never let NaN spread: non-finite inputs, parameters outside their
  * Modelica min/max and non-finite results are refused with a log message that names the
@@ -24,6 +27,21 @@
  * 0.0020000000000000018 when a master computes it as t_next - t); a relative excess below
  * this does not add a sub-step, so h = 2 ms with 0.5 ms gives exactly 4. */
 #define SUBSTEP_ROUNDING 1e-9
+
+/* Butcher's 7-stage, 6th-order explicit method (J. C. Butcher, "On Runge-Kutta processes of high
+ * order", J. Austral. Math. Soc. 4, 1964; Numerical Methods for ODEs, 2016, Sec. 32). Rational
+ * coefficients; tests/test_integrator_order.py checks its order on the Acrobot. */
+static const double RK6_A[RK_MAX_STAGES][RK_MAX_STAGES] = {
+    {0},
+    {1.0 / 3.0},
+    {0.0, 2.0 / 3.0},
+    {1.0 / 12.0, 1.0 / 3.0, -1.0 / 12.0},
+    {-1.0 / 16.0, 9.0 / 8.0, -3.0 / 16.0, -3.0 / 8.0},
+    {0.0, 9.0 / 8.0, -3.0 / 8.0, -3.0 / 4.0, 1.0 / 2.0},
+    {9.0 / 44.0, -9.0 / 11.0, 63.0 / 44.0, 18.0 / 11.0, 0.0, -16.0 / 11.0},
+};
+static const double RK6_B[RK_MAX_STAGES] = {11.0 / 120.0, 0.0, 27.0 / 40.0, 27.0 / 40.0, -4.0 / 15.0, -4.0 / 15.0,
+                                            11.0 / 120.0};
 
 typedef struct {
     double time;
@@ -81,7 +99,7 @@ int core_open(Core *c, const char *instance_name, const char *api, core_emit_fn 
         if (w > sz_w) sz_w = w;
     }
     c->v = (double *)calloc((size_t)N_REAL + 1, sizeof(double));
-    c->x0 = (double *)calloc((size_t)nx * 6, sizeof(double));
+    c->x0 = (double *)calloc((size_t)nx * (RK_MAX_STAGES + 2), sizeof(double));
     c->pp = (double *)calloc((size_t)M.n_pp + 1, sizeof(double));
     c->w = (double *)calloc((size_t)sz_w + 1, sizeof(double));
     c->iw = (casadi_int_t *)calloc((size_t)sz_iw + 1, sizeof(casadi_int_t));
@@ -91,7 +109,8 @@ int core_open(Core *c, const char *instance_name, const char *api, core_emit_fn 
         core_close(c);
         return 1;
     }
-    c->k1 = c->x0 + nx; c->k2 = c->k1 + nx; c->k3 = c->k2 + nx; c->k4 = c->k3 + nx; c->xt = c->k4 + nx;
+    for (i = 0; i < RK_MAX_STAGES; i++) c->k[i] = c->x0 + nx * (i + 1);
+    c->xt = c->x0 + nx * (RK_MAX_STAGES + 1);
     core_reset(c);
     return 0;
 }
@@ -113,14 +132,16 @@ void core_reset(Core *c) {
 /* Calculated parameters follow the free ones; recompute them whenever a free one changed. */
 static int update_parameters(Core *c, const char *when) {
     int i;
-    for (i = 0; i <= M.n_free; i++) {
-        int vr = i < M.n_free ? i : VR_MAX_STEP;
+    for (i = 0; i <= M.n_free + 1; i++) {
+        int vr = i < M.n_free ? i : i == M.n_free ? VR_MAX_STEP : VR_ORDER;
         double p = c->v[vr];
         if (!isfinite(p)) return core_fail(c, "%s: parameter %s = %g is not finite", when, var_name(vr), p);
         if (p < M.variables[vr].min || p > M.variables[vr].max)
             return core_fail(c, "%s: parameter %s = %g is outside its range [%g, %g] (Modelica min/max); "
                              "set a physical value", when, var_name(vr), p, M.variables[vr].min, M.variables[vr].max);
     }
+    if (c->v[VR_ORDER] != 4.0 && c->v[VR_ORDER] != 6.0)
+        return core_fail(c, "%s: integrator_order = %g; set 4 (RK4) or 6 (Butcher's 6th-order method)", when, c->v[VR_ORDER]);
     if (M.n_calc && call(c, M.calc_params, c->v, NULL, NULL, c->v + OFF_CALC))
         return core_fail(c, "%s: evaluating calculated parameters failed", when);
     for (i = OFF_CALC; i < OFF_X; i++) {
@@ -241,7 +262,7 @@ int core_set(Core *c, const unsigned int vr[], size_t nvr, const double value[],
         if (!isfinite(value[i]))
             return core_fail(c, "%s at t = %.9g: %s = %g is not finite; the value was rejected", fn, c->time,
                              var_name(r), value[i]);
-        if ((int)r < OFF_CALC || (int)r == VR_MAX_STEP) {
+        if ((int)r < OFF_CALC || (int)r >= VR_MAX_STEP) {
             c->params_dirty = 1;
         } else if ((int)r < OFF_X) {
             return core_fail(c, "%s: %s is a calculated parameter; set the parameters it is bound to", fn, var_name(r));
@@ -262,10 +283,46 @@ int core_set(Core *c, const unsigned int vr[], size_t nvr, const double value[],
     return 0;
 }
 
+/* One classical RK4 sub-step of dt with the inputs held. */
+static int rk4(Core *c, double *x, double dt) {
+    double **k = c->k;
+    int i, n = M.n_x;
+    if (ode(c, x, k[0])) return 1;
+    for (i = 0; i < n; i++) c->xt[i] = x[i] + 0.5 * dt * k[0][i];
+    if (ode(c, c->xt, k[1])) return 1;
+    for (i = 0; i < n; i++) c->xt[i] = x[i] + 0.5 * dt * k[1][i];
+    if (ode(c, c->xt, k[2])) return 1;
+    for (i = 0; i < n; i++) c->xt[i] = x[i] + dt * k[2][i];
+    if (ode(c, c->xt, k[3])) return 1;
+    for (i = 0; i < n; i++) x[i] += dt / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+    return 0;
+}
+
+/* One sub-step of dt of Butcher's 6th-order method (RK6_A, RK6_B) with the inputs held. */
+static int rk6(Core *c, double *x, double dt) {
+    double **k = c->k;
+    int i, j, l, n = M.n_x;
+    if (ode(c, x, k[0])) return 1;
+    for (j = 1; j < RK_MAX_STAGES; j++) {
+        for (i = 0; i < n; i++) {
+            double sum = 0.0;
+            for (l = 0; l < j; l++) sum += RK6_A[j][l] * k[l][i];
+            c->xt[i] = x[i] + dt * sum;
+        }
+        if (ode(c, c->xt, k[j])) return 1;
+    }
+    for (i = 0; i < n; i++) {
+        double sum = 0.0;
+        for (j = 0; j < RK_MAX_STAGES; j++) sum += RK6_B[j] * k[j][i];
+        x[i] += dt * sum;
+    }
+    return 0;
+}
+
 int core_do_step(Core *c, double t, double h, const char *fn) {
     double dt, ratio;
     double *x;
-    int s, i, substeps, n = M.n_x;
+    int s, substeps, n = M.n_x;
     if (c->state != S_STEP)
         return core_fail(c, c->state == S_ERROR ? "%s: the instance failed earlier and cannot step"
                                                 : "%s: call %sExitInitializationMode first", fn, c->api);
@@ -275,22 +332,14 @@ int core_do_step(Core *c, double t, double h, const char *fn) {
     if (c->params_dirty && update_parameters(c, fn)) { c->state = S_ERROR; return 1; }
     ratio = h / c->v[VR_MAX_STEP];
     if (ratio > MAX_SUBSTEPS)
-        return core_fail(c, "%s: a communication step of %g s with max_internal_step = %g s needs %.3g RK4 "
+        return core_fail(c, "%s: a communication step of %g s with max_internal_step = %g s needs %.3g "
                          "sub-steps, more than %.0f; raise max_internal_step", fn, h, c->v[VR_MAX_STEP], ceil(ratio), MAX_SUBSTEPS);
     substeps = (int)ceil(ratio * (1.0 - SUBSTEP_ROUNDING));
     if (substeps < 1) substeps = 1;
     x = c->v + OFF_X;
     dt = h / substeps;
     for (s = 0; s < substeps && n; s++) {
-        /* classical RK4 with the inputs held */
-        if (ode(c, x, c->k1)) goto error;
-        for (i = 0; i < n; i++) c->xt[i] = x[i] + 0.5 * dt * c->k1[i];
-        if (ode(c, c->xt, c->k2)) goto error;
-        for (i = 0; i < n; i++) c->xt[i] = x[i] + 0.5 * dt * c->k2[i];
-        if (ode(c, c->xt, c->k3)) goto error;
-        for (i = 0; i < n; i++) c->xt[i] = x[i] + dt * c->k3[i];
-        if (ode(c, c->xt, c->k4)) goto error;
-        for (i = 0; i < n; i++) x[i] += dt / 6.0 * (c->k1[i] + 2.0 * c->k2[i] + 2.0 * c->k3[i] + c->k4[i]);
+        if (c->v[VR_ORDER] == 6.0 ? rk6(c, x, dt) : rk4(c, x, dt)) goto error;
     }
     c->time = t + h;
     if (update_algebraics(c, fn, 0)) goto error;

@@ -19,6 +19,8 @@
 
 typedef enum { S_INSTANTIATED, S_INIT, S_STEP, S_TERMINATED, S_ERROR } CoreState;
 
+#define RK_MAX_STAGES 7 /* Butcher's 6th-order method; RK4 uses the first 4 */
+
 typedef struct Core Core;
 
 /* The layer's logger: formats nothing, only hands the finished message to the importer. */
@@ -36,7 +38,7 @@ struct Core {
     int values_dirty;             /* inputs or states changed since the algebraics were computed */
     int derivs_dirty;             /* the derivatives (der(x) variables) are not yet computed for them */
     double *v;                    /* all Real variables, indexed by value reference */
-    double *x0, *k1, *k2, *k3, *k4, *xt;
+    double *x0, *k[RK_MAX_STAGES], *xt; /* the Runge-Kutta stages and the stage state */
     double *pp;                   /* the derivatives' parameter-only subexpressions, kept with the parameters */
     const double **arg;           /* CasADi uses arg/res beyond its inputs as scratch space */
     double **res;
@@ -45,13 +47,14 @@ struct Core {
 };
 
 #define M MODEL_INFO
-#define N_REAL (M.n_free + M.n_calc + M.n_x + M.n_u + M.n_z + M.n_x + 1)
+#define N_REAL (M.n_free + M.n_calc + M.n_x + M.n_u + M.n_z + M.n_x + 2)
 #define OFF_CALC (M.n_free)
 #define OFF_X (M.n_free + M.n_calc)
 #define OFF_U (OFF_X + M.n_x)
 #define OFF_Z (OFF_U + M.n_u)
 #define OFF_DX (OFF_Z + M.n_z)
-#define VR_MAX_STEP (OFF_DX + M.n_x) /* the integrator's parameter, last: see model.h */
+#define VR_MAX_STEP (OFF_DX + M.n_x) /* the integrator's parameters, last: see model.h */
+#define VR_ORDER (VR_MAX_STEP + 1)
 
 /* Allocation and life cycle; core_open returns 0 or nonzero when out of memory. */
 int core_open(Core *c, const char *instance_name, const char *api, core_emit_fn emit, int logging_on, int model_exchange);
@@ -73,7 +76,8 @@ int core_refresh(Core *c, const char *fn);
 int core_derivatives(Core *c, const char *fn);
 #define CORE_IS_DERIVATIVE(vr) ((int)(vr) >= OFF_DX && (int)(vr) < OFF_DX + M.n_x)
 
-/* Co-Simulation: one communication step of h from t, ceil(h / max_internal_step) RK4 sub-steps. */
+/* Co-Simulation: one communication step of h from t, ceil(h / max_internal_step) Runge-Kutta sub-steps
+ * of order integrator_order (4 or 6). */
 int core_do_step(Core *c, double t, double h, const char *fn);
 
 /* Model Exchange. */

@@ -6,11 +6,12 @@
  * reference, laid out by kind:
  *
  *   [ free parameters | calculated parameters | states | inputs | algebraic variables | der(states)
- *     | max_internal_step ]
+ *     | max_internal_step | integrator_order ]
  *
  * so that the CasADi-generated functions read and write contiguous slices of it directly. The
- * last entry is the integrator's own parameter (the bound on the RK4 sub-step, read only by
- * fmi2DoStep and fmi3DoStep), placed after everything the equations read so that it never shifts a slice.
+ * last two entries are the integrator's own parameters (the bound on the Runge-Kutta sub-step and
+ * the method's order, read only by fmi2DoStep and fmi3DoStep), placed after everything the
+ * equations read so that they never shift a slice.
  */
 #ifndef ACROBOT_COSIM_MODEL_H
 #define ACROBOT_COSIM_MODEL_H
@@ -35,7 +36,7 @@ typedef struct {
     int n_x;     /* continuous states */
     int n_u;     /* inputs */
     int n_z;     /* algebraic variables */
-    const VariableInfo *variables; /* n_free + n_calc + n_x + n_u + n_z + n_x + 1 entries, by value reference */
+    const VariableInfo *variables; /* n_free + n_calc + n_x + n_u + n_z + n_x + 2 entries, by value reference */
     const double *start;           /* start values, same indexing */
     const char *calculated_states; /* one char per state: 1 if set by initial equations */
 
