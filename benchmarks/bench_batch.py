@@ -23,7 +23,8 @@ no traces), the initial states drawn as in the Fig. 6 study:
       the [analysis] processor; other = the row and the result), and the parent's share (journal,
       result transfer: the batch's wall beyond its workers' run time).
 
-The Fig. 5 study (a)-(e) is derived from studies/fig6_monte_carlo.toml, so it uses native blocks too.
+The Fig. 5 study (a)-(e) is derived from studies/fig6_monte_carlo.toml, so it uses native blocks too,
+but with Fig. 5's own integrator (RK4 at 0.5 ms), so that its onsets can be compared with the CLI's.
 
 Run: ``python benchmarks/bench_batch.py [--runs 200] [--full] [--cli-runs 50] [--fmpy-runs 50]``.
 Timings on a shared 2-core machine are noisy; the numbers of one run are printed as measured.
@@ -60,6 +61,9 @@ def fig5_study(folder: Path) -> Path:
     text = STUDY.read_text().replace('system = "../scenarios/fig5_injection.toml"', f'system = "{FIG5}"')
     assert "stop_time = 50.0" in text, "the Fig. 6 study's stop_time moved; update the benchmark"
     text = text.replace("stop_time = 50.0", f"stop_time = {STOP}", 1)
+    for line in ('"plant.integrator_order" = 6.0\n', '"plant.max_internal_step" = 0.002\n'):  # Fig. 5's RK4, as the CLI runs
+        assert line in text, "the Fig. 6 study's integrator moved; update the benchmark"
+        text = text.replace(line, "")
     path = folder / "bench_study.toml"
     path.write_text(text)
     return path

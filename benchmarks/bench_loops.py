@@ -22,6 +22,9 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (a-nb)  (a) with native blocks: the controller as generated C called by the native core, no
           Python per tick (controller.generated = true; pysim.cosim.native_block)
   (c-nb)  (c) with native blocks (the controller in setpoint mode)
+  (a-nb6), (c-nb6): (a-nb) and (c-nb) with the FMUs' opt-in 6th-order integrator (integrator_order = 6):
+          the Acrobot at a 2 ms sub-step, ServoPID and WashoutFilter at 1 ms (more accurate than the
+          default RK4 at 0.5 ms: benchmarks/bench_accuracy.py)
   (a0-3), (b-3): (a0) and (b) with an FMI 3.0 Co-Simulation Acrobot (``--fmi3 PATH``), beside
          the FMI 2.0 rows
   (me-b)  fmpy.simulate_fmu(Acrobot.fmu, fmi_type="ModelExchange", solver="CVode", rtol 1e-8)
@@ -64,6 +67,10 @@ from pysim.cosim.trace import ParquetTraceWriter, TraceWriter
 REPO = Path(__file__).resolve().parent.parent
 
 STEP, STOP = 0.002, 30.0
+# The opt-in 6th-order integrator at the sub-steps each FMU's dynamics need (benchmarks/bench_accuracy.py:
+# the bench chain then deviates less from its converged solution than with the default RK4 at 0.5 ms).
+RK6 = {c: {f"{c}.integrator_order": 6.0, f"{c}.max_internal_step": h}
+       for c, h in (("plant", 2e-3), ("servo", 1e-3), ("washout", 1e-3))}
 
 
 def alone(fmu: str = "${FMU_DIR}/Acrobot.fmu") -> dict:
@@ -225,8 +232,14 @@ def main(
     if "controller" in sys_a.blocks and "controller" in sys_c.blocks:
         sys_a_nb = load_system(fig5, {"controller.generated": True}, STEP, STOP)
         sys_c_nb = load_system(bench, {"controller.generated": True}, STEP, STOP)
+        sys_a_nb6 = load_system(fig5, {"controller.generated": True, **RK6["plant"]}, STEP, STOP)
+        sys_c_nb6 = load_system(bench, {"controller.generated": True, **RK6["plant"], **RK6["servo"], **RK6["washout"]},
+                                STEP, STOP)
         cases[4:4] = [(f"(a-nb) {loop}, injection, native blocks", label_a, master_run(sys_a_nb, native)),
-                      (f"(c-nb) {loop}, 3-FMU chain, native blocks", label_c, master_run(sys_c_nb, native))]
+                      (f"(c-nb) {loop}, 3-FMU chain, native blocks", label_c, master_run(sys_c_nb, native)),
+                      (f"(a-nb6) {loop}, injection, nb, RK6", f"{label_a}, RK6 2 ms", master_run(sys_a_nb6, native)),
+                      (f"(c-nb6) {loop}, 3-FMU chain, nb, RK6", f"{label_c}, RK6 2 / 1 / 1 ms",
+                       master_run(sys_c_nb6, native))]
     tmp_floor = tempfile.TemporaryDirectory()
     floor_fn, floor_walls = floor_loop(fmu, Path(tmp_floor.name), n, {"q_u": 0.3}), []  # as (a0) and (b)
     floor_name = "(f)  the floor: plain C set/doStep/get"

@@ -24,7 +24,8 @@ def test_bench_loops_prints_every_case(fmu_dir):
         us_per_step, rtf = map(float, re.findall(r"\s(\d+\.\d+)", row)[:2])
         assert us_per_step > 0 and rtf > 0
     assert re.search(r"the floor: .* (\d+\.\d+)x that", proc.stdout), proc.stdout  # the CLI run beside its floor
-    for case in ("(a-nb)", "(c-nb)", "(f)", "(f-c)"):  # native blocks beside the Python blocks, and the C floors
+    # native blocks beside the Python blocks, with the opt-in RK6 too, and the C floors
+    for case in ("(a-nb)", "(c-nb)", "(a-nb6)", "(c-nb6)", "(f)", "(f-c)"):
         assert re.search(re.escape(case) + r" .*\s\d+\.\d+\s+\d+\.\d+\s+\d+\.\d+", proc.stdout), proc.stdout
 
 

@@ -266,7 +266,7 @@ def test_bad_references_name_the_problem_the_line_and_what_exists(tmp_path: Path
     make_rig(folder, fmu_dir)
     (folder / "resources" / "washout.ssv").write_text(ssv({"T": 0.02, "tau_x": 1.0}))
     with pytest.raises(SystemFileError, match=r"washout.ssv line 5: component 'bench.io.washout' \(WashoutFilter.fmu\) "
-                                              r"has no variable 'tau_x'; its parameters: T, max_internal_step"):
+                                              r"has no variable 'tau_x'; its parameters: T, integrator_order, max_internal_step"):
         pysim.load(folder)
 
 
