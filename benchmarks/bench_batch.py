@@ -47,6 +47,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import typer
 
+from benchmarks.call_timer import timed_calls
 from pysim.batch.command import run_batch
 
 REPO = Path(__file__).resolve().parent.parent
@@ -173,28 +174,12 @@ def outside_the_loop(study: Path, n: int) -> dict[str, float]:
     prep = prepare(study, runs=n + 3)
     runner = CaseRunner(prep.study)
     runner.probe()
-    spent: dict[str, float] = {}
-    saved: list[tuple[object, str, object]] = []
-
-    def timing(key: str, owner: object, attr: str) -> None:
-        fn = getattr(owner, attr)
-        saved.append((owner, attr, fn))
-
-        def timed(*args: object, **kwargs: object) -> object:
-            t0 = time.perf_counter()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                spent[key] = spent.get(key, 0.0) + time.perf_counter() - t0
-
-        setattr(owner, attr, timed)
-
-    timing("loop", native.NativeSchedule, "advance")
+    targets = [("loop", native.NativeSchedule, "advance")]
     for key, (module, cls, attr) in PARTS.items():
         mod = importlib.import_module(module)
-        timing(key, getattr(mod, cls) if cls else mod, attr)
+        targets.append((key, getattr(mod, cls) if cls else mod, attr))
     parts: dict[str, list[float]] = {k: [] for k in ("run", "loop", *PARTS, "other")}
-    try:
+    with timed_calls(targets) as spent:
         for case in prep.cases:
             spent.clear()
             parts["run"].append(runner.run(case)[0]["wall_s"])
@@ -202,9 +187,6 @@ def outside_the_loop(study: Path, n: int) -> dict[str, float]:
             for key in ("loop", *PARTS):
                 parts[key].append(spent.get(key, 0.0))
             parts["other"].append(parts["run"][-1] - sum(spent.values()))
-    finally:
-        for owner, attr, fn in reversed(saved):
-            setattr(owner, attr, fn)
     skip = 3  # the first runs warm the caches
     return {k: 1e3 * float(np.median(v[skip:])) for k, v in parts.items()}
 

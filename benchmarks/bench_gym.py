@@ -37,6 +37,7 @@ import typer
 
 import pysim
 import pysim.gym  # registers pysim/Acrobot-v0
+from benchmarks.call_timer import timed_calls
 from pysim.cosim.system import default_fmu_dir
 from pysim.gym.acrobot import SCENARIO, STATES
 
@@ -90,30 +91,13 @@ def instance_share(make: Callable[[], gymnasium.Env], n: int) -> float:
     library it keeps loaded, fmi2Terminate and fmi2FreeInstance): what fmi2Reset could save at most."""
     from pysim.cosim.fmu_component import FMUComponent
 
-    spent = [0.0]
-    originals = {attr: getattr(FMUComponent, attr) for attr in ("instantiate", "close")}
-
-    def timed(fn: Callable[..., None]) -> Callable[..., None]:
-        def wrapper(*args: object) -> None:
-            t0 = time.perf_counter()
-            try:
-                fn(*args)
-            finally:
-                spent[0] += time.perf_counter() - t0
-        return wrapper
-
     env = make()
     env.reset(seed=0)
-    for attr, fn in originals.items():
-        setattr(FMUComponent, attr, timed(fn))
-    try:
+    with timed_calls([("instance", FMUComponent, "instantiate"), ("instance", FMUComponent, "close")]) as spent:
         for _ in range(n):
             env.reset()
-    finally:
-        for attr, fn in originals.items():
-            setattr(FMUComponent, attr, fn)
     env.close()
-    return spent[0] / n
+    return spent.get("instance", 0.0) / n
 
 
 def fmpy_instance_costs(n: int) -> tuple[float, float]:
