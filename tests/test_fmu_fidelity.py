@@ -165,28 +165,16 @@ def test_integrator_order_is_tunable_between_steps(open_slave):
     assert not np.array_equal(from_start, run_acrobot(open_slave, 0.1, start=start)), "the order changes the result"
 
 
-@pytest.mark.parametrize("value, message", [
-    (5.0, "integrator_order = 5; set 4 (RK4) or 6 (Butcher's 6th-order method)"),
-    (8.0, "integrator_order = 8 is outside its range [4, 6]"),
+@pytest.mark.parametrize("name, value, message", [
+    ("max_internal_step", 0.0, "max_internal_step = 0 is outside its range [1e-09, inf]"),
+    ("max_internal_step", -1e-3, "max_internal_step = -0.001 is outside its range [1e-09, inf]"),
+    ("integrator_order", 5.0, "integrator_order = 5; set 4 (RK4) or 6 (Butcher's 6th-order method)"),
+    ("integrator_order", 8.0, "integrator_order = 8 is outside its range [4, 6]"),
 ])
-def test_a_bad_integrator_order_is_refused_by_name(open_slave, value, message):
+def test_a_bad_integrator_parameter_is_refused_by_name(open_slave, name, value, message):
     s = open_slave("Acrobot")
     s.fmu.setupExperiment(startTime=0.0)
-    s.set(integrator_order=value)
-    s.fmu.enterInitializationMode()
-    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
-        s.fmu.exitInitializationMode()
-    assert any(message in m for m in s.logs), s.logs
-
-
-@pytest.mark.parametrize("value, message", [
-    (0.0, "max_internal_step = 0 is outside its range [1e-09, inf]"),
-    (-1e-3, "max_internal_step = -0.001 is outside its range [1e-09, inf]"),
-])
-def test_a_bad_max_internal_step_is_refused_by_name(open_slave, value, message):
-    s = open_slave("Acrobot")
-    s.fmu.setupExperiment(startTime=0.0)
-    s.set(max_internal_step=value)
+    s.set(**{name: value})
     s.fmu.enterInitializationMode()
     with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
         s.fmu.exitInitializationMode()
