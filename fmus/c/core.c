@@ -287,24 +287,27 @@ static int rk4(Core *c, double *x, double dt) {
  * "On Runge-Kutta processes of high order", J. Austral. Math. Soc. 4, 1964: the rational
  * coefficients below, zeros left out), written out stage by stage so that each line can be read
  * against the printed tableau (a loop over the tableau cost the same: 0.81 against 0.80 us a Fig. 5
- * step, measured). The order is checked in tests/test_fmu_fidelity.py. */
+ * step, measured). Each weight is a quotient of constants the compiler folds, so a stage costs
+ * products, not divisions (the bench chain at RK6 1.536 against 1.592 us a tick, measured). The
+ * order is checked in tests/test_fmu_fidelity.py. */
 static int rk6(Core *c, double *x, double dt) {
     double *k0 = c->k[0], *k1 = c->k[1], *k2 = c->k[2], *k3 = c->k[3], *k4 = c->k[4], *k5 = c->k[5], *k6 = c->k[6];
     double *xt = c->xt;
     int i, n = M.n_x;
     if (ode(c, x, k0)) return 1;
-    for (i = 0; i < n; i++) xt[i] = x[i] + dt * (k0[i] / 3.0);
+    for (i = 0; i < n; i++) xt[i] = x[i] + dt * (1.0 / 3.0 * k0[i]);
     if (ode(c, xt, k1)) return 1;
     for (i = 0; i < n; i++) xt[i] = x[i] + dt * (2.0 / 3.0 * k1[i]);
     if (ode(c, xt, k2)) return 1;
-    for (i = 0; i < n; i++) xt[i] = x[i] + dt * ((k0[i] - k2[i]) / 12.0 + k1[i] / 3.0);
+    for (i = 0; i < n; i++) xt[i] = x[i] + dt * (1.0 / 12.0 * k0[i] + 1.0 / 3.0 * k1[i] - 1.0 / 12.0 * k2[i]);
     if (ode(c, xt, k3)) return 1;
-    for (i = 0; i < n; i++) xt[i] = x[i] + dt * (-k0[i] / 16.0 + 9.0 / 8.0 * k1[i] - 3.0 / 16.0 * k2[i] - 3.0 / 8.0 * k3[i]);
+    for (i = 0; i < n; i++) xt[i] = x[i] + dt * (-1.0 / 16.0 * k0[i] + 9.0 / 8.0 * k1[i] - 3.0 / 16.0 * k2[i] - 3.0 / 8.0 * k3[i]);
     if (ode(c, xt, k4)) return 1;
     for (i = 0; i < n; i++) xt[i] = x[i] + dt * (9.0 / 8.0 * k1[i] - 3.0 / 8.0 * k2[i] - 3.0 / 4.0 * k3[i] + 0.5 * k4[i]);
     if (ode(c, xt, k5)) return 1;
     for (i = 0; i < n; i++)
-        xt[i] = x[i] + dt * ((9.0 * k0[i] + 63.0 * k2[i]) / 44.0 + (18.0 * k3[i] - 9.0 * k1[i] - 16.0 * k5[i]) / 11.0);
+        xt[i] = x[i] + dt * (9.0 / 44.0 * k0[i] - 9.0 / 11.0 * k1[i] + 63.0 / 44.0 * k2[i] + 18.0 / 11.0 * k3[i]
+                             - 16.0 / 11.0 * k5[i]);
     if (ode(c, xt, k6)) return 1;
     for (i = 0; i < n; i++)
         x[i] += dt * (11.0 / 120.0 * (k0[i] + k6[i]) + 27.0 / 40.0 * (k2[i] + k3[i]) - 4.0 / 15.0 * (k4[i] + k5[i]));
