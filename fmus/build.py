@@ -25,6 +25,7 @@ from .c_sources import guid_for, write_casadi_code, write_model_c
 from .explicit_ode import ExplicitModel, make_explicit
 from .frontend import ModelicaError, flatten, model_classes, parse_package
 from .layout import FmuVariable, layout
+from .linear_ode import exact_step
 from .model_description import model_description
 from .model_description_fmi3 import build_description, model_description_fmi3
 
@@ -179,14 +180,15 @@ def build_model(tree, package_dir: Path, name: str, out_dir: Path,
     t0 = time.perf_counter()
     flat = flatten(tree, f"{package_dir.name}.{name}", package_dir / f"{name}.mo")
     model = make_explicit(flat)
-    variables = layout(model)
+    exact = exact_step(model)
+    variables = layout(model, linear=exact is not None)
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         generated = Path(tmp)
-        code, n_pp = write_casadi_code(model, generated)
+        code, n_pp = write_casadi_code(model, generated, exact)
         equations = code.read_text()
         guid = guid_for(name, equations, repr([(v.name, v.causality, v.start) for v in variables]))
-        write_model_c(model, variables, guid, generated, n_pp)
+        write_model_c(model, variables, guid, generated, n_pp, exact)
         front_end = time.perf_counter() - t0
         for number in versions:
             t1 = time.perf_counter()

@@ -2,7 +2,7 @@
 
 The C layer (fmus/c/model.h) indexes one Real array by value reference in the order
 free parameters | calculated parameters | states | inputs | algebraics | state derivatives |
-max_internal_step; the modelDescription and the generated model.c both read this layout so
+max_internal_step | integrator_order; the modelDescription and the generated model.c both read this layout so
 they cannot disagree.
 """
 
@@ -44,8 +44,10 @@ class FmuVariable:
         return self.source.name
 
 
-def layout(model: ExplicitModel) -> list[FmuVariable]:
-    """Every Real variable of the model in value-reference order."""
+def layout(model: ExplicitModel, linear: bool = False) -> list[FmuVariable]:
+    """Every Real variable of the model in value-reference order; ``linear``: its derivatives are affine
+    in its states and inputs, everywhere or between switches (fmus/linear_ode.py), so its integrator
+    may, and by default does, take the exact step."""
     result: list[FmuVariable] = []
 
     def add(var: Variable, causality: str, variability: str, initial: str | None, exposed: bool,
@@ -77,13 +79,18 @@ def layout(model: ExplicitModel) -> list[FmuVariable]:
                                 "integrator parameters; rename the model's variable")
     step = Variable(name=MAX_INTERNAL_STEP, kind="parameter", symbol=ca.MX.sym(MAX_INTERNAL_STEP), unit="s",
                     description="largest Runge-Kutta sub-step inside fmi2DoStep (Co-Simulation): a step h runs "
-                                "ceil(h / max_internal_step) equal sub-steps",
+                                "ceil(h / max_internal_step) equal sub-steps" +
+                                ("; not used by the exact step (integrator_order = 0)" if linear else ""),
                     start=DEFAULT_MAX_INTERNAL_STEP, min=MIN_INTERNAL_STEP)
     add(step, "parameter", "tunable", "exact", True)
+    methods = ("4 (classical RK4) or 6 (Butcher's 7-stage method: as accurate at a 4x larger max_internal_step, "
+               "in fewer evaluations)")
+    if linear:
+        methods = ("0 (the default for this model, affine in its states and inputs: the exact solution of its ODE "
+                   "over the step with the inputs held, by the matrix exponential, no sub-steps; a step across a "
+                   "switch of min, max or abs takes RK4 sub-steps), " + methods)
     order = Variable(name=INTEGRATOR_ORDER, kind="parameter", symbol=ca.MX.sym(INTEGRATOR_ORDER), unit="",
-                     description="order of the fixed-step Runge-Kutta method of fmi2DoStep: 4 (classical RK4) or 6 "
-                                 "(Butcher's 7-stage method: as accurate at a 4x larger max_internal_step, in fewer "
-                                 "evaluations)",
-                     start=4.0, min=4.0, max=6.0)
+                     description=f"method of fmi2DoStep: {methods}",
+                     start=0.0 if linear else 4.0, min=0.0 if linear else 4.0, max=6.0)
     add(order, "parameter", "tunable", "exact", True)
     return result

@@ -1,11 +1,15 @@
 /* The FMI-version-neutral half of every acrobot-cosim FMU (see core.h): one fixed-step
- * Runge-Kutta integrator (inputs held constant over the step, as in any fixed-step co-simulation
- * master), where every communication step of h splits into n = ceil(h / max_internal_step) equal
- * sub-steps, so the step size, not the count, bounds the integration error and a master may
- * choose a long communication step without silently losing accuracy.  integrator_order picks
- * the method: 4, the classical RK4 (the default), or 6, Butcher's 7-stage method, which on the
- * Acrobot is ten times as accurate at a 2 ms sub-step as RK4 at 0.5 ms, with 7 evaluations of the
- * derivatives a 2 ms step instead of 16 (benchmarks/bench_accuracy.py).
+ * integrator (inputs held constant over the step, as in any fixed-step co-simulation master).
+ * For a Runge-Kutta method every communication step of h splits into n = ceil(h /
+ * max_internal_step) equal sub-steps, so the step size, not the count, bounds the integration
+ * error and a master may choose a long communication step without silently losing accuracy.
+ * integrator_order picks the method: 4, the classical RK4 (the default), or 6, Butcher's 7-stage
+ * method, which on the Acrobot is ten times as accurate at a 2 ms sub-step as RK4 at 0.5 ms, with
+ * 7 evaluations of the derivatives a 2 ms step instead of 16 (benchmarks/bench_accuracy.py); or 0,
+ * the default of a model whose derivatives are affine in its states and inputs (everywhere, or
+ * between the switches of min, max and abs: fmus/linear_ode.py), the exact step: the solution of
+ * its ODE over the step by the matrix exponential, one evaluation of the derivatives and no
+ * truncation error, with RK4 sub-steps for a step across a switch.
  *
  * Errors never crash and never let NaN spread: non-finite inputs, parameters outside their
  * Modelica min/max and non-finite results are refused with a log message that names the
@@ -13,6 +17,7 @@
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -61,7 +66,23 @@ static int call_ode(Core *c, const double *x, double *dx) {
     return M.ode(c->arg, c->res, c->iw, c->w, 0);
 }
 
-static int update_hoisted(Core *c) {
+/* The 1-norm (largest column sum) of the n x m column-major matrix a. */
+static double norm1(int n, int m, const double *a) {
+    double best = 0;
+    int i, j;
+    for (j = 0; j < m; j++) {
+        double sum = 0;
+        for (i = 0; i < n; i++) sum += fabs(a[i + n * j]);
+        if (sum > best) best = sum;
+    }
+    return best;
+}
+
+/* What follows from the parameters alone: the derivatives' hoisted terms; and the exact step's
+ * matrices, computed from them on demand, are dropped. */
+static int update_parameter_terms(Core *c) {
+    int i;
+    for (i = 0; i < EXACT_CACHE; i++) c->exact[i].used = 0;
     return M.n_pp ? call(c, M.ode_params, c->v, NULL, NULL, c->pp) : 0;
 }
 
@@ -76,7 +97,8 @@ int core_open(Core *c, const char *instance_name, const char *api, core_emit_fn 
     c->model_exchange = model_exchange;
     c->name = (char *)malloc(strlen(n) + 1);
     if (c->name) memcpy(c->name, n, strlen(n) + 1);
-    for (i = 0; i < 5; i++) {
+    for (i = 0; i < 7; i++) {
+        if (!M.work[i]) continue;
         M.work[i](&a, &r, &iw, &w);
         if (a > n_arg) n_arg = a;
         if (r > n_res) n_res = r;
@@ -90,6 +112,17 @@ int core_open(Core *c, const char *instance_name, const char *api, core_emit_fn 
     c->iw = (casadi_int_t *)calloc((size_t)sz_iw + 1, sizeof(casadi_int_t));
     c->arg = (const double **)calloc((size_t)n_arg, sizeof(double *));
     c->res = (double **)calloc((size_t)n_res, sizeof(double *));
+    if (M.lin) {
+        const size_t n = (size_t)M.n_x, N = 2 * n;
+        c->exact_memory = (double *)calloc(3 * n * n * EXACT_CACHE, sizeof(double));
+        c->scratch = (double *)calloc(4 * N * N + n + (size_t)M.n_switch, sizeof(double));
+        if (!c->exact_memory || !c->scratch) { core_close(c); return 1; }
+        for (i = 0; i < EXACT_CACHE; i++) {
+            c->exact[i].a = c->exact_memory + 3 * n * n * (size_t)i;
+            c->exact[i].e = c->exact[i].a + n * n;
+            c->exact[i].psi = c->exact[i].e + n * n;
+        }
+    }
     if (!c->name || !c->v || !c->x0 || !c->pp || !c->w || !c->iw || !c->arg || !c->res) {
         core_close(c);
         return 1;
@@ -102,6 +135,7 @@ int core_open(Core *c, const char *instance_name, const char *api, core_emit_fn 
 
 void core_close(Core *c) {
     free(c->name); free(c->v); free(c->x0); free(c->pp); free(c->w); free(c->iw); free((void *)c->arg); free(c->res);
+    free(c->exact_memory); free(c->scratch);
     memset(c, 0, sizeof *c);
 }
 
@@ -117,6 +151,11 @@ void core_reset(Core *c) {
 /* Calculated parameters follow the free ones; recompute them whenever a free one changed. */
 static int update_parameters(Core *c, const char *when) {
     int i;
+    double order = c->v[VR_ORDER];
+    if (order == 0.0 && !M.lin)
+        return core_fail(c, "%s: integrator_order = 0 (the exact step) needs a model whose derivatives are affine "
+                         "in its states and inputs (everywhere, or between the switches of min, max and abs), and "
+                         "%s's are not; set 4 (RK4) or 6 (Butcher's 6th-order method)", when, M.model_name);
     for (i = 0; i <= M.n_free + 1; i++) {
         int vr = i < M.n_free ? i : i == M.n_free ? VR_MAX_STEP : VR_ORDER;
         double p = c->v[vr];
@@ -125,8 +164,9 @@ static int update_parameters(Core *c, const char *when) {
             return core_fail(c, "%s: parameter %s = %g is outside its range [%g, %g] (Modelica min/max); "
                              "set a physical value", when, var_name(vr), p, M.variables[vr].min, M.variables[vr].max);
     }
-    if (c->v[VR_ORDER] != 4.0 && c->v[VR_ORDER] != 6.0)
-        return core_fail(c, "%s: integrator_order = %g; set 4 (RK4) or 6 (Butcher's 6th-order method)", when, c->v[VR_ORDER]);
+    if (order != 4.0 && order != 6.0 && !(order == 0.0 && M.lin))
+        return core_fail(c, "%s: integrator_order = %g; set %s4 (RK4) or 6 (Butcher's 6th-order method)", when, order,
+                         M.lin ? "0 (the exact step of this model, affine in its states and inputs), " : "");
     if (M.n_calc && call(c, M.calc_params, c->v, NULL, NULL, c->v + OFF_CALC))
         return core_fail(c, "%s: evaluating calculated parameters failed", when);
     for (i = OFF_CALC; i < OFF_X; i++) {
@@ -134,7 +174,9 @@ static int update_parameters(Core *c, const char *when) {
             return core_fail(c, "%s: calculated parameter %s = %g is outside its range [%g, %g]", when,
                              var_name(i), c->v[i], M.variables[i].min, M.variables[i].max);
     }
-    if (update_hoisted(c)) return core_fail(c, "%s: evaluating the parameter terms of the derivatives failed", when);
+    if (update_parameter_terms(c))
+        return core_fail(c, "%s: evaluating the parameter terms of the derivatives failed (or gave a value that is "
+                         "not finite: check the parameters)", when);
     c->params_dirty = 0;
     return 0;
 }
@@ -314,8 +356,167 @@ static int rk6(Core *c, double *x, double dt) {
     return 0;
 }
 
+/* r = a b for N x N column-major matrices. */
+static void matmul(int N, const double *a, const double *b, double *r) {
+    int i, j, l;
+    for (j = 0; j < N; j++) {
+        for (i = 0; i < N; i++) r[i + N * j] = 0;
+        for (l = 0; l < N; l++) {
+            const double blj = b[l + N * j];
+            for (i = 0; i < N; i++) r[i + N * j] += a[i + N * l] * blj;
+        }
+    }
+}
+
+/* y = a x for the n x n column-major matrix a. */
+static void matvec(int n, const double *a, const double *x, double *y) {
+    int i, j;
+    for (i = 0; i < n; i++) y[i] = 0;
+    for (j = 0; j < n; j++)
+        for (i = 0; i < n; i++) y[i] += a[i + n * j] * x[j];
+}
+
+/* For a step h: e = e^{A h} and psi = the integral of e^{A s} over [0, h] (n x n each), the blocks
+ * of e^{X h} with X = [[A, I], [0, 0]] (Van Loan, 1978), by scaling and squaring its Taylor series:
+ * X h / 2^s has 1-norm at most 1/2, the series is summed until a term falls below 2^-60 of the
+ * sum (at most 18 terms), and the result is squared s times. */
+static void exact_matrices(Core *c, ExactEntry *en) {
+    const int n = M.n_x, N = 2 * M.n_x;
+    double *x = c->scratch, *r = x + N * N, *term = r + N * N, *tmp = term + N * N;
+    const double h = en->h, norm = en->norm > 1 ? en->norm : 1; /* the 1-norm of X */
+    int i, j, k, s;
+    frexp(norm * h, &s); /* norm h < 2^s */
+    s = s + 1 > 0 ? s + 1 : 0;
+    for (i = 0; i < N * N; i++) x[i] = r[i] = term[i] = 0;
+    for (j = 0; j < n; j++) {
+        for (i = 0; i < n; i++) x[i + N * j] = ldexp(en->a[i + n * j] * h, -s);
+        x[j + N * (n + j)] = ldexp(h, -s);
+    }
+    for (i = 0; i < N; i++) r[i + N * i] = term[i + N * i] = 1;
+    for (k = 1; k <= 30; k++) {
+        matmul(N, term, x, tmp);
+        for (i = 0; i < N * N; i++) r[i] += term[i] = tmp[i] / k;
+        if (norm1(N, N, term) <= 0x1p-60 * norm1(N, N, r)) break;
+    }
+    for (k = 0; k < s; k++) {
+        matmul(N, r, r, tmp);
+        memcpy(r, tmp, sizeof(double) * (size_t)(N * N));
+    }
+    for (j = 0; j < n; j++)
+        for (i = 0; i < n; i++) {
+            en->e[i + n * j] = r[i + N * j];
+            en->psi[i + n * j] = r[i + N * (n + j)];
+        }
+}
+
+/* The region of state x (the inputs held): bit i set when switching function i is positive.
+ * Returns 1 when one of them is zero (a kink's two branches meet there, and its Jacobian is neither
+ * branch's) or not finite. */
+static int region_of(Core *c, const double *x, uint64_t *region) {
+    double *s = c->scratch + 16 * M.n_x * M.n_x + M.n_x; /* after exact_step's x1 */
+    int i;
+    *region = 0;
+    if (!M.n_switch) return 0;
+    c->arg[0] = x; c->arg[1] = c->v + OFF_U; c->arg[2] = c->v;
+    c->res[0] = s;
+    if (M.switches(c->arg, c->res, c->iw, c->w, 0)) return 1;
+    for (i = 0; i < M.n_switch; i++) {
+        if (!(s[i] != 0) || !isfinite(s[i])) return 1;
+        if (s[i] > 0) *region |= (uint64_t)1 << i;
+    }
+    return 0;
+}
+
+/* The entry for a step of h from x in region: found, or computed into the oldest entry.  Its step
+ * is h rounded to 21 bits, hq: a master's t_k - t_{k-1} differs from its nominal step in the last
+ * bits, and matrices of its own for every such value would recompute the exponential nearly
+ * every step (exact_step applies the remainder).  Where |A (h - hq)| is not small (a stiff model
+ * with a long step) the entry is computed for h itself.  NULL: A is not finite (logged). */
+static ExactEntry *exact_entry(Core *c, const double *x, double h, uint64_t region) {
+    const int n = M.n_x;
+    ExactEntry *en;
+    double hq;
+    uint64_t bits;
+    int i;
+    memcpy(&bits, &h, sizeof bits); /* h > 0 and finite: round its 52-bit mantissa to 21 bits */
+    bits = (bits + ((uint64_t)1 << 30)) & ~(((uint64_t)1 << 31) - 1);
+    memcpy(&hq, &bits, sizeof hq);
+    for (i = 0; i < EXACT_CACHE; i++) {
+        en = &c->exact[i];
+        if (en->used && en->region == region && (en->h == hq || en->h == h)) return en;
+    }
+    en = &c->exact[c->exact_next];
+    c->exact_next = (c->exact_next + 1) % EXACT_CACHE;
+    en->used = 0;
+    c->arg[0] = x; c->arg[1] = c->v + OFF_U; c->arg[2] = c->v;
+    c->res[0] = en->a;
+    if (M.lin(c->arg, c->res, c->iw, c->w, 0)) {
+        core_fail(c, "evaluating the Jacobian of the exact step failed");
+        return NULL;
+    }
+    for (i = 0; i < n * n; i++) {
+        if (!isfinite(en->a[i])) {
+            core_fail(c, "at t = %.9g: the Jacobian of the exact step is not finite (check the parameters)", c->time);
+            return NULL;
+        }
+    }
+    en->norm = norm1(n, n, en->a);
+    en->h = en->norm * fabs(h - hq) > 0.5 ? h : hq;
+    en->region = region;
+    exact_matrices(c, en);
+    en->used = 1;
+    return en;
+}
+
+/* The exact step of a model affine in its states and inputs (der(x) = A x + B u + c in its region,
+ * u held): x(t + h) = x + psi(h) f, f = der(x) at the step's start (the model's own derivatives,
+ * so an equilibrium stays exactly where it is).  With the entry's step hq and the remainder
+ * d = h - hq (at most 2^-22 h): psi(hq + d) f = psi(hq) f + e^{A hq} psi(d) f, where
+ * psi(d) f = d (f + d A f / 2! + (d A)^2 f / 3! + ...) summed to the term below 2^-60 of the sum,
+ * so the result depends on h alone, not on the steps before it.
+ * Returns 0 when done, 1 on a failure (logged), 2 when the step is not exact: a switching function
+ * is zero at its start, or changes sign by its end (x is then unchanged; a region left and
+ * re-entered within one step goes unseen, as it does between two Runge-Kutta stages). */
+static int exact_step(Core *c, double *x, double h) {
+    const int n = M.n_x;
+    double *f = c->k[0], *w = c->k[1], *term = c->k[2], *next = c->k[3], *y = c->k[4];
+    double *x1 = c->scratch + 16 * n * n;
+    ExactEntry *en;
+    uint64_t region, region_end;
+    double d;
+    int i, k;
+    if (region_of(c, x, &region)) return 2;
+    if (!(en = exact_entry(c, x, h, region))) return 1;
+    d = h - en->h;
+    if (ode(c, x, f)) return 1;
+    matvec(n, en->psi, f, y);
+    if (d != 0) {
+        double largest, sum_largest;
+        memcpy(term, f, sizeof(double) * (size_t)n);
+        memcpy(w, f, sizeof(double) * (size_t)n);
+        for (k = 2; k <= 30; k++) { /* term <- d A term / k */
+            matvec(n, en->a, term, next);
+            largest = sum_largest = 0;
+            for (i = 0; i < n; i++) {
+                term[i] = next[i] * d / k;
+                w[i] += term[i];
+                if (fabs(term[i]) > largest) largest = fabs(term[i]);
+                if (fabs(w[i]) > sum_largest) sum_largest = fabs(w[i]);
+            }
+            if (largest <= 0x1p-60 * sum_largest) break;
+        }
+        for (i = 0; i < n; i++) w[i] *= d;
+        matvec(n, en->e, w, next);
+        for (i = 0; i < n; i++) y[i] += next[i];
+    }
+    for (i = 0; i < n; i++) x1[i] = x[i] + y[i];
+    if (M.n_switch && (region_of(c, x1, &region_end) || region_end != region)) return 2;
+    memcpy(x, x1, sizeof(double) * (size_t)n);
+    return 0;
+}
+
 int core_do_step(Core *c, double t, double h, const char *fn) {
-    double dt, ratio;
+    double dt, ratio, order;
     double *x;
     int s, substeps, n = M.n_x;
     if (c->state != S_STEP)
@@ -325,16 +526,27 @@ int core_do_step(Core *c, double t, double h, const char *fn) {
     if (fabs(t - c->time) > 1e-9 * (1.0 + fabs(t)))
         return core_fail(c, "%s: currentCommunicationPoint %.12g differs from the FMU time %.12g", fn, t, c->time);
     if (c->params_dirty && update_parameters(c, fn)) { c->state = S_ERROR; return 1; }
+    x = c->v + OFF_X;
+    order = c->v[VR_ORDER];
+    if (order == 0.0 && n) {
+        int exact = exact_step(c, x, h);
+        if (exact == 1) goto error;
+        if (exact == 0) {
+            c->time = t + h;
+            if (update_algebraics(c, fn, 0)) goto error;
+            return 0;
+        }
+        order = 4.0; /* a step across a switch: RK4 sub-steps of max_internal_step */
+    }
     ratio = h / c->v[VR_MAX_STEP];
     if (ratio > MAX_SUBSTEPS)
         return core_fail(c, "%s: a communication step of %g s with max_internal_step = %g s needs %.3g "
                          "sub-steps, more than %.0f; raise max_internal_step", fn, h, c->v[VR_MAX_STEP], ceil(ratio), MAX_SUBSTEPS);
     substeps = (int)ceil(ratio * (1.0 - SUBSTEP_ROUNDING));
     if (substeps < 1) substeps = 1;
-    x = c->v + OFF_X;
     dt = h / substeps;
     for (s = 0; s < substeps && n; s++) {
-        if (c->v[VR_ORDER] == 6.0 ? rk6(c, x, dt) : rk4(c, x, dt)) goto error;
+        if (order == 6.0 ? rk6(c, x, dt) : rk4(c, x, dt)) goto error;
     }
     c->time = t + h;
     if (update_algebraics(c, fn, 0)) goto error;
@@ -390,5 +602,5 @@ void core_snapshot_restore(Core *c, const void *snapshot) {
     memcpy(c->v, s->v, sizeof(double) * (size_t)N_REAL);
     c->params_dirty = 0;
     c->values_dirty = 1;
-    update_hoisted(c); /* the parameters of the snapshot, already checked when it was taken */
+    update_parameter_terms(c); /* the parameters of the snapshot, already checked when it was taken */
 }

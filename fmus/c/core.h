@@ -3,7 +3,7 @@
  * As in the Modelica Association's Reference-FMUs (cosimulation.c beside fmi2Functions.c and
  * fmi3Functions.c), everything that does not depend on the FMI version lives here once: the
  * variable array, parameter and range checks, the algebraic and derivative evaluation, the
- * initial equations, the RK4 integrator of a co-simulation step and the FMU state snapshots.
+ * initial equations, the integrator of a co-simulation step and the FMU state snapshots.
  * The layers only translate their version's calling conventions, types and state machine, so an
  * FMI 2.0 and an FMI 3.0 FMU built from the same model compute the same numbers.
  *
@@ -14,14 +14,26 @@
 #define ACROBOT_COSIM_CORE_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 #include "model.h"
 
 typedef enum { S_INSTANTIATED, S_INIT, S_STEP, S_TERMINATED, S_ERROR } CoreState;
 
 #define RK_MAX_STAGES 7 /* Butcher's 6th-order method; RK4 uses the first 4 */
+#define EXACT_CACHE 4   /* (step size, region) pairs whose exact-step matrices are kept */
 
 typedef struct Core Core;
+
+/* The exact step's matrices for one step size h and one region of a model that is affine between
+ * switches (region: bit i set when switching function i is positive; 0 for a linear model). */
+typedef struct {
+    int used;
+    double h;
+    uint64_t region;
+    double norm;                  /* A's 1-norm */
+    double *a, *e, *psi;          /* A, e^{A h} and the integral of e^{A s} over [0, h], n_x x n_x each */
+} ExactEntry;
 
 /* The layer's logger: formats nothing, only hands the finished message to the importer. */
 typedef void (*core_emit_fn)(Core *c, int is_error, const char *category, const char *message);
@@ -40,6 +52,12 @@ struct Core {
     double *v;                    /* all Real variables, indexed by value reference */
     double *x0, *k[RK_MAX_STAGES], *xt; /* the Runge-Kutta stages and the stage state */
     double *pp;                   /* the derivatives' parameter-only subexpressions, kept with the parameters */
+    /* The exact step (MODEL_INFO.lin, integrator_order = 0): for the last EXACT_CACHE pairs of a
+     * step size and a region (the signs of the switching functions), A and its matrices */
+    ExactEntry exact[EXACT_CACHE];
+    int exact_next;               /* the entry the next new pair replaces */
+    double *exact_memory;         /* the entries' matrices */
+    double *scratch;              /* the exponential's work (four 2 n_x x 2 n_x matrices), a state, the switches */
     const double **arg;           /* CasADi uses arg/res beyond its inputs as scratch space */
     double **res;
     double *w;
@@ -76,8 +94,8 @@ int core_refresh(Core *c, const char *fn);
 int core_derivatives(Core *c, const char *fn);
 #define CORE_IS_DERIVATIVE(vr) ((int)(vr) >= OFF_DX && (int)(vr) < OFF_DX + M.n_x)
 
-/* Co-Simulation: one communication step of h from t, ceil(h / max_internal_step) Runge-Kutta sub-steps
- * of order integrator_order (4 or 6). */
+/* Co-Simulation: one communication step of h from t: ceil(h / max_internal_step) Runge-Kutta sub-steps
+ * of order integrator_order (4 or 6), or for integrator_order = 0 (a linear model) the exact step. */
 int core_do_step(Core *c, double t, double h, const char *fn);
 
 /* Model Exchange. */

@@ -46,7 +46,11 @@ typedef struct {
     casadi_fn init;         /* (x_start, u, p) -> x */
     int n_pp;               /* the derivatives' parameter-only subexpressions (fmus/parametric.py) */
     casadi_fn ode_params;   /* p -> pp, evaluated when a parameter changes */
-    casadi_work_fn work[5]; /* work sizes of the five functions above */
+    /* The exact step (fmus/linear_ode.py), NULL for a model that is not affine in its states and inputs: */
+    casadi_fn lin;          /* (x, u, p) -> A = d der(x) / dx (n_x x n_x, column-major), constant between switches */
+    int n_switch;           /* switching functions (kinks: min, max, abs); 0 for a model affine everywhere */
+    casadi_fn switches;     /* (x, u, p) -> their values, whose signs pick the region; NULL when n_switch = 0 */
+    casadi_work_fn work[7]; /* work sizes of the seven functions above (NULL for a missing one) */
 } ModelInfo;
 
 extern const ModelInfo MODEL_INFO;
