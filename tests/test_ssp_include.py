@@ -33,6 +33,18 @@ BENCH_SSD = ssd(f"""  <ssd:System name="bench plant">
     <ssd:Elements>
       <ssd:Component name="plant" source="resources/Acrobot.fmu">
         <ssd:Connectors>{PLANT_CONNECTORS}</ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="integrator">
+                <ssv:Parameters>
+                  <ssv:Parameter name="integrator_order"><ssv:Real value="6.0"/></ssv:Parameter>
+                  <ssv:Parameter name="max_internal_step"><ssv:Real value="0.002"/></ssv:Parameter>
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
       </ssd:Component>
       <ssd:Component name="servo" source="resources/ServoPID.fmu">
         <ssd:Connectors>{connector("q_ref", "input")}{connector("q_meas", "input")}{connector("tau", "output")}</ssd:Connectors>
