@@ -1,18 +1,20 @@
-"""What a coarser RK4 sub-step buys and costs: speed against accuracy, per ``max_internal_step``.
+"""What a coarser sub-step buys and costs: speed against accuracy, per integrator setting.
 
-Why: every exported FMU integrates a communication step in ceil(h / max_internal_step) RK4
-sub-steps (0.5 ms by default, 4 per 2 ms tick), and on this machine that arithmetic is most of a
-run: the bench chain's three FMUs alone, in a plain C loop, cost 0.18x fmpy (bench_loops.py, row
-(f-c)).  A user running 10^4 co-simulations overnight may trade accuracy for speed with one
-setting; this prints both sides of the trade, measured in the same run:
+Why: an exported FMU integrates a communication step in ceil(h / max_internal_step) Runge-Kutta
+sub-steps (RK4 at 0.5 ms by default, 4 per 2 ms tick; integrator_order = 6 for Butcher's RK6), and
+on this machine that arithmetic is most of a run.  A user running 10^4 co-simulations overnight may
+trade accuracy for speed with one setting; this prints both sides of the trade, measured in the
+same run:
 
   * the Acrobot FMU alone, free swing from q_u = 0.3 (as bench_loops.py (a0)): µs/step on the native
     core, its ratio to fmpy.simulate_fmu at the default in this run, and the largest error of q_u
     and q_a over 10 s against scipy's DOP853 (rtol = atol = 1e-12) on pysim.acrobot.dynamics;
-  * the bench chain with native blocks (scenarios/bench_servo.toml, all three FMUs at the same
-    max_internal_step, as bench_loops.py (c-nb)): µs/step, ratio to fmpy, and the largest
-    difference of q_u and p_u over its 30 s from the same chain at 1/32 of the default, 1/64 ms (RK4's error falls as
-    the 4th power of the step, so that run is ~10^6 times closer to the exact chain than the default).
+  * the bench chain with native blocks (scenarios/bench_servo.toml, its Acrobot at the row's
+    setting; ServoPID and WashoutFilter by their exact step, their default, unless the row sets RK4
+    for them too): µs/step, ratio to fmpy, and the largest difference of q_u and p_u over its 30 s
+    from the same chain with the Acrobot by RK4 at 1/32 of the default, 1/64 ms (RK4's error falls
+    as the 4th power of the step, so that run is ~10^6 times closer to the exact chain than the
+    default).
 
 The cases run round-robin, --repeat times, and the median is reported.  Nothing fails on time.
 
@@ -48,26 +50,28 @@ CHAIN_FMUS = ("plant", "servo", "washout")
 
 @dataclass(frozen=True)
 class Setting:
-    """The integrator of every FMU of a row: integrator_order and max_internal_step, the Acrobot's
-    (``plant``) and the chain's other two (``others``)."""
+    """A row: the Acrobot's (``plant``) integrator_order and max_internal_step, and ServoPID's and
+    WashoutFilter's max_internal_step by RK4 (``others``), or None for their exact step."""
 
     order: int
     plant: float
-    others: float
+    others: float | None = None
 
     @property
     def label(self) -> str:
-        steps = f"{self.plant * 1e3:g} ms" if self.plant == self.others else \
+        steps = f"{self.plant * 1e3:g} ms" if self.others is None else \
             f"{self.plant * 1e3:g} / {self.others * 1e3:g} ms"
         return f"RK{self.order} {steps}" + (" (default)" if self == DEFAULT_SETTING else "")
 
     def parameters(self, component: str) -> dict[str, float]:
-        return {"integrator_order": float(self.order), "max_internal_step": self.plant if component == "plant" else self.others}
+        if component == "plant":
+            return {"integrator_order": float(self.order), "max_internal_step": self.plant}
+        return {} if self.others is None else {"integrator_order": 4.0, "max_internal_step": self.others}
 
 
-DEFAULT_SETTING = Setting(4, DEFAULT, DEFAULT)
-SETTINGS = (Setting(4, 0.25e-3, 0.25e-3), DEFAULT_SETTING, Setting(4, 1e-3, 1e-3), Setting(4, 2e-3, 2e-3),
-            Setting(6, 1e-3, 1e-3), Setting(6, 2e-3, 2e-3), Setting(6, 2e-3, 1e-3))
+DEFAULT_SETTING = Setting(4, DEFAULT)
+SETTINGS = (Setting(4, 0.25e-3), DEFAULT_SETTING, Setting(4, 1e-3), Setting(4, 2e-3), Setting(6, 1e-3),
+            Setting(6, 2e-3), Setting(4, DEFAULT, DEFAULT))
 STAGES = {4: 4, 6: 7}
 
 
@@ -111,7 +115,7 @@ def main(repeat: Annotated[int, typer.Option(help="Runs per case; the median is 
         raise SystemExit(f"{fmu} not found: build the FMUs first (python -m fmus build)")
     n = round(CHAIN_S / STEP)
     reference = swing_reference(SWING_S)
-    chain_ref = traced(chain(Setting(4, REFERENCE_SUB_STEP, REFERENCE_SUB_STEP)))
+    chain_ref = traced(chain(Setting(4, REFERENCE_SUB_STEP)))
     swing_err, chain_dev = {}, {}
     for st in SETTINGS:
         out = traced(acrobot_alone(st, SWING_S))
@@ -141,10 +145,11 @@ def main(repeat: Annotated[int, typer.Option(help="Runs per case; the median is 
         print(f"{st.label:24s} {evals:>5d} | {a:>10.2f} µs {a / base:>6.3f} "
               f"{swing_err[st][0]:>12.2e} {swing_err[st][1]:>12.2e} | {c:>6.2f} µs {c / base:>6.3f} "
               f"{chain_dev[st][0]:>11.2e} {chain_dev[st][1]:>11.2e}")
-    print("sub-steps a / b: the Acrobot's a, ServoPID's and WashoutFilter's b; evals: the Acrobot's derivative "
+    print("the chain's ServoPID and WashoutFilter by their exact step (their default), except where a / b: the "
+          "Acrobot's sub-step a, theirs b by RK4 (as before the exact step); evals: the Acrobot's derivative "
           "evaluations a 2 ms tick")
-    print(f"errors: the swing against scipy DOP853 (rtol = atol = 1e-12); the chain against itself with RK4 at "
-          f"max_internal_step = {REFERENCE_SUB_STEP * 1e3:g} ms (rad, kg m^2/s)")
+    print(f"errors: the swing against scipy DOP853 (rtol = atol = 1e-12); the chain against itself with the Acrobot "
+          f"by RK4 at max_internal_step = {REFERENCE_SUB_STEP * 1e3:g} ms (rad, kg m^2/s)")
 
 
 if __name__ == "__main__":

@@ -11,10 +11,11 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (f)  the floor: a plain C loop of fmi2SetReal(tau) / fmi2DoStep / fmi2GetReal(outputs) on the Acrobot
        FMU from q_u = 0.3, as (a0) and (b) (benchmarks/floor_loop.c, timed inside the loop, nothing
        recorded)
-  (f-c) the bench chain's floor: floor_loop.c on each of its FMUs from the chain's start values and
-       with the inputs the chain gave it tick by tick (from a run of (c-nb)), the three times summed
+  (f-c) the bench chain's floor: floor_loop.c on each of its FMUs with the chain's parameters and start
+       values and with the inputs the chain gave it tick by tick (from a run of (c-nb)), the three times summed
        (the FMUs' own work, each set/doStep/get once a tick, with no coupling, controller or recording)
-  (c)  our master on the three-FMU bench chain (Acrobot + ServoPID + WashoutFilter + Python blocks)
+  (c)  our master on the three-FMU bench chain (Acrobot + ServoPID + WashoutFilter + Python blocks;
+       the scenario's Acrobot by RK6 at 2 ms, ServoPID and WashoutFilter by their exact step)
   (a-py), (a0-py), (c-py): the same with the pure-Python loop (PYSIM_NATIVE=0)
   (c-former), (c-former-py): (c) and (c-py) with the tick's order before feedthrough ordering
          (every output read right after the step, the blocks, every input set at the end): the
@@ -22,9 +23,9 @@ Cases (the native core when built, see pysim.cosim.native; "py" = the pure-Pytho
   (a-nb)  (a) with native blocks: the controller as generated C called by the native core, no
           Python per tick (controller.generated = true; pysim.cosim.native_block)
   (c-nb)  (c) with native blocks (the controller in setpoint mode)
-  (a-nb6), (c-nb6): (a-nb) and (c-nb) with the FMUs' opt-in 6th-order integrator (integrator_order = 6):
-          the Acrobot at a 2 ms sub-step, ServoPID and WashoutFilter at 1 ms (more accurate than the
-          default RK4 at 0.5 ms: benchmarks/bench_accuracy.py)
+  (a-nb6) (a-nb) with the Acrobot by the FMU's opt-in 6th-order integrator at one 2 ms step a tick
+          (integrator_order = 6; more accurate than the default RK4 at 0.5 ms: benchmarks/bench_accuracy.py)
+  (c-nb4) (c-nb) with the Acrobot by the FMU's default, RK4 at 0.5 ms
   (a0-3), (b-3): (a0) and (b) with an FMI 3.0 Co-Simulation Acrobot (``--fmi3 PATH``), beside
          the FMI 2.0 rows
   (me-b)  fmpy.simulate_fmu(Acrobot.fmu, fmi_type="ModelExchange", solver="CVode", rtol 1e-8)
@@ -67,10 +68,10 @@ from pysim.cosim.trace import ParquetTraceWriter, TraceWriter
 REPO = Path(__file__).resolve().parent.parent
 
 STEP, STOP = 0.002, 30.0
-# The opt-in 6th-order integrator at the sub-steps each FMU's dynamics need (benchmarks/bench_accuracy.py:
-# the bench chain then deviates less from its converged solution than with the default RK4 at 0.5 ms).
-RK6 = {c: {f"{c}.integrator_order": 6.0, f"{c}.max_internal_step": h}
-       for c, h in (("plant", 2e-3), ("servo", 1e-3), ("washout", 1e-3))}
+# The Acrobot by the opt-in 6th-order integrator, one 2 ms step a tick (benchmarks/bench_accuracy.py: more
+# accurate than the default RK4 at 0.5 ms), as the bench chain's scenario and the Fig. 6 study set it.
+RK6 = {"plant.integrator_order": 6.0, "plant.max_internal_step": 2e-3}
+RK4 = {"plant.integrator_order": 4.0, "plant.max_internal_step": 0.5e-3}
 
 
 def alone(fmu: str = "${FMU_DIR}/Acrobot.fmu") -> dict:
@@ -232,14 +233,13 @@ def main(
     if "controller" in sys_a.blocks and "controller" in sys_c.blocks:
         sys_a_nb = load_system(fig5, {"controller.generated": True}, STEP, STOP)
         sys_c_nb = load_system(bench, {"controller.generated": True}, STEP, STOP)
-        sys_a_nb6 = load_system(fig5, {"controller.generated": True, **RK6["plant"]}, STEP, STOP)
-        sys_c_nb6 = load_system(bench, {"controller.generated": True, **RK6["plant"], **RK6["servo"], **RK6["washout"]},
-                                STEP, STOP)
+        sys_a_nb6 = load_system(fig5, {"controller.generated": True, **RK6}, STEP, STOP)
+        sys_c_nb4 = load_system(bench, {"controller.generated": True, **RK4}, STEP, STOP)
         cases[4:4] = [(f"(a-nb) {loop}, injection, native blocks", label_a, master_run(sys_a_nb, native)),
                       (f"(c-nb) {loop}, 3-FMU chain, native blocks", label_c, master_run(sys_c_nb, native)),
                       (f"(a-nb6) {loop}, injection, nb, RK6", f"{label_a}, RK6 2 ms", master_run(sys_a_nb6, native)),
-                      (f"(c-nb6) {loop}, 3-FMU chain, nb, RK6", f"{label_c}, RK6 2 / 1 / 1 ms",
-                       master_run(sys_c_nb6, native))]
+                      (f"(c-nb4) {loop}, 3-FMU chain, nb, RK4", f"{label_c}, Acrobot RK4 0.5 ms",
+                       master_run(sys_c_nb4, native))]
     tmp_floor = tempfile.TemporaryDirectory()
     floor_fn, floor_walls = floor_loop(fmu, Path(tmp_floor.name), n, {"q_u": 0.3}), []  # as (a0) and (b)
     floor_name = "(f)  the floor: plain C set/doStep/get"
@@ -248,7 +248,7 @@ def main(
     # with the inputs the chain gave it (its trace with native blocks: row k is what steps k+1).
     chain_trace = Master(sys_c_nb if "controller" in sys_c.blocks else sys_c).run(None)
     column = {name: chain_trace.data[:, j] for j, name in enumerate(chain_trace.columns)}
-    chain_fns = [floor_loop(Path(spec.path), Path(tmp_floor.name) / name, n, dict(spec.start),
+    chain_fns = [floor_loop(Path(spec.path), Path(tmp_floor.name) / name, n, {**spec.parameters, **spec.start},
                             {v.name: column[f"{name}.{v.name}"] for v in spec.md.modelVariables if v.causality == "input"})
                  for name, spec in sys_c.fmus.items()]
     chain_floor_name, chain_floor_walls = "(f-c) the chain's floor: its FMUs' loops", []

@@ -25,7 +25,7 @@ def test_bench_loops_prints_every_case(fmu_dir):
         assert us_per_step > 0 and rtf > 0
     assert re.search(r"the floor: .* (\d+\.\d+)x that", proc.stdout), proc.stdout  # the CLI run beside its floor
     # native blocks beside the Python blocks, with the opt-in RK6 too, and the C floors
-    for case in ("(a-nb)", "(c-nb)", "(a-nb6)", "(c-nb6)", "(f)", "(f-c)"):
+    for case in ("(a-nb)", "(c-nb)", "(a-nb6)", "(c-nb4)", "(f)", "(f-c)"):
         assert re.search(re.escape(case) + r" .*\s\d+\.\d+\s+\d+\.\d+\s+\d+\.\d+", proc.stdout), proc.stdout
 
 
@@ -48,8 +48,9 @@ def test_bench_icpm_blocks_prints_both_sides(fmu_dir):
 
 def test_bench_accuracy_prints_the_trade_of_each_setting(fmu_dir):
     """Each integrator setting reaches the FMUs: RK4's error grows ~16x per doubling of the sub-step
-    (4th order) and RK6's ~64x on the smooth free swing, while RK6 at 2 ms beats RK4 at 0.5 ms; were a
-    setting lost, its rows would repeat another's error."""
+    (4th order) on the free swing and on the chain, RK6 at 2 ms beats RK4 at 0.5 ms on both, and
+    the chain with RK4 in its servo and washout is much further off than with their exact step; were
+    a setting lost, its rows would repeat another's error."""
     proc = subprocess.run([sys.executable, "benchmarks/bench_accuracy.py", "--repeat", "1"], capture_output=True,
                           text=True, cwd=ROOT, env=dict(os.environ), timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -57,12 +58,12 @@ def test_bench_accuracy_prints_the_trade_of_each_setting(fmu_dir):
     for line in proc.stdout.splitlines():
         if m := re.match(r"(RK[46] [\d.]+(?: / [\d.]+)? ms)", line):
             rows[m.group(1)] = [float(x) for x in re.findall(r"\d+\.\d+(?:e[-+]\d+)?", line[m.end():])]
-    expected = ["RK4 0.25 ms", "RK4 0.5 ms", "RK4 1 ms", "RK4 2 ms", "RK6 1 ms", "RK6 2 ms", "RK6 2 / 1 ms"]
+    expected = ["RK4 0.25 ms", "RK4 0.5 ms", "RK4 1 ms", "RK4 2 ms", "RK6 1 ms", "RK6 2 ms", "RK4 0.5 / 0.5 ms"]
     assert list(rows) == expected, proc.stdout
     swing = {k: v[2] for k, v in rows.items()}  # q_u error of the free swing
     chain = {k: v[6] for k, v in rows.items()}  # the chain's largest |dq_u|
     rk4 = ["RK4 0.25 ms", "RK4 0.5 ms", "RK4 1 ms", "RK4 2 ms"]
     for errors in ([swing[k] for k in rk4], [chain[k] for k in rk4]):
         assert all(8 < b / a < 40 for a, b in zip(errors, errors[1:], strict=False)), proc.stdout
-    assert 30 < chain["RK6 2 ms"] / chain["RK6 1 ms"] < 130, proc.stdout
-    assert swing["RK6 2 ms"] < swing["RK4 0.5 ms"] / 3 and chain["RK6 2 / 1 ms"] < chain["RK4 0.5 ms"], proc.stdout
+    assert chain["RK4 0.5 / 0.5 ms"] > 30 * chain["RK4 0.5 ms"], proc.stdout
+    assert swing["RK6 2 ms"] < swing["RK4 0.5 ms"] / 3 and chain["RK6 2 ms"] < chain["RK4 0.5 ms"] / 30, proc.stdout
