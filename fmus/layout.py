@@ -88,7 +88,7 @@ def layout(model: ExplicitModel, linear: bool = False) -> list[FmuVariable]:
     if linear:
         methods = ("0 (the default for this model, affine in its states and inputs: the exact solution of its ODE "
                    "over the step with the inputs held, by the matrix exponential, no sub-steps; a step across a "
-                   "switch of min, max or abs takes RK4 sub-steps), " + methods)
+                   "switch of min, max or abs is taken in exact pieces, the switch located), " + methods)
     order = Variable(name=INTEGRATOR_ORDER, kind="parameter", symbol=ca.MX.sym(INTEGRATOR_ORDER), unit="",
                      description=f"method of fmi2DoStep: {methods}",
                      start=0.0 if linear else 4.0, min=0.0 if linear else 4.0, max=6.0)

@@ -11,9 +11,9 @@ step size; fmus/c/core.c computes the matrices (Van Loan's block exponential) wh
 
 A saturation or a limit (min, max, abs of affine terms: ServoPID's torque limit) makes the model
 affine *between switches*: the sign of each kink's argument picks the branch, and each pattern of
-signs has its own A, B and c.  The exact step then holds while no sign changes over the step, which
-the FMU checks at the step's end (fmus/c/core.c falls back to RK4 sub-steps for a step that crosses
-a switch).
+signs has its own A, B and c.  The exact step holds while no sign changes; a step that ends in
+another region is taken again piece by piece, each switch located by bisection along the exact
+trajectory (fmus/c/core.c).
 
 The test is structural, not numeric: every operation on a term that depends on x or u must keep it
 affine (a sum, a difference, a negation, a product with or a division by a parameter-only term) or

@@ -245,21 +245,23 @@ def servo_torques(open_slave, **params: float) -> np.ndarray:
     return np.array(tau)
 
 
-def test_servo_is_exact_between_switches_and_as_good_as_rk4_across_them(open_slave):
+def test_servo_is_exact_between_switches_and_across_them(open_slave):
     """Unsaturated, the exact step is the closed-form PID response to rounding (7e-17 N.m measured,
-    RK4 at 0.5 ms 2e-7); a step across the torque limit takes RK4 sub-steps, so over the whole run
-    the error against RK4 at 1/64 of 0.5 ms is RK4's (1.3e-5 against 1.2e-5 N.m, measured)."""
+    RK4 at 0.5 ms 2e-7).  The step that leaves saturation after the setpoint's drop is taken in two
+    exact pieces, the switch located by bisection: against RK4 at 1/512 of 0.5 ms the run is off by
+    2e-10 N.m (that reference's own error at the kink), RK4 at 0.5 ms by 1.2e-5 (measured)."""
     exact = servo_torques(open_slave)
     rk4 = servo_torques(open_slave, integrator_order=4.0)
-    converged = servo_torques(open_slave, integrator_order=4.0, max_internal_step=0.5e-3 / 64)
+    converged = servo_torques(open_slave, integrator_order=4.0, max_internal_step=0.5e-3 / 512)
     e, p = 0.01, SERVO
     t = np.arange(1, 101) * H
     closed = p["k_p"] * e + p["k_i"] * e * t + p["k_d"] * e / p["T_d"] * np.exp(-t / p["T_d"])
     assert np.max(np.abs(exact[:100] - closed)) < 1e-15
     assert np.max(np.abs(rk4[:100] - closed)) > 1e-8
     assert np.all(exact[100:250] == 2.6), "saturated from the setpoint's jump to its drop"
-    assert abs(exact[-1]) < 2.6, "and out of saturation after it"
-    assert np.max(np.abs(exact - converged)) < 2 * np.max(np.abs(rk4 - converged))
+    assert exact[252] == -2.6 and -2.6 < exact[253] < 0, "the derivative kick saturates, and the step at 0.506 s leaves it"
+    assert np.max(np.abs(exact - converged)) < 1e-9
+    assert np.max(np.abs(rk4 - converged)) > 1e-6
 
 
 def test_switching_functions_are_the_kinks_arguments():

@@ -9,7 +9,7 @@
  * the default of a model whose derivatives are affine in its states and inputs (everywhere, or
  * between the switches of min, max and abs: fmus/linear_ode.py), the exact step: the solution of
  * its ODE over the step by the matrix exponential, one evaluation of the derivatives and no
- * truncation error, with RK4 sub-steps for a step across a switch.
+ * truncation error, and a step across a switch in exact pieces, the switch located by bisection.
  *
  * Errors never crash and never let NaN spread: non-finite inputs, parameters outside their
  * Modelica min/max and non-finite results are refused with a log message that names the
@@ -23,6 +23,16 @@
 #include <string.h>
 
 #include "core.h"
+
+/* The exact step's scratch (Core.scratch): the exponential's four 2 n x 2 n matrices, then states
+ * and the switching functions' values. */
+#define SCRATCH_X1 (16 * M.n_x * M.n_x)
+#define SCRATCH_X0 (SCRATCH_X1 + M.n_x)
+#define SCRATCH_XM (SCRATCH_X0 + M.n_x)
+#define SCRATCH_SWITCHES (SCRATCH_XM + M.n_x)
+#define SCRATCH_SIZE ((size_t)(SCRATCH_SWITCHES + M.n_switch))
+/* A step across switches is taken in at most this many exact pieces, else by RK4 sub-steps. */
+#define MAX_PIECES 8
 
 /* More sub-steps than this in one step is a mistake (max_internal_step far too small for
  * the communication step: 1e8 RK4 sub-steps of the Acrobot take about half a minute), and
@@ -113,10 +123,13 @@ int core_open(Core *c, const char *instance_name, const char *api, core_emit_fn 
     c->arg = (const double **)calloc((size_t)n_arg, sizeof(double *));
     c->res = (double **)calloc((size_t)n_res, sizeof(double *));
     if (M.lin) {
-        const size_t n = (size_t)M.n_x, N = 2 * n;
+        const size_t n = (size_t)M.n_x;
         c->exact_memory = (double *)calloc(3 * n * n * EXACT_CACHE, sizeof(double));
-        c->scratch = (double *)calloc(4 * N * N + n + (size_t)M.n_switch, sizeof(double));
-        if (!c->exact_memory || !c->scratch) { core_close(c); return 1; }
+        c->piece.a = (double *)calloc(3 * n * n, sizeof(double));
+        c->scratch = (double *)calloc(SCRATCH_SIZE, sizeof(double));
+        if (!c->exact_memory || !c->piece.a || !c->scratch) { core_close(c); return 1; }
+        c->piece.e = c->piece.a + n * n;
+        c->piece.psi = c->piece.e + n * n;
         for (i = 0; i < EXACT_CACHE; i++) {
             c->exact[i].a = c->exact_memory + 3 * n * n * (size_t)i;
             c->exact[i].e = c->exact[i].a + n * n;
@@ -135,7 +148,7 @@ int core_open(Core *c, const char *instance_name, const char *api, core_emit_fn 
 
 void core_close(Core *c) {
     free(c->name); free(c->v); free(c->x0); free(c->pp); free(c->w); free(c->iw); free((void *)c->arg); free(c->res);
-    free(c->exact_memory); free(c->scratch);
+    free(c->exact_memory); free(c->scratch); free(c->piece.a);
     memset(c, 0, sizeof *c);
 }
 
@@ -413,7 +426,7 @@ static void exact_matrices(Core *c, ExactEntry *en) {
  * Returns 1 when one of them is zero (a kink's two branches meet there, and its Jacobian is neither
  * branch's) or not finite. */
 static int region_of(Core *c, const double *x, uint64_t *region) {
-    double *s = c->scratch + 16 * M.n_x * M.n_x + M.n_x; /* after exact_step's x1 */
+    double *s = c->scratch + SCRATCH_SWITCHES;
     int i;
     *region = 0;
     if (!M.n_switch) return 0;
@@ -468,19 +481,81 @@ static ExactEntry *exact_entry(Core *c, const double *x, double h, uint64_t regi
     return en;
 }
 
+/* out = x + psi(t) f for the piece's A (c->piece), its matrices computed for t. */
+static void piece_to(Core *c, const double *x, const double *f, double t, double *out) {
+    const int n = M.n_x;
+    int i;
+    c->piece.h = t;
+    exact_matrices(c, &c->piece);
+    matvec(n, c->piece.psi, f, out);
+    for (i = 0; i < n; i++) out[i] += x[i];
+}
+
+/* A step of h that leaves its start's region: exact piece by piece.  In each region the first
+ * time the trajectory x + psi(t) f is outside it is found by bisection to the last bit of t (a
+ * point just past the switch, in the next region), the state moves there, and the next region's A
+ * is the Jacobian there.  Returns as exact_step does; 2, with x unchanged, when a point lands on a
+ * switch, the region cannot be told, or the step needs more than MAX_PIECES pieces. */
+static int exact_pieces(Core *c, double *x, double h, uint64_t region, const ExactEntry *start) {
+    const int n = M.n_x;
+    double *f = c->k[0], *x0 = c->scratch + SCRATCH_X0, *xm = c->scratch + SCRATCH_XM;
+    double remaining = h, gap;
+    uint64_t here;
+    int i, piece;
+    memcpy(x0, x, sizeof(double) * (size_t)n);
+    memcpy(c->piece.a, start->a, sizeof(double) * (size_t)(n * n));
+    c->piece.norm = start->norm;
+    for (piece = 0; piece < MAX_PIECES; piece++) {
+        double lo = 0, hi = remaining;
+        if (ode(c, x, f)) return 1;
+        piece_to(c, x, f, remaining, xm);
+        if (!region_of(c, xm, &here) && here == region) {
+            memcpy(x, xm, sizeof(double) * (size_t)n);
+            return 0;
+        }
+        for (i = 0; i < 200; i++) { /* the region holds at lo and not at hi */
+            const double mid = lo + (hi - lo) / 2;
+            if (mid <= lo || mid >= hi) break;
+            piece_to(c, x, f, mid, xm);
+            if (!region_of(c, xm, &here) && here == region) lo = mid; else hi = mid;
+        }
+        /* hi lies within a bit or two of the switch, where its function may round to zero: step
+         * further into the next region, 4x the bracket at a time (the derivatives are continuous
+         * across a kink of min, max or abs, so those few ulps on the old region's A cost nothing) */
+        for (i = 0, gap = hi - lo;; i++, gap *= 4) {
+            piece_to(c, x, f, hi, xm);
+            if (!region_of(c, xm, &here) || hi >= remaining || i == 40) break;
+            hi = hi + gap < remaining ? hi + gap : remaining;
+        }
+        if (region_of(c, xm, &here)) break;
+        memcpy(x, xm, sizeof(double) * (size_t)n);
+        remaining -= hi;
+        if (!(remaining > 0)) return 0; /* the switch was at the step's very end */
+        region = here;
+        c->arg[0] = x; c->arg[1] = c->v + OFF_U; c->arg[2] = c->v;
+        c->res[0] = c->piece.a;
+        if (M.lin(c->arg, c->res, c->iw, c->w, 0)) break;
+        c->piece.norm = norm1(n, n, c->piece.a);
+        if (!isfinite(c->piece.norm)) break;
+    }
+    memcpy(x, x0, sizeof(double) * (size_t)n);
+    return 2;
+}
+
 /* The exact step of a model affine in its states and inputs (der(x) = A x + B u + c in its region,
  * u held): x(t + h) = x + psi(h) f, f = der(x) at the step's start (the model's own derivatives,
  * so an equilibrium stays exactly where it is).  With the entry's step hq and the remainder
  * d = h - hq (at most 2^-22 h): psi(hq + d) f = psi(hq) f + e^{A hq} psi(d) f, where
  * psi(d) f = d (f + d A f / 2! + (d A)^2 f / 3! + ...) summed to the term below 2^-60 of the sum,
  * so the result depends on h alone, not on the steps before it.
- * Returns 0 when done, 1 on a failure (logged), 2 when the step is not exact: a switching function
- * is zero at its start, or changes sign by its end (x is then unchanged; a region left and
- * re-entered within one step goes unseen, as it does between two Runge-Kutta stages). */
+ * A step that ends in another region is taken again piece by piece (exact_pieces); a region left
+ * and re-entered within one step goes unseen, as it does between two Runge-Kutta stages.
+ * Returns 0 when done, 1 on a failure (logged), 2 when the step cannot be taken exactly (a
+ * switching function zero at its start, or more than MAX_PIECES pieces: x is then unchanged). */
 static int exact_step(Core *c, double *x, double h) {
     const int n = M.n_x;
     double *f = c->k[0], *w = c->k[1], *term = c->k[2], *next = c->k[3], *y = c->k[4];
-    double *x1 = c->scratch + 16 * n * n;
+    double *x1 = c->scratch + SCRATCH_X1;
     ExactEntry *en;
     uint64_t region, region_end;
     double d;
@@ -510,7 +585,7 @@ static int exact_step(Core *c, double *x, double h) {
         for (i = 0; i < n; i++) y[i] += next[i];
     }
     for (i = 0; i < n; i++) x1[i] = x[i] + y[i];
-    if (M.n_switch && (region_of(c, x1, &region_end) || region_end != region)) return 2;
+    if (M.n_switch && (region_of(c, x1, &region_end) || region_end != region)) return exact_pieces(c, x, h, region, en);
     memcpy(x, x1, sizeof(double) * (size_t)n);
     return 0;
 }
@@ -536,7 +611,7 @@ int core_do_step(Core *c, double t, double h, const char *fn) {
             if (update_algebraics(c, fn, 0)) goto error;
             return 0;
         }
-        order = 4.0; /* a step across a switch: RK4 sub-steps of max_internal_step */
+        order = 4.0; /* not exact (a switch at zero at the step's start): RK4 sub-steps of max_internal_step */
     }
     ratio = h / c->v[VR_MAX_STEP];
     if (ratio > MAX_SUBSTEPS)

@@ -57,7 +57,8 @@ struct Core {
     ExactEntry exact[EXACT_CACHE];
     int exact_next;               /* the entry the next new pair replaces */
     double *exact_memory;         /* the entries' matrices */
-    double *scratch;              /* the exponential's work (four 2 n_x x 2 n_x matrices), a state, the switches */
+    ExactEntry piece;             /* a piece of a step across a switch (not cached) */
+    double *scratch;              /* the exponential's work (four 2 n_x x 2 n_x matrices), states, the switches */
     const double **arg;           /* CasADi uses arg/res beyond its inputs as scratch space */
     double **res;
     double *w;
