@@ -430,14 +430,23 @@ static int region_of(Core *c, const double *x, uint64_t *region) {
     int i;
     *region = 0;
     if (!M.n_switch) return 0;
-    c->arg[0] = x; c->arg[1] = c->v + OFF_U; c->arg[2] = c->v;
-    c->res[0] = s;
-    if (M.switches(c->arg, c->res, c->iw, c->w, 0)) return 1;
+    if (call(c, M.switches, x, c->v + OFF_U, c->v, s)) return 1;
     for (i = 0; i < M.n_switch; i++) {
         if (!(s[i] != 0) || !isfinite(s[i])) return 1;
         if (s[i] > 0) *region |= (uint64_t)1 << i;
     }
     return 0;
+}
+
+/* en->a = A, the Jacobian of der(x) at x with the inputs held, and en->norm its 1-norm.  Returns 1
+ * when the call fails, 2 when A or its norm is not finite. */
+static int jacobian(Core *c, const double *x, ExactEntry *en) {
+    int i;
+    if (call(c, M.lin, x, c->v + OFF_U, c->v, en->a)) return 1;
+    for (i = 0; i < M.n_x * M.n_x; i++)
+        if (!isfinite(en->a[i])) return 2;
+    en->norm = norm1(M.n_x, M.n_x, en->a);
+    return isfinite(en->norm) ? 0 : 2;
 }
 
 /* The entry for a step of h from x in region: found, or computed into the oldest entry.  Its step
@@ -446,7 +455,6 @@ static int region_of(Core *c, const double *x, uint64_t *region) {
  * every step (exact_step applies the remainder).  Where |A (h - hq)| is not small (a stiff model
  * with a long step) the entry is computed for h itself.  NULL: A is not finite (logged). */
 static ExactEntry *exact_entry(Core *c, const double *x, double h, uint64_t region) {
-    const int n = M.n_x;
     ExactEntry *en;
     double hq;
     uint64_t bits;
@@ -461,19 +469,14 @@ static ExactEntry *exact_entry(Core *c, const double *x, double h, uint64_t regi
     en = &c->exact[c->exact_next];
     c->exact_next = (c->exact_next + 1) % EXACT_CACHE;
     en->used = 0;
-    c->arg[0] = x; c->arg[1] = c->v + OFF_U; c->arg[2] = c->v;
-    c->res[0] = en->a;
-    if (M.lin(c->arg, c->res, c->iw, c->w, 0)) {
+    switch (jacobian(c, x, en)) {
+    case 1:
         core_fail(c, "evaluating the Jacobian of the exact step failed");
         return NULL;
+    case 2:
+        core_fail(c, "at t = %.9g: the Jacobian of the exact step is not finite (check the parameters)", c->time);
+        return NULL;
     }
-    for (i = 0; i < n * n; i++) {
-        if (!isfinite(en->a[i])) {
-            core_fail(c, "at t = %.9g: the Jacobian of the exact step is not finite (check the parameters)", c->time);
-            return NULL;
-        }
-    }
-    en->norm = norm1(n, n, en->a);
     en->h = en->norm * fabs(h - hq) > 0.5 ? h : hq;
     en->region = region;
     exact_matrices(c, en);
@@ -494,8 +497,9 @@ static void piece_to(Core *c, const double *x, const double *f, double t, double
 /* A step of h that leaves its start's region: exact piece by piece.  In each region the first
  * time the trajectory x + psi(t) f is outside it is found by bisection to the last bit of t (a
  * point just past the switch, in the next region), the state moves there, and the next region's A
- * is the Jacobian there.  Returns as exact_step does; 2, with x unchanged, when a point lands on a
- * switch, the region cannot be told, or the step needs more than MAX_PIECES pieces. */
+ * is the Jacobian there.  c->k[0] holds der(x) at x on entry (exact_step's).  Returns as
+ * exact_step does; 2, with x unchanged, when a point lands on a switch, the region cannot be
+ * told, or the step needs more than MAX_PIECES pieces. */
 static int exact_pieces(Core *c, double *x, double h, uint64_t region, const ExactEntry *start) {
     const int n = M.n_x;
     double *f = c->k[0], *x0 = c->scratch + SCRATCH_X0, *xm = c->scratch + SCRATCH_XM;
@@ -505,9 +509,8 @@ static int exact_pieces(Core *c, double *x, double h, uint64_t region, const Exa
     memcpy(x0, x, sizeof(double) * (size_t)n);
     memcpy(c->piece.a, start->a, sizeof(double) * (size_t)(n * n));
     c->piece.norm = start->norm;
-    for (piece = 0; piece < MAX_PIECES; piece++) {
+    for (piece = 0; piece < MAX_PIECES; piece++) { /* f: der(x) at x */
         double lo = 0, hi = remaining;
-        if (ode(c, x, f)) return 1;
         piece_to(c, x, f, remaining, xm);
         if (!region_of(c, xm, &here) && here == region) {
             memcpy(x, xm, sizeof(double) * (size_t)n);
@@ -532,11 +535,8 @@ static int exact_pieces(Core *c, double *x, double h, uint64_t region, const Exa
         remaining -= hi;
         if (!(remaining > 0)) return 0; /* the switch was at the step's very end */
         region = here;
-        c->arg[0] = x; c->arg[1] = c->v + OFF_U; c->arg[2] = c->v;
-        c->res[0] = c->piece.a;
-        if (M.lin(c->arg, c->res, c->iw, c->w, 0)) break;
-        c->piece.norm = norm1(n, n, c->piece.a);
-        if (!isfinite(c->piece.norm)) break;
+        if (jacobian(c, x, &c->piece)) break;
+        if (ode(c, x, f)) return 1;
     }
     memcpy(x, x0, sizeof(double) * (size_t)n);
     return 2;
