@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from .explicit_ode import ExplicitModel
+from .sx_graph import post_order
 
 # Operations that are affine in each of their arguments.
 _AFFINE_OPS = frozenset({ca.OP_ADD, ca.OP_SUB, ca.OP_NEG, ca.OP_TWICE, ca.OP_ASSIGN})
@@ -46,22 +47,12 @@ def affine_structure(expr: ca.SX, variables: ca.SX) -> list[ca.SX] | None:
     switches: list[ca.SX] = []
 
     for i in range(expr.numel()):
-        stack = [expr[i]]
-        while stack:
-            e = stack[-1]
+        for e in post_order(expr[i], kind):
             h = e.element_hash()
-            if h in kind:
-                stack.pop()
-                continue
             if e.is_symbolic() or e.is_constant():
                 kind[h] = 1 if h in var_hashes else 0
-                stack.pop()
                 continue
             deps = [e.dep(k) for k in range(e.n_dep())]
-            pending = [d for d in deps if d.element_hash() not in kind]
-            if pending:
-                stack.extend(pending)
-                continue
             kinds = [kind[d.element_hash()] for d in deps]
             op = e.op()
             if not any(kinds):
@@ -73,14 +64,7 @@ def affine_structure(expr: ca.SX, variables: ca.SX) -> list[ca.SX] | None:
                 kind[h] = 1
             else:
                 return None
-            stack.pop()
     return switches
-
-
-def is_affine(expr: ca.SX, variables: ca.SX) -> bool:
-    """True when every element of ``expr`` is affine in ``variables`` everywhere, with coefficients
-    that depend on nothing else among them."""
-    return affine_structure(expr, variables) == []
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import casadi as ca
 
+from .sx_graph import post_order
+
 
 def split_parametric(expr: ca.SX, p: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     """(``expr`` with its largest parameter-only subexpressions replaced by symbols, those symbols,
@@ -34,22 +36,10 @@ def split_parametric(expr: ca.SX, p: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         return hoisted[h]
 
     def visit(root: ca.SX) -> tuple[ca.SX, bool]:
-        """Post-order over the graph with a stack of its own: a user's model may nest deeper than
-        Python's recursion limit."""
-        stack = [root]
-        while stack:
-            e = stack[-1]
+        for e in post_order(root, memo):
             h = e.element_hash()
-            if h in memo:
-                stack.pop()
-                continue
             if e.is_symbolic() or e.is_constant():
                 memo[h] = (e, e.is_constant() or h in params)
-                stack.pop()
-                continue
-            pending = [e.dep(k) for k in range(e.n_dep()) if e.dep(k).element_hash() not in memo]
-            if pending:
-                stack.extend(pending)
                 continue
             deps = [memo[e.dep(k).element_hash()] for k in range(e.n_dep())]
             if all(only for _, only in deps):
@@ -57,7 +47,6 @@ def split_parametric(expr: ca.SX, p: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
             else:
                 args = [hoist(d) if only else d for d, only in deps]
                 memo[h] = (ca.SX.unary(e.op(), args[0]) if len(args) == 1 else ca.SX.binary(e.op(), *args), False)
-            stack.pop()
         return memo[root.element_hash()]
 
     out = []

@@ -14,7 +14,7 @@ from fmpy.fmi2 import FMU2Slave
 from scipy.signal import cont2discrete
 
 from fmus.build import build
-from fmus.linear_ode import is_affine
+from fmus.linear_ode import affine_structure
 from tests.conftest import Slave
 from tests.test_fmu_errors import package
 
@@ -79,11 +79,12 @@ def test_affine_expressions_are_recognized_and_nonlinear_ones_refused():
     x, u, p = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("p")
     xu = ca.vertcat(x, u)
     for affine in ((u - x) / p, -3 * x + p * u + ca.sin(p), 2 * (x + u) - p, p * p * x):
-        assert is_affine(affine, xu), affine
+        assert affine_structure(affine, xu) == [], affine
     # a saturation, a product of states, a division by a state, a sine of one; and a sign, whose
     # Jacobian is constant (zero) although the expression is not affine
-    for nonlinear in (ca.fmin(x, p), x * u, p / x, ca.sin(x), ca.if_else(x > 0, 1, -1)):
-        assert not is_affine(nonlinear, xu), nonlinear
+    assert len(affine_structure(ca.fmin(x, p), xu)) == 1, "affine between switches only"
+    for nonlinear in (x * u, p / x, ca.sin(x), ca.if_else(x > 0, 1, -1)):
+        assert affine_structure(nonlinear, xu) is None, nonlinear
 
 
 def test_only_the_affine_models_default_to_the_exact_step(fmu_dir):
@@ -267,8 +268,6 @@ def test_servo_is_exact_between_switches_and_across_them(open_slave):
 def test_switching_functions_are_the_kinks_arguments():
     x, u, p = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("p")
     xu = ca.vertcat(x, u)
-    from fmus.linear_ode import affine_structure
-
     servo_like = ca.fmax(-p, ca.fmin(p, 3 * x - u)) - (3 * x - u)
     switches = affine_structure(servo_like, xu)
     assert len(switches) == 2
