@@ -21,18 +21,33 @@ def connector(name: str, kind: str, unit: str | None = None, kind_type: str = "R
     return f'<ssd:Connector name="{name}" kind="{kind}"><ssc:{kind_type}{unit_attr}/></ssd:Connector>'
 
 
-def ssv(values: dict[str, float | int | bool | str], name: str = "set") -> str:
-    """An .ssv file's text: Real for floats, Integer for ints, Boolean for bools, String for strings."""
+def _parameters(values: dict[str, float | int | bool | str], indent: str) -> str:
+    """ssv:Parameter rows: Real for floats, Integer for ints, Boolean for bools, String for strings."""
     rows = []
     for k, v in values.items():
         kind = ("Boolean" if isinstance(v, bool) else "Integer" if isinstance(v, int)
                 else "String" if isinstance(v, str) else "Real")
         text = ("true" if v else "false") if isinstance(v, bool) else v if isinstance(v, str) else repr(v)
-        rows.append(f'      <ssv:Parameter name="{k}"><ssv:{kind} value="{text}"/></ssv:Parameter>')
+        rows.append(f'{indent}<ssv:Parameter name="{k}"><ssv:{kind} value="{text}"/></ssv:Parameter>')
+    return "\n".join(rows)
+
+
+def ssv(values: dict[str, float | int | bool | str], name: str = "set") -> str:
+    """An .ssv file's text (types as in _parameters)."""
     return ('<?xml version="1.0" encoding="UTF-8"?>\n'
             '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
-            f'version="1.0" name="{name}">\n    <ssv:Parameters>\n' + "\n".join(rows)
+            f'version="1.0" name="{name}">\n    <ssv:Parameters>\n' + _parameters(values, "      ")
             + "\n    </ssv:Parameters>\n</ssv:ParameterSet>\n")
+
+
+def inline_parameters(values: dict[str, float | int | bool | str], name: str) -> str:
+    """An element's ssd:ParameterBindings with the values inline (ssd:ParameterValues), a line per
+    element and per value, as a hand-written SSD lays them out."""
+    return ("<ssd:ParameterBindings>\n  <ssd:ParameterBinding>\n    <ssd:ParameterValues>\n"
+            f'      <ssv:ParameterSet version="1.0" name="{name}">\n        <ssv:Parameters>\n'
+            + _parameters(values, "          ")
+            + "\n        </ssv:Parameters>\n      </ssv:ParameterSet>\n    </ssd:ParameterValues>\n"
+            "  </ssd:ParameterBinding>\n</ssd:ParameterBindings>")
 
 
 def ssd(body: str, version: str = "1.0", name: str = "handmade") -> str:

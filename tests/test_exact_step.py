@@ -158,27 +158,22 @@ def test_an_exact_step_depends_on_the_step_alone_not_on_the_steps_before(open_sl
     assert np.max(np.abs(from_a[:, 0] - closed)) < 1e-14 / T
 
 
-def test_the_exact_step_of_a_nonlinear_model_is_refused_by_name(open_slave):
-    s = open_slave("Acrobot")
+@pytest.mark.parametrize("model, order, message", [
+    ("Acrobot", 0.0, "integrator_order = 0 (the exact step) needs a model whose derivatives are affine in its states "
+                     "and inputs (everywhere, or between the switches of min, max and abs), and Acrobot's are not; "
+                     "set 4 (RK4) or 6"),
+    ("WashoutFilter", 5.0, "integrator_order = 5; set 0 (the exact step of this model, affine in its states and "
+                           "inputs), 4 (RK4) or 6"),
+])
+def test_an_integrator_the_model_cannot_take_is_refused_with_those_it_can(open_slave, model, order, message):
+    """The exact step on a model that is not affine, and an order no model has on one that is."""
+    s = open_slave(model)
     s.fmu.setupExperiment(startTime=0.0)
-    s.set(integrator_order=0.0)
+    s.set(integrator_order=order)
     s.fmu.enterInitializationMode()
     with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
         s.fmu.exitInitializationMode()
-    assert any("integrator_order = 0 (the exact step) needs a model whose derivatives are affine in its states "
-               "and inputs (everywhere, or between the switches of min, max and abs), and Acrobot's are not; "
-               "set 4 (RK4) or 6" in m for m in s.logs), s.logs
-
-
-def test_an_affine_model_lists_the_exact_step_among_its_methods(open_slave):
-    s = open_slave("WashoutFilter")
-    s.fmu.setupExperiment(startTime=0.0)
-    s.set(integrator_order=5.0)
-    s.fmu.enterInitializationMode()
-    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
-        s.fmu.exitInitializationMode()
-    assert any("integrator_order = 5; set 0 (the exact step of this model, affine in its states and inputs), "
-               "4 (RK4) or 6" in m for m in s.logs), s.logs
+    assert any(message in m for m in s.logs), s.logs
 
 
 # ------------------------------------------------------------------ a user's model against scipy

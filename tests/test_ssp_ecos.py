@@ -107,18 +107,7 @@ HANDMADE_BODY = """  <ssd:System name="servo loop">
     <ssd:Elements>
       <ssd:Component name="plant" source="resources/Acrobot.fmu">
         <ssd:Connectors>{plant}</ssd:Connectors>
-        <ssd:ParameterBindings>
-          <ssd:ParameterBinding>
-            <ssd:ParameterValues>
-              <ssv:ParameterSet version="1.0" name="initialValues">
-                <ssv:Parameters>
-                  <ssv:Parameter name="q_u"><ssv:Real value="0.4"/></ssv:Parameter>
-                  <ssv:Parameter name="b_u"><ssv:Real value="0.002"/></ssv:Parameter>
-                </ssv:Parameters>
-              </ssv:ParameterSet>
-            </ssd:ParameterValues>
-          </ssd:ParameterBinding>
-        </ssd:ParameterBindings>
+        {plant_parameters}
       </ssd:Component>
       <ssd:Component name="servo" source="resources/ServoPID.fmu">
         <ssd:Connectors>{servo}</ssd:Connectors>
@@ -140,11 +129,12 @@ def test_ecos_and_this_master_read_a_handwritten_ssp_with_a_linear_transformatio
         tmp_path: Path, fmu_dir: Path) -> None:
     """An independent reader of the same hand-written file: Ecos applies ``value*factor + offset``
     and the named parameter set; the states agree at every step."""
-    from tests.ssp_files import connector, ssd, ssv, write_folder, zip_folder
+    from tests.ssp_files import connector, inline_parameters, ssd, ssv, write_folder, zip_folder
 
     plant = "".join(connector(n, "output") for n in ("q_u", "q_a", "dq_u", "dq_a")) + connector("tau", "input")
     servo = connector("q_ref", "input") + connector("q_meas", "input") + connector("tau", "output")
-    folder = write_folder(tmp_path / "loop", ssd(HANDMADE_BODY.format(plant=plant, servo=servo)),
+    folder = write_folder(tmp_path / "loop", ssd(HANDMADE_BODY.format(
+        plant=plant, servo=servo, plant_parameters=inline_parameters({"q_u": 0.4, "b_u": 0.002}, "initialValues"))),
                           {"resources/Acrobot.fmu": fmu_dir / "Acrobot.fmu", "resources/ServoPID.fmu": fmu_dir / "ServoPID.fmu"},
                           {"resources/servo.ssv": ssv({"q_ref": 0.3, "k_p": 4.0}, name=PARAMETER_SET)})
     archive = zip_folder(folder, tmp_path / "loop.ssp")

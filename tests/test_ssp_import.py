@@ -17,7 +17,7 @@ import pytest
 
 import pysim
 from pysim.cosim.errors import SystemFileError
-from tests.ssp_files import connector, ssd, ssv, write_folder, zip_folder
+from tests.ssp_files import connector, inline_parameters, ssd, ssv, write_folder, zip_folder
 
 ROOT = Path(__file__).resolve().parent.parent
 H = 0.002
@@ -45,34 +45,13 @@ def rig_body(extra_system: str = "", extra_connection: str = "", start_time: str
           {connector("q_a", "output")}
           {connector("tau", "input")}
         </ssd:Connectors>
-        <ssd:ParameterBindings>
-          <ssd:ParameterBinding>
-            <ssd:ParameterValues>
-              <ssv:ParameterSet version="1.0" name="inline">
-                <ssv:Parameters>
-                  <ssv:Parameter name="q_u"><ssv:Real value="0.3"/></ssv:Parameter>
-                  <ssv:Parameter name="b_u"><ssv:Real value="0.001"/></ssv:Parameter>
-                </ssv:Parameters>
-              </ssv:ParameterSet>
-            </ssd:ParameterValues>
-          </ssd:ParameterBinding>
-        </ssd:ParameterBindings>
+        {inline_parameters({"q_u": 0.3, "b_u": 0.001}, "inline")}
       </ssd:Component>
       <ssd:System name="bench.io">
         <ssd:Connectors>
           {connector("angle", "input", "rad")}
         </ssd:Connectors>
-        <ssd:ParameterBindings>
-          <ssd:ParameterBinding>
-            <ssd:ParameterValues>
-              <ssv:ParameterSet version="1.0" name="nested">
-                <ssv:Parameters>
-                  <ssv:Parameter name="washout.T"><ssv:Real value="0.03"/></ssv:Parameter>
-                </ssv:Parameters>
-              </ssv:ParameterSet>
-            </ssd:ParameterValues>
-          </ssd:ParameterBinding>
-        </ssd:ParameterBindings>
+        {inline_parameters({"washout.T": 0.03}, "nested")}
         <ssd:Elements>
           <ssd:Component name="washout" source="resources/WashoutFilter.fmu">
             <ssd:Connectors>

@@ -15,7 +15,7 @@ import pytest
 import pysim
 from pysim.cosim import toml_writer
 from pysim.cosim.errors import SystemFileError
-from tests.ssp_files import connector, ssd, write_folder, zip_folder
+from tests.ssp_files import connector, inline_parameters, ssd, write_folder, zip_folder
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -33,18 +33,7 @@ BENCH_SSD = ssd(f"""  <ssd:System name="bench plant">
     <ssd:Elements>
       <ssd:Component name="plant" source="resources/Acrobot.fmu">
         <ssd:Connectors>{PLANT_CONNECTORS}</ssd:Connectors>
-        <ssd:ParameterBindings>
-          <ssd:ParameterBinding>
-            <ssd:ParameterValues>
-              <ssv:ParameterSet version="1.0" name="integrator">
-                <ssv:Parameters>
-                  <ssv:Parameter name="integrator_order"><ssv:Real value="6.0"/></ssv:Parameter>
-                  <ssv:Parameter name="max_internal_step"><ssv:Real value="0.002"/></ssv:Parameter>
-                </ssv:Parameters>
-              </ssv:ParameterSet>
-            </ssd:ParameterValues>
-          </ssd:ParameterBinding>
-        </ssd:ParameterBindings>
+        {inline_parameters({"integrator_order": 6.0, "max_internal_step": 0.002}, "integrator")}
       </ssd:Component>
       <ssd:Component name="servo" source="resources/ServoPID.fmu">
         <ssd:Connectors>{connector("q_ref", "input")}{connector("q_meas", "input")}{connector("tau", "output")}</ssd:Connectors>
